@@ -1,0 +1,37 @@
+"""The whole symbolic analysis of a model, stage by stage."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .equilibrium import OperatingPoint, find_operating_point
+from .linearize import LinearModel, linearize
+from .model import Model
+from .modes import FreeEvolution, free_evolution
+from .transfer import TransferFunction, transfer_functions
+
+
+@dataclass(frozen=True)
+class Analysis:
+    model: Model
+    op: OperatingPoint
+    linear: LinearModel
+    free: FreeEvolution
+    transfer: tuple[TransferFunction, ...]
+
+    def tf(self, input: str | None = None, output: str | None = None) -> TransferFunction:
+        for g in self.transfer:
+            if (input is None or g.input == input) and (output is None or g.output == output):
+                return g
+        raise KeyError(f"no transfer function {input}→{output}")
+
+    @property
+    def steps(self):
+        return (self.model.steps + self.op.steps + self.linear.steps + self.free.steps
+                + tuple(s for g in self.transfer for s in g.steps))
+
+
+def analyze(model: Model, *, fixed: dict | None = None, guess: dict | None = None) -> Analysis:
+    op = find_operating_point(model, fixed=fixed, guess=guess)
+    lin = linearize(op)
+    return Analysis(model, op, lin, free_evolution(lin), transfer_functions(lin))

@@ -1,0 +1,297 @@
+"""Model → OperatingPoint: every derivative zero, fixed values imposed, the rest solved.
+
+Symbolic first (closed forms in the parameters, as a student writes F̄), then
+a numeric search from ``guess`` when SymPy finds no closed form in time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+from . import expr as ex
+from ._timelimit import time_limit
+from .errors import EquilibriumError, SolverError, SymbolicTimeout
+from .model import Model, sym
+from .steps import Relation, Step
+
+SOLVE_SECONDS = 8.0
+IMAG_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Solution:
+    symbolic: tuple[tuple[str, sp.Expr], ...]      # name -> closed form (or Float)
+    numeric: tuple[tuple[str, float], ...]
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    model: Model
+    symbolic: tuple[tuple[str, sp.Expr], ...]   # every state, input, unknown, disturbance
+    numeric: tuple[tuple[str, float], ...]
+    parameters: tuple[tuple[sp.Symbol, float], ...]   # numeric parameter values in force
+    free: tuple[str, ...]
+    solved: tuple[str, ...]
+    solutions: tuple[Solution, ...]
+    chosen: int
+    method: str                                   # "symbolic" or "numeric"
+    steps: tuple[Step, ...] = field(default_factory=tuple)
+
+    @property
+    def values(self) -> dict[str, float]:
+        return dict(self.numeric)
+
+    @property
+    def exact(self) -> dict[str, sp.Expr]:
+        return dict(self.symbolic)
+
+    @property
+    def parameter_values(self) -> dict[sp.Symbol, float]:
+        return dict(self.parameters)
+
+    def value(self, name: str) -> float:
+        return dict(self.numeric)[name]
+
+
+def _n(e: sp.Expr, subs: dict) -> complex:
+    v = complex(sp.N(e.subs(subs), 17))
+    if not (math.isfinite(v.real) and math.isfinite(v.imag)):
+        raise SolverError(f"non-finite value {v} evaluating {e}")
+    return v
+
+
+def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
+                         guess: dict[str, float] | None = None) -> OperatingPoint:
+    """Solve f(x̄, ū) = 0 under the model's [operating_point] (plus overrides)."""
+    spec = model.sections.operating
+    fixed_exprs: dict[str, sp.Expr] = spec.fixed_map
+    for k, v in (fixed or {}).items():
+        fixed_exprs[k] = sp.nsimplify(v) if isinstance(v, (int, float)) else v
+    guesses = spec.guess_map
+    guesses.update(guess or {})
+    param_syms = {p.name: p for p in model.parameter_values}
+    dist_names = set(model.disturbance_names)
+    overrides = {k: float(sp.N(v.subs(model.parameters))) for k, v in fixed_exprs.items()
+                 if k in param_syms and k not in dist_names}
+    pvals = model.numeric_parameters(overrides)
+    psubs = dict(pvals)
+
+    coords = [c for c, _ in model.coordinates]
+    derivs = [s for s in model.states if s not in coords]
+    zero = {d: 0 for d in derivs}
+    for c, k in model.coordinates:
+        zero[sym(ex.derivative_name(c.name, k))] = 0
+    residuals = [sp.expand_mul(eq.residual.subs(zero)) for eq in model.equations]
+
+    # Exact substitution of what is fixed (not parameters: they stay symbols).
+    exact_fixed = {}
+    for k, v in fixed_exprs.items():
+        if k in param_syms and k not in dist_names:
+            continue
+        exact_fixed[sym(k)] = v
+    eqs = [sp.simplify(r.subs(exact_fixed)) if r.has(*exact_fixed) else r for r in residuals] \
+        if exact_fixed else residuals
+
+    solve_names = list(spec.solve)
+    unknown_syms: list[sp.Symbol] = [sym(n) for n in solve_names]
+    implicit = [s for s in list(coords) + list(model.inputs) + list(model.unknowns)
+                if s.name not in fixed_exprs and s not in unknown_syms]
+    present = set().union(*(e.free_symbols for e in eqs)) if eqs else set()
+    free: list[str] = []
+    for s in implicit:
+        if s in present:
+            unknown_syms.append(s)
+        elif s in coords:
+            free.append(s.name)
+        elif s in model.unknowns or s in model.inputs:
+            # An input or unknown that no equation involves at rest: it is free too.
+            free.append(s.name)
+    for s in list(unknown_syms):
+        if s not in present:
+            if s in coords:
+                unknown_syms.remove(s)
+                free.append(s.name)
+            else:
+                raise EquilibriumError(
+                    f"infinitely many equilibria: {s.name} does not appear in the equations "
+                    "once the derivatives vanish, so nothing determines it",
+                    symbol=s.name, file=model.source,
+                    hint=f"fix it in [operating_point] fixed, e.g. {s.name} = 0")
+
+    steps = [Step.of("Equilibrium conditions",
+                     "At an equilibrium every derivative vanishes"
+                     + (", and " + ", ".join(f"{k} = {ex.to_text(v)}" for k, v in fixed_exprs.items())
+                        + " are imposed" if fixed_exprs else "") + ":",
+                     *[Relation(e, sp.Integer(0)) for e in eqs])]
+
+    # Equations with nothing left to solve must already hold.
+    unknown_set = set(unknown_syms)
+    for i, e in enumerate(eqs, 1):
+        if not (e.free_symbols & unknown_set):
+            val = _n(e, psubs)
+            if abs(val) > 1e-9 * max(1.0, _scale(e, psubs)):
+                raise EquilibriumError(
+                    f"the fixed values are no equilibrium: equation {i} gives {val.real:.6g} ≠ 0 "
+                    "with every derivative zero",
+                    file=model.source, line=model.equations[i - 1].line,
+                    values={"residual": val.real},
+                    hint="free one of the fixed values (move it to solve), or check the fixed values")
+    eqs_to_solve = [e for e in eqs if e.free_symbols & unknown_set]
+    if len(unknown_syms) > len(eqs_to_solve) and unknown_syms:
+        pass  # the solver reports which ones stay undetermined
+
+    method = "symbolic"
+    solutions: list[dict[sp.Symbol, sp.Expr]] = []
+    if unknown_syms:
+        try:
+            with time_limit(SOLVE_SECONDS, "solving for the equilibrium"):
+                raw = sp.solve(eqs_to_solve, unknown_syms, dict=True)
+            solutions = [s for s in raw if _is_real(s, psubs)]
+            if raw and not solutions:
+                raise EquilibriumError(
+                    "no real equilibrium: every solution is complex",
+                    file=model.source, values={"solutions": raw},
+                    hint="check the fixed values; a force or angle may be out of reach")
+            for s in solutions:
+                missing = [u for u in unknown_syms if u not in s]
+                depends = [u for u in unknown_syms if u in s and s[u].free_symbols & unknown_set]
+                if missing or depends:
+                    names = [u.name for u in missing + depends]
+                    raise EquilibriumError(
+                        f"infinitely many equilibria: {', '.join(names)} "
+                        f"{'is' if len(names) == 1 else 'are'} not determined by the equations",
+                        file=model.source, symbol=names[0],
+                        hint=f"fix {names[0]} in [operating_point] fixed")
+        except (SymbolicTimeout, NotImplementedError):
+            solutions = []
+            method = "numeric"
+        if not solutions:
+            if method == "symbolic":
+                # SymPy says no solution: confirm numerically before saying so.
+                method = "numeric"
+            try:
+                solutions = [_numeric_solve(eqs_to_solve, unknown_syms, psubs, guesses)]
+            except SolverError as exc:
+                raise EquilibriumError(
+                    "no equilibrium found: " + exc.message,
+                    file=model.source,
+                    hint="give a guess in [operating_point] guess near the expected point, "
+                         "or check the fixed values") from None
+    else:
+        solutions = [{}]
+
+    # Order: stable by numeric values; choose nearest the guess.
+    def numeric_of(s):
+        return {u: _n(v, psubs).real for u, v in s.items()}
+    nums = [numeric_of(s) for s in solutions]
+    order = sorted(range(len(solutions)),
+                   key=lambda i: tuple(round(nums[i][u], 9) for u in unknown_syms))
+    solutions = [solutions[i] for i in order]
+    nums = [nums[i] for i in order]
+    chosen = 0
+    if guesses and len(solutions) > 1:
+        def dist(i):
+            return sum((nums[i].get(sym(k), 0.0) - v) ** 2 for k, v in guesses.items()
+                       if sym(k) in nums[i])
+        chosen = min(range(len(solutions)), key=dist)
+
+    sol = solutions[chosen]
+    symbolic: dict[str, sp.Expr] = {}
+    numeric: dict[str, float] = {}
+    for s in model.states:
+        if s in derivs:
+            symbolic[s.name], numeric[s.name] = sp.Integer(0), 0.0
+    for s in list(coords) + list(model.inputs) + list(model.unknowns) + list(model.disturbances):
+        if s.name in fixed_exprs:
+            e = fixed_exprs[s.name]
+        elif s in sol:
+            e = sol[s]
+        elif s in model.disturbances:
+            e = s     # nominal value: the parameter itself
+        else:
+            e = sp.Integer(0)
+        symbolic[s.name] = e
+        numeric[s.name] = _n(e, psubs).real
+    ordered = [n for n in model.state_names] + [n for n in model.input_names] + \
+        [u.name for u in model.unknowns] + model.disturbance_names
+    sym_t = tuple((n, symbolic[n]) for n in ordered if n in symbolic)
+    num_t = tuple((n, numeric[n]) for n in ordered if n in numeric)
+    all_solutions = tuple(
+        Solution(tuple((u.name, s[u]) for u in unknown_syms),
+                 tuple((u.name, nums[i][u]) for u in unknown_syms))
+        for i, s in enumerate(solutions))
+
+    if unknown_syms:
+        steps.append(Step.of(
+            "Solution" + ("s" if len(solutions) > 1 else ""),
+            ("Solved in closed form." if method == "symbolic" else
+             "No closed form found: solved numerically from the guess.")
+            + (f" {len(solutions)} solutions; using solution {chosen + 1}"
+               + (" (nearest the guess)." if guesses else " (first in order).")
+               if len(solutions) > 1 else ""),
+            *[Relation(sp.Symbol(ex.derivative_name(u.name, 0) + "_bar"), sol[u])
+              for u in unknown_syms]))
+    if free:
+        steps.append(Step.of("Free variables",
+                             ", ".join(free) + (" does" if len(free) == 1 else " do")
+                             + " not appear once the derivatives vanish: arbitrary, set to "
+                             + ", ".join(f"{n} = {numeric[n]:g}" for n in free) + "."))
+    steps.append(Step.of("Operating point (numeric)", "",
+                         *[Relation(sp.Symbol(n + "_bar"), sp.Float(v, 10)) for n, v in num_t
+                           if not ex.split_derivative(n)[1]]))
+    return OperatingPoint(
+        model=model, symbolic=sym_t, numeric=num_t,
+        parameters=tuple(pvals.items()), free=tuple(free),
+        solved=tuple(u.name for u in unknown_syms), solutions=all_solutions, chosen=chosen,
+        method=method, steps=tuple(steps))
+
+
+def _scale(e: sp.Expr, psubs) -> float:
+    terms = sp.Add.make_args(sp.expand(e))
+    try:
+        return max(abs(_n(t, psubs)) for t in terms)
+    except (SolverError, TypeError, ValueError):
+        return 1.0
+
+
+def _is_real(sol: dict, psubs) -> bool:
+    for v in sol.values():
+        if v.free_symbols - set(psubs):
+            continue
+        z = _n(v, psubs)
+        if abs(z.imag) > IMAG_TOL * max(1.0, abs(z.real)):
+            return False
+    return True
+
+
+def _numeric_solve(eqs, unknowns, psubs, guesses) -> dict[sp.Symbol, sp.Expr]:
+    """Newton from the guess (SciPy's hybrid method with the exact Jacobian)."""
+    import numpy as np
+    from scipy.optimize import least_squares, root
+
+    F = [e.subs(psubs) for e in eqs]
+    J = sp.Matrix(F).jacobian(unknowns)
+    f_num = sp.lambdify([unknowns], F, modules="math")     # SymPy objects, not text
+    j_num = sp.lambdify([unknowns], J, modules="math")
+    x0 = np.array([guesses.get(u.name, 0.1) for u in unknowns], dtype=float)
+
+    def fun(x):
+        return np.asarray(f_num(list(x)), dtype=float)
+
+    def jac(x):
+        return np.asarray(j_num(list(x)), dtype=float)
+
+    if len(F) == len(unknowns):
+        res = root(fun, x0, jac=jac, method="hybr")
+        x = res.x
+    else:
+        res = least_squares(fun, x0, jac=jac)
+        x = res.x
+    r = fun(x)
+    if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8 * max(1.0, np.max(np.abs(x))):
+        raise SolverError(f"the numeric search from {dict(zip([u.name for u in unknowns], x0))} "
+                          f"did not converge (residual {np.max(np.abs(r)):.3g})")
+    return {u: sp.Float(float(v), 15) for u, v in zip(unknowns, x)}

@@ -1,0 +1,313 @@
+"""Whitelist parser for model-file expressions.
+
+A model file is data, so its text never reaches ``eval``, ``sympify``,
+``parse_expr`` or ``lambdify``: all of them execute code.  We let Python's
+``ast`` tokenize and parse (it runs nothing), walk the tree accepting only
+the node types the format allows, and build SymPy objects ourselves.
+
+Primes become a letter that is legal in a Python identifier but not in a
+model name (U+02B9, MODIFIER LETTER PRIME), so ``theta''`` parses as one
+name and comes back as the derivative of ``theta`` of order 2.
+"""
+
+from __future__ import annotations
+
+import ast
+import difflib
+import math
+import re
+from collections.abc import Callable, Iterable
+
+import sympy as sp
+
+from .errors import ExpressionError
+
+IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+_PRIME = "\u02b9"
+
+MAX_LENGTH = 4000        # characters in one expression
+MAX_NODES = 2000         # AST nodes in one expression
+MAX_DEPTH = 60           # nesting of the tree
+MAX_EXPONENT = 64        # |n| for a numeric exponent
+MAX_DIGITS = 300         # of a number built from numeric powers
+
+# name -> (arity range, builder)
+FUNCTIONS: dict[str, tuple[tuple[int, int], Callable[..., sp.Expr]]] = {
+    "sin": ((1, 1), sp.sin), "cos": ((1, 1), sp.cos), "tan": ((1, 1), sp.tan),
+    "asin": ((1, 1), sp.asin), "acos": ((1, 1), sp.acos), "atan": ((1, 1), sp.atan),
+    "atan2": ((2, 2), sp.atan2),
+    "sinh": ((1, 1), sp.sinh), "cosh": ((1, 1), sp.cosh), "tanh": ((1, 1), sp.tanh),
+    "exp": ((1, 1), sp.exp), "log": ((1, 1), sp.log), "sqrt": ((1, 1), sp.sqrt),
+    "abs": ((1, 1), sp.Abs), "sign": ((1, 1), sp.sign),
+    "min": ((2, 16), sp.Min), "max": ((2, 16), sp.Max),
+}
+STEP_FUNCTION = "step"
+RESERVED = frozenset(FUNCTIONS) | {STEP_FUNCTION, "pi", "t"}
+TIME = sp.Symbol("t", real=True)
+
+
+def heaviside(arg: sp.Expr) -> sp.Expr:
+    """step(x): 1 for x >= 0, matching Simulink's Step block at t0."""
+    return sp.Heaviside(arg, 1)
+
+
+# A resolver maps (name, derivative order, column) to a SymPy object or raises.
+Resolver = Callable[[str, int, int], sp.Expr]
+
+
+def check_identifier(name: str, what: str = "name") -> str:
+    if not isinstance(name, str) or not IDENTIFIER.match(name):
+        raise ExpressionError(
+            f"{what} {name!r} is not a valid identifier",
+            symbol=str(name),
+            hint="names are letters, digits and '_', starting with a letter (e.g. k_theta)",
+        )
+    if len(name) > 64:
+        raise ExpressionError(f"{what} {name[:20]!r}... is longer than 64 characters",
+                              symbol=name)
+    return name
+
+
+def suggest(name: str, known: Iterable[str]) -> str | None:
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.5)
+    return close[0] if close else None
+
+
+def _check_parentheses(text: str) -> None:
+    stack: list[int] = []
+    for i, ch in enumerate(text):
+        if ch == "(":
+            stack.append(i)
+        elif ch == ")":
+            if not stack:
+                raise ExpressionError(
+                    f"unbalanced parentheses: ')' at column {i + 1} closes nothing",
+                    column=i + 1, hint="remove it or add the matching '('")
+            stack.pop()
+    if stack:
+        raise ExpressionError(
+            f"unbalanced parentheses: '(' at column {stack[-1] + 1} is never closed",
+            column=stack[-1] + 1, hint="add the matching ')'")
+
+
+def _mangle(text: str) -> str:
+    if _PRIME in text:
+        raise ExpressionError("unexpected character U+02B9 in expression")
+    # A quote is a derivative mark only right after a name or another quote;
+    # anywhere else it would start a Python string, which we refuse below.
+    return re.sub(r"(?<=[A-Za-z0-9_'])'", _PRIME, text).replace("^", "**")
+
+
+class _Builder:
+    def __init__(self, resolve: Resolver, allow_step: bool) -> None:
+        self.resolve = resolve
+        self.allow_step = allow_step
+        self.nodes = 0
+
+    def build(self, node: ast.AST, depth: int) -> sp.Expr:
+        self.nodes += 1
+        if self.nodes > MAX_NODES:
+            raise ExpressionError(f"expression too large (more than {MAX_NODES} terms)")
+        if depth > MAX_DEPTH:
+            raise ExpressionError(f"expression nested deeper than {MAX_DEPTH} levels")
+        col = getattr(node, "col_offset", 0) + 1
+        if isinstance(node, ast.Expression):
+            return self.build(node.body, depth + 1)
+        if isinstance(node, ast.Constant):
+            return self._number(node.value, col)
+        if isinstance(node, ast.Name):
+            return self._name(node.id, col)
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
+            inner = self.build(node.operand, depth + 1)
+            return -inner if isinstance(node.op, ast.USub) else inner
+        if isinstance(node, ast.BinOp):
+            return self._binop(node, depth, col)
+        if isinstance(node, ast.Call):
+            return self._call(node, depth, col)
+        raise ExpressionError(
+            f"{_describe(node)} is not allowed in a model expression (column {col})",
+            column=col,
+            hint="use numbers, names, + - * / ^, parentheses and the listed functions")
+
+    def _number(self, value: object, col: int) -> sp.Expr:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ExpressionError(
+                f"{type(value).__name__} literal is not allowed (column {col})",
+                column=col, hint="strings, bytes and complex numbers are not model data")
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                raise ExpressionError(f"number out of range at column {col}", column=col)
+            # repr is the shortest text that round-trips, so 0.1912 stays 239/1250.
+            return sp.Rational(repr(value))
+        if abs(value) > 10**MAX_DIGITS:
+            raise ExpressionError(f"integer too large at column {col}", column=col)
+        return sp.Integer(value)
+
+    def _name(self, ident: str, col: int) -> sp.Expr:
+        order = len(ident) - len(ident.rstrip(_PRIME))
+        base = ident[: len(ident) - order]
+        if _PRIME in base:
+            raise ExpressionError(f"misplaced prime in {base.replace(_PRIME, chr(39))!r}",
+                                  column=col, symbol=base.replace(_PRIME, "'"))
+        if not IDENTIFIER.match(base):
+            raise ExpressionError(f"{base!r} is not a valid name (column {col})",
+                                  column=col, symbol=base,
+                                  hint="names are ASCII letters, digits and '_', starting with a letter")
+        if order == 0 and base == "pi":
+            return sp.pi
+        if base in FUNCTIONS or base == STEP_FUNCTION:
+            raise ExpressionError(f"function {base!r} used as a value (column {col})",
+                                  column=col, symbol=base, hint=f"call it: {base}(...)")
+        return self.resolve(base, order, col)
+
+    def _binop(self, node: ast.BinOp, depth: int, col: int) -> sp.Expr:
+        ops = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "^"}
+        kind = ops.get(type(node.op))
+        if kind is None:
+            raise ExpressionError(
+                f"operator {type(node.op).__name__} is not allowed (column {col})",
+                column=col, hint="only + - * / and ^ (or **)")
+        left = self.build(node.left, depth + 1)
+        right = self.build(node.right, depth + 1)
+        if kind == "+":
+            return left + right
+        if kind == "-":
+            return left - right
+        if kind == "*":
+            return left * right
+        if kind == "/":
+            if right == 0:
+                raise ExpressionError(f"division by zero at column {col}", column=col)
+            return left / right
+        return self._power(left, right, col)
+
+    def _power(self, base: sp.Expr, exponent: sp.Expr, col: int) -> sp.Expr:
+        if exponent.is_number:
+            if not exponent.is_real or abs(float(exponent)) > MAX_EXPONENT:
+                raise ExpressionError(
+                    f"exponent {exponent} out of range at column {col}", column=col,
+                    hint=f"numeric exponents are limited to ±{MAX_EXPONENT}")
+            if base.is_number:
+                # Numeric powers evaluate eagerly: bound the size of the result.
+                magnitude = abs(complex(sp.N(base, 15)))
+                if magnitude > 0 and abs(float(exponent)) * abs(math.log10(magnitude)) > MAX_DIGITS:
+                    raise ExpressionError(f"number too large at column {col}", column=col)
+                if base == 0 and exponent.is_negative:
+                    raise ExpressionError(f"division by zero at column {col}", column=col)
+        return sp.Pow(base, exponent)
+
+    def _call(self, node: ast.Call, depth: int, col: int) -> sp.Expr:
+        if not isinstance(node.func, ast.Name):
+            raise ExpressionError(f"only plain function names can be called (column {col})",
+                                  column=col)
+        name = node.func.id
+        if node.keywords:
+            raise ExpressionError(f"keyword arguments are not allowed in {name}() (column {col})",
+                                  column=col, symbol=name)
+        if any(isinstance(a, ast.Starred) for a in node.args):
+            raise ExpressionError(f"'*' arguments are not allowed (column {col})", column=col)
+        if name == STEP_FUNCTION:
+            if not self.allow_step:
+                raise ExpressionError(
+                    f"step() is only allowed in simulation inputs (column {col})",
+                    column=col, symbol=name)
+            if len(node.args) != 1:
+                raise ExpressionError(f"step() takes one argument (column {col})", column=col)
+            return heaviside(self.build(node.args[0], depth + 1))
+        entry = FUNCTIONS.get(name)
+        if entry is None:
+            guess = suggest(name, FUNCTIONS)
+            raise ExpressionError(
+                f"unknown function {name!r} (column {col})", column=col, symbol=name,
+                hint=(f"did you mean '{guess}'?" if guess else
+                      "available: " + " ".join(sorted(FUNCTIONS))))
+        (lo, hi), make = entry
+        if not lo <= len(node.args) <= hi:
+            want = str(lo) if lo == hi else f"{lo} to {hi}"
+            raise ExpressionError(
+                f"{name}() takes {want} argument(s), got {len(node.args)} (column {col})",
+                column=col, symbol=name)
+        args = [self.build(a, depth + 1) for a in node.args]
+        return make(*args)
+
+
+def _describe(node: ast.AST) -> str:
+    names = {ast.Attribute: "attribute access", ast.Subscript: "indexing",
+             ast.Lambda: "lambda", ast.Compare: "a comparison", ast.BoolOp: "and/or",
+             ast.IfExp: "if/else", ast.List: "a list", ast.Tuple: "a tuple",
+             ast.Dict: "a dict", ast.Set: "a set", ast.JoinedStr: "an f-string",
+             ast.NamedExpr: "':='", ast.Await: "await", ast.Starred: "'*'"}
+    for kind, text in names.items():
+        if isinstance(node, kind):
+            return text
+    return type(node).__name__
+
+
+def parse(text: str, resolve: Resolver, *, allow_step: bool = False) -> sp.Expr:
+    """Parse one expression; ``resolve`` turns each name into a SymPy object."""
+    if not isinstance(text, str):
+        raise ExpressionError(f"expected an expression as a string, got {type(text).__name__}",
+                              hint='write it in quotes, e.g. "2*x + 1"')
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"expression longer than {MAX_LENGTH} characters")
+    if not text.strip():
+        raise ExpressionError("empty expression")
+    if "=" in text:
+        col = text.index("=") + 1
+        raise ExpressionError(f"unexpected '=' at column {col} in an expression", column=col,
+                              hint="an equation has exactly one '='; comparisons are not allowed")
+    _check_parentheses(text)
+    mangled = _mangle(text)
+    try:
+        tree = ast.parse(mangled.strip(), mode="eval")
+    except SyntaxError as exc:
+        col = exc.offset or None
+        raise ExpressionError(f"cannot parse {text.strip()!r}: {exc.msg}"
+                              + (f" (column {col})" if col else ""),
+                              column=col,
+                              hint="check for a missing operator such as '*' between factors") from None
+    except (RecursionError, MemoryError, ValueError):
+        raise ExpressionError("expression too deeply nested or too large") from None
+    try:
+        return _Builder(resolve, allow_step).build(tree, 0)
+    except RecursionError:
+        raise ExpressionError("expression too deeply nested") from None
+
+
+def derivative_name(base: str, order: int) -> str:
+    return base + "'" * order
+
+
+def split_derivative(name: str) -> tuple[str, int]:
+    base = name.rstrip("'")
+    return base, len(name) - len(base)
+
+
+# ---------------------------------------------------------------- printing
+from sympy.printing.str import StrPrinter  # noqa: E402
+
+
+class ModelPrinter(StrPrinter):
+    """Prints SymPy back in model-file syntax, so print → parse round-trips."""
+
+    def _print_Abs(self, expr):
+        return f"abs({self._print(expr.args[0])})"
+
+    def _print_Min(self, expr):
+        return "min(" + ", ".join(self._print(a) for a in expr.args) + ")"
+
+    def _print_Max(self, expr):
+        return "max(" + ", ".join(self._print(a) for a in expr.args) + ")"
+
+    def _print_Heaviside(self, expr):
+        return f"step({self._print(expr.args[0])})"
+
+    def _print_Exp1(self, expr):
+        return "exp(1)"
+
+    def _print_Float(self, expr):
+        return repr(float(expr))
+
+
+def to_text(expr: sp.Expr) -> str:
+    return ModelPrinter({"order": "none"}).doprint(expr)

@@ -1,0 +1,161 @@
+"""OperatingPoint → LinearModel: Jacobians at the equilibrium, symbolic and numeric.
+
+In deviation variables δx = x − x̄, δu = u − ū, δw = w − w̄, δy = y − ȳ:
+δẋ = A δx + B δu + E δw,  δy = C δx + D δu + F δw.
+The symbolic matrices keep the operating point as symbols (θ̄, F̄, ...), the way
+a student writes them; ``bar_values`` says what each stands for.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from . import expr as ex
+from .equilibrium import OperatingPoint
+from .errors import SolverError
+from .model import sym
+from .steps import Relation, Step
+
+
+def bar(name: str) -> sp.Symbol:
+    return sp.Symbol(name + "_bar", real=True)
+
+
+def _frozen(a) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    if arr.ndim == 1:
+        arr = arr.reshape(-1, 1) if arr.size else arr.reshape(0, 0)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    op: OperatingPoint
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    disturbances: tuple[str, ...]
+    A_sym: sp.ImmutableMatrix
+    B_sym: sp.ImmutableMatrix
+    C_sym: sp.ImmutableMatrix
+    D_sym: sp.ImmutableMatrix
+    E_sym: sp.ImmutableMatrix
+    F_sym: sp.ImmutableMatrix
+    bar_values: tuple[tuple[sp.Symbol, sp.Expr], ...]   # θ̄ -> π/4, F̄ -> closed form, ...
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    E: np.ndarray
+    F: np.ndarray
+    y_bar: tuple[float, ...]
+    steps: tuple[Step, ...] = field(default_factory=tuple)
+
+    @property
+    def model(self):
+        return self.op.model
+
+    @property
+    def n(self) -> int:
+        return len(self.states)
+
+    def numeric_subs(self) -> dict[sp.Symbol, float]:
+        subs: dict[sp.Symbol, float] = dict(self.op.parameters)
+        vals = self.op.values
+        for b, _ in self.bar_values:
+            subs[b] = vals[b.name[:-4]]
+        return subs
+
+
+def linearize(op: OperatingPoint) -> LinearModel:
+    model = op.model
+    x = list(model.states)
+    u = list(model.inputs)
+    w = list(model.disturbances)
+    f, h = model.f, model.h
+    vals = op.values
+    exact = op.exact
+
+    # x̄ etc. as symbols; derivative states are 0 at rest.
+    at: dict[sp.Symbol, sp.Expr] = {}
+    bars: list[tuple[sp.Symbol, sp.Expr]] = []
+    for s in x + u + list(model.unknowns) + w:
+        base, k = ex.split_derivative(s.name)
+        if k:
+            at[s] = sp.Integer(0)
+        elif s in w:
+            at[s] = s               # a disturbance's nominal value is its parameter
+        else:
+            b = bar(s.name)
+            at[s] = b
+            bars.append((b, exact[s.name]))
+
+    def jac(vec, wrt):
+        if not wrt:
+            return sp.ImmutableMatrix(sp.zeros(len(vec), 0))
+        return sp.ImmutableMatrix(vec.jacobian(wrt).subs(at, simultaneous=True))
+
+    A_s, B_s, E_s = jac(f, x), jac(f, u), jac(f, w)
+    C_s, D_s, F_s = jac(h, x), jac(h, u), jac(h, w)
+    # Drop bars that end up unused (e.g. the ROV's z̄): they only clutter.
+    used = set().union(*(M.free_symbols for M in (A_s, B_s, C_s, D_s, E_s, F_s)))
+    bars = [(b, v) for b, v in bars if b in used]
+
+    subs: dict[sp.Symbol, float] = dict(op.parameters)
+    for s in x + u + list(model.unknowns):
+        if not ex.split_derivative(s.name)[1]:
+            subs[bar(s.name)] = vals[s.name]
+    for s in w:
+        subs[s] = vals[s.name]
+
+    def num(M: sp.ImmutableMatrix) -> np.ndarray:
+        if M.shape[0] * M.shape[1] == 0:
+            arr = np.zeros(M.shape)
+            arr.setflags(write=False)
+            return arr
+        out = np.array(M.subs(subs).evalf(17).tolist(), dtype=complex)
+        if np.any(~np.isfinite(out)) or np.max(np.abs(out.imag)) > 1e-12:
+            raise SolverError("the linearization is not finite and real at this operating point",
+                              values={"matrix": M}, hint="check the operating point (a division "
+                              "by zero or a square root of a negative number)")
+        arr = out.real.copy()
+        arr.setflags(write=False)
+        return arr
+
+    A, B, C, D, E, F = (num(M) for M in (A_s, B_s, C_s, D_s, E_s, F_s))
+    y_bar_full = h.subs({s: vals[s.name] for s in x + u + list(model.unknowns) + w}
+                        ).subs(op.parameters)
+    y_bar = tuple(float(sp.N(v)) for v in y_bar_full)
+
+    steps = [
+        Step.of("Deviation variables",
+                "Around the operating point: " + ", ".join(
+                    f"δ{s.name} = {s.name} − {s.name}̄" for s in x if not ex.split_derivative(s.name)[1])
+                + "; " + ", ".join(f"δ{s.name} = {s.name} − {s.name}̄" for s in u) + "."),
+        Step.of("Jacobians (symbolic)",
+                "First-order Taylor expansion: A = ∂f/∂x, B = ∂f/∂u, C = ∂h/∂x, D = ∂h/∂u "
+                "at the operating point.",
+                Relation(sp.Symbol("A"), A_s), Relation(sp.Symbol("B"), B_s),
+                Relation(sp.Symbol("C"), C_s), Relation(sp.Symbol("D"), D_s),
+                *([Relation(sp.Symbol("E"), E_s), Relation(sp.Symbol("F"), F_s)] if w else [])),
+        Step.of("Operating point values", "",
+                *[Relation(b, v) for b, v in bars]),
+        Step.of("Jacobians (numeric)", "",
+                Relation(sp.Symbol("A"), sp.ImmutableMatrix(A.round(10))),
+                Relation(sp.Symbol("B"), sp.ImmutableMatrix(B.round(10))),
+                Relation(sp.Symbol("C"), sp.ImmutableMatrix(C.round(10))),
+                Relation(sp.Symbol("D"), sp.ImmutableMatrix(D.round(10)))),
+        Step.of("Linear model", "In deviation variables: δẋ = A δx + B δu"
+                + (" + E δw" if w else "") + ",  δy = C δx + D δu" + (" + F δw" if w else "")
+                + "."),
+    ]
+    return LinearModel(
+        op=op, states=tuple(model.state_names), inputs=tuple(model.input_names),
+        outputs=tuple(model.output_names), disturbances=tuple(model.disturbance_names),
+        A_sym=A_s, B_sym=B_s, C_sym=C_s, D_sym=D_s, E_sym=E_s, F_sym=F_s,
+        bar_values=tuple(bars), A=A, B=B, C=C, D=D, E=E, F=F, y_bar=y_bar,
+        steps=tuple(steps))

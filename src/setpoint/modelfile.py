@@ -1,0 +1,754 @@
+"""Reading a model file: TOML → validated names and expressions → Model.
+
+Every error names the file, the line (found by locating the offending text in
+the source) and the symbol, and suggests a fix.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import sympy as sp
+
+from . import expr as ex
+from . import specs
+from .errors import ExpressionError, ModelError, SetpointError
+from .model import Equation, Model, sym
+from .statespace import build_state_space
+
+MAX_FILE_BYTES = 1_000_000
+MAX_NAMES = 500
+
+TOP_KEYS = {"name", "description", "time_unit", "format", "parameters", "model",
+            "operating_point", "requirements", "controller", "simulation", "study",
+            "plot", "phase", "units"}
+MODEL_KEYS = {"inputs", "unknowns", "disturbances", "definitions", "equations",
+              "outputs", "lagrangian"}
+LAGRANGE_KEYS = {"coordinates", "kinetic", "potential", "dissipation", "forces"}
+
+
+class Source:
+    """The text of a model file, to turn a value back into its line and column."""
+
+    def __init__(self, text: str, path: str) -> None:
+        self.text = text
+        self.path = path
+        self.lines = text.splitlines()
+        self._headers: dict[str, int] = {}
+        for i, line in enumerate(self.lines):
+            m = re.match(r"\s*\[\s*([A-Za-z0-9_.\s]+?)\s*\]", line)
+            if m:
+                self._headers.setdefault(re.sub(r"\s+", "", m.group(1)), i)
+
+    def locate(self, needle: str, section: str | None = None, key: str | None = None,
+               column_in: int | None = None) -> tuple[int | None, int | None]:
+        """(line, column) of ``needle`` in the file, 1-based, searching after the
+        section header and the key when given."""
+        start = 0
+        if section is not None and section in self._headers:
+            start = self._headers[section]
+        if key is not None:
+            for i in range(start, len(self.lines)):
+                if re.match(rf"\s*{re.escape(key)}\s*=", self.lines[i]) or \
+                        re.search(rf"[{{,]\s*{re.escape(key)}\s*=", self.lines[i]):
+                    start = i
+                    break
+        for quoted in (f'"{needle}"', f"'{needle}'", needle):
+            for i in range(start, len(self.lines)):
+                col = self.lines[i].find(quoted)
+                if col >= 0:
+                    inner = col + (1 if quoted != needle else 0)
+                    return i + 1, inner + (column_in or 1)
+        return None, None
+
+    def error(self, exc: SetpointError, needle: str | None = None, section: str | None = None,
+              key: str | None = None) -> SetpointError:
+        line = col = None
+        if needle is not None:
+            line, col = self.locate(needle, section, key, exc.column)
+        elif key is not None:
+            line, col = self.locate(key, section)
+        elif section is not None and section in self._headers:
+            line = self._headers[section] + 1
+        return exc.located(file=self.path, line=line, column=col)
+
+
+def load_model(path: str | Path) -> Model:
+    """Read and validate a model file; raise ModelError naming file and line."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ModelError(f"model file not found: {p}", file=str(p),
+                         hint="check the path; examples live in examples/") from None
+    except OSError as exc:
+        raise ModelError(f"cannot read {p}: {exc.strerror}", file=str(p)) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ModelError(f"model file larger than {MAX_FILE_BYTES} bytes", file=str(p))
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ModelError(f"model file is not UTF-8 text (byte {exc.start})", file=str(p)) from None
+    return model_from_text(text, str(p))
+
+
+def model_from_text(text: str, path: str = "<model>") -> Model:
+    source = Source(text, path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
+        line, col = (int(m.group(1)), int(m.group(2))) if m else (None, None)
+        raise ModelError(f"bad TOML: {re.sub(r' ?[(]at line.*[)]', '', msg)}", file=path,
+                         line=line, column=col,
+                         hint="check quotes, '=' and brackets on that line; "
+                              "expressions must be quoted strings") from None
+    return _Loader(data, source).load()
+
+
+class _Loader:
+    def __init__(self, data: dict[str, Any], source: Source) -> None:
+        self.data = data
+        self.src = source
+        self.kinds: dict[str, str] = {}      # name -> what it is
+        self.params: list[tuple[sp.Symbol, sp.Expr]] = []
+
+    # ------------------------------------------------------------ helpers
+    def fail(self, message: str, *, needle: str | None = None, section: str | None = None,
+             key: str | None = None, symbol: str | None = None, hint: str | None = None,
+             exc_type: type[SetpointError] = ModelError) -> SetpointError:
+        return self.src.error(exc_type(message, symbol=symbol, hint=hint), needle, section, key)
+
+    def check_keys(self, table: dict, allowed: set[str], where: str, section: str | None) -> None:
+        for key in table:
+            if key not in allowed:
+                guess = ex.suggest(key, allowed)
+                raise self.fail(f"unknown key {key!r} in {where}", key=key, section=section,
+                                symbol=key,
+                                hint=f"did you mean {guess!r}?" if guess else
+                                f"allowed keys: {', '.join(sorted(allowed))}")
+
+    def table(self, obj: Any, where: str, section: str | None, key: str | None = None) -> dict:
+        if obj is None:
+            return {}
+        if not isinstance(obj, dict):
+            raise self.fail(f"{where} must be a table", section=section, key=key,
+                            hint=f"write it as [{where}] or {{ key = value }}")
+        return obj
+
+    def names(self, obj: Any, where: str, section: str, key: str, *,
+              required: bool = False) -> list[str]:
+        if obj is None:
+            obj = []
+        if isinstance(obj, str):
+            obj = [obj]
+        if not isinstance(obj, list) or not all(isinstance(x, str) for x in obj):
+            raise self.fail(f"{where} must be a list of names", section=section, key=key,
+                            hint=f'{key} = ["a", "b"]')
+        if required and not obj:
+            raise self.fail(f"{where} needs at least one name", section=section, key=key)
+        if len(obj) > MAX_NAMES:
+            raise self.fail(f"{where} has more than {MAX_NAMES} names", section=section, key=key)
+        for name in obj:
+            try:
+                ex.check_identifier(name, where[:-1] if where.endswith("s") else where)
+            except ExpressionError as exc:
+                raise self.src.error(exc, name, section, key) from None
+        return list(obj)
+
+    def declare(self, name: str, kind: str, section: str, key: str | None = None) -> None:
+        if name in ex.RESERVED:
+            raise self.fail(f"{name!r} is reserved and cannot be a {kind}", needle=name,
+                            section=section, key=key, symbol=name,
+                            hint="t is time, pi is π, and function names are taken; rename it")
+        if name in self.kinds:
+            raise self.fail(f"name {name!r} is used twice: as a {self.kinds[name]} and as a {kind}",
+                            needle=name, section=section, key=key, symbol=name,
+                            hint="every name means one thing; rename one of them")
+        self.kinds[name] = kind
+
+    def parse(self, text: Any, where: str, resolve: ex.Resolver, *, section: str,
+              key: str | None = None, allow_step: bool = False) -> sp.Expr:
+        if isinstance(text, bool):
+            raise self.fail(f"{where}: expected a number or an expression, got a boolean",
+                            section=section, key=key)
+        if isinstance(text, (int, float)):
+            text = repr(text)
+        try:
+            return ex.parse(text, resolve, allow_step=allow_step)
+        except ExpressionError as exc:
+            exc.message = f"{exc.message} in {where}"
+            raise self.src.error(exc, text if isinstance(text, str) else None, section, key) from None
+
+    def resolver(self, allowed: dict[str, sp.Expr], *, derivatives: set[str] | None = None,
+                 what: str = "expression", allow_time: bool = False) -> ex.Resolver:
+        derivatives = derivatives or set()
+
+        def resolve(name: str, order: int, col: int) -> sp.Expr:
+            if order:
+                if name in derivatives:
+                    return sym(ex.derivative_name(name, order))
+                kind = self.kinds.get(name)
+                raise ExpressionError(
+                    f"derivative {name}{chr(39) * order} is not allowed in {what}"
+                    + (f" ({name!r} is a {kind})" if kind else ""),
+                    column=col, symbol=name,
+                    hint="derivatives of coordinates may appear in the equations and definitions")
+            if name == "t":
+                if allow_time:
+                    return ex.TIME
+                raise ExpressionError(
+                    f"time 't' cannot appear in {what}", column=col, symbol="t",
+                    hint="make a time-varying term an input and give it in [simulation] input")
+            if name in allowed:
+                return allowed[name]
+            known = list(allowed) + (["t"] if allow_time else [])
+            guess = ex.suggest(name, known)
+            kind = self.kinds.get(name)
+            raise ExpressionError(
+                f"unknown name {name!r}" + (f" (a {kind} cannot be used here)" if kind else ""),
+                column=col, symbol=name,
+                hint=(f"did you mean {guess!r}?" if guess else
+                      f"declare it in [parameters] or in [model] inputs/unknowns"))
+
+        return resolve
+
+    # ------------------------------------------------------------ sections
+    def load(self) -> Model:
+        d = self.data
+        self.check_keys(d, TOP_KEYS, "the model file", None)
+        name = d.get("name")
+        if not isinstance(name, str) or not name.strip():
+            raise self.fail("the model needs a name", hint='add  name = "My plant"  at the top')
+        description = d.get("description", "")
+        time_unit = d.get("time_unit", "s")
+        for key, val in (("description", description), ("time_unit", time_unit)):
+            if not isinstance(val, str):
+                raise self.fail(f"{key} must be a string", key=key)
+        self.load_parameters()
+        m = self.table(d.get("model"), "model", "model")
+        if not m:
+            raise self.fail("missing [model] section",
+                            hint="add [model] with inputs, equations (or [model.lagrangian]) and outputs")
+        self.check_keys(m, MODEL_KEYS, "[model]", "model")
+        inputs = self.names(m.get("inputs"), "inputs", "model", "inputs", required=True)
+        unknowns = self.names(m.get("unknowns"), "unknowns", "model", "unknowns")
+        disturbances = self.names(m.get("disturbances"), "disturbances", "model", "disturbances")
+        for n in inputs:
+            self.declare(n, "input", "model", "inputs")
+        for n in unknowns:
+            self.declare(n, "unknown", "model", "unknowns")
+        for n in disturbances:
+            if self.kinds.get(n) != "parameter":
+                raise self.fail(f"disturbance {n!r} has no nominal value",
+                                needle=n, section="model", key="disturbances", symbol=n,
+                                hint=f"give it one in [parameters], e.g. {n} = 0")
+            self.kinds[n] = "disturbance"
+        has_eq = "equations" in m
+        has_lag = "lagrangian" in m
+        if has_eq == has_lag:
+            raise self.fail("[model] needs either equations or [model.lagrangian], not "
+                            + ("both" if has_eq else "neither"), section="model",
+                            hint="write the equations of motion, or the energies in [model.lagrangian]")
+        base = {p.name: p for p, _ in self.params}
+        base.update({n: sym(n) for n in inputs + unknowns})
+
+        equations, coord_order, definitions, lag_steps = (
+            self.load_equations(m, base) if has_eq else self.load_lagrangian(m, base))
+        for c in coord_order:
+            self.declare(c, "coordinate", "model")
+        outputs, h_exprs = self.load_outputs(m, base, coord_order, definitions)
+        model_syms = dict(base)
+        model_syms.update({c: sym(c) for c in coord_order})
+        sections = self.load_sections(model_syms, inputs, outputs, coord_order)
+        try:
+            built = build_state_space(equations, coord_order, [sym(n) for n in inputs],
+                                      h_exprs, base_order=coord_order)
+        except SetpointError as exc:
+            line = exc.values.get("equation_line")
+            raise exc.located(file=self.src.path, line=line) from None
+        units = tuple(sorted(self.table(d.get("units"), "units", "units").items()))
+        for k, v in units:
+            if not isinstance(v, str):
+                raise self.fail(f"unit of {k!r} must be a string", section="units", key=k)
+        return Model(
+            name=name.strip(), source=self.src.path, description=description,
+            time_unit=time_unit, parameters=tuple(self.params),
+            inputs=tuple(sym(n) for n in inputs), unknowns=tuple(sym(n) for n in unknowns),
+            disturbances=tuple(sym(n) for n in disturbances),
+            coordinates=built.coordinates, states=built.states, f=built.f,
+            outputs=tuple(sym(n) for n in outputs), h=built.h,
+            equations=tuple(equations), explicit=built.explicit,
+            definitions=tuple(definitions), sections=sections,
+            form="equations" if has_eq else "lagrangian", units=units,
+            steps=tuple(lag_steps) + built.steps,
+        )
+
+    def load_parameters(self) -> None:
+        table = self.table(self.data.get("parameters"), "parameters", "parameters")
+        for name, value in table.items():
+            try:
+                ex.check_identifier(name, "parameter")
+            except ExpressionError as exc:
+                raise self.src.error(exc, None, "parameters", name) from None
+            self.declare(name, "parameter", "parameters", name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+                raise self.fail(f"parameter {name!r} must be a number or an expression string, "
+                                f"not {type(value).__name__}", section="parameters", key=name,
+                                symbol=name, hint=f'{name} = 1.5   or   {name} = "pi/6"')
+            allowed = {p.name: p for p, _ in self.params}
+            expr = self.parse(value, f"parameter {name!r}", self.resolver(allowed, what="a parameter"),
+                              section="parameters", key=name)
+            numeric = sp.N(expr.subs(self.params))
+            if not numeric.is_number or not numeric.is_real or not math.isfinite(float(numeric)):
+                raise self.fail(f"parameter {name!r} = {value!r} is not a finite real number",
+                                section="parameters", key=name, symbol=name)
+            self.params.append((sym(name), expr))
+
+    def _primed_names(self, texts: Iterable[str]) -> list[str]:
+        seen: list[str] = []
+        for text in texts:
+            if isinstance(text, str):
+                for m in re.finditer(r"(?<![A-Za-z0-9_])([A-Za-z][A-Za-z0-9_]*)'", text):
+                    if m.group(1) not in seen:
+                        seen.append(m.group(1))
+        return seen
+
+    def _first_use_order(self, names: list[str], texts: Iterable[str]) -> list[str]:
+        first: dict[str, int] = {}
+        offset = 0
+        for text in texts:
+            for m in re.finditer(r"(?<![A-Za-z0-9_])([A-Za-z][A-Za-z0-9_]*)", text):
+                if m.group(1) in names and m.group(1) not in first:
+                    first[m.group(1)] = offset + m.start()
+            offset += len(text) + 1
+        return sorted(names, key=lambda n: first.get(n, 1 << 30))
+
+    def _split_equation(self, text: Any, where: str, section: str, key: str) -> tuple[str, str]:
+        if not isinstance(text, str):
+            raise self.fail(f"{where} must be a string", section=section, key=key)
+        count = text.count("=")
+        if count != 1:
+            raise self.fail(
+                f"{where} needs exactly one '=' (found {count}): {text.strip()!r}",
+                needle=text, section=section, key=key,
+                hint=("write it as  lhs = rhs" if count == 0 else
+                      "an equation has one '='; '==' and chained '=' are not allowed"))
+        lhs, rhs = text.split("=")
+        if not lhs.strip() or not rhs.strip():
+            raise self.fail(f"{where} has an empty side: {text.strip()!r}", needle=text,
+                            section=section, key=key)
+        return lhs, rhs
+
+    def load_definitions(self, m: dict, base: dict[str, sp.Expr], coords: set[str]
+                         ) -> list[tuple[sp.Symbol, sp.Expr]]:
+        defs: list[tuple[sp.Symbol, sp.Expr]] = []
+        raw = m.get("definitions", [])
+        if not isinstance(raw, list):
+            raise self.fail("definitions must be a list of 'name = expression'",
+                            section="model", key="definitions")
+        for i, text in enumerate(raw, 1):
+            lhs, rhs = self._split_equation(text, f"definition {i}", "model", "definitions")
+            dname = lhs.strip()
+            try:
+                ex.check_identifier(dname, "definition")
+            except ExpressionError as exc:
+                raise self.src.error(exc, text, "model", "definitions") from None
+            self.declare(dname, "definition", "model", "definitions")
+            allowed = dict(base)
+            allowed.update({c: sym(c) for c in coords})
+            allowed.update({d.name: e for d, e in defs})
+            value = self.parse(rhs, f"definition {i} ({dname})",
+                               self.resolver(allowed, derivatives=coords, what="a definition"),
+                               section="model", key="definitions")
+            defs.append((sym(dname), value))
+        return defs
+
+    def load_equations(self, m: dict, base: dict[str, sp.Expr]):
+        raw = m["equations"]
+        if isinstance(raw, str):
+            raw = [raw]
+        if not isinstance(raw, list) or not raw:
+            raise self.fail("equations must be a non-empty list of strings",
+                            section="model", key="equations")
+        texts = [t for t in raw if isinstance(t, str)]
+        defs_raw = [t for t in m.get("definitions", []) if isinstance(t, str)] \
+            if isinstance(m.get("definitions", []), list) else []
+        primed = self._primed_names(texts + defs_raw)
+        for c in primed:
+            if c in self.kinds:
+                raise self.fail(f"{c!r} is a {self.kinds[c]}, so {c}' has no meaning",
+                                needle=c + "'", section="model", symbol=c,
+                                hint="only coordinates (names not declared elsewhere) have derivatives")
+        coords = self._first_use_order(primed, texts + defs_raw)
+        defs = self.load_definitions(m, base, set(coords))
+        allowed = dict(base)
+        allowed.update({c: sym(c) for c in coords})
+        allowed.update({d.name: e for d, e in defs})
+        equations = []
+        for i, text in enumerate(raw, 1):
+            lhs, rhs = self._split_equation(text, f"equation {i}", "model", "equations")
+            where = f"equation {i}"
+            resolve = self.resolver(allowed, derivatives=set(coords), what=where)
+            L = self.parse(lhs, where, resolve, section="model", key="equations")
+            R = self.parse(rhs, where, resolve, section="model", key="equations")
+            line, _ = self.src.locate(text, "model", "equations")
+            equations.append(Equation(text.strip(), line, L, R))
+        if not coords:
+            raise self.fail("no equation has a derivative: nothing evolves in time",
+                            section="model", key="equations",
+                            hint="mark time derivatives with primes, e.g. x'' = -k*x")
+        return equations, coords, defs, []
+
+    def load_lagrangian(self, m: dict, base: dict[str, sp.Expr]):
+        from .lagrange import euler_lagrange
+
+        lag = self.table(m["lagrangian"], "model.lagrangian", "model.lagrangian")
+        self.check_keys(lag, LAGRANGE_KEYS, "[model.lagrangian]", "model.lagrangian")
+        coords = self.names(lag.get("coordinates"), "coordinates", "model.lagrangian",
+                            "coordinates", required=True)
+        if len(set(coords)) != len(coords):
+            dup = next(c for c in coords if coords.count(c) > 1)
+            raise self.fail(f"coordinate {dup!r} is listed twice", needle=dup,
+                            section="model.lagrangian", key="coordinates", symbol=dup)
+        for c in coords:
+            if c in self.kinds:
+                raise self.fail(f"name {c!r} is used twice: as a {self.kinds[c]} and as a coordinate",
+                                needle=c, section="model.lagrangian", key="coordinates", symbol=c)
+        if "kinetic" not in lag:
+            raise self.fail("[model.lagrangian] needs the kinetic energy", section="model.lagrangian",
+                            hint='kinetic = "1/2*m*x\'^2"')
+        defs = self.load_definitions(m, base, set(coords))
+        allowed = dict(base)
+        allowed.update({c: sym(c) for c in coords})
+        allowed.update({d.name: e for d, e in defs})
+
+        def energy(key: str) -> sp.Expr:
+            if key not in lag:
+                return sp.Integer(0)
+            resolve = self.resolver(allowed, derivatives=set(coords), what=f"the {key} energy")
+            value = self.parse(lag[key], f"the {key} term", resolve, section="model.lagrangian",
+                               key=key)
+            for s in value.free_symbols:
+                base_name, order = ex.split_derivative(s.name)
+                if order > 1:
+                    raise self.fail(f"{s.name} in the {key} term: energies depend on "
+                                    "coordinates and velocities only", needle=lag[key],
+                                    section="model.lagrangian", key=key, symbol=s.name)
+            return value
+
+        T, V, R = energy("kinetic"), energy("potential"), energy("dissipation")
+        forces_raw = self.table(lag.get("forces"), "forces", "model.lagrangian", "forces")
+        forces: dict[str, sp.Expr] = {}
+        for q, text in forces_raw.items():
+            if q not in coords:
+                guess = ex.suggest(q, coords)
+                raise self.fail(f"force on {q!r}, which is not a coordinate", needle=q,
+                                section="model.lagrangian", key="forces", symbol=q,
+                                hint=f"did you mean {guess!r}?" if guess else
+                                f"coordinates are {', '.join(coords)}")
+            resolve = self.resolver(allowed, derivatives=set(coords), what=f"the force on {q}")
+            forces[q] = self.parse(text, f"the force on {q}", resolve,
+                                   section="model.lagrangian", key="forces")
+        line, _ = self.src.locate("kinetic", "model.lagrangian")
+        equations, steps = euler_lagrange(coords, T, V, R, forces, line)
+        return equations, coords, defs, steps
+
+    def load_outputs(self, m: dict, base: dict[str, sp.Expr], coords: list[str],
+                     defs: list[tuple[sp.Symbol, sp.Expr]]):
+        raw = m.get("outputs")
+        if isinstance(raw, str):
+            raw = [raw]
+        if not isinstance(raw, list) or not raw:
+            raise self.fail("the model needs at least one output", section="model",
+                            hint='outputs = ["y = x"]')
+        allowed = dict(base)
+        allowed.update({c: sym(c) for c in coords})
+        allowed.update({d.name: e for d, e in defs})
+        names, exprs = [], []
+        for i, text in enumerate(raw, 1):
+            lhs, rhs = self._split_equation(text, f"output {i}", "model", "outputs")
+            oname = lhs.strip()
+            try:
+                ex.check_identifier(oname, "output")
+            except ExpressionError as exc:
+                raise self.src.error(exc, text, "model", "outputs") from None
+            self.declare(oname, "output", "model", "outputs")
+            value = self.parse(rhs, f"output {oname!r}",
+                               self.resolver(allowed, derivatives=set(coords),
+                                             what=f"output {oname!r}"),
+                               section="model", key="outputs")
+            names.append(oname)
+            exprs.append(value)
+        return names, exprs
+
+    # ------------------------------------------------------------ optional
+    def number(self, value: Any, where: str, section: str, key: str, *,
+               positive: bool = False, fraction: bool = False, minimum: float | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(f"{where} must be a number, got {value!r}", section=section, key=key,
+                            symbol=key)
+        v = float(value)
+        if not math.isfinite(v):
+            raise self.fail(f"{where} must be finite", section=section, key=key)
+        if positive and v <= 0:
+            raise self.fail(f"{where} must be positive, got {v:g}", section=section, key=key)
+        if fraction and not 0 <= v < 1:
+            raise self.fail(f"{where} is a fraction: 0.05 means 5 %, got {v:g}",
+                            section=section, key=key,
+                            hint="write percentages as fractions (5 % → 0.05)")
+        if minimum is not None and v < minimum:
+            raise self.fail(f"{where} must be at least {minimum:g}", section=section, key=key)
+        return v
+
+    def load_sections(self, model_syms: dict[str, sp.Expr], inputs: list[str],
+                      outputs: list[str], coords: list[str]) -> specs.Sections:
+        d = self.data
+        values = {k: v for k, v in model_syms.items()}
+        param_syms = {p.name: p for p, _ in self.params}
+        states = list(coords)  # state names checked at build; derivatives by prime
+
+        # operating point
+        op = self.table(d.get("operating_point"), "operating_point", "operating_point")
+        self.check_keys(op, {"fixed", "solve", "guess"}, "[operating_point]", "operating_point")
+        fixable = set(model_syms)
+        fixed = []
+        for k, v in self.table(op.get("fixed"), "fixed", "operating_point", "fixed").items():
+            if k not in fixable:
+                guess = ex.suggest(k, fixable)
+                raise self.fail(f"cannot fix unknown name {k!r}", needle=k, section="operating_point",
+                                key="fixed", symbol=k,
+                                hint=f"did you mean {guess!r}?" if guess else
+                                "fix coordinates, inputs, unknowns, disturbances or parameters")
+            fixed.append((k, self.parse(v, f"fixed value of {k}",
+                                        self.resolver(param_syms, what="a fixed value"),
+                                        section="operating_point", key="fixed")))
+        solve = self.names(op.get("solve"), "solve", "operating_point", "solve")
+        disturbance_names = {n for n, kind in self.kinds.items() if kind == "disturbance"}
+        solvable = set(coords) | set(inputs) | disturbance_names | {
+            n for n, kind in self.kinds.items() if kind == "unknown"}
+        for k in solve:
+            if k not in solvable:
+                if k in param_syms:
+                    raise self.fail(f"parameter {k!r} has a value and cannot be solved for",
+                                    needle=k, section="operating_point", key="solve", symbol=k,
+                                    hint="declare it in [model] unknowns instead of [parameters]")
+                guess = ex.suggest(k, solvable)
+                raise self.fail(f"cannot solve for unknown name {k!r}", needle=k,
+                                section="operating_point", key="solve", symbol=k,
+                                hint=f"did you mean {guess!r}?" if guess else
+                                "solve for coordinates, inputs, unknowns or disturbances")
+            if k in dict(fixed):
+                raise self.fail(f"{k!r} is both fixed and solved for", needle=k,
+                                section="operating_point", key="solve", symbol=k)
+        guess_tab = self.table(op.get("guess"), "guess", "operating_point", "guess")
+        guesses = []
+        for k, v in guess_tab.items():
+            if k not in fixable:
+                raise self.fail(f"guess for unknown name {k!r}", needle=k, section="operating_point",
+                                key="guess", symbol=k)
+            val = self.parse(v, f"guess for {k}", self.resolver(param_syms, what="a guess"),
+                             section="operating_point", key="guess")
+            guesses.append((k, float(sp.N(val.subs(self.params)))))
+        operating = specs.OperatingSpec(tuple(fixed), tuple(solve), tuple(guesses))
+
+        # requirements
+        requirements = None
+        if "requirements" in d:
+            r = self.table(d["requirements"], "requirements", "requirements")
+            keys = {"settling_time", "settling_band", "overshoot", "tracking", "reference",
+                    "output", "input", "max_control", "max_bandwidth", "max_step"}
+            self.check_keys(r, keys, "[requirements]", "requirements")
+            kw: dict[str, Any] = {}
+            if "settling_time" in r:
+                kw["settling_time"] = self.number(r["settling_time"], "settling_time",
+                                                  "requirements", "settling_time", positive=True)
+            if "settling_band" in r:
+                kw["settling_band"] = self.number(r["settling_band"], "settling_band",
+                                                  "requirements", "settling_band", fraction=True)
+                if kw["settling_band"] == 0:
+                    raise self.fail("settling_band must be above 0", section="requirements",
+                                    key="settling_band")
+            if "overshoot" in r:
+                kw["overshoot"] = self.number(r["overshoot"], "overshoot", "requirements",
+                                              "overshoot", minimum=0)
+                if kw["overshoot"] >= 1:
+                    raise self.fail(f"overshoot is a fraction: 0.05 means 5 %, got {kw['overshoot']:g}",
+                                    section="requirements", key="overshoot",
+                                    hint="write percentages as fractions (5 % → 0.05)")
+            for key in ("reference", "max_control", "max_bandwidth", "max_step"):
+                if key in r:
+                    kw[key] = self.number(r[key], key, "requirements", key,
+                                          positive=key != "reference")
+            if kw.get("reference", 1.0) == 0:
+                raise self.fail("reference must not be 0", section="requirements", key="reference")
+            if "tracking" in r:
+                if r["tracking"] not in ("step", "none"):
+                    raise self.fail(f"tracking must be \"step\" or \"none\", got {r['tracking']!r}",
+                                    section="requirements", key="tracking")
+                kw["tracking"] = r["tracking"]
+            for key, pool in (("output", outputs), ("input", inputs)):
+                if key in r:
+                    if r[key] not in pool:
+                        raise self.fail(f"{key} {r[key]!r} is not one of the model's {key}s",
+                                        section="requirements", key=key,
+                                        hint=f"{key}s: {', '.join(pool)}")
+                    kw[key] = r[key]
+            requirements = specs.Requirements(**kw)
+
+        # controller
+        controller = None
+        if "controller" in d:
+            c = self.table(d["controller"], "controller", "controller")
+            self.check_keys(c, {"transfer_function", "inner_transfer_function"},
+                            "[controller]", "controller")
+            if "transfer_function" not in c:
+                raise self.fail("[controller] needs transfer_function", section="controller",
+                                hint='transfer_function = "2*(1 + s)/s"')
+            laplace = dict(param_syms)
+            laplace["s"] = sp.Symbol("s")
+            tf = self.parse(c["transfer_function"], "the controller",
+                            self.resolver(laplace, what="a controller"), section="controller",
+                            key="transfer_function")
+            inner = None
+            if "inner_transfer_function" in c:
+                inner = self.parse(c["inner_transfer_function"], "the inner controller",
+                                   self.resolver(laplace, what="a controller"),
+                                   section="controller", key="inner_transfer_function")
+            for name, e in (("transfer_function", tf), ("inner_transfer_function", inner)):
+                if e is not None and not _is_rational_in_s(e):
+                    raise self.fail(f"controller {name} is not a ratio of polynomials in s",
+                                    section="controller", key=name,
+                                    hint="use products and sums of s, numbers and parameters")
+            controller = specs.ControllerSpec(tf, inner, str(c["transfer_function"]),
+                                              str(c.get("inner_transfer_function", "")))
+
+        # simulation
+        sim = self.table(d.get("simulation"), "simulation", "simulation")
+        self.check_keys(sim, {"t_final", "initial", "input", "rtol", "atol", "points"},
+                        "[simulation]", "simulation")
+        simkw: dict[str, Any] = {}
+        if "t_final" in sim:
+            simkw["t_final"] = self.number(sim["t_final"], "t_final", "simulation", "t_final",
+                                           positive=True)
+        for key in ("rtol", "atol"):
+            if key in sim:
+                simkw[key] = self.number(sim[key], key, "simulation", key, positive=True)
+        if "points" in sim:
+            simkw["points"] = int(self.number(sim["points"], "points", "simulation", "points",
+                                              minimum=2))
+        simkw["initial"] = self.initial_values(sim.get("initial"), coords, "simulation")
+        simkw["input"] = self.input_values(sim.get("input"), inputs, "simulation")
+        simulation = specs.SimulationSpec(**simkw)
+
+        # study
+        study = None
+        if "study" in d:
+            st = self.table(d["study"], "study", "study")
+            self.check_keys(st, {"vary", "mode"}, "[study]", "study")
+            vary = []
+            for k, vals in self.table(st.get("vary"), "vary", "study", "vary").items():
+                if k not in param_syms and k not in inputs:
+                    raise self.fail(f"cannot vary {k!r}: not a parameter or input", needle=k,
+                                    section="study", key="vary", symbol=k)
+                if not isinstance(vals, list) or not vals or not all(
+                        isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+                    raise self.fail(f"values of {k!r} must be a list of numbers", section="study",
+                                    key="vary", symbol=k)
+                vary.append((k, tuple(float(v) for v in vals)))
+            mode = st.get("mode", "one-at-a-time")
+            if mode not in ("one-at-a-time", "grid"):
+                raise self.fail(f"study mode must be \"one-at-a-time\" or \"grid\", got {mode!r}",
+                                section="study", key="mode")
+            study = specs.StudySpec(tuple(vary), mode)
+
+        # plot
+        pl = self.table(d.get("plot"), "plot", "plot")
+        self.check_keys(pl, {"paths"}, "[plot]", "plot")
+        paths = []
+        plot_syms = dict(model_syms)
+        for k, pair in self.table(pl.get("paths"), "paths", "plot", "paths").items():
+            if not isinstance(pair, list) or len(pair) != 2:
+                raise self.fail(f"path {k!r} needs [horizontal, vertical]", section="plot",
+                                key="paths", symbol=k)
+            resolve = self.resolver(plot_syms, derivatives=set(coords), what=f"path {k}")
+            paths.append((k, tuple(self.parse(p, f"path {k}", resolve, section="plot",
+                                              key="paths") for p in pair)))
+        plot = specs.PlotSpec(tuple(paths))
+
+        # phase
+        phase = None
+        if "phase" in d:
+            ph = self.table(d["phase"], "phase", "phase")
+            self.check_keys(ph, {"planes", "initial", "input", "t_final"}, "[phase]", "phase")
+            planes = []
+            raw_planes = ph.get("planes", [])
+            if not isinstance(raw_planes, list):
+                raise self.fail("planes must be a list of [state, state(, state)]", section="phase",
+                                key="planes")
+            for plane in raw_planes:
+                if not isinstance(plane, list) or len(plane) not in (2, 3) or not all(
+                        isinstance(n, str) for n in plane):
+                    raise self.fail("each plane is a list of 2 or 3 state names", section="phase",
+                                    key="planes")
+                for n in plane:
+                    b, order = ex.split_derivative(n)
+                    if b not in coords:
+                        raise self.fail(f"{n!r} in a phase plane is not a state", needle=n,
+                                        section="phase", key="planes", symbol=n)
+                planes.append(tuple(plane))
+            inits = ph.get("initial", [])
+            if isinstance(inits, dict):
+                inits = [inits]
+            if not isinstance(inits, list):
+                raise self.fail("phase initial must be a list of tables", section="phase",
+                                key="initial")
+            init_specs = tuple(self.initial_values(i, coords, "phase") for i in inits)
+            phkw: dict[str, Any] = {}
+            if "t_final" in ph:
+                phkw["t_final"] = self.number(ph["t_final"], "t_final", "phase", "t_final",
+                                              positive=True)
+            phase = specs.PhaseSpec(tuple(planes), init_specs,
+                                    self.input_values(ph.get("input"), inputs, "phase"), **phkw)
+        return specs.Sections(operating, requirements, controller, simulation, study, plot, phase)
+
+    def initial_values(self, table: Any, coords: list[str], section: str):
+        out = []
+        param_syms = {p.name: p for p, _ in self.params}
+        for k, v in self.table(table, "initial", section, "initial").items():
+            b, order = ex.split_derivative(k)
+            if b not in coords:
+                guess = ex.suggest(k, coords)
+                raise self.fail(f"initial value for {k!r}, which is not a state", needle=k,
+                                section=section, key="initial", symbol=k,
+                                hint=f"did you mean {guess!r}?" if guess else
+                                "quote primed names: initial = { \"x'\" = 1 }")
+            out.append((k, self.parse(v, f"initial value of {k}",
+                                      self.resolver(param_syms, what="an initial value"),
+                                      section=section, key="initial")))
+        return tuple(out)
+
+    def input_values(self, table: Any, inputs: list[str], section: str):
+        out = []
+        param_syms = {p.name: p for p, _ in self.params}
+        for k, v in self.table(table, "input", section, "input").items():
+            if k not in inputs and self.kinds.get(k) != "disturbance":
+                guess = ex.suggest(k, inputs)
+                raise self.fail(f"{k!r} is not an input", needle=k, section=section, key="input",
+                                symbol=k, hint=f"did you mean {guess!r}?" if guess else None)
+            out.append((k, self.parse(v, f"input {k}",
+                                      self.resolver(param_syms, what="an input", allow_time=True),
+                                      section=section, key="input", allow_step=True)))
+        return tuple(out)
+
+
+def _is_rational_in_s(e: sp.Expr) -> bool:
+    s = sp.Symbol("s")
+    num, den = sp.fraction(sp.together(e))
+    return bool(num.is_polynomial(s) and den.is_polynomial(s))

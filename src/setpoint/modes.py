@@ -1,0 +1,287 @@
+"""LinearModel → free evolution and stability.
+
+x(t) = e^{At} x0 = M(A, x0)·m(t): the modes m(t) are t^j e^{λt} for real λ and
+t^j e^{σt}cos ωt, t^j e^{σt}sin ωt for a pair σ ± jω (real modal form), with
+j below the eigenvalue's index in the minimal polynomial (Jordan chains).
+The coefficients come from the spectral projectors P_λ (built from a basis of
+each generalized eigenspace, found by SVD) and the nilpotent parts N = (A − λI)P_λ:
+e^{At} = Σ_λ e^{λt} Σ_j t^j/j! N^j P_λ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from ._timelimit import time_limit
+from .errors import SymbolicTimeout
+from .linearize import LinearModel
+from .steps import Relation, Step
+
+CLUSTER_TOL = 1e-5   # relative: a triple eigenvalue splits by ~eps^(1/3) numerically
+
+
+@dataclass(frozen=True)
+class Eigenvalue:
+    value: complex
+    algebraic: int
+    geometric: int
+    index: int            # multiplicity in the minimal polynomial
+
+
+@dataclass(frozen=True)
+class Mode:
+    eigenvalue: complex
+    power: int             # t^power
+    kind: str              # "exp", "cos" or "sin"
+    coefficient: np.ndarray  # G with x(t) ⊃ m(t)·G x0
+
+    def expression(self, t: sp.Symbol, digits: int = 6) -> sp.Expr:
+        lam = self.eigenvalue
+        sigma = sp.Float(_clean(lam.real), digits)
+        omega = sp.Float(_clean(abs(lam.imag)), digits)
+        pre = t ** self.power if self.power else sp.Integer(1)
+        growth = sp.exp(sigma * t) if lam.real != 0 else sp.Integer(1)
+        if self.kind == "exp":
+            return pre * growth
+        trig = sp.cos(omega * t) if self.kind == "cos" else sp.sin(omega * t)
+        return pre * growth * trig
+
+    def describe(self) -> str:
+        lam = self.eigenvalue
+        pre = "" if self.power == 0 else ("t·" if self.power == 1 else f"t^{self.power}·")
+        if self.kind == "exp":
+            core = "1" if lam.real == 0 else f"e^({_fmt(lam.real)} t)"
+            if pre and core == "1":
+                return pre[:-1]
+            return pre + core
+        ex = "" if lam.real == 0 else f"e^({_fmt(lam.real)} t)·"
+        return f"{pre}{ex}{self.kind}({_fmt(abs(lam.imag))} t)"
+
+    def behaviour(self) -> str:
+        re = self.eigenvalue.real
+        osc = self.kind != "exp"
+        if re < 0:
+            return "converges to 0" + (", oscillating" if osc else "")
+        if re > 0:
+            return "diverges" + (", oscillating" if osc else "")
+        if self.power > 0:
+            return "diverges (polynomially)"
+        return "oscillates with constant amplitude" if osc else "constant"
+
+
+@dataclass(frozen=True)
+class FreeEvolution:
+    eigenvalues: tuple[Eigenvalue, ...]
+    modes: tuple[Mode, ...]
+    stability: str                 # "asymptotically stable" | "marginally stable" | "unstable"
+    attractive: bool
+    reason: str
+    symbolic_eigenvalues: tuple[sp.Expr, ...] | None
+    characteristic_polynomial: sp.Expr | None
+    steps: tuple[Step, ...] = field(default_factory=tuple)
+
+    @property
+    def eigenvalue_list(self) -> list[complex]:
+        out: list[complex] = []
+        for e in self.eigenvalues:
+            out.extend([e.value] * e.algebraic)
+        return sorted(out, key=lambda z: (z.real, z.imag))
+
+    def M(self, x0: np.ndarray) -> np.ndarray:
+        """M(A, x0): column k multiplies mode k."""
+        x0 = np.asarray(x0, dtype=float)
+        return np.column_stack([m.coefficient @ x0 for m in self.modes])
+
+    def m(self, t: float) -> np.ndarray:
+        vals = []
+        for mode in self.modes:
+            lam = mode.eigenvalue
+            base = t ** mode.power * math.exp(lam.real * t)
+            if mode.kind == "cos":
+                base *= math.cos(abs(lam.imag) * t)
+            elif mode.kind == "sin":
+                base *= math.sin(abs(lam.imag) * t)
+            vals.append(base)
+        return np.array(vals)
+
+    def evolve(self, x0: np.ndarray, t: float) -> np.ndarray:
+        return self.M(x0) @ self.m(t)
+
+
+def _fmt(v: float) -> str:
+    return f"{_clean(v):.6g}"
+
+
+def _clean(v: float) -> float:
+    return 0.0 if abs(v) < 1e-14 else float(v)
+
+
+def _rank(M: np.ndarray, scale: float) -> int:
+    if M.size == 0:
+        return 0
+    s = np.linalg.svd(M, compute_uv=False)
+    return int(np.sum(s > 1e-9 * max(scale, 1e-300) * max(M.shape)))
+
+
+def _null_basis(M: np.ndarray, dim: int) -> np.ndarray:
+    _, _, vh = np.linalg.svd(M)
+    return vh[-dim:].conj().T
+
+
+def cluster_eigenvalues(A: np.ndarray) -> list[tuple[complex, int]]:
+    n = A.shape[0]
+    if n == 0:
+        return []
+    lam = np.linalg.eigvals(A)
+    scale = max(1.0, float(np.max(np.abs(lam))))
+    groups: list[list[complex]] = []
+    for z in sorted(lam, key=lambda z: (z.real, z.imag)):
+        for g in groups:
+            if abs(z - np.mean(g)) <= CLUSTER_TOL * scale:
+                g.append(z)
+                break
+        else:
+            groups.append([z])
+    out = []
+    for g in groups:
+        c = complex(np.mean(g))
+        re = 0.0 if abs(c.real) < 1e-10 * scale else c.real
+        im = 0.0 if abs(c.imag) < 1e-10 * scale else c.imag
+        out.append((complex(re, im), len(g)))
+    return out
+
+
+def free_evolution(lin: LinearModel) -> FreeEvolution:
+    A = np.asarray(lin.A, dtype=float)
+    n = A.shape[0]
+    scale = max(1.0, float(np.linalg.norm(A)))
+    clusters = cluster_eigenvalues(A)
+    eigs: list[Eigenvalue] = []
+    bases: list[np.ndarray] = []
+    for lam, k in clusters:
+        N = A - lam * np.eye(n)
+        Nk = np.linalg.matrix_power(N, k)
+        V = _null_basis(Nk, k)
+        geometric = n - _rank(N, scale)
+        index = 1
+        while index < k and np.linalg.norm(np.linalg.matrix_power(N, index) @ V) > 1e-7 * scale ** index:
+            index += 1
+        eigs.append(Eigenvalue(lam, k, geometric, index))
+        bases.append(V)
+    modes: list[Mode] = []
+    if n:
+        T = np.hstack(bases)
+        Tinv = np.linalg.inv(T)
+        row = 0
+        for e, V in zip(eigs, bases):
+            k = e.algebraic
+            P = V @ Tinv[row: row + k]
+            row += k
+            if e.value.imag < 0:
+                continue
+            N = A - e.value * np.eye(n)
+            Nj = np.eye(n, dtype=complex)
+            for j in range(e.index):
+                G = Nj @ P / math.factorial(j)
+                if e.value.imag == 0:
+                    modes.append(Mode(e.value, j, "exp", _freeze(G.real)))
+                else:
+                    modes.append(Mode(e.value, j, "cos", _freeze(2 * G.real)))
+                    modes.append(Mode(e.value, j, "sin", _freeze(-2 * G.imag)))
+                Nj = Nj @ N
+    # Stability from the eigenvalues; the imaginary axis needs the minimal polynomial.
+    unstable = [e for e in eigs if e.value.real > 0]
+    axis = [e for e in eigs if e.value.real == 0]
+    if unstable:
+        stability = "unstable"
+        reason = ("eigenvalue" + ("s " if len(unstable) > 1 else " ")
+                  + ", ".join(_fmt_c(e.value) for e in unstable) + " with positive real part")
+    elif any(e.index > 1 for e in axis):
+        bad = [e for e in axis if e.index > 1]
+        stability = "unstable"
+        reason = "; ".join(
+            f"eigenvalue {_fmt_c(e.value)} on the imaginary axis has algebraic multiplicity "
+            f"{e.algebraic} but geometric multiplicity {e.geometric}: it is not simple in the "
+            f"minimal polynomial, so the mode t·e^({_fmt_c(e.value)} t) grows" for e in bad)
+    elif axis:
+        stability = "marginally stable"
+        reason = ("no eigenvalue with positive real part; "
+                  + ", ".join(_fmt_c(e.value) for e in axis)
+                  + (" is" if len(axis) == 1 else " are")
+                  + " on the imaginary axis and simple in the minimal polynomial")
+    else:
+        stability = "asymptotically stable"
+        reason = "every eigenvalue has negative real part"
+    attractive = stability == "asymptotically stable"
+
+    sym_eigs, charpoly = _symbolic_eigenvalues(lin)
+    lam = sp.Symbol("lambda")
+    steps = []
+    if charpoly is not None:
+        steps.append(Step.of("Characteristic polynomial", "",
+                             Relation(sp.Symbol("det(λI − A)"), charpoly)))
+    if sym_eigs:
+        steps.append(Step.of("Eigenvalues (symbolic)", "",
+                             *[Relation(sp.Symbol(f"λ{i + 1}"), e) for i, e in enumerate(sym_eigs)]))
+    steps.append(Step.of("Eigenvalues (numeric)", "",
+                         *[Relation(sp.Symbol(f"λ{i + 1}"), _sym_c(z))
+                           for i, z in enumerate(sorted(
+                               [e.value for e in eigs for _ in range(e.algebraic)],
+                               key=lambda z: (z.real, z.imag)))]))
+    t = sp.Symbol("t")
+    steps.append(Step.of("Modes", "x(t) = e^{At}x0 = M(A, x0)·m(t), with the modes:",
+                         Relation(sp.Symbol("m(t)"),
+                                  sp.ImmutableMatrix([m.expression(t) for m in modes]))))
+    steps.append(Step.of("Stability", f"{stability.capitalize()}: {reason}. "
+                         + ("The equilibrium is attractive." if attractive else
+                            "The equilibrium is not attractive.")))
+    return FreeEvolution(tuple(eigs), tuple(modes), stability, attractive, reason,
+                         sym_eigs, charpoly, tuple(steps))
+
+
+def _freeze(G: np.ndarray) -> np.ndarray:
+    G = np.where(np.abs(G) < 1e-13 * max(1.0, float(np.max(np.abs(G)))), 0.0, G)
+    G.setflags(write=False)
+    return G
+
+
+def _fmt_c(z: complex) -> str:
+    if z.imag == 0:
+        return _fmt(z.real)
+    sign = "+" if z.imag > 0 else "−"
+    return f"{_fmt(z.real)} {sign} {_fmt(abs(z.imag))}j"
+
+
+def _sym_c(z: complex) -> sp.Expr:
+    re = sp.Float(_clean(z.real), 10) if z.real else sp.Integer(0)
+    if z.imag == 0:
+        return re
+    return re + sp.Float(z.imag, 10) * sp.I
+
+
+def _symbolic_eigenvalues(lin: LinearModel):
+    """Eigenvalues in the parameters, when the characteristic polynomial factors
+    into pieces of degree ≤ 2 in reasonable time."""
+    lam = sp.Symbol("lambda")
+    try:
+        with time_limit(4.0, "factoring the characteristic polynomial"):
+            A = sp.Matrix(lin.A_sym)
+            cp = (lam * sp.eye(A.shape[0]) - A).det(method="berkowitz")
+            cp = sp.factor(sp.expand(cp), lam)
+            roots: list[sp.Expr] = []
+            for factor, mult in sp.factor_list(cp, lam)[1]:
+                deg = sp.degree(factor, lam)
+                if deg == 0:
+                    continue
+                if deg > 2:
+                    return None, cp
+                rs = sp.roots(sp.Poly(factor, lam))
+                for r, k in rs.items():
+                    roots.extend([sp.simplify(r)] * (k * mult))
+            return tuple(roots), cp
+    except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
+        return None, None

@@ -1,0 +1,156 @@
+"""Equations of motion → explicit state form ẋ = f(x, u).
+
+The highest derivatives must enter linearly, so the equations are
+M(x, u)·q⁽ⁿ⁾ = r(x, u); we check that, check det M ≢ 0, and solve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from . import expr as ex
+from ._timelimit import time_limit
+from .errors import ModelError, SymbolicTimeout
+from .model import Equation, sym
+from .steps import Relation, Step
+
+SIMPLIFY_SECONDS = 5.0
+
+
+@dataclass(frozen=True)
+class Built:
+    coordinates: tuple[tuple[sp.Symbol, int], ...]
+    states: tuple[sp.Symbol, ...]
+    f: sp.ImmutableMatrix
+    h: sp.ImmutableMatrix
+    explicit: tuple[tuple[sp.Symbol, sp.Expr], ...]
+    steps: tuple[Step, ...]
+
+
+def _orders(exprs, coords: list[str]) -> dict[str, int]:
+    order = {c: 0 for c in coords}
+    for e in exprs:
+        for s in e.free_symbols:
+            base, k = ex.split_derivative(s.name)
+            if base in order:
+                order[base] = max(order[base], k)
+    return order
+
+
+def tidy(e: sp.Expr) -> sp.Expr:
+    """A compact, cheap normal form for a solved derivative (bounded in time)."""
+    try:
+        with time_limit(SIMPLIFY_SECONDS, "simplifying the equations of motion"):
+            t = sp.factor_terms(sp.cancel(sp.together(e)))
+            if sp.count_ops(t) > 4 * sp.count_ops(e) + 10:
+                return e
+            return t
+    except SymbolicTimeout:
+        return e
+
+
+def build_state_space(equations: list[Equation], coords: list[str], inputs: list[sp.Symbol],
+                      h_exprs: list[sp.Expr], base_order: list[str]) -> Built:
+    residuals = [eq.residual for eq in equations]
+    order = _orders(residuals, coords)
+    highest = [sym(ex.derivative_name(c, order[c])) for c in coords]
+    for c in coords:
+        if order[c] == 0:
+            raise ModelError(f"coordinate {c!r} has no derivative in any equation", symbol=c)
+    n_eq, n_q = len(equations), len(coords)
+    if n_eq != n_q:
+        listing = ", ".join(h.name for h in highest)
+        raise ModelError(
+            f"{'too few' if n_eq < n_q else 'too many'} equations: {n_q} coordinate(s) "
+            f"({', '.join(coords)}) need {n_q} equation(s) for {listing}, found {n_eq}",
+            hint=("add the missing equation of motion" if n_eq < n_q else
+                  "remove the extra equation, or use a definition (name = expression) instead"),
+            values={"equation_line": equations[-1].line if n_eq > n_q else None})
+    hset = set(highest)
+    for i, (eq, r) in enumerate(zip(equations, residuals), 1):
+        present = r.free_symbols & hset
+        if not present:
+            lower = [s.name for s in r.free_symbols if ex.split_derivative(s.name)[1] > 0]
+            if lower:
+                msg = (f"equation {i} has no highest derivative ({', '.join(h.name for h in highest)})"
+                       f": it only involves {', '.join(sorted(lower))}")
+                hint = "each equation must determine a highest derivative; constraints are not supported"
+            else:
+                msg = f"equation {i} has no derivative: it is an algebraic equation"
+                hint = ("make it a definition (name = expression) or an output, or write the "
+                        "time derivative it should contain (x' or x'')")
+            raise ModelError(msg, hint=hint, values={"equation_line": eq.line})
+        for a in present:
+            da = sp.diff(r, a)
+            bad = da.free_symbols & hset
+            if bad:
+                other = sorted(b.name for b in bad)
+                raise ModelError(
+                    f"highest derivative {a.name} does not appear linearly in equation {i}"
+                    f" (its coefficient depends on {', '.join(other)})",
+                    symbol=a.name,
+                    hint=f"setpoint solves the equations for {', '.join(h.name for h in highest)}:"
+                         " they may only appear multiplied by terms free of them",
+                    values={"equation_line": eq.line})
+    Mm = sp.Matrix([[sp.diff(r, hq) for hq in highest] for r in residuals])
+    zero = {hq: 0 for hq in highest}
+    rest = sp.Matrix([-r.subs(zero) for r in residuals])
+    try:
+        with time_limit(SIMPLIFY_SECONDS, "checking the mass matrix"):
+            det = sp.cancel(sp.simplify(Mm.det(method="berkowitz")))
+    except SymbolicTimeout:
+        det = Mm.det(method="berkowitz")
+    if det == 0:
+        raise ModelError(
+            "singular mass matrix: the equations cannot be solved for "
+            + ", ".join(h.name for h in highest),
+            hint="two equations give the same combination of highest derivatives; "
+                 "check for a duplicated or dependent equation",
+            values={"mass_matrix": Mm})
+    if Mm.is_diagonal():
+        sol = [rest[i] / Mm[i, i] for i in range(n_q)]
+    else:
+        sol = list(Mm.LUsolve(rest))
+    sol = [tidy(s) for s in sol]
+
+    # States: coordinates, then their first derivatives, then second, ...
+    states: list[sp.Symbol] = []
+    for k in range(max(order.values())):
+        for c in coords:
+            if order[c] > k:
+                states.append(sym(ex.derivative_name(c, k)))
+    explicit = dict(zip(highest, sol))
+    f = []
+    for s in states:
+        base, k = ex.split_derivative(s.name)
+        nxt = sym(ex.derivative_name(base, k + 1))
+        f.append(explicit.get(nxt, nxt))
+    h = [he.subs(explicit) for he in h_exprs]
+    for he in h:
+        stray = [s.name for s in he.free_symbols if ex.split_derivative(s.name)[1] > 0
+                 and s not in states]
+        if stray:
+            raise ModelError(f"output uses {', '.join(stray)}, which is not a state", symbol=stray[0])
+    steps = [
+        Step.of("Equations of motion",
+                "The equations as written, with every highest derivative solved for "
+                "(they enter linearly, so M(x,u)·q⁽ⁿ⁾ = r(x,u)).",
+                *[Relation(eq.lhs, eq.rhs) for eq in equations]),
+    ]
+    if not Mm.is_diagonal():
+        steps.append(Step.of("Mass matrix", "Coefficients of the highest derivatives and the "
+                             "remaining terms:", Relation(sp.Symbol("M"), sp.ImmutableMatrix(Mm)),
+                             Relation(sp.Symbol("r"), sp.ImmutableMatrix(rest)),
+                             Relation(sp.Symbol(r"\det M"), det)))
+    steps.append(Step.of("Solved for the highest derivatives", "",
+                         *[Relation(hq, sv) for hq, sv in explicit.items()]))
+    steps.append(Step.of("State form", "State vector x = (" + ", ".join(s.name for s in states)
+                         + "); ẋ = f(x, u):",
+                         Relation(sp.Symbol("x"), sp.ImmutableMatrix(states)),
+                         Relation(sp.Symbol("f(x,u)"), sp.ImmutableMatrix(f))))
+    return Built(
+        coordinates=tuple((sym(c), order[c]) for c in coords),
+        states=tuple(states), f=sp.ImmutableMatrix(f), h=sp.ImmutableMatrix(h),
+        explicit=tuple(explicit.items()), steps=tuple(steps))

@@ -1,0 +1,248 @@
+"""LinearModel → transfer functions, symbolic (lowest terms) and numeric.
+
+G(s) = C adj(sI − A) B / det(sI − A) + D, then one ``cancel``: inverting
+sI − A symbolically and simplifying blew up to degree 75 on the ROV, the
+adjugate/determinant route takes a fraction of a second.  Numeric
+coefficients are the symbolic ones evaluated, so a coefficient that is
+exactly zero (the ROV's pole at the origin) stays exactly zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from ._timelimit import time_limit
+from .errors import SymbolicTimeout
+from .linearize import LinearModel
+from .steps import Relation, Step
+
+S = sp.Symbol("s")
+CANCEL_TOL = 1e-6
+SYMBOLIC_SECONDS = 10.0
+
+
+@dataclass(frozen=True)
+class BodeFactor:
+    role: str                 # "zero" or "pole"
+    kind: str                 # "origin", "real", "complex"
+    multiplicity: int
+    root: complex
+    tau: float | None = None  # 1 + τ s  (real)
+    wn: float | None = None   # 1 + 2ζ s/ωn + s²/ωn²  (complex pair)
+    zeta: float | None = None
+
+
+@dataclass(frozen=True)
+class TransferFunction:
+    input: str
+    output: str
+    kind: str                         # "input" or "disturbance"
+    num_sym: sp.Expr | None           # polynomial in s (None if symbolic timed out)
+    den_sym: sp.Expr | None           # monic polynomial in s
+    num: tuple[float, ...]            # descending powers
+    den: tuple[float, ...]            # monic
+    zeros: tuple[complex, ...]
+    poles: tuple[complex, ...]
+    gain: float                       # K0 of the zero-pole-gain form
+    type: int                         # poles at the origin
+    bode_gain: float                  # lim s→0 s^type G(s)
+    factors: tuple[BodeFactor, ...]
+    minimum_phase: bool
+    cancelled: tuple[complex, ...]    # hidden modes (pole–zero cancellations)
+    steps: tuple[Step, ...] = field(default_factory=tuple)
+
+    @property
+    def expression(self) -> sp.Expr | None:
+        if self.num_sym is None:
+            return None
+        return self.num_sym / self.den_sym
+
+    def numeric_expression(self, digits: int = 6) -> sp.Expr:
+        num = sum(sp.Float(c, digits) * S ** (len(self.num) - 1 - i) for i, c in enumerate(self.num) if c)
+        den = sum(sp.Float(c, digits) * S ** (len(self.den) - 1 - i) for i, c in enumerate(self.den) if c)
+        return num / den
+
+    def __call__(self, s: complex) -> complex:
+        return complex(np.polyval(self.num, s) / np.polyval(self.den, s))
+
+
+def _sort(z) -> tuple[complex, ...]:
+    return tuple(sorted((complex(v) for v in z), key=lambda v: (round(v.real, 12), v.imag)))
+
+
+def _roots(coeffs: np.ndarray) -> tuple[list[complex], int]:
+    """Roots, with the trailing zero coefficients as exact roots at 0."""
+    c = np.trim_zeros(np.asarray(coeffs, dtype=float), "f")
+    origin = 0
+    while c.size > 1 and c[-1] == 0:
+        c = c[:-1]
+        origin += 1
+    roots = list(np.roots(c)) if c.size > 1 else []
+    cleaned = []
+    for r in roots:
+        r = complex(r)
+        scale = max(1.0, abs(r))
+        if abs(r.imag) < 1e-10 * scale:
+            r = complex(r.real, 0.0)
+        cleaned.append(r)
+    return cleaned + [0j] * origin, origin
+
+
+def _conjugate_fix(roots: list[complex]) -> list[complex]:
+    out = []
+    for r in roots:
+        if r.imag > 0:
+            out += [r, r.conjugate()]
+        elif r.imag == 0:
+            out.append(r)
+    return out
+
+
+def _numeric_coeffs(poly: sp.Poly, subs: dict) -> np.ndarray:
+    out = []
+    for c in poly.all_coeffs():
+        if c == 0:
+            out.append(0.0)
+        else:
+            out.append(float(sp.N(c.subs(subs), 17)))
+    return np.array(out, dtype=float)
+
+
+def _numeric_pair(lin: LinearModel, Bcol: np.ndarray, Crow: np.ndarray, d: float):
+    """Fallback without symbols: c·adj(sI−A)·b = det(sI−A+bc) − det(sI−A)."""
+    A = np.asarray(lin.A)
+    den = np.real(np.poly(A)) if A.size else np.array([1.0])
+    num = np.real(np.poly(A - np.outer(Bcol, Crow))) - den if A.size else np.array([0.0])
+    num = num + d * den
+    return num, den
+
+
+def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
+    n = lin.n
+    subs = lin.numeric_subs()
+    pairs = [(j, name, "input", lin.B_sym, lin.D_sym, lin.B, lin.D)
+             for j, name in enumerate(lin.inputs)]
+    pairs += [(j, name, "disturbance", lin.E_sym, lin.F_sym, lin.E, lin.F)
+              for j, name in enumerate(lin.disturbances)]
+    symbolic_ok = True
+    try:
+        with time_limit(SYMBOLIC_SECONDS, "the symbolic transfer functions"):
+            P = S * sp.eye(n) - sp.Matrix(lin.A_sym)
+            det = sp.expand(P.det(method="berkowitz")) if n else sp.Integer(1)
+            adj = P.adjugate(method="berkowitz") if n else sp.zeros(0, 0)
+            CadjB = {}
+            for j, _, kind, Bs, Ds, _, _ in pairs:
+                for i in range(len(lin.outputs)):
+                    c = sp.Matrix(lin.C_sym[i, :])
+                    b = sp.Matrix(Bs[:, j])
+                    core = (c * adj * b)[0, 0] if n else sp.Integer(0)
+                    num = sp.expand(core + Ds[i, j] * det)
+                    g = sp.cancel(num / det)
+                    nn, dd = sp.fraction(g)
+                    pd = sp.Poly(dd, S)
+                    lead = pd.LC()
+                    pn = sp.Poly(sp.expand(nn), S)
+                    pn = sp.Poly([sp.cancel(c / lead) for c in pn.all_coeffs()], S)
+                    pd = sp.Poly([sp.cancel(c / lead) for c in pd.all_coeffs()], S)
+                    CadjB[(kind, j, i)] = (pn, pd)
+    except SymbolicTimeout:
+        symbolic_ok = False
+
+    out = []
+    for j, name, kind, _, _, Bn, Dn in pairs:
+        for i, oname in enumerate(lin.outputs):
+            if symbolic_ok:
+                pn, pd = CadjB[(kind, j, i)]
+                num = _numeric_coeffs(pn, subs)
+                den = _numeric_coeffs(pd, subs)
+                num_sym, den_sym = pn.as_expr(), pd.as_expr()
+            else:
+                num, den = _numeric_pair(lin, np.asarray(Bn)[:, j], np.asarray(lin.C)[i, :],
+                                         float(np.asarray(Dn)[i, j]))
+                num_sym = den_sym = None
+            out.append(_finish(name, oname, kind, num, den, num_sym, den_sym))
+    return tuple(out)
+
+
+def _finish(iname, oname, kind, num, den, num_sym, den_sym) -> TransferFunction:
+    num = np.asarray(num, dtype=float)
+    den = np.asarray(den, dtype=float)
+    scale = max(1.0, float(np.max(np.abs(den))))
+    # Numerically zero leading coefficients (e.g. cos θ̄ = 0 at this point).
+    nscale = float(np.max(np.abs(num))) if num.size else 0.0
+    num = np.where(np.abs(num) < 1e-13 * max(nscale, 1e-300), 0.0, num)
+    num = np.trim_zeros(num, "f")
+    if num.size == 0:
+        num = np.array([0.0])
+    den = den / den[0]
+    zeros, _ = _roots(num) if np.any(num) else ([], 0)
+    poles, _ = _roots(den)
+    # Pole–zero cancellations (hidden modes).
+    cancelled = []
+    zs = list(zeros)
+    ps = list(poles)
+    for z in list(zs):
+        for p in ps:
+            if abs(z - p) <= CANCEL_TOL * max(1.0, abs(p)):
+                cancelled.append(p)
+                zs.remove(z)
+                ps.remove(p)
+                break
+    if cancelled and np.any(num):
+        k0 = num[0] / den[0]
+        num = k0 * np.real(np.poly(zs)) if zs else np.array([k0])
+        den = np.real(np.poly(ps)) if ps else np.array([1.0])
+        num_sym = den_sym = None
+    zeros = _sort(zs)
+    poles = _sort(ps)
+    gain = float(num[0]) if np.any(num) else 0.0
+    p0 = sum(1 for p in poles if p == 0)
+    z0 = sum(1 for z in zeros if z == 0)
+    typ = p0 - z0
+    # lim s→0 s^type G(s): ratio of the lowest non-zero coefficients.
+    if np.any(num):
+        nlow = np.trim_zeros(num, "b")[-1]
+        dlow = np.trim_zeros(den, "b")[-1]
+        bode = float(nlow / dlow)
+    else:
+        bode = 0.0
+    factors = _bode_factors(zeros, "zero") + _bode_factors(poles, "pole")
+    minimum_phase = all(z.real <= 0 for z in zeros) and all(p.real <= 0 for p in poles)
+    steps = []
+    if num_sym is not None:
+        steps.append(Step.of(f"Transfer function {oname}/{iname} (symbolic)",
+                             "G(s) = C adj(sI − A) B / det(sI − A) + D, in lowest terms:",
+                             Relation(sp.Symbol(f"G_{oname},{iname}(s)"), num_sym / den_sym)))
+    return TransferFunction(
+        input=iname, output=oname, kind=kind, num_sym=num_sym, den_sym=den_sym,
+        num=tuple(float(c) for c in num), den=tuple(float(c) for c in den),
+        zeros=zeros, poles=poles, gain=gain, type=typ, bode_gain=bode,
+        factors=tuple(factors), minimum_phase=minimum_phase,
+        cancelled=_sort(cancelled), steps=tuple(steps))
+
+
+def _bode_factors(roots: tuple[complex, ...], role: str) -> list[BodeFactor]:
+    out: list[BodeFactor] = []
+    seen: dict[complex, int] = {}
+    for r in roots:
+        if r.imag < 0:
+            continue
+        key = complex(round(r.real, 10), round(r.imag, 10))
+        seen[key] = seen.get(key, 0) + 1
+    firsts: dict[complex, complex] = {}
+    for r in roots:
+        if r.imag >= 0:
+            firsts.setdefault(complex(round(r.real, 10), round(r.imag, 10)), r)
+    for key, k in seen.items():
+        r = firsts[key]
+        if r == 0:
+            out.append(BodeFactor(role, "origin", k, r))
+        elif r.imag == 0:
+            out.append(BodeFactor(role, "real", k, r, tau=float(-1.0 / r.real)))
+        else:
+            wn = abs(r)
+            out.append(BodeFactor(role, "complex", k, r, wn=float(wn), zeta=float(-r.real / wn)))
+    return out
