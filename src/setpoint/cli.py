@@ -1,0 +1,76 @@
+"""The ``setpoint`` command: a thin layer over the library API.
+
+Each subcommand lives in ``setpoint.commands.<name>`` with ``add_arguments``
+and ``run``; it is imported only when used, so ``setpoint analyze`` never
+pays for SciPy, python-control or matplotlib.  Errors map to exit codes the
+way click does it: 2 for bad input, 1 for a failed computation, 130 for Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    "analyze": "equilibrium, linearization, modes, stability and transfer functions",
+    "simulate": "simulate the nonlinear model, open or closed loop",
+    "sweep": "parametric study or Monte Carlo over parameter sets",
+    "phase": "phase portraits in 2D and 3D",
+    "design": "design a controller from the requirements and verify it",
+    "report": "write the whole workflow up: HTML, LaTeX, Markdown and a MATLAB script",
+}
+
+
+def _available() -> dict[str, str]:
+    out = {}
+    for name, help_text in COMMANDS.items():
+        if importlib.util.find_spec(f"setpoint.commands.{name}") is not None:
+            out[name] = help_text
+    return out
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="setpoint",
+        description="From the equations of a nonlinear plant to a verified controller.")
+    parser.add_argument("--version", action="version", version="setpoint 0.1.0")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, help_text in _available().items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("--debug", action="store_true", help="show the traceback on errors")
+        if only is None or only == name:
+            importlib.import_module(f"setpoint.commands.{name}").add_arguments(p)
+        else:
+            p.add_argument("rest", nargs=argparse.REMAINDER)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
+    args = parser.parse_args(argv)
+    if not args.command:
+        parser.print_help()
+        return 2
+    debug = getattr(args, "debug", False)
+    from .errors import SetpointError
+
+    try:
+        module = importlib.import_module(f"setpoint.commands.{args.command}")
+        return int(module.run(args) or 0)
+    except SetpointError as exc:
+        if debug:
+            raise
+        print(f"setpoint {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"setpoint {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
