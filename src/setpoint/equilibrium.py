@@ -92,8 +92,7 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
         if k in param_syms and k not in dist_names:
             continue
         exact_fixed[sym(k)] = v
-    eqs = [sp.simplify(r.subs(exact_fixed)) if r.has(*exact_fixed) else r for r in residuals] \
-        if exact_fixed else residuals
+    eqs = [sp.expand_mul(r.subs(exact_fixed)) for r in residuals] if exact_fixed else residuals
 
     solve_names = list(spec.solve)
     unknown_syms: list[sp.Symbol] = [sym(n) for n in solve_names]

@@ -20,6 +20,9 @@ from .model import sym
 from .steps import Relation, Step
 
 
+S = sp.Symbol("s")
+
+
 def bar(name: str) -> sp.Symbol:
     return sp.Symbol(name + "_bar", real=True)
 
@@ -55,6 +58,16 @@ class LinearModel:
     y_bar: tuple[float, ...]
     steps: tuple[Step, ...] = field(default_factory=tuple)
 
+    def characteristic_polynomial(self) -> sp.Expr:
+        """det(sI − A) at the operating point, expanded in s (shared by modes and G(s))."""
+        cached = self.__dict__.get("_charpoly")
+        if cached is None:
+            n = self.n
+            A = sp.Matrix(self.at_point(self.A_sym))
+            cached = sp.expand((S * sp.eye(n) - A).det(method="berkowitz")) if n else sp.Integer(1)
+            object.__setattr__(self, "_charpoly", cached)
+        return cached
+
     @property
     def model(self):
         return self.op.model
@@ -62,6 +75,24 @@ class LinearModel:
     @property
     def n(self) -> int:
         return len(self.states)
+
+    def at_point(self, M: sp.ImmutableMatrix) -> sp.ImmutableMatrix:
+        """M with the operating-point symbols whose value is a plain number replaced
+        by it (θ̄ = 0 collapses sin θ̄ cos θ̄ terms), unless that brings in irrational
+        constants (θ̄ = π/4 gives √2, which makes every later cancel slow and the
+        result unreadable: then cos θ̄ stays, as a student writes it).  Values that
+        depend on parameters (F̄ = −(W d cos α + …)/b) stay symbols."""
+        simple = {b: v for b, v in self.bar_values if not v.free_symbols}
+        if not simple:
+            return M
+        def irrational(mat):
+            return {a for a in mat.atoms(sp.Pow, sp.Function)
+                    if a.is_number and not a.is_Rational}
+        base = irrational(M)
+        keep = {b: v for b, v in simple.items() if not irrational(M.xreplace({b: v})) - base}
+        if not keep:
+            return M
+        return sp.ImmutableMatrix(M.xreplace(keep).applyfunc(sp.cancel))
 
     def numeric_subs(self) -> dict[sp.Symbol, float]:
         subs: dict[sp.Symbol, float] = dict(self.op.parameters)
@@ -97,7 +128,7 @@ def linearize(op: OperatingPoint) -> LinearModel:
     def jac(vec, wrt):
         if not wrt:
             return sp.ImmutableMatrix(sp.zeros(len(vec), 0))
-        return sp.ImmutableMatrix(vec.jacobian(wrt).subs(at, simultaneous=True))
+        return sp.ImmutableMatrix(vec.jacobian(wrt).xreplace(at))
 
     A_s, B_s, E_s = jac(f, x), jac(f, u), jac(f, w)
     C_s, D_s, F_s = jac(h, x), jac(h, u), jac(h, w)
@@ -117,7 +148,8 @@ def linearize(op: OperatingPoint) -> LinearModel:
             arr = np.zeros(M.shape)
             arr.setflags(write=False)
             return arr
-        out = np.array(M.subs(subs).evalf(17).tolist(), dtype=complex)
+        fl = {k: sp.Float(v, 17) for k, v in subs.items()}
+        out = np.array(M.xreplace(fl).evalf(17).tolist(), dtype=complex)
         if np.any(~np.isfinite(out)) or np.max(np.abs(out.imag)) > 1e-12:
             raise SolverError("the linearization is not finite and real at this operating point",
                               values={"matrix": M}, hint="check the operating point (a division "

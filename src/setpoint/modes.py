@@ -239,12 +239,19 @@ def free_evolution(lin: LinearModel) -> FreeEvolution:
     steps.append(Step.of("Stability", f"{stability.capitalize()}: {reason}. "
                          + ("The equilibrium is attractive." if attractive else
                             "The equilibrium is not attractive.")))
+    # Dominant (slowest) modes first, as a student lists them: 1, then e^{σt}cos, ...
+    modes.sort(key=lambda md: (-md.eigenvalue.real, md.power, abs(md.eigenvalue.imag),
+                               md.kind != "cos"))
     return FreeEvolution(tuple(eigs), tuple(modes), stability, attractive, reason,
                          sym_eigs, charpoly, tuple(steps))
 
 
 def _freeze(G: np.ndarray) -> np.ndarray:
-    G = np.where(np.abs(G) < 1e-13 * max(1.0, float(np.max(np.abs(G)))), 0.0, G)
+    big = max(1.0, float(np.max(np.abs(G)))) if G.size else 1.0
+    G = np.where(np.abs(G) < 1e-13 * big, 0.0, G)
+    # Exact small integers (the 1 of a state's own mode) print as integers.
+    near = np.round(G)
+    G = np.where((np.abs(G - near) < 1e-12 * big) & (np.abs(near) <= 10), near, G)
     G.setflags(write=False)
     return G
 
@@ -269,19 +276,18 @@ def _symbolic_eigenvalues(lin: LinearModel):
     lam = sp.Symbol("lambda")
     try:
         with time_limit(4.0, "factoring the characteristic polynomial"):
-            A = sp.Matrix(lin.A_sym)
-            cp = (lam * sp.eye(A.shape[0]) - A).det(method="berkowitz")
-            cp = sp.factor(sp.expand(cp), lam)
+            cp = lin.characteristic_polynomial().xreplace({sp.Symbol("s"): lam})
+            lead, factors = sp.factor_list(cp, lam)
+            product = lead * sp.Mul(*[f ** k for f, k in factors])
             roots: list[sp.Expr] = []
-            for factor, mult in sp.factor_list(cp, lam)[1]:
+            for factor, mult in factors:
                 deg = sp.degree(factor, lam)
                 if deg == 0:
                     continue
                 if deg > 2:
-                    return None, cp
-                rs = sp.roots(sp.Poly(factor, lam))
-                for r, k in rs.items():
-                    roots.extend([sp.simplify(r)] * (k * mult))
-            return tuple(roots), cp
+                    return None, product
+                for r, k in sp.roots(sp.Poly(factor, lam)).items():
+                    roots.extend([r] * (k * mult))
+            return tuple(roots), product
     except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
         return None, None

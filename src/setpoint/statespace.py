@@ -46,9 +46,26 @@ def tidy(e: sp.Expr) -> sp.Expr:
             t = sp.factor_terms(sp.cancel(sp.together(e)))
             if sp.count_ops(t) > 4 * sp.count_ops(e) + 10:
                 return e
-            return t
+            return _fewer_minus(t)
     except SymbolicTimeout:
         return e
+
+
+def _fewer_minus(e: sp.Expr) -> sp.Expr:
+    """(−a + b)/(l·(−c − d)) → (a − b)/(l·(c + d)): flip the signs of denominator
+    factors that lead with a minus, the form a student would write."""
+    num, den = sp.fraction(e)
+    if den == 1:
+        return e
+    factors = list(sp.Mul.make_args(den))
+    flips = 0
+    for i, f in enumerate(factors):
+        if isinstance(f, sp.Add) and f.could_extract_minus_sign():
+            factors[i] = sp.expand(-f)
+            flips += 1
+    if flips % 2:
+        num = sp.expand(-num)
+    return num / sp.Mul(*factors) if flips else e
 
 
 def build_state_space(equations: list[Equation], coords: list[str], inputs: list[sp.Symbol],

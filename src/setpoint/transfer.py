@@ -51,7 +51,7 @@ class TransferFunction:
     bode_gain: float                  # lim s→0 s^type G(s)
     factors: tuple[BodeFactor, ...]
     minimum_phase: bool
-    cancelled: tuple[complex, ...]    # hidden modes (pole–zero cancellations)
+    cancelled: tuple[complex, ...]    # hidden modes: eigenvalues of A that are not poles
     steps: tuple[Step, ...] = field(default_factory=tuple)
 
     @property
@@ -102,12 +102,13 @@ def _conjugate_fix(roots: list[complex]) -> list[complex]:
 
 
 def _numeric_coeffs(poly: sp.Poly, subs: dict) -> np.ndarray:
+    fl = {k: sp.Float(v, 17) for k, v in subs.items()}
     out = []
     for c in poly.all_coeffs():
         if c == 0:
             out.append(0.0)
         else:
-            out.append(float(sp.N(c.subs(subs), 17)))
+            out.append(float(sp.N(c.xreplace(fl), 17)))
     return np.array(out, dtype=float)
 
 
@@ -130,27 +131,31 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
     symbolic_ok = True
     try:
         with time_limit(SYMBOLIC_SECONDS, "the symbolic transfer functions"):
-            P = S * sp.eye(n) - sp.Matrix(lin.A_sym)
-            det = sp.expand(P.det(method="berkowitz")) if n else sp.Integer(1)
-            adj = P.adjugate(method="berkowitz") if n else sp.zeros(0, 0)
+            A_at = sp.Matrix(lin.at_point(lin.A_sym))
+            P = S * sp.eye(n) - A_at
+            det = lin.characteristic_polynomial()
             CadjB = {}
             for j, _, kind, Bs, Ds, _, _ in pairs:
                 for i in range(len(lin.outputs)):
-                    c = sp.Matrix(lin.C_sym[i, :])
-                    b = sp.Matrix(Bs[:, j])
-                    core = (c * adj * b)[0, 0] if n else sp.Integer(0)
-                    num = sp.expand(core + Ds[i, j] * det)
+                    c = sp.Matrix(lin.at_point(lin.C_sym)[i, :])
+                    b = sp.Matrix(lin.at_point(Bs)[:, j])
+                    # Matrix determinant lemma: c·adj(P)·b = det(P + b c) − det(P);
+                    # one small determinant per pair instead of the whole adjugate.
+                    core = (sp.expand((P + b * c).det(method="berkowitz")) - det) if n else sp.Integer(0)
+                    num = sp.expand(core + lin.at_point(Ds)[i, j] * det)
                     g = sp.cancel(num / det)
                     nn, dd = sp.fraction(g)
                     pd = sp.Poly(dd, S)
                     lead = pd.LC()
                     pn = sp.Poly(sp.expand(nn), S)
-                    pn = sp.Poly([sp.cancel(c / lead) for c in pn.all_coeffs()], S)
-                    pd = sp.Poly([sp.cancel(c / lead) for c in pd.all_coeffs()], S)
+                    if lead != 1:
+                        pn = sp.Poly([sp.cancel(c / lead) for c in pn.all_coeffs()], S)
+                        pd = sp.Poly([sp.cancel(c / lead) for c in pd.all_coeffs()], S)
                     CadjB[(kind, j, i)] = (pn, pd)
     except SymbolicTimeout:
         symbolic_ok = False
 
+    eig = list(np.linalg.eigvals(np.asarray(lin.A))) if n else []
     out = []
     for j, name, kind, _, _, Bn, Dn in pairs:
         for i, oname in enumerate(lin.outputs):
@@ -163,11 +168,11 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                 num, den = _numeric_pair(lin, np.asarray(Bn)[:, j], np.asarray(lin.C)[i, :],
                                          float(np.asarray(Dn)[i, j]))
                 num_sym = den_sym = None
-            out.append(_finish(name, oname, kind, num, den, num_sym, den_sym))
+            out.append(_finish(name, oname, kind, num, den, num_sym, den_sym, eig))
     return tuple(out)
 
 
-def _finish(iname, oname, kind, num, den, num_sym, den_sym) -> TransferFunction:
+def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunction:
     num = np.asarray(num, dtype=float)
     den = np.asarray(den, dtype=float)
     scale = max(1.0, float(np.max(np.abs(den))))
@@ -198,6 +203,19 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym) -> TransferFunction:
         num_sym = den_sym = None
     zeros = _sort(zs)
     poles = _sort(ps)
+    # Eigenvalues of A that are not poles of this G(s): hidden modes (cancelled
+    # symbolically or numerically; uncontrollable or unobservable from this pair).
+    hidden = []
+    left = list(poles)
+    scale = max([1.0] + [abs(e) for e in eig])
+    for e in sorted(eig, key=lambda z: abs(z)):
+        match = min(left, key=lambda p: abs(p - e), default=None)
+        # Defective eigenvalues split by ~sqrt(eps): match loosely.
+        if match is not None and abs(match - e) <= 1e-5 * scale:
+            left.remove(match)
+        else:
+            hidden.append(0j if abs(e) <= 1e-7 * scale else complex(e))
+    cancelled = hidden
     gain = float(num[0]) if np.any(num) else 0.0
     p0 = sum(1 for p in poles if p == 0)
     z0 = sum(1 for z in zeros if z == 0)

@@ -1,0 +1,208 @@
+"""``setpoint analyze MODEL``: the whole symbolic analysis (exam items 1a–1f)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import sympy as sp
+
+
+def add_arguments(p) -> None:
+    p.add_argument("model", help="model file (TOML)")
+    fmt = p.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true",
+                     help="print the setpoint.analysis/1 JSON document only")
+    fmt.add_argument("--latex", action="store_true",
+                     help="print every result as LaTeX, ready for a report")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a fixed operating-point value (repeatable)")
+
+
+def _pairs(items: list[str]) -> dict[str, float]:
+    from ..errors import ModelError
+
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ModelError(f"--fix expects NAME=VALUE, got {item!r}", hint="e.g. --fix theta=0.5")
+        k, v = item.split("=", 1)
+        try:
+            out[k.strip()] = float(v)
+        except ValueError:
+            raise ModelError(f"--fix {k}: {v!r} is not a number") from None
+    return out
+
+
+def run(args) -> int:
+    from ..analysis import analyze
+    from ..modelfile import load_model
+
+    model = load_model(args.model)
+    result = analyze(model, fixed=_pairs(args.fix) or None)
+    if args.json:
+        from ..jsonout import analysis_document
+
+        json.dump(analysis_document(result), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    elif args.latex:
+        from ..render.latex import analysis_latex
+
+        sys.stdout.write(analysis_latex(result))
+    else:
+        sys.stdout.write(text_report(result))
+    return 0
+
+
+def text_report(a) -> str:
+    from .. import pretty as pp
+    from ..expr import split_derivative
+
+    m, op, lin, free = a.model, a.op, a.linear, a.free
+    out: list[str] = []
+    w = out.append
+
+    def head(title: str) -> None:
+        w("")
+        w(title)
+        w("─" * len(title))
+
+    w(f"{m.name} — {m.source}")
+    if m.description:
+        w(m.description)
+    w(f"states x = ({', '.join(pp.name(s) for s in lin.states)}),  "
+      f"inputs u = ({', '.join(pp.name(s) for s in lin.inputs)}),  "
+      f"outputs y = ({', '.join(pp.name(s) for s in lin.outputs)})"
+      + (f",  disturbances w = ({', '.join(pp.name(s) for s in lin.disturbances)})"
+         if lin.disturbances else ""))
+
+    head("1. Equations of motion" + (" (Euler–Lagrange)" if m.form == "lagrangian" else ""))
+    if m.form == "lagrangian":
+        for step in m.steps:
+            if step.title.startswith("Euler–Lagrange"):
+                rel = step.math[-1]
+                w(f"  {pp.math(rel.lhs)} = {pp.math(rel.rhs)}")
+    w("  solved for the highest derivatives:")
+    for q, e in m.explicit:
+        w(f"  {pp.name(q.name)} = {pp.math(e)}")
+    for o, e in zip(m.outputs, m.h):
+        w(f"  {pp.name(o.name)} = {pp.math(e)}")
+
+    head("2. Equilibrium")
+    w(f"  {'closed form' if op.method == 'symbolic' else 'numeric search (no closed form found)'}"
+      f"; {len(op.solutions)} solution{'s' if len(op.solutions) != 1 else ''}"
+      + (f", using #{op.chosen + 1}" if len(op.solutions) > 1 else ""))
+    exact = op.exact
+    for n, v in op.numeric:
+        if split_derivative(n)[1]:
+            continue
+        sym_text = pp.math(exact[n])
+        num_text = pp.number(v, 10)
+        tag = "  (free: does not appear at rest)" if n in op.free else ""
+        tag = tag or ("  (solved)" if n in op.solved else "  (fixed)" if n in
+                      dict(m.sections.operating.fixed) else "")
+        if sym_text.replace("−", "-") == num_text.replace("−", "-") or sym_text == pp.number(v):
+            w(f"  {pp.name(n + '_bar')} = {num_text}{tag}")
+        else:
+            w(f"  {pp.name(n + '_bar')} = {sym_text} = {num_text}{tag}")
+    if len(op.solutions) > 1:
+        w("  all equilibria:")
+        for i, s in enumerate(op.solutions, 1):
+            w(f"   #{i}: " + ", ".join(f"{pp.name(k)} = {pp.number(v)}" for k, v in s.numeric))
+
+    head("3. Linearization (deviation variables δx = x − x̄, δu = u − ū)")
+    for label, M in (("A", lin.A_sym), ("B", lin.B_sym), ("C", lin.C_sym), ("D", lin.D_sym)):
+        rows = [", ".join(pp.math(e) for e in M.row(i)) for i in range(M.rows)]
+        w(f"  {label} = [" + ";  ".join(rows) + "]")
+    if lin.bar_values:
+        w("  with " + ", ".join(f"{pp.name(b.name)} = {pp.math(v)}" for b, v in lin.bar_values))
+    at = [(label, lin.at_point(M), M) for label, M in
+          (("A", lin.A_sym), ("B", lin.B_sym), ("C", lin.C_sym), ("D", lin.D_sym))]
+    if any(P != M for _, P, M in at):
+        w("  at the operating point:")
+        for label, P, _ in at:
+            rows = [", ".join(pp.math(e) for e in P.row(i)) for i in range(P.rows)]
+            w(f"  {label} = [" + ";  ".join(rows) + "]")
+    for label, M in (("A", lin.A), ("B", lin.B), ("C", lin.C), ("D", lin.D)) + (
+            (("E", lin.E), ("F", lin.F)) if lin.disturbances else ()):
+        w(f"  {label} =")
+        w(pp.matrix(M, indent="    ", digits=8))
+
+    head("4. Free evolution x(t) = e^{At}·x0 = M(A, x0)·m(t)")
+    if free.characteristic_polynomial is not None:
+        w(f"  det(λI − A) = {pp.math(free.characteristic_polynomial)}")
+    if free.symbolic_eigenvalues:
+        for i, e in enumerate(free.symbolic_eigenvalues, 1):
+            w(f"  λ{i} = {pp.math(e)}")
+    w("  eigenvalues: " + ", ".join(
+        pp.complex_number(e.value) + (f" (×{e.algebraic}, index {e.index})" if e.algebraic > 1 else "")
+        for e in free.eigenvalues))
+    x0 = sp.Matrix([sp.Symbol(f"{split_derivative(s)[0]}_0" + "'" * split_derivative(s)[1])
+                    for s in lin.states])
+    w("  modes m(t) = (" + ", ".join(md.describe() for md in free.modes) + ")")
+    w("  M(A, x0), one column per mode, x0 = (" + ", ".join(pp.name(str(v)) for v in x0) + "):")
+    for k, md in enumerate(free.modes, 1):
+        col = sp.Matrix(md.coefficient.round(10)) * x0
+        entries = [pp.math(e.evalf(6)) for e in col]
+        w(f"    m{k}(t) = {md.describe():<28} ↦ (" + ",  ".join(entries) + ")")
+
+    head("5. Stability")
+    w(f"  {free.stability}: {free.reason}.")
+    w(f"  the equilibrium is {'attractive' if free.attractive else 'not attractive'}.")
+    for k, md in enumerate(free.modes, 1):
+        w(f"    m{k}(t) = {md.describe()}: {md.behaviour()}")
+
+    head("6. Transfer functions")
+    for g in a.transfer:
+        w(f"  {pp.name(g.output)}/{pp.name(g.input)}"
+          + ("  (disturbance)" if g.kind == "disturbance" else "") + ":")
+        if g.num_sym is not None:
+            w(f"    G(s) = ({pp.math(g.num_sym)}) / ({pp.math(g.den_sym)})")
+        w(f"    G(s) = ({pp.polynomial(g.num)}) / ({pp.polynomial(g.den)})")
+        w("    zeros: " + (", ".join(pp.complex_number(z) + (" (RHP)" if z.real > 0 else "")
+                                    for z in g.zeros) or "none"))
+        w("    poles: " + (", ".join(pp.complex_number(p) + (" (RHP)" if p.real > 0 else "")
+                                    for p in g.poles) or "none"))
+        w(f"    K0 = {pp.number(g.gain, 8)},  type {g.type},  Bode gain = {pp.number(g.bode_gain, 8)}")
+        w(f"    Bode form: {bode_form(g)}")
+        for f in g.factors:
+            if f.kind == "real":
+                w(f"      {f.role} {pp.number(f.root.real)}: τ = {pp.number(f.tau)}"
+                  + (f" (×{f.multiplicity})" if f.multiplicity > 1 else ""))
+            elif f.kind == "complex":
+                w(f"      {f.role}s {pp.complex_number(f.root)} and conjugate: "
+                  f"ωn = {pp.number(f.wn)} rad/{m.time_unit}, ζ = {pp.number(f.zeta)}")
+        w(f"    {'minimum phase' if g.minimum_phase else 'non-minimum phase'}"
+          + ("" if g.minimum_phase else ": " + ", ".join(
+              (["zero in the right half-plane"] if any(z.real > 0 for z in g.zeros) else [])
+              + (["pole in the right half-plane"] if any(p.real > 0 for p in g.poles) else []))))
+        if g.cancelled:
+            w("    hidden modes (not poles of this G(s): pole–zero cancellation, "
+              "uncontrollable or unobservable): " + ", ".join(pp.complex_number(z) for z in g.cancelled))
+    w("")
+    return "\n".join(out)
+
+
+def bode_form(g) -> str:
+    from .. import pretty as pp
+
+    def factor(f) -> str:
+        if f.kind == "origin":
+            return "s" + (str(f.multiplicity).translate(pp.SUPERSCRIPT) if f.multiplicity > 1 else "")
+        if f.kind == "real":
+            sign = "+" if f.tau > 0 else "−"
+            body = f"(1 {sign} {pp.number(abs(f.tau))} s)"
+        else:
+            body = (f"(1 + 2·{pp.number(f.zeta)}·s/{pp.number(f.wn)} + s²/{pp.number(f.wn)}²)")
+        return body + (str(f.multiplicity).translate(pp.SUPERSCRIPT) if f.multiplicity > 1 else "")
+
+    zeros = [factor(f) for f in g.factors if f.role == "zero"]
+    poles = [factor(f) for f in g.factors if f.role == "pole"]
+    origin_poles = [factor(f) for f in g.factors if f.role == "pole" and f.kind == "origin"]
+    others = [p for p in poles if p not in origin_poles]
+    num = " ".join(zeros) if zeros else "1"
+    den = " ".join(origin_poles + others)
+    text = f"{pp.number(g.bode_gain, 6)} · {num}"
+    if den:
+        text += f" / ({den})"
+    return text

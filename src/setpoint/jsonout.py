@@ -1,0 +1,75 @@
+"""The public JSON documents (``../shared/spec/json-output.md``), schema 1."""
+
+from __future__ import annotations
+
+import math
+
+from . import expr as ex
+from .analysis import Analysis
+
+
+def _f(v: float) -> float:
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"non-finite number {v} in a JSON document")
+    return 0.0 if v == 0 else v
+
+
+def cplx(z: complex) -> list[float]:
+    return [_f(z.real), _f(z.imag)]
+
+
+def sorted_complex(values) -> list[list[float]]:
+    return [cplx(z) for z in sorted((complex(v) for v in values), key=lambda z: (z.real, z.imag))]
+
+
+def matrix(M) -> list[list[float]]:
+    return [[_f(v) for v in row] for row in M]
+
+
+def analysis_document(a: Analysis) -> dict:
+    lin, op, free = a.linear, a.op, a.free
+    doc = {
+        "schema": "setpoint.analysis/1",
+        "model": a.model.name,
+        "states": list(lin.states),
+        "inputs": list(lin.inputs),
+        "outputs": list(lin.outputs),
+        "disturbances": list(lin.disturbances),
+        "equilibrium": {k: _f(v) for k, v in op.numeric},
+        "equilibrium_symbolic": {k: ex.to_text(v) for k, v in op.symbolic},
+        "free": list(op.free),
+        "equilibria_found": len(op.solutions),
+        "equilibria": [{k: _f(v) for k, v in s.numeric} for s in op.solutions],
+        "equilibrium_method": op.method,
+        "A": matrix(lin.A), "B": matrix(lin.B), "C": matrix(lin.C), "D": matrix(lin.D),
+        "eigenvalues": sorted_complex(free.eigenvalue_list),
+        "stability": free.stability,
+        "stability_reason": free.reason,
+        "attractive": free.attractive,
+        "transfer_functions": [],
+    }
+    if lin.disturbances:
+        doc["E"] = matrix(lin.E)
+        doc["F"] = matrix(lin.F)
+    doc["modes"] = [{"eigenvalue": cplx(m.eigenvalue), "power": m.power, "kind": m.kind,
+                     "mode": m.describe(), "coefficient": matrix(m.coefficient)}
+                    for m in free.modes]
+    for g in a.transfer:
+        doc["transfer_functions"].append({
+            "input": g.input, "output": g.output, "kind": g.kind,
+            "num": [_f(c) for c in g.num], "den": [_f(c) for c in g.den],
+            "zeros": sorted_complex(g.zeros), "poles": sorted_complex(g.poles),
+            "gain": _f(g.gain), "type": g.type, "bode_gain": _f(g.bode_gain),
+            "minimum_phase": g.minimum_phase,
+            "hidden_modes": sorted_complex(g.cancelled),
+            "bode_factors": [
+                {"role": f.role, "kind": f.kind, "multiplicity": f.multiplicity,
+                 "root": cplx(f.root),
+                 **({"tau": _f(f.tau)} if f.tau is not None else {}),
+                 **({"wn": _f(f.wn), "zeta": _f(f.zeta)} if f.wn is not None else {})}
+                for f in g.factors],
+            "symbolic": None if g.num_sym is None else
+            {"num": ex.to_text(g.num_sym), "den": ex.to_text(g.den_sym)},
+        })
+    return doc

@@ -1,0 +1,121 @@
+"""Unicode one-line math for the terminal: θ̄, k_θ, ż shown as z', s², √(…)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import sympy as sp
+from sympy.printing.str import StrPrinter
+
+GREEK = {
+    "alpha": "α", "beta": "β", "gamma": "γ", "delta": "δ", "epsilon": "ε", "zeta": "ζ",
+    "eta": "η", "theta": "θ", "iota": "ι", "kappa": "κ", "lambda": "λ", "mu": "μ", "nu": "ν",
+    "xi": "ξ", "pi": "π", "rho": "ρ", "sigma": "σ", "tau": "τ", "phi": "φ", "chi": "χ",
+    "psi": "ψ", "omega": "ω", "Gamma": "Γ", "Delta": "Δ", "Theta": "Θ", "Lambda": "Λ",
+    "Xi": "Ξ", "Pi": "Π", "Sigma": "Σ", "Phi": "Φ", "Psi": "Ψ", "Omega": "Ω",
+}
+SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+MACRON = "\u0304"
+
+
+def name(text: str) -> str:
+    """theta → θ, k_theta → k_θ, theta_bar → θ̄, F_L_bar → F̄_L, theta' stays primed."""
+    primes = len(text) - len(text.rstrip("'"))
+    core = text[: len(text) - primes]
+    barred = core.endswith("_bar")
+    if barred:
+        core = core[:-4]
+    parts = core.split("_")
+    parts = [GREEK.get(p, p) for p in parts]
+    head = parts[0] + (MACRON if barred else "")
+    return "_".join([head] + parts[1:]) + "'" * primes
+
+
+class UnicodePrinter(StrPrinter):
+    def _print_Symbol(self, expr):
+        return name(expr.name)
+
+    def _print_Pow(self, expr, rational=False):
+        b, e = expr.args
+        if e == sp.Rational(1, 2):
+            return f"√({self._print(b)})"
+        if e == -1:
+            return f"1/{self.parenthesize(b, sp.printing.precedence.PRECEDENCE['Pow'])}"
+        if e.is_Integer and e > 0:
+            return self.parenthesize(b, sp.printing.precedence.PRECEDENCE["Pow"]) + \
+                str(int(e)).translate(SUPERSCRIPT)
+        return super()._print_Pow(expr, rational)
+
+    def _print_Mul(self, expr):
+        return super()._print_Mul(expr).replace("*", "·")
+
+    def _print_Float(self, expr):
+        return f"{float(expr):.6g}"
+
+    def _print_Pi(self, expr):
+        return "π"
+
+    def _print_ImaginaryUnit(self, expr):
+        return "j"
+
+    def _print_Abs(self, expr):
+        return f"|{self._print(expr.args[0])}|"
+
+
+def math(expr) -> str:
+    return UnicodePrinter({"order": "none"}).doprint(expr).replace("-", "−")
+
+
+def number(v: float, digits: int = 6) -> str:
+    if v == 0:
+        return "0"
+    return f"{v:.{digits}g}".replace("-", "−")
+
+
+def complex_number(z: complex, digits: int = 6) -> str:
+    if z.imag == 0:
+        return number(z.real, digits)
+    sign = "+" if z.imag > 0 else "−"
+    return f"{number(z.real, digits)} {sign} {number(abs(z.imag), digits)}j"
+
+
+def matrix(M: np.ndarray, indent: str = "    ", digits: int = 6) -> str:
+    M = np.atleast_2d(np.asarray(M, dtype=float))
+    if M.size == 0:
+        return indent + "[]"
+    cells = [[number(v, digits) for v in row] for row in M]
+    width = max(len(c) for row in cells for c in row)
+    lines = []
+    for i, row in enumerate(cells):
+        left, right = ("⎡", "⎤") if i == 0 else (("⎣", "⎦") if i == len(cells) - 1 else ("⎢", "⎥"))
+        if len(cells) == 1:
+            left, right = "[", "]"
+        lines.append(indent + left + "  ".join(c.rjust(width) for c in row) + right)
+    return "\n".join(lines)
+
+
+def polynomial(coeffs, var: str = "s", digits: int = 6) -> str:
+    n = len(coeffs) - 1
+    terms = []
+    for i, c in enumerate(coeffs):
+        if c == 0:
+            continue
+        p = n - i
+        mag = abs(c)
+        coef = "" if (mag == 1 and p > 0) else number(mag, digits)
+        powr = "" if p == 0 else (var if p == 1 else var + str(p).translate(SUPERSCRIPT))
+        body = coef + (" " if coef and powr else "") + powr
+        sign = "−" if c < 0 else "+"
+        terms.append((sign, body))
+    if not terms:
+        return "0"
+    first_sign, first = terms[0]
+    text = ("−" if first_sign == "−" else "") + first
+    for sign, body in terms[1:]:
+        text += f" {sign} {body}"
+    return text
+
+
+def strip_bar_names(text: str) -> str:
+    return re.sub(r"_bar\b", MACRON, text)
