@@ -274,7 +274,7 @@ def _numeric_solve(eqs, unknowns, psubs, guesses) -> dict[sp.Symbol, sp.Expr]:
     F = [e.subs(psubs) for e in eqs]
     J = sp.Matrix(F).jacobian(unknowns)
     f_num = sp.lambdify([unknowns], F, modules="math")     # SymPy objects, not text
-    j_num = sp.lambdify([unknowns], J, modules="math")
+    j_num = sp.lambdify([unknowns], J.tolist(), modules="math")
     x0 = np.array([guesses.get(u.name, 0.1) for u in unknowns], dtype=float)
 
     def fun(x):
@@ -290,7 +290,14 @@ def _numeric_solve(eqs, unknowns, psubs, guesses) -> dict[sp.Symbol, sp.Expr]:
         res = least_squares(fun, x0, jac=jac)
         x = res.x
     r = fun(x)
-    if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8 * max(1.0, np.max(np.abs(x))):
+    try:
+        # A regular root: one more Newton step must be negligible (exp(x) = 0 "converges"
+        # to x = −20 with a tiny residual, but the step there is still of order 1).
+        step = np.linalg.lstsq(jac(x), r, rcond=None)[0]
+    except (np.linalg.LinAlgError, ValueError):
+        step = np.full_like(x, np.inf)
+    if (not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8 * max(1.0, np.max(np.abs(x)))
+            or not np.all(np.isfinite(step)) or np.max(np.abs(step)) > 1e-6 * (1 + np.max(np.abs(x)))):
         raise SolverError(f"the numeric search from {dict(zip([u.name for u in unknowns], x0))} "
                           f"did not converge (residual {np.max(np.abs(r)):.3g})")
     return {u: sp.Float(float(v), 15) for u, v in zip(unknowns, x)}

@@ -277,7 +277,8 @@ def _symbolic_eigenvalues(lin: LinearModel):
     try:
         with time_limit(4.0, "factoring the characteristic polynomial"):
             cp = lin.characteristic_polynomial().xreplace({sp.Symbol("s"): lam})
-            lead, factors = sp.factor_list(cp, lam)
+            lead, pfactors = sp.factor_list(sp.Poly(cp, lam))
+            factors = [(f.as_expr(), k) for f, k in pfactors]
             product = lead * sp.Mul(*[f ** k for f, k in factors])
             roots: list[sp.Expr] = []
             for factor, mult in factors:
@@ -290,4 +291,7 @@ def _symbolic_eigenvalues(lin: LinearModel):
                     roots.extend([r] * (k * mult))
             return tuple(roots), product
     except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
+        return None, None
+    except (TypeError, ValueError, AttributeError):
+        # The closed form is a courtesy; a SymPy internal failure must not stop the analysis.
         return None, None

@@ -68,6 +68,30 @@ def _fewer_minus(e: sp.Expr) -> sp.Expr:
     return num / sp.Mul(*factors) if flips else e
 
 
+def _identically_zero(e: sp.Expr) -> bool:
+    """Zero for every value of its symbols?  Random points decide "no" cheaply;
+    only an expression that vanishes at all of them is simplified to be sure."""
+    if e == 0:
+        return True
+    import random
+
+    rng = random.Random(1)
+    syms = sorted(e.free_symbols, key=lambda s: s.name)
+    for _ in range(3):
+        point = {s: sp.Float(rng.uniform(0.3, 1.7), 20) for s in syms}
+        try:
+            v = complex(e.xreplace(point).evalf(20))
+        except (TypeError, ValueError):
+            continue
+        if abs(v) > 1e-12:
+            return False
+    try:
+        with time_limit(SIMPLIFY_SECONDS, "checking the mass matrix"):
+            return sp.simplify(e) == 0
+    except SymbolicTimeout:
+        return True
+
+
 def build_state_space(equations: list[Equation], coords: list[str], inputs: list[sp.Symbol],
                       h_exprs: list[sp.Expr], base_order: list[str]) -> Built:
     residuals = [eq.residual for eq in equations]
@@ -76,15 +100,6 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
     for c in coords:
         if order[c] == 0:
             raise ModelError(f"coordinate {c!r} has no derivative in any equation", symbol=c)
-    n_eq, n_q = len(equations), len(coords)
-    if n_eq != n_q:
-        listing = ", ".join(h.name for h in highest)
-        raise ModelError(
-            f"{'too few' if n_eq < n_q else 'too many'} equations: {n_q} coordinate(s) "
-            f"({', '.join(coords)}) need {n_q} equation(s) for {listing}, found {n_eq}",
-            hint=("add the missing equation of motion" if n_eq < n_q else
-                  "remove the extra equation, or use a definition (name = expression) instead"),
-            values={"equation_line": equations[-1].line if n_eq > n_q else None})
     hset = set(highest)
     for i, (eq, r) in enumerate(zip(equations, residuals), 1):
         present = r.free_symbols & hset
@@ -99,6 +114,17 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
                 hint = ("make it a definition (name = expression) or an output, or write the "
                         "time derivative it should contain (x' or x'')")
             raise ModelError(msg, hint=hint, values={"equation_line": eq.line})
+    n_eq, n_q = len(equations), len(coords)
+    if n_eq != n_q:
+        listing = ", ".join(h.name for h in highest)
+        raise ModelError(
+            f"{'too few' if n_eq < n_q else 'too many'} equations: {n_q} coordinate(s) "
+            f"({', '.join(coords)}) need {n_q} equation(s) for {listing}, found {n_eq}",
+            hint=("add the missing equation of motion" if n_eq < n_q else
+                  "remove the extra equation, or use a definition (name = expression) instead"),
+            values={"equation_line": equations[-1].line if n_eq > n_q else None})
+    for i, (eq, r) in enumerate(zip(equations, residuals), 1):
+        present = r.free_symbols & hset
         for a in present:
             da = sp.diff(r, a)
             bad = da.free_symbols & hset
@@ -114,12 +140,8 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
     Mm = sp.Matrix([[sp.diff(r, hq) for hq in highest] for r in residuals])
     zero = {hq: 0 for hq in highest}
     rest = sp.Matrix([-r.subs(zero) for r in residuals])
-    try:
-        with time_limit(SIMPLIFY_SECONDS, "checking the mass matrix"):
-            det = sp.cancel(sp.simplify(Mm.det(method="berkowitz")))
-    except SymbolicTimeout:
-        det = Mm.det(method="berkowitz")
-    if det == 0:
+    det = Mm.det(method="berkowitz")
+    if _identically_zero(det):
         raise ModelError(
             "singular mass matrix: the equations cannot be solved for "
             + ", ".join(h.name for h in highest),

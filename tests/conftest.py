@@ -1,0 +1,32 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+
+
+def run_cli(*args, cwd=None, input=None, timeout=300):
+    """Run the real entry point (python -m setpoint) with this checkout's sources."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.run([sys.executable, "-m", "setpoint", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, env=env,
+                          input=input, timeout=timeout)
+
+
+@pytest.fixture
+def cli():
+    return run_cli
+
+
+@pytest.fixture
+def write_model(tmp_path):
+    def write(text: str, name: str = "model.toml") -> Path:
+        p = tmp_path / name
+        p.write_text(text)
+        return p
+    return write
