@@ -95,7 +95,14 @@ def _mangle(text: str) -> str:
         raise ExpressionError("unexpected character U+02B9 in expression")
     # A quote is a derivative mark only right after a name or another quote;
     # anywhere else it would start a Python string, which we refuse below.
-    return re.sub(r"(?<=[A-Za-z0-9_'])'", _PRIME, text).replace("^", "**")
+    out = re.sub(r"(?<=[A-Za-z0-9_'])'", _PRIME, text).replace("^", "**")
+    for quote in ("'", '"'):
+        if quote in out:
+            col = out.index(quote) + 1
+            raise ExpressionError(
+                f"strings are not allowed in a model expression (quote at column {col})",
+                column=col, hint="a prime marks a derivative only right after a name: x'")
+    return out
 
 
 class _Builder:
