@@ -60,12 +60,18 @@ class LinearModel:
 
     def characteristic_polynomial(self) -> sp.Expr:
         """det(sI − A) at the operating point, expanded in s (shared by modes and G(s))."""
-        cached = self.__dict__.get("_charpoly")
+        lead, factors = self.characteristic_factors()
+        return sp.expand(lead * sp.Mul(*[f ** k for f, k in factors]))
+
+    def characteristic_factors(self) -> tuple[sp.Expr, tuple[tuple[sp.Expr, int], ...]]:
+        """det(sI − A) = lead · Π fᵢ(s)^kᵢ with each fᵢ monic and irreducible over the
+        parameters.  A is first split into the strongly connected blocks of its
+        sparsity graph (block-triangular form), so each factorization is small: for
+        the ROV that is z, z' and (θ, θ'), instead of one quartic with symbols."""
+        cached = self.__dict__.get("_charfactors")
         if cached is None:
-            n = self.n
-            A = sp.Matrix(self.at_point(self.A_sym))
-            cached = sp.expand((S * sp.eye(n) - A).det(method="berkowitz")) if n else sp.Integer(1)
-            object.__setattr__(self, "_charpoly", cached)
+            cached = _block_factors(sp.Matrix(self.at_point(self.A_sym)))
+            object.__setattr__(self, "_charfactors", cached)
         return cached
 
     @property
@@ -89,10 +95,16 @@ class LinearModel:
             return {a for a in mat.atoms(sp.Pow, sp.Function)
                     if a.is_number and not a.is_Rational}
         base = irrational(M)
-        keep = {b: v for b, v in simple.items() if not irrational(M.xreplace({b: v})) - base}
-        if not keep:
-            return M
-        return sp.ImmutableMatrix(M.xreplace(keep).applyfunc(sp.cancel))
+        current = sp.ImmutableMatrix(M)
+        for b, v in simple.items():
+            trial = current.xreplace({b: v})
+            if irrational(trial) - base:
+                continue
+            trial = trial.applyfunc(sp.cancel)
+            # Only when it makes the matrix simpler (θ̄ = 0 does; h̄ = 1/2 in √(h̄1 − h̄2) does not).
+            if sp.count_ops(trial) < sp.count_ops(current):
+                current = trial
+        return sp.ImmutableMatrix(current)
 
     def numeric_subs(self) -> dict[sp.Symbol, float]:
         subs: dict[sp.Symbol, float] = dict(self.op.parameters)
@@ -100,6 +112,80 @@ class LinearModel:
         for b, _ in self.bar_values:
             subs[b] = vals[b.name[:-4]]
         return subs
+
+
+def _strong_components(n: int, edges: dict[int, list[int]]) -> list[list[int]]:
+    """Tarjan's algorithm (iterative): the strongly connected components."""
+    index: dict[int, int] = {}
+    low: dict[int, int] = {}
+    on_stack: set[int] = set()
+    stack: list[int] = []
+    out: list[list[int]] = []
+    counter = 0
+    for root in range(n):
+        if root in index:
+            continue
+        work = [(root, iter(edges.get(root, [])))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            v, it = work[-1]
+            advanced = False
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(edges.get(w, []))))
+                    advanced = True
+                    break
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            if advanced:
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on_stack.discard(w)
+                    comp.append(w)
+                    if w == v:
+                        break
+                out.append(sorted(comp))
+    return out
+
+
+def _block_factors(A: sp.Matrix):
+    from ._timelimit import time_limit
+    from .errors import SymbolicTimeout
+
+    n = A.shape[0]
+    if n == 0:
+        return sp.Integer(1), ()
+    edges = {i: [j for j in range(n) if j != i and A[i, j] != 0] for i in range(n)}
+    lead = sp.Integer(1)
+    factors: dict[sp.Expr, int] = {}
+    for comp in _strong_components(n, edges):
+        block = A.extract(comp, comp)
+        cp = sp.expand((S * sp.eye(len(comp)) - block).det(method="berkowitz"))
+        try:
+            with time_limit(4.0, "factoring the characteristic polynomial"):
+                c, parts = sp.factor_list(sp.Poly(cp, S))
+        except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
+            c, parts = sp.Integer(1), [(sp.Poly(cp, S), 1)]
+        lead *= c.as_expr() if hasattr(c, "as_expr") else c
+        for f, k in parts:
+            monic = f.monic() if f.LC() != 1 else f
+            lead *= f.LC() ** k if f.LC() != 1 else 1
+            e = monic.as_expr()
+            factors[e] = factors.get(e, 0) + k
+    return sp.cancel(lead), tuple(factors.items())
 
 
 def linearize(op: OperatingPoint) -> LinearModel:

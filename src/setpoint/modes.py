@@ -274,20 +274,19 @@ def _symbolic_eigenvalues(lin: LinearModel):
     """Eigenvalues in the parameters, when the characteristic polynomial factors
     into pieces of degree ≤ 2 in reasonable time."""
     lam = sp.Symbol("lambda")
+    s = sp.Symbol("s")
     try:
-        with time_limit(4.0, "factoring the characteristic polynomial"):
-            cp = lin.characteristic_polynomial().xreplace({sp.Symbol("s"): lam})
-            lead, pfactors = sp.factor_list(sp.Poly(cp, lam))
-            factors = [(f.as_expr(), k) for f, k in pfactors]
-            product = lead * sp.Mul(*[f ** k for f, k in factors])
+        with time_limit(4.0, "the eigenvalues in closed form"):
+            lead, factors = lin.characteristic_factors()
+            product = lead * sp.Mul(*[f.xreplace({s: lam}) ** k for f, k in factors])
             roots: list[sp.Expr] = []
             for factor, mult in factors:
-                deg = sp.degree(factor, lam)
+                deg = sp.degree(factor, s)
                 if deg == 0:
                     continue
                 if deg > 2:
                     return None, product
-                for r, k in sp.roots(sp.Poly(factor, lam)).items():
+                for r, k in sp.roots(sp.Poly(factor, s)).items():
                     roots.extend([r] * (k * mult))
             return tuple(roots), product
     except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):

@@ -121,6 +121,40 @@ def _numeric_pair(lin: LinearModel, Bcol: np.ndarray, Crow: np.ndarray, d: float
     return num, den
 
 
+def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, sp.Poly]:
+    """num / det(sI − A) in lowest terms, monic denominator.
+
+    det(sI − A) is known factored (irreducible factors over the parameters), so a
+    common factor can only be one of those: a factor is divided out when its roots
+    are (numerically) roots of num at the operating point and the symbolic
+    division then leaves no remainder.  This replaces a multivariate gcd over every
+    parameter (``cancel``), which dominated the analysis time."""
+    lead, factors = lin.characteristic_factors()
+    pn = sp.Poly(num, S)
+    num_c = _numeric_coeffs(pn, subs) if not pn.is_zero else np.array([0.0])
+    kept: list[tuple[sp.Expr, int]] = []
+    for f, k in factors:
+        pf = sp.Poly(f, S)
+        left = k
+        if np.any(num_c) and pf.degree() > 0:
+            roots = np.roots(_numeric_coeffs(pf, subs))
+            scale = max(1.0, float(np.max(np.abs(num_c))))
+            while left and all(abs(np.polyval(num_c, r)) <= 1e-8 * scale * max(1.0, abs(r)) ** len(num_c)
+                               for r in roots):
+                q, r = sp.div(pn, pf)
+                if not all(sp.cancel(c) == 0 for c in r.all_coeffs()):
+                    break
+                pn = sp.Poly([sp.cancel(c) for c in q.all_coeffs()], S)
+                num_c = _numeric_coeffs(pn, subs)
+                left -= 1
+        if left:
+            kept.append((f, left))
+    den = sp.Poly(sp.expand(sp.Mul(*[f ** k for f, k in kept])), S) if kept else sp.Poly(1, S)
+    pn = sp.Poly([sp.factor_terms(sp.cancel(c / lead)) for c in pn.all_coeffs()], S)
+    den = sp.Poly([sp.factor_terms(sp.cancel(c)) for c in den.all_coeffs()], S)
+    return pn, den
+
+
 def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
     n = lin.n
     subs = lin.numeric_subs()
@@ -143,14 +177,7 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                     # one small determinant per pair instead of the whole adjugate.
                     core = (sp.expand((P + b * c).det(method="berkowitz")) - det) if n else sp.Integer(0)
                     num = sp.expand(core + lin.at_point(Ds)[i, j] * det)
-                    g = sp.cancel(num / det)
-                    nn, dd = sp.fraction(g)
-                    pd = sp.Poly(dd, S)
-                    lead = pd.LC()
-                    pn = sp.Poly(sp.expand(nn), S)
-                    if lead != 1:
-                        pn = sp.Poly([sp.cancel(c / lead) for c in pn.all_coeffs()], S)
-                        pd = sp.Poly([sp.cancel(c / lead) for c in pd.all_coeffs()], S)
+                    pn, pd = _lowest_terms(num, lin, subs)
                     CadjB[(kind, j, i)] = (pn, pd)
     except SymbolicTimeout:
         symbolic_ok = False
