@@ -113,7 +113,8 @@ def _linear_model(op, linear):
     return linear or None
 
 
-def _y_bar(op, lin) -> dict[str, float]:
+def y_bar(op, lin=None) -> dict[str, float]:
+    """Output values at the operating point, by name."""
     model = op.model
     if lin is not None:
         return dict(zip(model.output_names, map(float, lin.y_bar)))
@@ -151,7 +152,7 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
     pv = parameter_values(model)
     opv = op.values
     unknown = {u.name: opv[u.name] for u in model.unknowns}
-    ybar = _y_bar(op, lin)
+    ybar = y_bar(op, lin)
     # the op's fixed parameter overrides make the nominal plant; others derive as usual
     default = pv()
     fixed = {p.name: v for p, v in op.parameter_values.items()

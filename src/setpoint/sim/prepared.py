@@ -8,6 +8,7 @@ and keeps the result in memory keyed by the System, so a design loop calling
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -40,13 +41,21 @@ class Prepared:
         return self.lib.run(P, K, X0, t, options, progress=progress)
 
 
+def backend() -> str:
+    """"c" (compiled) or "scipy" (no compiler, or SETPOINT_SIM_BACKEND=scipy)."""
+    if os.environ.get("SETPOINT_SIM_BACKEND", "c") == "scipy" or build.compiler() is None:
+        return "scipy"
+    return "c"
+
+
 def prepare(system: System) -> Prepared:
-    key = system
+    backend_name = backend()
+    key = (system, backend_name)
     hit = _prepared.get(key)
     if hit is not None:
         return hit
     start = time.perf_counter()
-    if build.compiler() is None:
+    if backend_name == "scipy":
         from .fallback import PythonCore
         prep = Prepared(system, PythonCore(system), False, time.perf_counter() - start, "scipy")
     else:

@@ -1,0 +1,1 @@
+"""Figures (matplotlib, imported lazily, Agg backend): SVG by default, PNG by suffix."""

@@ -1,0 +1,130 @@
+"""Trajectories against time: one run, or a study overlaid (one colour per value)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .style import label, pyplot, time_label
+
+
+def _grid(n: int) -> tuple[int, int]:
+    cols = 2 if n <= 4 else 3
+    return math.ceil(n / cols), cols
+
+
+def path_points(model, run, values: dict[str, float]):
+    """The model's [plot] paths (e.g. the pendulum tip) along one run."""
+    import sympy as sp
+    from ..model import sym
+    out = []
+    for name, (hx, hy) in model.sections.plot.paths:
+        subs = {sym(k): v for k, v in values.items()}
+        args = [sym(s) for s in run.states]
+        fx = sp.lambdify(args, sp.sympify(hx).subs(subs), modules="numpy")
+        fy = sp.lambdify(args, sp.sympify(hy).subs(subs), modules="numpy")
+        cols = [run.states[s] for s in run.states]
+        px = np.broadcast_to(fx(*cols), run.t.shape)
+        py = np.broadcast_to(fy(*cols), run.t.shape)
+        out.append((name, px, py))
+    return out
+
+
+def plot_run(model, run, *, title: str, values: dict[str, float] | None = None,
+             target: tuple[float, float, float] | None = None):
+    """Every state, then outputs and inputs, against time.  ``target`` = (ȳ, r, band)
+    draws the reference and the settling band on the output."""
+    plt = pyplot()
+    names = [("state", s) for s in run.states] + [("output", y) for y in run.outputs] + \
+        [("input", u) for u in run.inputs]
+    paths = path_points(model, run, values or {}) if values is not None else []
+    rows, cols = _grid(len(names) + len(paths))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.6 * rows), squeeze=False)
+    axes = axes.ravel()
+    for ax, (kind, name) in zip(axes, names):
+        data = run.states.get(name) if kind == "state" else \
+            run.outputs.get(name) if kind == "output" else run.inputs.get(name)
+        ax.plot(run.t, data, lw=1.2, color={"state": "C0", "output": "C2", "input": "C3"}[kind])
+        ax.set_xlabel(time_label(model))
+        ax.set_ylabel(label(model, name))
+        ax.set_title(f"{kind} {name}")
+        if kind == "output" and target is not None:
+            ybar, r, band = target
+            ax.axhline(ybar + r, color="k", lw=0.8, ls="--", label="reference ȳ + r")
+            ax.axhspan(ybar + r - band * abs(r), ybar + r + band * abs(r), color="k",
+                       alpha=0.08, label=f"±{band:.0%} band")
+            ax.legend(loc="best")
+    k = len(names)
+    for name, px, py in paths:
+        ax = axes[k]
+        ax.plot(px, py, lw=1.0, color="C4")
+        ax.set_title(f"path of {name}")
+        ax.set_xlabel("horizontal")
+        ax.set_ylabel("vertical")
+        ax.set_aspect("equal", adjustable="datalim")
+        k += 1
+    for ax in axes[k:]:
+        ax.set_visible(False)
+    if not run.ok:
+        for ax in axes[:k]:
+            ax.axvline(run.failed_at, color="r", lw=0.8, ls=":")
+        title += f"\nFAILED at t = {run.failed_at:.4g}: {run.message}"
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_overlay(model, runs, labels, *, title: str, values: list[dict[str, float]] | None,
+                 legend_title: str = "", show: tuple[str, ...] | None = None,
+                 target: tuple[float, float, float] | None = None, max_legend: int = 12):
+    """Runs overlaid on one panel per state (and output), one colour per run;
+    the [plot] paths in their own panel.  Many runs (Monte Carlo) are thin grey lines."""
+    plt = pyplot()
+    first = next((r for r in runs if len(r.t)), runs[0])
+    names = list(show) if show else list(first.states) + list(first.outputs)
+    has_paths = bool(model.sections.plot.paths) and values is not None
+    rows, cols = _grid(len(names) + (len(model.sections.plot.paths) if has_paths else 0))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols, 2.8 * rows), squeeze=False)
+    axes = axes.ravel()
+    many = len(runs) > max_legend
+    cmap = plt.get_cmap("viridis" if many else "tab10")
+    for i, run in enumerate(runs):
+        color = cmap(i / max(len(runs) - 1, 1)) if many else cmap(i % 10)
+        kw = dict(lw=0.5, alpha=0.35, color="0.35") if many else dict(lw=1.3, color=color)
+        lab = None if many else labels[i] + ("" if run.ok else " (failed)")
+        for ax, name in zip(axes, names):
+            ax.plot(run.t, run.at(name), label=lab, **kw)
+        if has_paths:
+            for j, (pname, px, py) in enumerate(path_points(model, run, values[i])):
+                axes[len(names) + j].plot(px, py, label=lab, **kw)
+    for ax, name in zip(axes, names):
+        ax.set_xlabel(time_label(model))
+        ax.set_ylabel(label(model, name))
+        ax.set_title(name)
+        if target is not None and name in first.outputs:
+            ybar, r, band = target
+            ax.axhline(ybar + r, color="k", lw=0.8, ls="--")
+            ax.axhspan(ybar + r - band * abs(r), ybar + r + band * abs(r), color="C1",
+                       alpha=0.15, label=f"±{band:.0%} band")
+    k = len(names)
+    if has_paths:
+        for pname, _ in model.sections.plot.paths:
+            ax = axes[k]
+            ax.set_title(f"path of {pname} in the plane")
+            ax.set_xlabel("horizontal")
+            ax.set_ylabel("vertical")
+            k += 1
+    for ax in axes[k:]:
+        ax.set_visible(False)
+    if not many:
+        handles, labs = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labs, loc="upper right", title=legend_title or None,
+                   bbox_to_anchor=(1.0, 1.0), frameon=True)
+        fig.suptitle(title, x=0.45)
+        fig.tight_layout(rect=(0, 0, 0.86, 1))
+    else:
+        failed = sum(not r.ok for r in runs)
+        fig.suptitle(f"{title}\n{len(runs)} runs" + (f", {failed} failed" if failed else ""))
+        fig.tight_layout()
+    return fig

@@ -1,0 +1,53 @@
+"""A progress bar on stderr, shown only on a terminal and only after a second.
+
+tqdm is used when it is installed; otherwise a one-line bar of our own.  Call
+the object with (done, total); close() ends the line.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+class Progress:
+    def __init__(self, label: str, *, delay: float = 1.0, stream=None, force: bool = False):
+        self.label = label
+        self.stream = stream or sys.stderr
+        self.enabled = force or bool(getattr(self.stream, "isatty", lambda: False)())
+        self.start = time.monotonic()
+        self.delay = delay
+        self.last = 0.0
+        self.shown = False
+        self._tqdm = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self.start < self.delay or (now - self.last < 0.1 and done < total):
+            return
+        self.last = now
+        if self._tqdm is None and not self.shown:
+            try:
+                from tqdm import tqdm
+                self._tqdm = tqdm(total=total, desc=self.label, file=self.stream, unit="run")
+            except ImportError:
+                self._tqdm = False
+        self.shown = True
+        if self._tqdm:
+            self._tqdm.update(done - self._tqdm.n)
+            return
+        width = 30
+        frac = done / total if total else 1.0
+        bar = "#" * int(width * frac) + "-" * (width - int(width * frac))
+        rate = done / max(now - self.start, 1e-9)
+        self.stream.write(f"\r{self.label} [{bar}] {done}/{total} ({rate:.0f}/s)")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self._tqdm:
+            self._tqdm.close()
+        elif self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
