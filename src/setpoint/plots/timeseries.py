@@ -119,10 +119,10 @@ def plot_overlay(model, runs, labels, *, title: str, values: list[dict[str, floa
         ax.set_visible(False)
     if not many:
         handles, labs = axes[0].get_legend_handles_labels()
-        fig.legend(handles, labs, loc="upper right", title=legend_title or None,
-                   bbox_to_anchor=(1.0, 1.0), frameon=True)
-        fig.suptitle(title, x=0.45)
-        fig.tight_layout(rect=(0, 0, 0.86, 1))
+        fig.suptitle(title)
+        fig.tight_layout(rect=(0, 0, 0.9, 1))
+        fig.legend(handles, labs, loc="center left", title=legend_title or None,
+                   bbox_to_anchor=(0.9, 0.5), frameon=True)
     else:
         failed = sum(not r.ok for r in runs)
         fig.suptitle(f"{title}\n{len(runs)} runs" + (f", {failed} failed" if failed else ""))

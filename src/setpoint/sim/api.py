@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import sympy as sp
 
@@ -45,7 +47,8 @@ def simulate_batch(model: Model, parameter_sets: list[dict] | None = None, *, t_
                    initial: dict | None = None, inputs: dict | None = None, op=None,
                    t_eval=None, points: int = 1001, rtol: float = 1e-6, atol: float = 1e-9,
                    t0: float = 0.0, threads: int | None = None, progress=None,
-                   options: core.Options | None = None) -> list[Trajectory]:
+                   options: core.Options | None = None, stats: dict | None = None
+                   ) -> list[Trajectory]:
     """Open-loop runs, one per parameter set (a dict of parameter, unknown or constant
     input values overriding the nominal ones), all with one compiled right-hand side."""
     sets = [dict(s or {}) for s in (parameter_sets or [{}])]
@@ -55,7 +58,9 @@ def simulate_batch(model: Model, parameter_sets: list[dict] | None = None, *, t_
         if u.name not in given:
             given[u.name] = opv.get(u.name, 0.0)
     system = open_loop(model, given)
+    t_prep = time.perf_counter()
     prep = prepare(system)
+    t_start = time.perf_counter()
     pv = parameter_values(model)
     unknown = _unknown_values(model, op)
     allowed = set(pv.names) | set(unknown) | set(model.input_names)
@@ -85,8 +90,20 @@ def simulate_batch(model: Model, parameter_sets: list[dict] | None = None, *, t_
             X0[r, i] = as_float(v, vals, f"initial {name}")
     opts = options or core.Options(rtol=rtol, atol=atol)
     raw = prep.run(P, np.zeros((1, 1)), X0, t, opts, threads=threads, progress=progress)
-    return [from_raw(system, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r], raw.nout[r],
-                     opts, parameters=sets[r]) for r in range(len(sets))]
+    out = [from_raw(system, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r], raw.nout[r],
+                    opts, parameters=sets[r]) for r in range(len(sets))]
+    _stats(stats, prep, t_prep, t_start, raw)
+    return out
+
+
+def _stats(stats, prep, t_prep, t_start, raw) -> None:
+    """Timings for benchmarks and the sweep's elapsed_s: the batch alone, without
+    code generation and compilation."""
+    if stats is None:
+        return
+    stats.update(batch_s=time.perf_counter() - t_start, prepare_s=t_start - t_prep,
+                 compiled=prep.compiled, backend=prep.backend, interrupted=raw.interrupted,
+                 runs=int(raw.status.size), not_run=int(np.sum(raw.status == -1)))
 
 
 def simulate(model: Model, *, t_final: float, initial: dict | None = None,
@@ -128,7 +145,8 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
                       t_final: float, disturbance: dict | None = None, points: int = 1001,
                       t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, linear=False,
                       threads: int | None = None, progress=None,
-                      options: core.Options | None = None) -> list[Trajectory]:
+                      options: core.Options | None = None, stats: dict | None = None
+                      ) -> list[Trajectory]:
     """Closed-loop step responses from the operating point, one per reference and/or
     parameter set.  The controller (ū, ȳ and its matrices) is the nominal one; the
     plant takes each set's parameter values (unknowns stay at the operating point's)
@@ -148,7 +166,9 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
         1.0 if reference is None else reference] * n_runs
     sets = [dict(s or {}) for s in (parameter_sets or [{}] * n_runs)]
     system = closed_loop(model, controller, linear=lin)
+    t_prep = time.perf_counter()
     prep = prepare(system)
+    t_start = time.perf_counter()
     pv = parameter_values(model)
     opv = op.values
     unknown = {u.name: opv[u.name] for u in model.unknowns}
@@ -181,9 +201,11 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
     K = controller_array(controller)[None, :]
     opts = options or core.Options(rtol=rtol, atol=atol)
     raw = prep.run(P, K, x0[None, :], t, opts, threads=threads, progress=progress)
-    return [from_raw(system, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r], raw.nout[r],
-                     opts, parameters=sets[r], reference=float(np.ravel(refs[r])[0]))
-            for r in range(n_runs)]
+    out = [from_raw(system, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r], raw.nout[r],
+                    opts, parameters=sets[r], reference=float(np.ravel(refs[r])[0]))
+           for r in range(n_runs)]
+    _stats(stats, prep, t_prep, t_start, raw)
+    return out
 
 
 def simulate_closed_loop(op, controller, *, reference: float, t_final: float,

@@ -1,0 +1,225 @@
+"""setpoint sweep MODEL: a parametric study (one at a time or a grid) or Monte Carlo."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from . import _simcli as cli
+
+
+def add_arguments(p) -> None:
+    cli.add_common(p)
+    p.add_argument("--vary", action="append", default=[], metavar="NAME=v1,v2,...",
+                   help="values of a parameter or constant input (repeatable; "
+                        "default: the model's [study])")
+    p.add_argument("--mode", choices=["one-at-a-time", "grid"],
+                   help="vary one name at a time, the others nominal, or every combination")
+    p.add_argument("--samples", type=int, metavar="N", help="Monte Carlo: number of samples")
+    p.add_argument("--perturb", action="append", default=[], metavar="NAME=FRACTION",
+                   help="Monte Carlo: perturb NAME by ±FRACTION of its nominal value")
+    p.add_argument("--seed", type=int, default=0, help="Monte Carlo random seed (default 0)")
+    p.add_argument("--distribution", choices=["uniform", "normal"], default="uniform",
+                   help="uniform in ±FRACTION (default) or normal with σ = FRACTION")
+    p.add_argument("--threads", type=int, metavar="N", help="threads (default: every core)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on an existing Dask cluster")
+    p.add_argument("--json", action="store_true",
+                   help="print the runs as JSON (schema setpoint.sweep/1)")
+    p.add_argument("--plot", metavar="FILE",
+                   help="overlaid figures (one per varied name: FILE-NAME.svg; PNG by suffix)")
+
+
+def _vary(model, args) -> tuple[dict[str, list[float]], str]:
+    if args.vary:
+        vary = {}
+        for item in args.vary:
+            name, text = cli.split_assignment(item, "--vary")
+            vals = [float(cli.parse_value(model, name, v.strip()).subs(model.numeric_parameters()))
+                    for v in text.split(",") if v.strip()]
+            if not vals:
+                raise cli.ModelError(f"--vary {name}: no values")
+            vary[name] = vals
+        return vary, args.mode or "one-at-a-time"
+    study = model.sections.study
+    if study is None or not study.vary:
+        raise cli.ModelError(f"{model.name} has no [study] section",
+                             hint="give --vary NAME=v1,v2,... or --samples N --perturb NAME=F")
+    return {k: list(v) for k, v in study.vary}, args.mode or study.mode
+
+
+def run(args) -> int:
+    import numpy as np
+
+    import setpoint
+    from ..progress import Progress
+    from ..sim import api, study
+
+    t_start = time.perf_counter()
+    model = setpoint.load_model(args.model)
+    sim = model.sections.simulation
+    rtol, atol = cli.tolerances(args, model)
+    base = cli.parse_parameters(model, args.parameter)
+    points = args.points or sim.points or 1001
+    pv = api.parameter_values(model)
+
+    closed = args.closed_loop
+    op = cli.operating_point(model, required=closed)
+    nominal = dict(pv(base))
+    if op is not None:
+        nominal.update({u.name: op.values[u.name] for u in model.unknowns})
+    inputs = {}
+    if not closed:
+        inputs = dict(sim.input)
+        inputs.update(cli.parse_inputs(model, args.input))
+        for u in model.input_names:
+            if u in inputs and not inputs[u].free_symbols:
+                nominal[u] = float(inputs[u])
+            elif u not in inputs:
+                nominal[u] = op.values[u] if op is not None else 0.0
+
+    if args.samples is not None or args.perturb:
+        if not args.samples or not args.perturb:
+            raise cli.ModelError("Monte Carlo needs both --samples N and --perturb NAME=FRACTION")
+        perturb = {}
+        for item in args.perturb:
+            name, text = cli.split_assignment(item, "--perturb")
+            if name not in nominal:
+                raise cli.ModelError(f"--perturb {name}: not a parameter of {model.name}",
+                                     hint="parameters: " + ", ".join(sorted(pv.names)))
+            perturb[name] = float(text)
+        runs = study.monte_carlo(nominal, perturb, args.samples, args.seed, args.distribution)
+        mode = "monte-carlo"
+        vary = {}
+    else:
+        vary, mode = _vary(model, args)
+        for name in vary:
+            if name not in nominal:
+                raise cli.ModelError(f"--vary {name}: not a parameter"
+                                     + ("" if closed else " or constant input")
+                                     + f" of {model.name}")
+        runs = study.one_at_a_time(vary) if mode == "one-at-a-time" else study.grid(vary)
+    sets = [{**base, **r.parameters} for r in runs]
+
+    kwargs = dict(rtol=rtol, atol=atol, points=points)
+    out_name, ybar, reference, req, K = None, 0.0, None, model.sections.requirements, None
+    if closed:
+        K = cli.load_controller(model, args.controller)
+        reference = args.reference if args.reference is not None else (
+            req.reference if req else 1.0)
+        out_name = req.output if req and req.output else model.output_names[0]
+        ybar = api.y_bar(op)[out_name]
+        kwargs.update(t_final=args.t_final or cli.closed_loop_horizon(model), reference=reference)
+    else:
+        initial = dict(sim.initial)
+        initial.update(cli.parse_initial(model, args.initial))
+        kwargs.update(t_final=args.t_final or sim.t_final or 10.0, initial=initial,
+                      inputs=inputs)
+
+    bar = Progress(f"sweep {len(sets)} runs")
+    stats: dict = {}
+    if args.dask:
+        from ..sim.distributed import run_on_dask
+        t0 = time.perf_counter()
+        trajs, interrupted = run_on_dask(args.dask, "closed" if closed else "open", model, op,
+                                         K, sets, kwargs, progress=bar)
+        stats = {"batch_s": time.perf_counter() - t0, "backend": "dask", "prepare_s": 0.0}
+    else:
+        if closed:
+            trajs = api.closed_loop_batch(op, K, parameter_sets=sets, threads=args.threads,
+                                          progress=bar, stats=stats, **kwargs)
+        else:
+            trajs = api.simulate_batch(model, sets, op=op, threads=args.threads, progress=bar,
+                                       stats=stats, **kwargs)
+        interrupted = stats.get("interrupted", False)
+    bar.close()
+    finished = [(r, tr) for r, tr in zip(runs, trajs)
+                if tr is not None and tr.message not in ("interrupted",
+                                                         "not run (interrupted before it started)")]
+    docs = [study.summary(r, tr, closed_loop=closed, output=out_name, ybar=ybar,
+                          reference=reference, requirements=req) for r, tr in finished]
+    failed = sum(not d["ok"] for d in docs)
+    doc = {"schema": "setpoint.sweep/1", "model": model.name, "mode": mode,
+           "closed_loop": closed, "runs": docs, "failed": failed,
+           "finished": len(docs), "requested": len(sets), "interrupted": bool(interrupted),
+           "elapsed_s": stats.get("batch_s"), "prepare_s": stats.get("prepare_s"),
+           "total_s": time.perf_counter() - t_start, "backend": stats.get("backend")}
+    if closed:
+        doc["reference"] = reference
+        doc["meets"] = sum(bool(d.get("meets")) for d in docs)
+    if args.json:
+        json.dump(doc, sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        _summary(doc, docs)
+    if args.plot and finished:
+        _plots(model, args, mode, vary, finished, nominal, closed, out_name, ybar, reference,
+               req, doc)
+    if failed:
+        cli.note(f"setpoint sweep: {failed} of {len(docs)} runs failed")
+    if interrupted:
+        cli.note(f"setpoint sweep: interrupted; kept the {len(docs)} finished runs")
+        return 130
+    return 0
+
+
+def _summary(doc, docs) -> None:
+    w = sys.stdout.write
+    w(f"{doc['model']}: {doc['mode']}, {doc['finished']} runs, {doc['failed']} failed, "
+      f"batch {doc['elapsed_s']:.3f} s ({doc['backend']})\n")
+    for d in docs[:40]:
+        pars = ", ".join(f"{k}={v:.4g}" for k, v in d["parameters"].items())
+        if not d["ok"]:
+            w(f"  {pars}: FAILED at t = {d['failed_at']:.4g}: {d['message']}\n")
+        elif "settling_time" in d:
+            ts = d["settling_time"]
+            w(f"  {pars}: settling {ts if ts is None else round(ts, 3)} s, overshoot "
+              f"{d['overshoot'] if d['overshoot'] is None else round(100 * d['overshoot'], 2)} %"
+              f", {'meets' if d['meets'] else 'fails'}\n")
+        else:
+            w(f"  {pars}: ok, final " + ", ".join(f"{k}={v:.4g}" for k, v in d["final"].items())
+              + "\n")
+    if len(docs) > 40:
+        w(f"  ... {len(docs) - 40} more (use --json)\n")
+    if doc.get("closed_loop"):
+        w(f"meet the requirements: {doc['meets']} of {doc['finished']}\n")
+
+
+def _plots(model, args, mode, vary, finished, nominal, closed, out_name, ybar, reference, req,
+           doc) -> None:
+    from ..plots.style import numbered, save
+    from ..plots.timeseries import plot_overlay
+    from ..sim import api
+
+    pv = api.parameter_values(model)
+    target = (ybar, reference, req.settling_band if req else 0.02) if closed else None
+    show = None
+    if closed:
+        show = tuple(model.state_names) + (out_name,) + tuple(model.input_names)
+
+    def values_of(r):
+        return {**pv({k: v for k, v in r.parameters.items() if k in pv.names})}
+
+    loop = "closed loop" if closed else "open loop"
+    if mode == "one-at-a-time":
+        for name in vary:
+            group = [(r, tr) for r, tr in finished if r.group == name]
+            if not group:
+                continue
+            fig = plot_overlay(model, [tr for _, tr in group], [r.label for r, _ in group],
+                               title=f"{model.name} ({loop}): varying {name}, others nominal",
+                               values=[values_of(r) for r, _ in group], legend_title=name,
+                               show=show, target=target)
+            cli.note(f"wrote {save(fig, numbered(args.plot, name), force=args.force)}")
+    else:
+        title = (f"{model.name} ({loop}): Monte Carlo, " + ", ".join(
+            f"{k} ±{v:g}" for k, v in _perturbations(args).items())) if mode == "monte-carlo" \
+            else f"{model.name} ({loop}): grid over " + ", ".join(vary)
+        fig = plot_overlay(model, [tr for _, tr in finished], [r.label for r, _ in finished],
+                           title=title, values=[values_of(r) for r, _ in finished],
+                           show=show, target=target)
+        cli.note(f"wrote {save(fig, args.plot, force=args.force)}")
+
+
+def _perturbations(args) -> dict[str, float]:
+    return {k: float(v) for k, v in (cli.split_assignment(i, "--perturb") for i in args.perturb)}

@@ -1,0 +1,75 @@
+"""Parametric studies and Monte Carlo: which runs to make, and what each run reports."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ModelError
+from .metrics import meets, step_metrics
+
+
+@dataclass(frozen=True)
+class Run:
+    parameters: dict[str, float]    # what differs from the nominal run
+    group: str                      # the varied name (one-at-a-time), "grid" or "sample"
+    label: str
+
+
+def one_at_a_time(vary: dict[str, list[float]]) -> list[Run]:
+    return [Run({name: float(v)}, name, f"{name} = {v:g}")
+            for name, values in vary.items() for v in values]
+
+
+def grid(vary: dict[str, list[float]]) -> list[Run]:
+    names = list(vary)
+    runs = []
+    for combo in itertools.product(*(vary[n] for n in names)):
+        d = {n: float(v) for n, v in zip(names, combo)}
+        runs.append(Run(d, "grid", ", ".join(f"{n} = {v:g}" for n, v in d.items())))
+    return runs
+
+
+def monte_carlo(nominal: dict[str, float], perturb: dict[str, float], samples: int, seed: int,
+                distribution: str = "uniform") -> list[Run]:
+    """Each named value times (1 + δ): δ uniform in [−f, f], or normal with σ = f."""
+    if samples < 1:
+        raise ModelError("--samples must be at least 1")
+    rng = np.random.default_rng(seed)
+    names = list(perturb)
+    if distribution == "uniform":
+        delta = rng.uniform(-1.0, 1.0, (samples, len(names))) * np.array([perturb[n] for n in names])
+    elif distribution == "normal":
+        delta = rng.standard_normal((samples, len(names))) * np.array([perturb[n] for n in names])
+    else:
+        raise ModelError(f"unknown distribution {distribution!r}", hint="uniform or normal")
+    runs = []
+    for i in range(samples):
+        d = {n: nominal[n] * (1.0 + float(delta[i, j])) for j, n in enumerate(names)}
+        runs.append(Run(d, "sample", f"sample {i + 1}"))
+    return runs
+
+
+def summary(run: Run, traj, *, closed_loop: bool, output: str | None = None,
+            ybar: float = 0.0, reference: float | None = None, requirements=None) -> dict:
+    """One entry of the sweep's "runs" list (json-output.md step figures for closed loop)."""
+    doc: dict = {"parameters": run.parameters, "ok": bool(traj.ok)}
+    if not traj.ok:
+        doc["message"] = traj.message
+        doc["failed_at"] = traj.failed_at
+    if closed_loop and traj.ok:
+        band = requirements.settling_band if requirements else 0.02
+        f = step_metrics(traj.t, traj.outputs[output] - ybar, reference, band)
+        for k in ("settling_time", "overshoot", "undershoot", "steady_state_error",
+                  "rise_time", "final_value", "settled"):
+            v = f[k]
+            doc[k] = (None if isinstance(v, float) and not math.isfinite(v) else v)
+        doc["meets"] = meets(f, requirements)
+    if len(traj.t):
+        doc["t_end"] = float(traj.t[-1])
+        doc["final"] = {k: float(v[-1]) for k, v in traj.states.items()}
+        doc["max_abs"] = {k: float(np.max(np.abs(v))) for k, v in traj.states.items()}
+    return doc
