@@ -112,3 +112,16 @@ def test_nan_from_sqrt_of_a_negative_is_reported(tmp_path):
     assert "NaN" in tr.message
     assert tr.failed_at == pytest.approx(1.0, abs=1e-6)
     assert np.all(np.isfinite(tr.states["v"]))
+
+
+def test_scipy_fallback_agrees_and_reports_failures(cartpole, tmp_path, monkeypatch):
+    # the path taken when no C compiler is found
+    monkeypatch.setenv("SETPOINT_SIM_BACKEND", "scipy")
+    tr = simulate(cartpole, t_final=1, inputs={"F": 1}, t_eval=[0, 1], rtol=1e-10, atol=1e-12)
+    assert tr.ok
+    assert tr.states["theta"][1] == pytest.approx(3.310921, rel=2e-4)  # seed-reference.md run 1
+    m = write(tmp_path, 'name = "sqrt"\n[model]\ninputs = ["u"]\n'
+                        'equations = ["x\' = -1 + u", "v\' = sqrt(x)"]\noutputs = ["y = v"]\n')
+    bad = simulate(m, t_final=3, initial={"x": 1})
+    assert not bad.ok and "NaN" in bad.message
+    assert bad.failed_at == pytest.approx(1.0, abs=1e-6)
