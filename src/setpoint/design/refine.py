@@ -1,0 +1,120 @@
+"""Numeric refinement: search a controller family's free numbers against the
+time-domain requirements on the linear closed loop (all poles, hidden ones
+included), within the user's limits on bandwidth and control effort.
+
+The score is the worst ratio of a figure to its bound (settling time / T_s,
+overshoot / M_p, peak |δu| / max_control, ω_c / max_bandwidth, and the
+sensitivity peak / 2 for robustness): below 1 every requirement holds, and
+minimizing the worst ratio is the design with the most margin everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..controller import LinearController
+from . import lti
+from .specs import Specifications
+
+MS_BOUND = 2.0           # sensitivity peak bound (6 dB): the robustness requirement we add
+UNSTABLE = 100.0
+
+
+@dataclass(frozen=True)
+class Score:
+    value: float
+    ratios: dict
+    figures: lti.StepFigures | None
+    stable: bool
+    abscissa: float
+
+
+class Evaluator:
+    def __init__(self, plant: lti.Plant, sp_: Specifications, build: Callable, *,
+                 amplitude: float = 1.0, disturbance: int | None = None):
+        self.plant, self.sp, self.build = plant, sp_, build
+        self.amplitude = amplitude
+        self.disturbance = disturbance
+        ts = sp_.settling_time
+        self.horizon = 5.0 * ts if ts else None
+        self.w = None
+        self.calls = 0
+
+    def score(self, x) -> Score:
+        self.calls += 1
+        try:
+            K = self.build(x)
+            cl = lti.close(self.plant, K)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            return Score(UNSTABLE * 10, {}, None, False, math.inf)
+        a = cl.spectral_abscissa()
+        if not math.isfinite(a):
+            return Score(UNSTABLE * 10, {}, None, False, math.inf)
+        if a >= -1e-7:
+            return Score(UNSTABLE + 10 * math.tanh(a + 1e-7), {}, None, False, a)
+        return self.figures_score(cl, K, a)
+
+    def figures_score(self, cl, K, a) -> Score:
+        sp_ = self.sp
+        horizon = self.horizon or 10.0 / max(-a, 1e-3)
+        horizon = min(horizon, 400.0 / max(-a, 1e-6))
+        if self.disturbance is None:
+            yf, _ = cl.dc_gain()
+            t, y, u = lti.step(cl, self.amplitude, horizon, 800)
+            f = lti.step_figures(t, y, u, self.amplitude, sp_.band, True, yf * self.amplitude)
+        else:
+            yf, _ = cl.dc_gain("w", self.disturbance)
+            t, y, u = lti.step(cl, self.amplitude, horizon, 800, "w", self.disturbance)
+            f = lti.step_figures(t, y, u, self.amplitude, sp_.band, False, yf * self.amplitude)
+        r = {}
+        if sp_.settling_time:
+            r["settling_time"] = f.settling_time / sp_.settling_time
+        if sp_.overshoot is not None and self.disturbance is None:
+            r["overshoot"] = f.overshoot / max(sp_.overshoot, 0.005)
+        if sp_.tracking and self.disturbance is None:
+            r["steady_state_error"] = f.steady_state_error / 0.01
+        if sp_.limits.max_control:
+            r["control"] = f.peak_control / sp_.limits.max_control
+        if sp_.limits.max_bandwidth or True:
+            m = self._ms_wc(K)
+            r["sensitivity_peak"] = m[0] / MS_BOUND
+            if sp_.limits.max_bandwidth and math.isfinite(m[1]):
+                r["bandwidth"] = m[1] / sp_.limits.max_bandwidth
+        vals = [v if math.isfinite(v) else 50.0 for v in r.values()]
+        worst = max(vals) if vals else 0.0
+        return Score(worst + 0.01 * float(np.mean(vals)), r, f, True, a)
+
+    def _ms_wc(self, K: LinearController):
+        if self.w is None:
+            self.w = lti.frequency_grid(self.plant, None, 400)
+        L = lti.loop_response(self.plant, K, self.w)
+        ms = float(np.max(1.0 / np.abs(1.0 + L)))
+        mag = np.abs(L)
+        idx = np.flatnonzero(np.diff(np.sign(np.log(mag + 1e-300))) != 0)
+        wc = float(self.w[idx[-1]]) if idx.size else math.nan
+        return ms, wc
+
+
+def refine(ev: Evaluator, x0, *, maxiter: int = 250, step: float = 0.4):
+    """Nelder–Mead on the log-scale parameters; returns (x, score)."""
+    from scipy.optimize import minimize
+
+    x0 = np.asarray(x0, float)
+    s0 = ev.score(x0)
+    best = [x0, s0]
+
+    def f(x):
+        s = ev.score(x)
+        if s.value < best[1].value:
+            best[0], best[1] = np.array(x), s
+        return s.value
+
+    simplex = [x0] + [x0 + step * e for e in np.eye(x0.size)]
+    minimize(f, x0, method="Nelder-Mead",
+             options={"maxfev": maxiter, "initial_simplex": np.array(simplex),
+                      "xatol": 1e-3, "fatol": 1e-4})
+    return best[0], best[1]
