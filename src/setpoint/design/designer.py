@@ -1,0 +1,272 @@
+"""`design(analysis)`: requirements → specifications → candidate controllers →
+refinement → verification, with every decision recorded as a Step."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..controller import LinearController, inner_outer, unity
+from ..errors import DesignError
+from ..specs import Requirements
+from ..steps import Step
+from . import lti
+from .inner import StateFeedback, inner_loop
+from .loopshape import first_cut, target_crossover
+from .refine import Evaluator, refine
+from .specs import Limits, Specifications, specifications
+from .tf import Tf
+from .verify import Check, MaxStep, Nonlinear, linear_check, max_step
+
+
+@dataclass(frozen=True)
+class Candidate:
+    label: str
+    structure: str
+    controller: LinearController
+    score: float
+    ratios: dict
+    C: Tf | None = None
+    Ci: Tf | None = None
+    Gi: Tf | None = None
+    steps: tuple[Step, ...] = ()
+
+
+@dataclass(frozen=True)
+class Design:
+    model_name: str
+    input: str
+    output: str
+    G: Tf
+    specs: Specifications
+    structure: str
+    controller: LinearController
+    C: Tf | None
+    Ci: Tf | None
+    Gi: Tf | None
+    margins: lti.Margins
+    poles: tuple[complex, ...]
+    linear: Check | None
+    nonlinear: Check
+    max_step: MaxStep | None
+    disturbance: Check | None
+    meets: bool
+    verdict: str
+    explanation: tuple[str, ...]
+    candidates: tuple[tuple[str, float, bool], ...]
+    checked_only: bool
+    plant: lti.Plant = field(repr=False, default=None)
+    steps: tuple[Step, ...] = ()
+    seconds: float = 0.0
+
+
+def _needs_inner(G: Tf) -> bool:
+    for p in G.poles:
+        if p.real > 1e-9 or (abs(p.real) <= 1e-9 and abs(p.imag) > 1e-9):
+            return True
+    return False
+
+
+def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist):
+    out = []
+    cuts = []
+    for cz in (False, True):
+        shape, st = first_cut(G, sp_, cancel_zeros=cz, label=f"{label}{', zeros cancelled' if cz else ''}")
+        key = (shape.cancel_poles_of_plant, shape.cancel_zeros_of_plant, shape.leads)
+        if any(k == key for k, *_ in cuts):
+            continue
+
+        def build(x, shape=shape):
+            C = shape.controller(x)
+            return wrap(C)
+        ev = Evaluator(plant, sp_, build, amplitude=amplitude, disturbance=dist)
+        cuts.append((key, shape, st, ev, ev.score(shape.x)))
+    cuts.sort(key=lambda c: c[4].value)
+    for key, shape, st, ev, s0 in cuts[:2]:
+        x, s = refine(ev, shape.x, maxiter=160)
+        sh = shape.with_x(x)
+        C = sh.controller()
+        text = (f"First cut: worst requirement ratio {s0.value:.3g}; after a Nelder–Mead search "
+                f"over the gain, lead corners and high-frequency pole ({ev.calls} linear "
+                f"simulations): {s.value:.3g} (" + ", ".join(
+                    f"{k} {v:.2f}" for k, v in s.ratios.items()) + ").")
+        out.append((sh, C, s, list(st) + [Step.of(f"Refinement ({shape.label})", text)]))
+    return out
+
+
+def design(analysis, *, requirements: Requirements | None = None, limits: Limits | None = None,
+           controller: LinearController | None = None, disturbance_step: float | None = None,
+           verify_nonlinear: bool = True) -> Design:
+    t0 = time.perf_counter()
+    model = analysis.model
+    req = requirements or model.sections.requirements
+    if req is None:
+        raise DesignError("the model has no [requirements] section", file=model.source,
+                          hint="add [requirements] settling_time, overshoot, tracking")
+    output = req.output or model.output_names[0]
+    input_ = req.input or model.input_names[0]
+    Gt = analysis.tf(input_, output)
+    G = Tf.of(Gt.num, Gt.den)
+    limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
+    sp_ = specifications(req, Gt, limits)
+    steps: list[Step] = list(sp_.steps)
+    explanation: list[str] = list(sp_.conflicts)
+    tracking = sp_.tracking
+    lin = analysis.linear
+    dist_names = tuple(lin.disturbances)
+    dist_amp = None
+    if dist_names:
+        w0 = analysis.op.values.get(dist_names[0], 0.0)
+        dist_amp = disturbance_step if disturbance_step is not None else (
+            0.1 * abs(w0) if w0 else 1.0)
+    if not tracking and not dist_names:
+        raise DesignError("tracking = \"none\" (regulation) needs a disturbance to reject",
+                          hint="declare [model] disturbances, or use tracking = \"step\"")
+    amplitude = req.reference
+    dist_idx = None if tracking else 0
+    eval_amp = amplitude if tracking else dist_amp
+    hidden_bad = [c for c in Gt.cancelled if c.real >= -1e-9]
+    single = lti.Plant.from_linear(lin, input_, output)
+    full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
+    candidates: list[Candidate] = []
+    checked_only = controller is not None
+    if controller is not None:
+        plant = full if len(controller.inputs) - 1 > 1 else single
+        if tuple(controller.inputs[1:]) != plant.outputs:
+            plant = lti.Plant.from_linear(lin, input_, output, tuple(controller.inputs[1:]))
+        K = controller
+        C = Tf.of(controller.num, controller.den) if controller.num else None
+        Ci = Tf.of(controller.inner_num, controller.inner_den) if controller.inner_num else None
+        structure = controller.structure
+        Gi = G.feedback(Ci).minreal() if Ci is not None else None
+        steps.append(Step.of("Controller under check", "The controller is given (--controller "
+                             "or [controller]); it is verified, not designed."))
+    elif sp_.conflicts and any("zero(s) at s = 0" in c for c in sp_.conflicts):
+        raise DesignError(sp_.conflicts[0], values={"conflicts": sp_.conflicts},
+                          hint="change the requirements: no controller can meet them")
+    else:
+        if hidden_bad:
+            steps.append(Step.of(
+                "Hidden modes", f"The {output}/{input_} transfer function hides the mode(s) "
+                + ", ".join(f"{c:.4g}" for c in hidden_bad) + " (pole–zero cancellation): a "
+                f"controller that reads only {output} cannot move them, so a single-loop design "
+                f"cannot be internally stable; only state feedback on every measured output "
+                f"({', '.join(model.output_names)}) is tried."))
+        else:
+            wrap_u = (lambda C: unity(C.num, C.den, output, input_))
+            if not _needs_inner(G):
+                for sh, C, s, st in _loopshape_candidates(G, single, sp_, eval_amp, wrap_u,
+                                                          "C(s) on G", dist_idx):
+                    candidates.append(Candidate(sh.label, "unity", wrap_u(C), s.value, s.ratios,
+                                                C, None, None, tuple(st)))
+            else:
+                try:
+                    Ci, Gi, st_i = inner_loop(G)
+                    wrap_i = (lambda C, Ci=Ci: inner_outer(C.num, C.den, Ci.num, Ci.den, output, input_))
+                    sp_i = specifications(req, _as_tf(Gi, Gt), limits)
+                    sp_i = _with(sp_i, sp_)
+                    for sh, C, s, st in _loopshape_candidates(Gi, single, sp_i, eval_amp, wrap_i,
+                                                              "C(s) on G_i", dist_idx):
+                        candidates.append(Candidate(sh.label, "inner-outer", wrap_i(C), s.value,
+                                                    s.ratios, C, Ci, Gi, tuple(st_i + st)))
+                except DesignError as exc:
+                    steps.append(Step.of("Inner loop", f"No inner loop: {exc.message}"))
+        best = min((c.score for c in candidates), default=math.inf)
+        if best > 0.9 or _needs_inner(G) or hidden_bad:
+            try:
+                speed = max(target_crossover(sp_, G), 1e-3)
+                sf = StateFeedback(full if hidden_bad else single, tracking, speed)
+                ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx)
+                # coarse scan of the control weight, then the 2-D search
+                scan = [(ev.score((lr, math.log(100.0))), lr) for lr in np.arange(-8, 16, 2.0)]
+                s0, lr0 = min(scan, key=lambda z: z[0].value)
+                x, s = refine(ev, (lr0, math.log(100.0)), maxiter=120, step=1.0)
+                K = sf(x)
+                gains = sf.gains(x)
+                text = (f"LQR on the plant{' augmented with ξ̇ = r − δy' if tracking else ''}: "
+                        f"K = {np.array2string(gains[0], precision=4)}; observer gain L = "
+                        f"{np.array2string(gains[1].ravel(), precision=4)} from the measured "
+                        f"outputs {', '.join(sf.plant.outputs)}. Weights searched: worst ratio "
+                        f"{s.value:.3g} (" + ", ".join(f"{k} {v:.2f}" for k, v in s.ratios.items()) + ").")
+                candidates.append(Candidate("observer-based state feedback", "state-feedback", K,
+                                            s.value, s.ratios, None, None, None,
+                                            (Step.of("State feedback with integral action and an "
+                                                     "observer" if tracking else
+                                                     "State feedback with an observer", text),)))
+            except DesignError as exc:
+                explanation.append(exc.message + (f" ({exc.hint})" if exc.hint else ""))
+        if not candidates:
+            raise DesignError("no controller structure applies: " + "; ".join(explanation),
+                              hint="see the explanation above")
+        chosen = min(candidates, key=lambda c: c.score)
+        steps.extend(chosen.steps)
+        if len(candidates) > 1:
+            steps.append(Step.of("Choice", "Candidates (worst requirement ratio, lower is more "
+                                 "margin): " + "; ".join(f"{c.label}: {c.score:.3g}"
+                                                          for c in candidates)
+                                 + f". Chosen: {chosen.label}."))
+        K, C, Ci, Gi, structure = chosen.controller, chosen.C, chosen.Ci, chosen.Gi, chosen.structure
+        plant = full if chosen.structure == "state-feedback" and hidden_bad else single
+    # ---------------------------------------------------------------- verification
+    lin_check, cl = (linear_check(plant, K, sp_, amplitude) if tracking else (None, lti.close(plant, K)))
+    poles = tuple(sorted((complex(p) for p in cl.poles), key=lambda z: (round(z.real, 9), z.imag)))
+    stable = all(p.real < -1e-9 for p in poles)
+    if not stable:
+        explanation.append("the closed loop is not internally stable: pole(s) "
+                           + ", ".join(f"{p:.4g}" for p in poles if p.real >= -1e-9))
+    margins = lti.margins(plant, K)
+    ybar = float(lin.y_bar[list(lin.outputs).index(output)])
+    nl = Nonlinear(analysis.op, K, sp_, output, input_, ybar)
+    if tracking:
+        nl_check = nl.check(amplitude)
+    else:
+        nl_check = nl.check(dist_amp, disturbance=dist_names[0], kind="disturbance")
+    dist_check = None
+    if dist_names and tracking:
+        dist_check = nl.check(dist_amp, disturbance=dist_names[0], kind="disturbance")
+    mstep = None
+    if verify_nonlinear and nl_check.meets:
+        if tracking:
+            mstep = max_step(nl, amplitude, limits.max_step, model)
+    meets = bool(stable and nl_check.meets and (lin_check is None or lin_check.meets)
+                 and (dist_check is None or dist_check.meets))
+    if meets:
+        verdict = ("MEETS the requirements on the linear and on the nonlinear model"
+                   if tracking else "MEETS the requirements (disturbance rejection) on the "
+                   "linear and the nonlinear model")
+    else:
+        why = []
+        if lin_check is not None and not lin_check.meets:
+            why.append("linear: " + "; ".join(lin_check.failures))
+        if not nl_check.meets:
+            why.append("nonlinear: " + "; ".join(nl_check.failures))
+        if dist_check is not None and not dist_check.meets:
+            why.append("disturbance: " + "; ".join(dist_check.failures))
+        verdict = "DOES NOT MEET the requirements (" + " | ".join(why) + ")"
+        if not checked_only and not sp_.feasible:
+            verdict += ": the requirements conflict with the plant, see the explanation"
+    return Design(model.name, input_, output, G, sp_, structure, K, C, Ci, Gi, margins, poles,
+                  lin_check, nl_check, mstep, dist_check, meets, verdict, tuple(explanation),
+                  tuple((c.label, c.score, c.score <= 1.0) for c in candidates), checked_only,
+                  plant, tuple(steps), time.perf_counter() - t0)
+
+
+def _as_tf(Gi: Tf, Gt):
+    """A TransferFunction-like view of G_i for the specifications."""
+    class _V:
+        zeros = tuple(Gi.zeros)
+        poles = tuple(Gi.poles)
+        type = Gi.type
+        cancelled = ()
+        output = Gt.output
+        input = Gt.input
+    return _V()
+
+
+def _with(sp_i: Specifications, sp_: Specifications) -> Specifications:
+    """G_i's specifications, keeping the original plant's bandwidth bounds."""
+    from dataclasses import replace
+    return replace(sp_i, wc_unstable=sp_.wc_unstable, wc_max=min(sp_i.wc_max, sp_.wc_max))
