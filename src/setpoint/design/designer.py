@@ -63,6 +63,18 @@ class Design:
     seconds: float = 0.0
 
 
+def analysis_for_design(model):
+    """The stages the designer needs (operating point, linearization, transfer
+    functions), without the symbolic free evolution it never reads."""
+    from ..analysis import Analysis
+    from ..equilibrium import find_operating_point
+    from ..linearize import linearize
+    from ..transfer import transfer_functions
+    op = find_operating_point(model)
+    lin = linearize(op)
+    return Analysis(model, op, lin, None, transfer_functions(lin))
+
+
 def _needs_inner(G: Tf) -> bool:
     for p in G.poles:
         if p.real > 1e-9 or (abs(p.real) <= 1e-9 and abs(p.imag) > 1e-9):
@@ -86,7 +98,7 @@ def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist):
         cuts.append((key, shape, st, ev, ev.score(shape.x)))
     cuts.sort(key=lambda c: c[4].value)
     for key, shape, st, ev, s0 in cuts[:2]:
-        x, s = refine(ev, shape.x, maxiter=160)
+        x, s = refine(ev, shape.x, maxiter=130)
         sh = shape.with_x(x)
         C = sh.controller()
         text = (f"First cut: worst requirement ratio {s0.value:.3g}; after a Nelder–Mead search "

@@ -64,11 +64,11 @@ class Evaluator:
         horizon = min(horizon, 400.0 / max(-a, 1e-6))
         if self.disturbance is None:
             yf, _ = cl.dc_gain()
-            t, y, u = lti.step(cl, self.amplitude, horizon, 800)
+            t, y, u = lti.step(cl, self.amplitude, horizon, 700)
             f = lti.step_figures(t, y, u, self.amplitude, sp_.band, True, yf * self.amplitude)
         else:
             yf, _ = cl.dc_gain("w", self.disturbance)
-            t, y, u = lti.step(cl, self.amplitude, horizon, 800, "w", self.disturbance)
+            t, y, u = lti.step(cl, self.amplitude, horizon, 700, "w", self.disturbance)
             f = lti.step_figures(t, y, u, self.amplitude, sp_.band, False, yf * self.amplitude)
         r = {}
         if sp_.settling_time:
@@ -90,7 +90,7 @@ class Evaluator:
 
     def _ms_wc(self, K: LinearController):
         if self.w is None:
-            self.w = lti.frequency_grid(self.plant, None, 400)
+            self.w = lti.frequency_grid(self.plant, None, 250)
         L = lti.loop_response(self.plant, K, self.w)
         ms = float(np.max(1.0 / np.abs(1.0 + L)))
         mag = np.abs(L)

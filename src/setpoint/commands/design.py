@@ -1,0 +1,73 @@
+"""``setpoint design MODEL``: requirements → specifications → C(s) → verified on
+the linear and the nonlinear model (exam part 2)."""
+
+from __future__ import annotations
+
+import os
+
+# The designer works on matrices of order ≲ 10: multi-threaded BLAS only adds
+# contention (10× slower on a busy 2-core machine).  Must precede numpy's import.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def add_arguments(p) -> None:
+    p.add_argument("model", help="model file (TOML)")
+    p.add_argument("--controller", metavar="FILE",
+                   help="check this controller instead of designing one (the JSON of "
+                        "`setpoint design --json`, or its 'controller' object)")
+    p.add_argument("--design", action="store_true",
+                   help="design a controller even when the model has a [controller] section")
+    p.add_argument("--max-bandwidth", type=float, help="upper bound on the crossover [rad/s]")
+    p.add_argument("--max-control", type=float, help="bound on |δu| for the reference step")
+    p.add_argument("--max-step", type=float, help="bound of the nonlinear step search")
+    p.add_argument("--disturbance-step", type=float,
+                   help="disturbance step amplitude (default 10 %% of its nominal value, or 1)")
+    p.add_argument("--json", action="store_true", help="print the setpoint.design/1 document")
+    p.add_argument("--latex", metavar="FILE", help="write a LaTeX fragment")
+    p.add_argument("--plots", metavar="DIR", help="write vector figures (SVG) into DIR")
+    p.add_argument("--format", default="svg", choices=["svg", "pdf"], help="figure format")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+
+
+def run(args) -> int:
+    import json
+
+    from .. import load_model
+    from .._files import write_atomic
+    from ..controller import LinearController, from_model
+    from ..design.designer import analysis_for_design, design
+    from ..design.render import latex, text, to_json
+    from ..design.specs import Limits
+    from ..errors import ModelError
+
+    model = load_model(args.model)
+    analysis = analysis_for_design(model)
+    req = model.sections.requirements
+    limits = Limits(args.max_bandwidth if args.max_bandwidth is not None else (req and req.max_bandwidth),
+                    args.max_control if args.max_control is not None else (req and req.max_control),
+                    args.max_step if args.max_step is not None else (req and req.max_step))
+    K = None
+    if args.controller:
+        try:
+            with open(args.controller, encoding="utf-8") as fh:
+                doc = json.load(fh)
+        except (OSError, ValueError) as exc:
+            raise ModelError(f"cannot read controller file {args.controller}: {exc}",
+                             hint="give the JSON written by `setpoint design --json`") from None
+        K = LinearController.from_json(doc.get("controller", doc))
+    elif model.sections.controller is not None and not args.design:
+        K = from_model(model, analysis.op.parameter_values)
+    d = design(analysis, limits=limits, controller=K, disturbance_step=args.disturbance_step)
+    if args.latex:
+        write_atomic(args.latex, latex(d), force=args.force)
+    if args.plots:
+        from ..design.plots import write_plots
+        write_plots(d, args.plots, fmt=args.format, force=args.force)
+    if args.json:
+        print(json.dumps(to_json(d), indent=2))
+    else:
+        print(text(d), end="")
+        if K is not None and not args.controller:
+            print("(the model's [controller] was checked; pass --design to design a new one)")
+    return 0 if d.meets else 1

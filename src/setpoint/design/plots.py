@@ -1,0 +1,103 @@
+"""Vector figures for the report: loop Bode before/after, closed-loop Bode,
+root locus, step responses linear vs nonlinear, control effort."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import lti
+from .designer import Design
+
+
+def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = False) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .._files import check_writable
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    plant, K = d.plant, d.controller
+    w = lti.frequency_grid(plant, K, 1500)
+    G = plant.response(w)[:, 0]
+    L = lti.loop_response(plant, K, w)
+
+    def save(fig, name):
+        p = check_writable(out / f"{name}.{fmt}", force)
+        fig.savefig(p, bbox_inches="tight")
+        plt.close(fig)
+        files.append(p)
+
+    # 1. Bode of the loop before and after design
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    for H, lab in ((G, f"G(jω) (before)"), (L, "L(jω) = C G (after)")):
+        a1.semilogx(w, 20 * np.log10(np.abs(H)), label=lab)
+        a2.semilogx(w, np.degrees(np.unwrap(np.angle(H))), label=lab)
+    a1.axhline(0, color="k", lw=0.5)
+    a2.axhline(-180, color="k", lw=0.5)
+    if np.isfinite(d.margins.crossover):
+        a1.axvline(d.margins.crossover, color="gray", ls=":")
+    a1.set_ylabel("magnitude [dB]")
+    a2.set_ylabel("phase [deg]")
+    a2.set_xlabel("ω [rad/s]")
+    a1.legend()
+    a1.set_title(f"{d.model_name}: loop before and after design "
+                 f"(GM {d.margins.gain_margin_db:.3g} dB, PM {d.margins.phase_margin:.3g}°)")
+    save(fig, "bode_loop")
+    # 2. closed-loop Bode (r → δy), from the closed-loop state space
+    cl = lti.close(plant, K)
+    T = lti.ss_response(cl.A, cl.B, cl.Cy, cl.Dy, w)[:, 0, 0]
+    S = 1.0 / (1.0 + L)
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    a1.semilogx(w, 20 * np.log10(np.abs(T)), label="G_c(jω) = δY/R")
+    a1.semilogx(w, 20 * np.log10(np.abs(S)), label="S(jω) = 1/(1 + L)")
+    a2.semilogx(w, np.degrees(np.unwrap(np.angle(T))))
+    a1.set_ylabel("magnitude [dB]")
+    a2.set_ylabel("phase of G_c [deg]")
+    a2.set_xlabel("ω [rad/s]")
+    a1.legend()
+    save(fig, "bode_closed_loop")
+    # 3. root locus of the loop gain k·K(s), k from 0.01 to 100 (k = 1 marked)
+    fig, ax = plt.subplots(figsize=(6, 5))
+    from ..controller import LinearController
+    for k in np.logspace(-2, 2, 300):
+        Kk = LinearController(K.A, K.B, K.C * k, K.D * k, K.inputs, K.outputs, K.structure)
+        p = lti.close(plant, Kk).poles
+        ax.plot(p.real, p.imag, ".", color="tab:blue", ms=1.5)
+    p = np.array(d.poles)
+    ax.plot(p.real, p.imag, "x", color="tab:red", ms=8, label="closed loop (k = 1)")
+    ol = np.linalg.eigvals(plant.A)
+    ax.plot(ol.real, ol.imag, "o", mfc="none", color="k", label="plant poles")
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set_xlabel("Re s")
+    ax.set_ylabel("Im s")
+    ax.legend()
+    ax.set_title("root locus of 1 + k·L(s)")
+    lim = max(1.0, 1.5 * float(np.max(np.abs(p)))) if p.size else 1.0
+    ax.set_xlim(-min(lim, 3 * max(1.0, -min(p.real))), lim * 0.3)
+    save(fig, "root_locus")
+    # 4. step responses and 5. control effort
+    checks = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None and c.t is not None]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for c in checks:
+        ax.plot(c.t, c.y, label=f"{c.kind} ({c.amplitude:g})")
+    sp_ = d.specs
+    if d.linear is not None and sp_.settling_time:
+        a = d.linear.amplitude
+        ax.axhspan(a * (1 - sp_.band), a * (1 + sp_.band), color="green", alpha=0.1)
+        ax.axvline(sp_.settling_time, color="green", ls=":", label="required T_s")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"δ{d.output}")
+    ax.legend()
+    save(fig, "step_linear_vs_nonlinear")
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for c in checks:
+        ax.plot(c.t, c.u, label=f"{c.kind} ({c.amplitude:g})")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"δ{d.input}")
+    ax.legend()
+    save(fig, "control_effort")
+    return files

@@ -1,0 +1,195 @@
+"""Design → terminal text, the setpoint.design/1 JSON document, and LaTeX."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .designer import Design
+
+
+def _c(z: complex) -> list[float]:
+    return [float(z.real), float(z.imag)]
+
+
+def _f(v):
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, float, np.floating)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    return v
+
+
+def to_json(d: Design) -> dict:
+    sp_ = d.specs
+    doc = {
+        "schema": "setpoint.design/1",
+        "model": d.model_name,
+        "input": d.input,
+        "output": d.output,
+        "structure": d.structure,
+        "designed": not d.checked_only,
+        "controller": d.controller.to_json(),
+        "margins": {k: _f(v) for k, v in d.margins.to_json().items()},
+        "closed_loop_poles": [_c(p) for p in d.poles],
+        "internally_stable": all(p.real < -1e-9 for p in d.poles),
+        "specifications": {
+            "controller_type": sp_.controller_type, "plant_type": sp_.plant_type,
+            "zeta": sp_.zeta, "phase_margin_deg": sp_.phase_margin,
+            "crossover_min_rad_s": sp_.wc_low, "crossover_max_rad_s": _f(sp_.wc_max),
+            "crossover_max_reason": sp_.wc_max_reason, "limit_ratio": sp_.ratio,
+            "undershoot_bound": sp_.undershoot_bound, "feasible": sp_.feasible,
+            "conflicts": list(sp_.conflicts)},
+        "meets": d.meets,
+        "verdict": d.verdict,
+        "explanation": list(d.explanation),
+        "seconds": d.seconds,
+    }
+    if d.C is not None:
+        doc["transfer_function"] = {"num": list(d.C.num), "den": list(d.C.den),
+                                    "zeros": [_c(z) for z in d.C.zeros],
+                                    "poles": [_c(p) for p in d.C.poles],
+                                    "gain": d.C.gain, "bode_gain": d.C.bode_gain}
+    if d.Ci is not None:
+        doc["inner_transfer_function"] = {"num": list(d.Ci.num), "den": list(d.Ci.den)}
+        doc["inner_plant"] = {"num": list(d.Gi.num), "den": list(d.Gi.den),
+                              "zeros": [_c(z) for z in d.Gi.zeros],
+                              "poles": [_c(p) for p in d.Gi.poles]}
+    m = d.margins
+    doc["margins"].update({"gain_margin_db": _f(m.gain_margin_db),
+                           "phase_margin_deg": _f(m.phase_margin),
+                           "crossover_rad_s": _f(m.crossover)})
+    if d.linear is not None:
+        doc["linear"] = {k: _f(v) for k, v in d.linear.to_json().items()}
+    nl = {k: _f(v) for k, v in d.nonlinear.to_json().items()}
+    if d.max_step is not None:
+        nl["max_amplitude_meeting"] = _f(d.max_step.amplitude)
+        nl["min_amplitude_failing"] = _f(d.max_step.failing) if d.max_step.failing else None
+        nl["max_amplitude_bound"] = d.max_step.bound
+        nl["beyond"] = d.max_step.reason
+    doc["nonlinear"] = nl
+    if d.disturbance is not None:
+        doc["disturbance"] = {k: _f(v) for k, v in d.disturbance.to_json().items()}
+    return doc
+
+
+def _fmt(v, pct=False):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return f"{100 * v:.3g} %" if pct else f"{v:.4g}"
+
+
+def text(d: Design) -> str:
+    L = []
+    sp_ = d.specs
+    L.append(f"setpoint design — {d.model_name}: {d.input} → {d.output}")
+    L.append("")
+    L.append("Specifications")
+    for s in sp_.steps:
+        L.append(f"  · {s.title}: {s.text}")
+    for c in sp_.conflicts:
+        L.append(f"  ! conflict: {c}")
+    L.append("")
+    L.append(("Controller checked" if d.checked_only else "Controller designed")
+             + f" ({d.structure})")
+    if d.C is not None:
+        L.append(f"  C(s)  = {d.C.text('zpk')}")
+        L.append(f"        = {d.C.text('bode')}   (time constants)")
+    if d.Ci is not None:
+        L.append(f"  Ci(s) = {d.Ci.text('zpk')}")
+        L.append(f"        = {d.Ci.text('bode')}")
+        L.append(f"  Gi(s) = {d.Gi.text('zpk')}")
+    if d.C is None and d.Ci is None:
+        L.append(f"  K(s): order {d.controller.order}, inputs {list(d.controller.inputs)} → "
+                 f"{list(d.controller.outputs)} (JSON for the matrices)")
+    if not d.checked_only:
+        for s in d.steps:
+            if s.title.startswith(("First cut", "Refinement", "Inner", "State", "Choice", "Hidden")):
+                L.append(f"  · {s.title}: {s.text}")
+    m = d.margins
+    L.append("")
+    L.append("Margins (loop broken at the plant input)")
+    L.append(f"  gain margin   {_fmt(m.gain_margin)} ({_fmt(m.gain_margin_db)} dB) at "
+             f"{_fmt(m.phase_crossover)} rad/s")
+    L.append(f"  phase margin  {_fmt(m.phase_margin)}° at {_fmt(m.crossover)} rad/s")
+    L.append(f"  sensitivity peak {_fmt(m.sensitivity_peak)} at {_fmt(m.sensitivity_peak_at)} rad/s;"
+             f" delay margin {_fmt(m.delay_margin)} s")
+    L.append("  closed-loop poles (all, cancelled ones included): "
+             + ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" if p.imag else f"{p.real:.4g}"
+                         for p in d.poles))
+    L.append("")
+    rows = [("settling time", "settling_time", False), ("overshoot", "overshoot", True),
+            ("undershoot", "undershoot", True), ("steady-state error", "steady_state_error", True),
+            ("peak |δu|", "peak_control", False), ("meets", None, False)]
+    cols = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None]
+    heads = [f"{c.kind} ({c.amplitude:g})" for c in cols]
+    L.append("Verification".ljust(22) + "".join(h.rjust(20) for h in heads))
+    for name, key, pct in rows:
+        vals = []
+        for c in cols:
+            if key is None:
+                vals.append("yes" if c.meets else "NO")
+            elif c.kind == "disturbance" and key in ("overshoot", "undershoot", "steady_state_error"):
+                vals.append(_fmt(c.figures.get("peak" if key == "overshoot" else
+                                               "residual" if key == "steady_state_error" else "_"),
+                                 key != "overshoot"))
+            else:
+                vals.append(_fmt(c.figures.get(key), pct))
+        L.append(f"  {name}".ljust(22) + "".join(v.rjust(20) for v in vals))
+    for c in cols:
+        for f in c.failures:
+            L.append(f"  ✗ {c.kind}: {f}")
+    if d.max_step is not None:
+        L.append("")
+        L.append(f"Largest step meeting the requirements on the nonlinear model: "
+                 f"{d.max_step.amplitude:.4g} (searched up to {d.max_step.bound:g})")
+        L.append(f"  beyond: {d.max_step.reason}")
+    L.append("")
+    for e in d.explanation:
+        L.append(f"Explanation: {e}")
+    L.append(f"Verdict: {d.verdict}")
+    return "\n".join(L) + "\n"
+
+
+def latex(d: Design) -> str:
+    import sympy as sp
+    out = [r"\section*{Controller design: " + d.model_name.replace("_", r"\_") + "}"]
+    out.append(r"\subsection*{Specifications}")
+    out.append(r"\begin{itemize}")
+    for s in d.specs.steps:
+        out.append(r"\item \textbf{" + s.title + "}. " + s.text.replace("%", r"\%"))
+        for mth in s.math:
+            if hasattr(mth, "lhs"):
+                rel = {"=": "=", "≥": r"\ge", "≲": r"\lesssim", "≳": r"\gtrsim"}.get(mth.op, mth.op)
+                out.append(r"\[" + sp.latex(mth.lhs) + f" {rel} " + sp.latex(mth.rhs) + r"\]")
+    out.append(r"\end{itemize}")
+    out.append(r"\subsection*{Controller}")
+    if d.C is not None:
+        out.append(r"\[C(s) = " + d.C.latex("zpk") + " = " + d.C.latex("bode") + r"\]")
+    if d.Ci is not None:
+        out.append(r"\[C_i(s) = " + d.Ci.latex("zpk") + r",\quad G_i(s) = " + d.Gi.latex("zpk") + r"\]")
+    m = d.margins
+    out.append(r"\subsection*{Margins}")
+    out.append(f"Gain margin {m.gain_margin:.4g} ({m.gain_margin_db:.3g} dB) at "
+               f"{m.phase_crossover:.4g} rad/s; phase margin {m.phase_margin:.4g}$^\\circ$ at "
+               f"{m.crossover:.4g} rad/s; sensitivity peak {m.sensitivity_peak:.3g}.")
+    out.append(r"\subsection*{Verification}")
+    out.append(r"\begin{tabular}{lrrr}\hline")
+    cols = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None]
+    out.append(" & ".join(["figure"] + [f"{c.kind} ({c.amplitude:g})" for c in cols]) + r"\\\hline")
+    for name, key, pct in (("settling time [s]", "settling_time", False),
+                           ("overshoot", "overshoot", True), ("undershoot", "undershoot", True),
+                           ("steady-state error", "steady_state_error", True),
+                           ("peak $|\\delta u|$", "peak_control", False)):
+        out.append(" & ".join([name] + [_fmt(c.figures.get(key), pct).replace("%", r"\%")
+                                        for c in cols]) + r"\\")
+    out.append(r"meets & " + " & ".join("yes" if c.meets else "no" for c in cols) + r"\\\hline")
+    out.append(r"\end{tabular}")
+    if d.max_step is not None:
+        out.append(f"\n\nLargest nonlinear step meeting the requirements: {d.max_step.amplitude:.4g}.")
+    out.append("\n\n\\textbf{Verdict:} " + d.verdict.replace("%", r"\%").replace("_", r"\_"))
+    return "\n".join(out) + "\n"
