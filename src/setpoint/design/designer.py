@@ -75,6 +75,19 @@ def analysis_for_design(model):
     return Analysis(model, op, lin, None, transfer_functions(lin))
 
 
+def _hidden_unstable(A, G: Tf) -> list[complex]:
+    """Eigenvalues of A with Re ≥ 0 that are not poles of G (hidden by cancellation)."""
+    poles = list(G.poles)
+    out = []
+    for lam in sorted(np.linalg.eigvals(np.asarray(A, float)), key=lambda z: z.real):
+        hit = next((p for p in poles if abs(p - lam) <= 1e-6 * max(1.0, abs(lam))), None)
+        if hit is not None:
+            poles.remove(hit)
+        elif lam.real >= -1e-9:
+            out.append(complex(lam))
+    return out
+
+
 def _needs_inner(G: Tf) -> bool:
     for p in G.poles:
         if p.real > 1e-9 or (abs(p.real) <= 1e-9 and abs(p.imag) > 1e-9):
@@ -94,7 +107,8 @@ def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist):
         def build(x, shape=shape):
             C = shape.controller(x)
             return wrap(C)
-        ev = Evaluator(plant, sp_, build, amplitude=amplitude, disturbance=dist)
+        ev = Evaluator(plant, sp_, build, amplitude=amplitude, disturbance=dist,
+                       speed=target_crossover(sp_, G))
         cuts.append((key, shape, st, ev, ev.score(shape.x)))
     cuts.sort(key=lambda c: c[4].value)
     for key, shape, st, ev, s0 in cuts[:2]:
@@ -140,7 +154,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     amplitude = req.reference
     dist_idx = None if tracking else 0
     eval_amp = amplitude if tracking else dist_amp
-    hidden_bad = [c for c in Gt.cancelled if c.real >= -1e-9]
+    hidden_bad = _hidden_unstable(lin.A, G)
     single = lti.Plant.from_linear(lin, input_, output)
     full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
     candidates: list[Candidate] = []
@@ -191,7 +205,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             try:
                 speed = max(target_crossover(sp_, G), 1e-3)
                 sf = StateFeedback(full if hidden_bad else single, tracking, speed)
-                ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx)
+                ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
+                               speed=speed)
                 # coarse scan of the control weight, then the 2-D search
                 scan = [(ev.score((lr, math.log(100.0))), lr) for lr in np.arange(-8, 16, 2.0)]
                 s0, lr0 = min(scan, key=lambda z: z[0].value)

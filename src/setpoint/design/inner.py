@@ -141,7 +141,10 @@ class StateFeedback:
         n = self.plant.n
         w = self.speed
         Q = 1e-8 * np.eye(na)
-        Q[:n, :n] += rc * self.c.T @ self.c
+        # every measured output is weighted (the cart position of a cart-pole too):
+        # weighting only the controlled one leaves the others' modes nearly uncontrolled
+        Cm = self.plant.C
+        Q[:n, :n] += rc * (self.c.T @ self.c + 0.1 * Cm.T @ Cm)
         if self.tracking:
             Q[n, n] += rc * w ** 2
         K = _lqr(Aa, Ba, Q, np.eye(1))

@@ -137,9 +137,23 @@ def simulate_closed_loop(op, controller: LinearController, *, reference: float, 
 
 
 def get_simulator():
-    """The project's simulation core when present, else this fallback."""
+    """The project's simulation core when present, else this fallback.  A core that
+    cannot compile the model's C code (a toolchain problem, not the plant's) also
+    falls back, once, and says so on the Trajectory's label."""
     try:
         from ..sim import simulate_closed_loop as core   # branch `sim`
-        return core
     except ImportError:
         return simulate_closed_loop
+    from ..errors import SolverError
+    state = {"fallback": False}
+
+    def run(op, controller, **kw):
+        if not state["fallback"]:
+            try:
+                return core(op, controller, **kw)
+            except SolverError as exc:
+                if "compil" not in str(exc):
+                    raise
+                state["fallback"] = True
+        return simulate_closed_loop(op, controller, **kw)
+    return run

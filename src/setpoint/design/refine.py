@@ -20,6 +20,7 @@ from ..controller import LinearController
 from . import lti
 from .specs import Specifications
 
+POLE_SPEED = 50.0
 MS_BOUND = 2.0           # sensitivity peak bound (6 dB): the robustness requirement we add
 UNSTABLE = 100.0
 
@@ -35,7 +36,8 @@ class Score:
 
 class Evaluator:
     def __init__(self, plant: lti.Plant, sp_: Specifications, build: Callable, *,
-                 amplitude: float = 1.0, disturbance: int | None = None):
+                 amplitude: float = 1.0, disturbance: int | None = None,
+                 speed: float | None = None):
         self.plant, self.sp, self.build = plant, sp_, build
         self.amplitude = amplitude
         self.disturbance = disturbance
@@ -43,6 +45,9 @@ class Evaluator:
         self.horizon = 5.0 * ts if ts else None
         self.w = None
         self.calls = 0
+        # Closed-loop poles beyond POLE_SPEED·ω_c are not a design (noise, sampling,
+        # unmodelled dynamics): bounded like a requirement.
+        self.max_pole = POLE_SPEED * speed if speed else None
 
     def score(self, x) -> Score:
         self.calls += 1
@@ -84,6 +89,8 @@ class Evaluator:
             r["sensitivity_peak"] = m[0] / MS_BOUND
             if sp_.limits.max_bandwidth and math.isfinite(m[1]):
                 r["bandwidth"] = m[1] / sp_.limits.max_bandwidth
+        if self.max_pole:
+            r["pole_speed"] = float(np.max(np.abs(cl.poles))) / self.max_pole
         vals = [v if math.isfinite(v) else 50.0 for v in r.values()]
         worst = max(vals) if vals else 0.0
         return Score(worst + 0.01 * float(np.mean(vals)), r, f, True, a)

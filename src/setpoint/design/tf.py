@@ -122,8 +122,31 @@ class Tf:
         return sp.Mul(sp.Float(self.bode_gain, digits), num, sp.Pow(den, -1), evaluate=False)
 
     def text(self, form: str = "zpk", digits: int = 4) -> str:
-        e = self.zpk_expr(digits) if form == "zpk" else self.bode_expr(digits)
-        return sp.sstr(e).replace("**", "^")
+        """k·(s − z)…/(s − p)… or K·(1 + τs)…/(s^t (1 + τs)…), as a student writes them."""
+        g = lambda v: f"{v:.{digits}g}"
+        def fac(r):
+            if form == "zpk":
+                if r == 0:
+                    return "s"
+                if abs(r.imag) > 0:
+                    return f"(s^2 {'+' if r.real < 0 else '-'} {g(abs(2 * r.real))}s + {g(abs(r) ** 2)})"
+                return f"(s {'+' if r.real < 0 else '-'} {g(abs(r.real))})"
+            if r == 0:
+                return "s"
+            if abs(r.imag) > 0:
+                wn = abs(r)
+                c1 = -2 * r.real / wn ** 2
+                return f"(1 {'+' if c1 >= 0 else '-'} {g(abs(c1))}s + {g(1 / wn ** 2)}s^2)"
+            tau = -1 / r.real
+            return f"(1 {'+' if tau >= 0 else '-'} {g(abs(tau))}s)"
+        zs = [fac(z) for z in self.zeros if z.imag >= 0]
+        ps = [fac(p) for p in self.poles if p.imag >= 0]
+        k = self.gain if form == "zpk" else self.bode_gain
+        num = g(k) + ("·" + "".join(zs) if zs else "")
+        if not ps:
+            return num
+        den = "".join(ps)
+        return f"{num} / " + (den if len(ps) == 1 and not den.startswith("s") else f"({den})" if len(ps) > 1 else den)
 
     def latex(self, form: str = "zpk", digits: int = 4) -> str:
         return sp.latex(self.zpk_expr(digits) if form == "zpk" else self.bode_expr(digits))

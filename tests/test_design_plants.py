@@ -1,0 +1,113 @@
+"""Designs for the test plants of tests/plants and the upright cart-pole.  Each
+test closes the loop on the NONLINEAR model itself (simulation core) and checks
+the requirements of the model file; the designer's own claim is not trusted."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import setpoint
+from setpoint.design.designer import analysis_for_design, design
+from setpoint.design.nlsim import get_simulator
+from setpoint.errors import DesignError
+from setpoint.specs import Requirements
+from setpoint.sim.metrics import step_metrics
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANTS = ROOT / "tests" / "plants"
+
+
+def _prep(path):
+    return analysis_for_design(setpoint.load_model(path))
+
+
+def _check_step(a, d, amplitude):
+    req = a.model.sections.requirements
+    out = req.output or a.model.output_names[0]
+    ybar = float(a.linear.y_bar[list(a.linear.outputs).index(out)])
+    tr = get_simulator()(a.op, d.controller, reference=amplitude,
+                         t_final=10 * req.settling_time, points=4001)
+    assert tr.ok, tr.message
+    f = step_metrics(tr.t, tr.outputs[out] - ybar, amplitude, req.settling_band)
+    assert f["settling_time"] <= req.settling_time, f
+    assert f["overshoot"] <= req.overshoot + 1e-9, f
+    assert f["steady_state_error"] <= 0.01, f
+    return f
+
+
+@pytest.mark.parametrize("name, what", [
+    ("pendulum_upright", "open-loop unstable, type 0"),
+    ("unstable_lhp_zero", "unstable with a left-half-plane zero"),
+    ("rhp_zero", "right-half-plane zero"),
+    ("flexible", "lightly damped poles with nearby zeros"),
+    ("tank", "type 0 needing integral action"),
+    ("cubic_actuator", "nonlinearity that makes a large step fail"),
+])
+def test_design_meets_requirements_on_the_nonlinear_plant(name, what):
+    a = _prep(PLANTS / f"{name}.toml")
+    d = design(a, verify_nonlinear=(name == "cubic_actuator"))
+    assert all(p.real < 0 for p in d.poles), f"{what}: not internally stable"
+    g = a.tf()
+    if g.type == 0:
+        # integral action where the plant has none
+        assert any(abs(p) < 1e-9 for p in np.linalg.eigvals(d.controller.A)), what
+    _check_step(a, d, a.model.sections.requirements.reference)
+    if name == "flexible":
+        # lightly damped roots (ζ < 0.3) are never cancelled by the controller
+        lightly = [p for p in g.poles if p.real < 0 and -p.real / abs(p) < 0.3]
+        cz = np.linalg.eigvals(d.controller.A)
+        for p in lightly:
+            assert not any(abs(p - c) < 1e-3 * abs(p) for c in cz)
+    if name == "rhp_zero":
+        assert d.specs.wc_max == pytest.approx(1.0, rel=1e-6)   # zero at +2: ω_c ≲ z/2
+        assert d.margins.crossover <= d.specs.wc_max
+    if name == "cubic_actuator":
+        ms = d.max_step
+        assert ms.failing is not None and ms.amplitude > 0.5
+        # the search's boundary is real: simulate just beyond it ourselves
+        tr = get_simulator()(a.op, d.controller, reference=1.2 * ms.failing, t_final=30,
+                             points=4001)
+        f = step_metrics(tr.t, tr.outputs["y"] - 1.0, 1.2 * ms.failing, 0.05)
+        assert not (f["settling_time"] <= 3 and f["overshoot"] <= 0.05)
+        assert "v ranges over" in ms.reason
+
+
+def test_unreachable_settling_time_with_rhp_zero_is_explained():
+    a = _prep(PLANTS / "rhp_zero.toml")
+    req = Requirements(settling_time=0.5, settling_band=0.05, overshoot=0.05,
+                       tracking="step", reference=0.5)
+    d = design(a, requirements=req, verify_nonlinear=False)
+    assert not d.specs.feasible
+    assert any("right-half-plane zero" in c for c in d.specs.conflicts)
+    assert not d.meets
+    assert d.verdict.startswith("DOES NOT MEET")
+    # the best attempt really misses: its linear settling time exceeds 0.5 s
+    assert d.linear.figures["settling_time"] > 0.5
+
+
+def test_cartpole_upright_state_feedback_rejects_a_push():
+    a = _prep(ROOT / "examples" / "cartpole.toml")
+    d = design(a)
+    assert d.structure == "state-feedback"
+    assert d.controller.inputs == ("r", "y", "p")
+    assert all(p.real < 0 for p in d.poles)     # cart modes included
+    req = a.model.sections.requirements
+    tr = get_simulator()(a.op, d.controller, reference=0.0, t_final=15,
+                         disturbance={"w": 1.0}, points=3001)
+    assert tr.ok
+    th = tr.outputs["y"]
+    peak = np.max(np.abs(th))
+    late = tr.t >= req.settling_time
+    # θ back within 2 % of its peak deviation after 3 s; cart stays bounded
+    assert np.max(np.abs(th[late])) <= req.settling_band * peak
+    assert np.max(np.abs(tr.states["x"])) < 10
+
+
+def test_theta_only_cartpole_is_refused_with_a_reason():
+    text = (ROOT / "examples" / "cartpole.toml").read_text()
+    text = text.replace('outputs = ["y = theta", "p = x"]', 'outputs = ["y = theta"]')
+    a = analysis_for_design(setpoint.model_from_text(text))
+    with pytest.raises(DesignError, match="cannot be seen from the measured outputs"):
+        design(a)
