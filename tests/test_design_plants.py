@@ -61,7 +61,9 @@ def test_design_meets_requirements_on_the_nonlinear_plant(name, what):
         for p in lightly:
             assert not any(abs(p - c) < 1e-3 * abs(p) for c in cz)
     if name == "rhp_zero":
-        assert d.specs.wc_max == pytest.approx(1.0, rel=1e-6)   # zero at +2: ω_c ≲ z/2
+        z = max(z.real for z in g.zeros)   # (3.76 − 2s)/((s + 1.06)(s + 4)): zero at 1.88
+        assert z == pytest.approx(1.88, rel=1e-6)
+        assert d.specs.wc_max == pytest.approx(z / 2, rel=1e-6)   # ω_c ≲ z/2
         assert d.margins.crossover <= d.specs.wc_max
     if name == "cubic_actuator":
         ms = d.max_step
