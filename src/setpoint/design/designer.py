@@ -263,7 +263,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     if meets:
         verdict = ("MEETS the requirements on the linear and on the nonlinear model"
                    if tracking else "MEETS the requirements (disturbance rejection) on the "
-                   "linear and the nonlinear model")
+                   "nonlinear model; the linear model was the design target")
     else:
         why = []
         if lin_check is not None and not lin_check.meets:
