@@ -24,7 +24,8 @@ def test_equations_of_motion_from_lagrangian(model):
         M + m - m * sp.cos(th) ** 2)
     thdd = (F * sp.cos(th) + (M + m) * g * sp.sin(th) - m * l * thd**2 * sp.sin(th) * sp.cos(th)) / (
         l * (M + m - m * sp.cos(th) ** 2))
-    explicit = dict(model.explicit)
+    # the example adds a push w on the cart (nominally 0) for the design's disturbance test
+    explicit = {k: v.subs(sym("w"), 0) for k, v in model.explicit}
     assert sp.simplify(explicit[sym("x''")] - xdd) == 0
     assert sp.simplify(explicit[sym("theta''")] - thdd) == 0
     assert model.form == "lagrangian"
