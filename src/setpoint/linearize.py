@@ -96,7 +96,17 @@ class LinearModel:
                     if a.is_number and not a.is_Rational}
         base = irrational(M)
         current = sp.ImmutableMatrix(M)
+        # All at once first: √(h̄1 − h̄2) with h̄1 = 2, h̄2 = 1 only simplifies when both go
+        # in together; one at a time, neither is accepted and every later step works on
+        # radicals of symbols (the factorization and G(s) then time out).
+        together = current.xreplace(simple)
+        if not (irrational(together) - base):
+            together = together.applyfunc(sp.cancel)
+            if sp.count_ops(together) < sp.count_ops(current):
+                current = together
         for b, v in simple.items():
+            if b not in current.free_symbols:
+                continue
             trial = current.xreplace({b: v})
             if irrational(trial) - base:
                 continue

@@ -81,13 +81,14 @@ def _roots(coeffs: np.ndarray) -> tuple[list[complex], int]:
         c = c[:-1]
         origin += 1
     roots = list(np.roots(c)) if c.size > 1 else []
+    # A multiple root ((s + 1)^3) comes back split by ~eps^(1/k): report the mean.
+    from .modes import cluster_roots
+    scale = max([1.0] + [abs(complex(r)) for r in roots])
     cleaned = []
-    for r in roots:
-        r = complex(r)
-        scale = max(1.0, abs(r))
-        if abs(r.imag) < 1e-10 * scale:
+    for r, k in cluster_roots(roots, scale):
+        if abs(r.imag) < 1e-10 * max(1.0, abs(r)):
             r = complex(r.real, 0.0)
-        cleaned.append(r)
+        cleaned += [r] * k
     return cleaned + [0j] * origin, origin
 
 

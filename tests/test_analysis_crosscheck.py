@@ -1,0 +1,441 @@
+"""`setpoint analyze --json` against an independent reference, plant by plant.
+
+The reference never calls setpoint's own linearization or transfer functions:
+each plant's f(x, u, w) and h(x, u, w) are written here by hand from the physics
+(the Euler–Lagrange equations of the Lagrangian plants derived on paper), the
+equilibrium is found with scipy.optimize, A..F are central finite differences of
+those functions, eigenvalues come from numpy, transfer functions from
+python-control (ss2tf + minreal), the free evolution from scipy.linalg.expm.
+The model files are in tests/plants/analysis/.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.optimize
+
+from setpoint.analysis import analyze
+from setpoint.modelfile import load_model
+
+from .conftest import run_cli
+
+PLANTS = Path(__file__).resolve().parent / "plants" / "analysis"
+RTOL = 1e-6
+
+
+@dataclass
+class Plant:
+    states: list[str]                     # expected order (coordinates, then derivatives)
+    inputs: list[str]
+    outputs: list[str]
+    f: Callable[[dict], dict]             # name -> value  ->  state -> derivative
+    h: Callable[[dict], dict]             # name -> value  ->  output -> value
+    fixed: dict[str, float]
+    solve: list[str] = field(default_factory=list)
+    guess: dict[str, float] = field(default_factory=dict)
+    disturbances: dict[str, float] = field(default_factory=dict)   # nominal values
+    stability: str = ""
+    equilibria: int = 1
+
+
+def _second_order(coord_acc: dict[str, Callable[[dict], float]], first: dict | None = None):
+    """f for coordinates q with q'' = acc(v) (states q, q'), plus first-order states."""
+    def f(v):
+        out = {}
+        for q, acc in coord_acc.items():
+            out[q] = v[q + "'"]
+            out[q + "'"] = acc(v)
+        for x, rhs in (first or {}).items():
+            out[x] = rhs(v)
+        return out
+    return f
+
+
+# --- the plants, from the physics -------------------------------------------------
+
+def _msd():
+    m, c, k = 2.0, 3.0, 5.0                     # m = 2*m0 with m0 = 1
+    return Plant(["x", "x'"], ["F"], ["y"],
+                 _second_order({"x": lambda v: (v["F"] - c * v["x'"] - k * v["x"]) / m}),
+                 lambda v: {"y": v["x"]}, {"F": 1.0}, ["x"],
+                 stability="asymptotically stable")
+
+
+def _dc_motor():
+    J, b, Kt, Ke, R, L = 0.01, 0.1, 0.05, 0.05, 1.0, 0.5
+    f = _second_order({"theta": lambda v: (Kt * v["i"] - b * v["theta'"] - v["T_L"]) / J},
+                      {"i": lambda v: (v["V"] - R * v["i"] - Ke * v["theta'"]) / L})
+    return Plant(["theta", "i", "theta'"], ["V"], ["y", "w"], f,
+                 lambda v: {"y": v["theta"], "w": v["theta'"]},
+                 {"theta": 0.5}, ["V", "i"], {"V": 1.0, "i": 1.0}, {"T_L": 0.02},
+                 stability="marginally stable")
+
+
+def _double_integrator():
+    return Plant(["x", "x'"], ["u"], ["y"], _second_order({"x": lambda v: v["u"]}),
+                 lambda v: {"y": v["x"]}, {"u": 0.0}, stability="unstable")
+
+
+def _oscillator():
+    w0 = 2.0
+    return Plant(["x", "x'"], ["u"], ["y", "v"],
+                 _second_order({"x": lambda v: -w0 ** 2 * v["x"] + v["u"]}),
+                 lambda v: {"y": v["x"], "v": v["x'"]}, {"u": 0.8}, ["x"],
+                 stability="marginally stable")
+
+
+def _pendulum(sign, m, l, g, c, theta, yfun, stability):
+    # T = m l² θ'²/2, V = ∓m g l cos θ, R = c θ'²/2, Q = τ:  m l² θ'' = ∓m g l sin θ − c θ' + τ
+    acc = lambda v: (-sign * m * g * l * math.sin(v["theta"]) - c * v["theta'"] + v["tau"]) / (m * l * l)
+    return Plant(["theta", "theta'"], ["tau"], ["y"], _second_order({"theta": acc}),
+                 lambda v: {"y": yfun(v)}, {"theta": theta}, ["tau"], stability=stability)
+
+
+def _pendulum_hanging():
+    l = 0.8
+    return _pendulum(+1, 0.5, l, 9.81, 0.2, math.pi / 6, lambda v: l * math.sin(v["theta"]),
+                     "asymptotically stable")
+
+
+def _pendulum_upright():
+    return _pendulum(-1, 1.2, 0.7, 9.81, 0.05, 0.1, lambda v: v["theta"], "unstable")
+
+
+def _double_pendulum():
+    m1, m2, l1, l2, g, c1, c2 = 1.0, 0.6, 1.0, 0.8, 9.81, 0.3, 0.2
+
+    def f(v):
+        a, b, ad, bd = v["a"], v["b"], v["a'"], v["b'"]
+        # Euler–Lagrange by hand:
+        # (m1+m2) l1² a'' + m2 l1 l2 cos(a−b) b'' = −m2 l1 l2 sin(a−b) b'² − (m1+m2) g l1 sin a − c1 a' + c2 (b'−a') + τ1 − τ2
+        # m2 l1 l2 cos(a−b) a'' + m2 l2² b''      =  m2 l1 l2 sin(a−b) a'² − m2 g l2 sin b − c2 (b'−a') + τ2
+        M = np.array([[(m1 + m2) * l1 ** 2, m2 * l1 * l2 * math.cos(a - b)],
+                      [m2 * l1 * l2 * math.cos(a - b), m2 * l2 ** 2]])
+        r = np.array([
+            -m2 * l1 * l2 * math.sin(a - b) * bd ** 2 - (m1 + m2) * g * l1 * math.sin(a)
+            - c1 * ad + c2 * (bd - ad) + v["tau1"] - v["tau2"],
+            m2 * l1 * l2 * math.sin(a - b) * ad ** 2 - m2 * g * l2 * math.sin(b)
+            - c2 * (bd - ad) + v["tau2"]])
+        acc = np.linalg.solve(M, r)
+        return {"a": ad, "b": bd, "a'": acc[0], "b'": acc[1]}
+    return Plant(["a", "b", "a'", "b'"], ["tau1", "tau2"], ["y1", "y2"], f,
+                 lambda v: {"y1": v["a"], "y2": l1 * math.sin(v["a"]) + l2 * math.sin(v["b"])},
+                 {"a": 0.4, "b": -0.2}, ["tau1", "tau2"], stability="asymptotically stable")
+
+
+def _tanks():
+    A1, A2, k1, k2 = 1.5, 1.0, 0.4, 0.3
+    def f(v):
+        q12 = k1 * math.sqrt(v["h1"] - v["h2"])
+        return {"h1": (v["q1"] + v["d"] - q12) / A1,
+                "h2": (v["q2"] + q12 - k2 * math.sqrt(v["h2"])) / A2}
+    return Plant(["h1", "h2"], ["q1", "q2"], ["y1", "y2"], f,
+                 lambda v: {"y1": v["h1"], "y2": v["h2"] + v["d"]},
+                 {"h1": 2.0, "h2": 1.0}, ["q1", "q2"], disturbances={"d": 0.05},
+                 stability="asymptotically stable")
+
+
+def _feedthrough():
+    a, k = 2.0, 0.5
+    return Plant(["x"], ["u"], ["y", "z"], lambda v: {"x": -a * v["x"] + v["u"]},
+                 lambda v: {"y": v["x"] + k * v["u"] ** 2, "z": v["u"] * v["x"]},
+                 {"u": 1.0}, ["x"], stability="asymptotically stable")
+
+
+def _transcendental():
+    return Plant(["x", "z"], ["u"], ["y"],
+                 lambda v: {"x": -v["x"] - math.exp(v["x"]) / 10 - math.sin(v["x"]) / 5 + v["u"],
+                            "z": v["x"] - 2 * v["z"]},
+                 lambda v: {"y": v["z"]}, {"u": 1.0}, ["x", "z"], {"x": 0.5, "z": 0.2},
+                 stability="asymptotically stable")
+
+
+def _duffing():
+    c = 0.4
+    return Plant(["x", "x'"], ["u"], ["y"],
+                 _second_order({"x": lambda v: -c * v["x'"] + v["x"] - v["x"] ** 3 + v["u"]}),
+                 lambda v: {"y": v["x"]}, {"u": 0.0}, ["x"], {"x": -0.8},
+                 stability="asymptotically stable", equilibria=3)
+
+
+def _hidden_mode():
+    return Plant(["x1", "x2", "x3"], ["u"], ["y1", "y2"],
+                 lambda v: {"x1": v["x2"], "x2": -2 * math.sin(v["x1"]) - 3 * v["x2"] + v["u"],
+                            "x3": -4 * v["x3"] + v["x1"]},
+                 lambda v: {"y1": v["x1"] + v["x2"], "y2": v["x3"]},
+                 {"x1": 0.0}, ["u", "x2", "x3"], stability="asymptotically stable")
+
+
+def _nmp():
+    return Plant(["x1", "x2"], ["u"], ["y"],
+                 lambda v: {"x1": -v["x1"] ** 2 + v["u"], "x2": -6 * v["x2"] + v["u"]},
+                 lambda v: {"y": 2 * v["x1"] - 4 * v["x2"]},
+                 {"u": 1.0}, ["x1", "x2"], {"x1": 1.0}, stability="asymptotically stable",
+                 equilibria=2)
+
+
+def _triple():
+    def f(v):
+        return {"x": v["x'"], "x'": v["x''"],
+                "x''": v["u"] - 3 * v["x''"] - 3 * v["x'"] - math.sin(v["x"])}
+    return Plant(["x", "x'", "x''"], ["u"], ["y"], f, lambda v: {"y": v["x"]},
+                 {"x": 0.0}, ["u"], stability="asymptotically stable")
+
+
+def _integrators():
+    return Plant(["p", "q"], ["u"], ["y"], lambda v: {"p": v["u"], "q": v["w"]},
+                 lambda v: {"y": v["p"] + v["q"]}, {"u": 0.0}, disturbances={"w": 0.0},
+                 stability="marginally stable")
+
+
+def _resonant_chain():
+    return Plant(["x", "z", "x'", "z'"], ["u"], ["y"],
+                 _second_order({"x": lambda v: -v["x"] + v["z"], "z": lambda v: -v["z"] + v["u"]}),
+                 lambda v: {"y": v["x"]}, {"u": 0.0}, ["x", "z"], stability="unstable")
+
+
+CASES = {
+    "msd": _msd,
+    "dc_motor": _dc_motor,
+    "double_integrator": _double_integrator,
+    "oscillator": _oscillator,
+    "pendulum_hanging": _pendulum_hanging,
+    "pendulum_upright": _pendulum_upright,
+    "double_pendulum": _double_pendulum,
+    "tanks": _tanks,
+    "feedthrough": _feedthrough,
+    "transcendental": _transcendental,
+    "duffing": _duffing,
+    "hidden_mode": _hidden_mode,
+    "nmp": _nmp,
+    "triple": _triple,
+    "integrators": _integrators,
+    "resonant_chain": _resonant_chain,
+}
+
+
+# --- the reference ------------------------------------------------------------------
+
+def reference_equilibrium(p: Plant) -> dict[str, float]:
+    base = {s: 0.0 for s in p.states}
+    base.update(p.disturbances)
+    base.update({u: 0.0 for u in p.inputs})
+    base.update(p.fixed)
+
+    def residual(z):
+        v = dict(base, **dict(zip(p.solve, z)))
+        return np.array(list(p.f(v).values()))
+
+    if p.solve:
+        z0 = np.array([p.guess.get(n, 0.1) for n in p.solve])
+        sol = scipy.optimize.least_squares(residual, z0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        assert np.max(np.abs(residual(sol.x))) < 1e-12
+        base.update(dict(zip(p.solve, sol.x)))
+    return base
+
+
+def jacobians(p: Plant, v0: dict):
+    """Central differences of the hand-written f, h in states, inputs, disturbances."""
+    groups = [p.states, p.inputs, list(p.disturbances)]
+
+    def J(fun, keys, wrt):
+        cols = []
+        for n in wrt:
+            e = 1e-6 * max(1.0, abs(v0[n]))
+            hi, lo = dict(v0), dict(v0)
+            hi[n] += e
+            lo[n] -= e
+            fh, fl = fun(hi), fun(lo)
+            cols.append([(fh[k] - fl[k]) / (2 * e) for k in keys])
+        return np.array(cols, dtype=float).T.reshape(len(keys), len(wrt))
+
+    A, B, E = (J(p.f, p.states, g) for g in groups)
+    C, D, F = (J(p.h, p.outputs, g) for g in groups)
+    return A, B, C, D, E, F
+
+
+def _sorted(z):
+    return sorted((complex(v) for v in z), key=lambda v: (round(v.real, 6), round(v.imag, 6)))
+
+
+def close_sets(got, want, tol):
+    """Multisets of complex numbers equal within tol (relative to max(1, |z|))."""
+    got = [complex(*g) if isinstance(g, (list, tuple)) else complex(g) for g in got]
+    want = list(want)
+    assert len(got) == len(want), (got, want)
+    left = list(got)
+    for w in want:
+        best = min(left, key=lambda g: abs(g - w))
+        assert abs(best - w) <= tol * max(1.0, abs(w)), (got, want)
+        left.remove(best)
+
+
+def reference_tf(A, b, c, d):
+    """Lowest terms with python-control: ss2tf, then minreal (cancels common factors)."""
+    import control
+
+    n = A.shape[0]
+    sys = control.ss(A, b.reshape(n, 1), c.reshape(1, n), np.array([[d]]))
+    g = control.minreal(control.ss2tf(sys), tol=1e-7, verbose=False)
+    num = np.atleast_1d(np.squeeze(g.num[0][0])).astype(float)
+    den = np.atleast_1d(np.squeeze(g.den[0][0])).astype(float)
+    num = np.trim_zeros(np.where(np.abs(num) < 1e-10 * max(1.0, np.max(np.abs(num))), 0, num), "f")
+    if num.size == 0:
+        num = np.array([0.0])
+    num, den = num / den[0], den / den[0]
+    return num, den
+
+
+def expected_stability(A) -> str:
+    lam = np.linalg.eigvals(A)
+    scale = max(1.0, np.max(np.abs(lam))) if lam.size else 1.0
+    if np.any(lam.real > 1e-6 * scale):
+        return "unstable"
+    axis = [z for z in lam if abs(z.real) <= 1e-6 * scale]
+    if not axis:
+        return "asymptotically stable"
+    n = A.shape[0]
+    for z in axis:
+        N = A - z * np.eye(n)
+        # simple in the minimal polynomial  <=>  rank(A − λI) = rank((A − λI)²)
+        if np.linalg.matrix_rank(N, tol=1e-7) != np.linalg.matrix_rank(N @ N, tol=1e-7):
+            return "unstable"
+    return "marginally stable"
+
+
+# --- the checks -----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def documents():
+    """One CLI call per plant, two at a time (the machine has 2 cores)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1] / "src")
+    out, procs = {}, {}
+    names = sorted(CASES)
+    pending = list(names)
+    while pending or procs:
+        while pending and len(procs) < 2:
+            n = pending.pop(0)
+            procs[n] = subprocess.Popen(
+                [sys.executable, "-m", "setpoint", "analyze", str(PLANTS / f"{n}.toml"), "--json"],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        n = next(iter(procs))
+        stdout, stderr = procs.pop(n).communicate(timeout=300)
+        out[n] = (stdout, stderr)
+    return out
+
+
+def _allclose(got, want, what):
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    assert got.shape == want.shape, (what, got.shape, want.shape)
+    scale = max(1.0, float(np.max(np.abs(want)))) if want.size else 1.0
+    np.testing.assert_allclose(got, want, rtol=RTOL, atol=RTOL * scale, err_msg=what)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_cli_json_matches_reference(name, documents):
+    p = CASES[name]()
+    stdout, stderr = documents[name]
+    assert "Traceback" not in stderr, stderr
+    doc = json.loads(stdout)
+    assert doc["schema"] == "setpoint.analysis/1"
+    assert doc["states"] == p.states
+    assert doc["inputs"] == p.inputs and doc["outputs"] == p.outputs
+    assert doc["disturbances"] == list(p.disturbances)
+
+    v0 = reference_equilibrium(p)
+    for k, v in v0.items():
+        assert k in doc["equilibrium"], k
+        assert doc["equilibrium"][k] == pytest.approx(v, rel=RTOL, abs=1e-9), k
+    assert doc["equilibria_found"] == p.equilibria
+
+    A, B, C, D, E, F = jacobians(p, v0)
+    for key, M in (("A", A), ("B", B), ("C", C), ("D", D)):
+        _allclose(doc[key], M, key)
+    if p.disturbances:
+        _allclose(doc["E"], E, "E")
+        _allclose(doc["F"], F, "F")
+
+    lam = np.linalg.eigvals(A)
+    got = [complex(*z) for z in doc["eigenvalues"]]
+    # sorted by (re, im), as the spec says
+    assert got == sorted(got, key=lambda z: (z.real, z.imag))
+    # the JSON values are more accurate than numpy's split of a multiple eigenvalue,
+    # so the comparison tolerance follows numpy (~eps^(1/k))
+    close_sets(got, lam, 1e-4)
+    # the reference eigenvalues from the exact characteristic polynomial where known
+    assert doc["stability"] == expected_stability(A) == p.stability
+
+    pairs = [(j, u, B, D) for j, u in enumerate(p.inputs)]
+    pairs += [(j, w, E, F) for j, w in enumerate(p.disturbances)]
+    tfs = {(g["input"], g["output"]): g for g in doc["transfer_functions"]}
+    assert len(tfs) == len(pairs) * len(p.outputs)
+    for j, u, Bm, Dm in pairs:
+        for i, y in enumerate(p.outputs):
+            g = tfs[(u, y)]
+            num, den = reference_tf(A, Bm[:, j], C[i], Dm[i, j])
+            where = f"{name} {y}/{u}"
+            assert g["den"][0] == 1.0, where
+            _allclose(g["den"], den, where + " den")
+            _allclose(g["num"], num, where + " num")
+            poles = np.roots(den) if den.size > 1 else []
+            zeros = np.roots(num) if num.size > 1 else []
+            for key, ref in (("poles", poles), ("zeros", zeros)):
+                vals = [complex(*z) for z in g[key]]
+                assert vals == sorted(vals, key=lambda z: (z.real, z.imag)), (where, key)
+                close_sets(vals, ref, 1e-4)
+            assert g["gain"] == pytest.approx(num[0], rel=RTOL), where
+            # type: poles at the origin (a zero at the origin counts −1, the
+            # Bode form s^(−type)); bode_gain = lim s→0 s^type G(s)
+            p0 = int(np.sum(np.abs(poles) < 1e-7)) if len(poles) else 0
+            z0 = int(np.sum(np.abs(zeros) < 1e-7)) if len(zeros) else 0
+            typ = p0 - z0
+            assert g["type"] == typ, where
+            nl = np.trim_zeros(num, "b")[-1]
+            dl = np.trim_zeros(den, "b")[-1]
+            assert g["bode_gain"] == pytest.approx(nl / dl, rel=RTOL), where
+            # and the TF itself, at a few points, against C (sI − A)^-1 B + D
+            n = A.shape[0]
+            for s in (0.3 + 1.7j, -0.45 + 0.2j, 3.0j):
+                ref = (C[i] @ np.linalg.solve(s * np.eye(n) - A, Bm[:, j]) + Dm[i, j])
+                val = np.polyval(g["num"], s) / np.polyval(g["den"], s)
+                assert abs(val - ref) <= 1e-6 * max(1.0, abs(ref)), (where, s)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_library_free_evolution_and_reports(name):
+    from setpoint.commands.analyze import text_report
+
+    a = analyze(load_model(PLANTS / f"{name}.toml"))
+    A = np.asarray(a.linear.A)
+    rng = np.random.default_rng(len(name))
+    x0 = rng.normal(size=A.shape[0])
+    for t in (0.0, 0.37, 2.0):
+        want = scipy.linalg.expm(A * t) @ x0
+        got = a.free.evolve(x0, t)
+        assert np.allclose(got, want, rtol=1e-6, atol=1e-6 * max(1.0, np.max(np.abs(want)))), (t, got, want)
+    # eigenvalue multiplicities against the exact structure of A (numpy's ranks)
+    n = A.shape[0]
+    for e in a.free.eigenvalues:
+        N = A - e.value * np.eye(n)
+        assert e.geometric == n - np.linalg.matrix_rank(N, tol=1e-6)
+    assert sum(e.algebraic for e in a.free.eigenvalues) == n
+    text = text_report(a)
+    assert a.model.name in text and "Stability" in text
+    try:
+        from setpoint.render.latex import analysis_latex
+    except ImportError:
+        return
+    assert analysis_latex(a)
