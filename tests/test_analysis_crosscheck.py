@@ -44,6 +44,8 @@ class Plant:
     disturbances: dict[str, float] = field(default_factory=dict)   # nominal values
     stability: str = ""
     equilibria: int = 1
+    exact: list[complex] | None = None    # the spectrum on paper, multiplicities included
+    free: list[str] = field(default_factory=list)
 
 
 def _second_order(coord_acc: dict[str, Callable[[dict], float]], first: dict | None = None):
@@ -81,7 +83,8 @@ def _dc_motor():
 
 def _double_integrator():
     return Plant(["x", "x'"], ["u"], ["y"], _second_order({"x": lambda v: v["u"]}),
-                 lambda v: {"y": v["x"]}, {"u": 0.0}, stability="unstable")
+                 lambda v: {"y": v["x"]}, {"u": 0.0}, stability="unstable",
+                 exact=[0, 0], free=["x"])
 
 
 def _oscillator():
@@ -171,7 +174,8 @@ def _hidden_mode():
                  lambda v: {"x1": v["x2"], "x2": -2 * math.sin(v["x1"]) - 3 * v["x2"] + v["u"],
                             "x3": -4 * v["x3"] + v["x1"]},
                  lambda v: {"y1": v["x1"] + v["x2"], "y2": v["x3"]},
-                 {"x1": 0.0}, ["u", "x2", "x3"], stability="asymptotically stable")
+                 {"x1": 0.0}, ["u", "x2", "x3"], stability="asymptotically stable",
+                 exact=[-4, -2, -1])
 
 
 def _nmp():
@@ -187,19 +191,61 @@ def _triple():
         return {"x": v["x'"], "x'": v["x''"],
                 "x''": v["u"] - 3 * v["x''"] - 3 * v["x'"] - math.sin(v["x"])}
     return Plant(["x", "x'", "x''"], ["u"], ["y"], f, lambda v: {"y": v["x"]},
-                 {"x": 0.0}, ["u"], stability="asymptotically stable")
+                 {"x": 0.0}, ["u"], stability="asymptotically stable",
+                 exact=[-1, -1, -1])
 
 
 def _integrators():
     return Plant(["p", "q"], ["u"], ["y"], lambda v: {"p": v["u"], "q": v["w"]},
                  lambda v: {"y": v["p"] + v["q"]}, {"u": 0.0}, disturbances={"w": 0.0},
-                 stability="marginally stable")
+                 stability="marginally stable", exact=[0, 0], free=["p", "q"])
 
 
 def _resonant_chain():
     return Plant(["x", "z", "x'", "z'"], ["u"], ["y"],
                  _second_order({"x": lambda v: -v["x"] + v["z"], "z": lambda v: -v["z"] + v["u"]}),
-                 lambda v: {"y": v["x"]}, {"u": 0.0}, ["x", "z"], stability="unstable")
+                 lambda v: {"y": v["x"]}, {"u": 0.0}, ["x", "z"], stability="unstable",
+                 exact=[-1j, -1j, 1j, 1j])
+
+
+def _critical():
+    return Plant(["x", "x'"], ["F"], ["y", "v"],
+                 _second_order({"x": lambda v: v["F"] - 2 * v["x'"] - v["x"]}),
+                 lambda v: {"y": v["x"], "v": v["x'"]}, {"F": 0.0}, ["x"],
+                 stability="asymptotically stable", exact=[-1, -1])
+
+
+def _twin():
+    return Plant(["x1", "x2", "x3"], ["u"], ["y", "y2"],
+                 lambda v: {"x1": -v["x1"] + v["u"], "x2": -v["x2"] + v["u"], "x3": -3 * v["x3"]},
+                 lambda v: {"y": v["x1"] + 2 * v["x2"], "y2": v["x3"]},
+                 {"u": 0.5}, ["x1", "x2", "x3"], stability="asymptotically stable",
+                 exact=[-3, -1, -1])
+
+
+def _rate_output():
+    # the disturbance w is fixed at 2 in [operating_point] (nominal 1)
+    return Plant(["x", "x'"], ["u"], ["y", "p"],
+                 _second_order({"x": lambda v: -v["w"] * v["x'"] + v["u"] - v["w"]}),
+                 lambda v: {"y": v["x'"], "p": v["x"] * v["w"]},
+                 {"w": 2.0, "x": 0.3}, ["u"], disturbances={"w": 1.0},
+                 stability="marginally stable", exact=[-2, 0])
+
+
+def _rov_like():
+    M, c, g, k = 10.0, 2.0, 9.81, 3.0          # k = 3 overrides the file's 4
+    return Plant(["z", "th", "z'"], ["F"], ["y", "a"],
+                 _second_order({"z": lambda v: (v["F"] + v["F0"] - M * g - c * v["z'"]) / M},
+                               {"th": lambda v: -k * math.sin(v["th"]) + v["F"] / M - v["F0"] / (M * g)}),
+                 lambda v: {"y": v["z"], "a": v["th"]},
+                 {"th": 0.2}, ["F", "F0"], {"F": 10.0, "F0": 80.0},
+                 stability="marginally stable", free=["z"])
+
+
+def _pure_gain():
+    return Plant(["x"], ["u"], ["y", "e"], lambda v: {"x": -v["x"] + v["u"]},
+                 lambda v: {"y": 3 * v["u"], "e": v["x"] - v["u"]}, {"u": 2.0}, ["x"],
+                 stability="asymptotically stable")
 
 
 CASES = {
@@ -219,6 +265,11 @@ CASES = {
     "triple": _triple,
     "integrators": _integrators,
     "resonant_chain": _resonant_chain,
+    "critical": _critical,
+    "twin": _twin,
+    "rate_output": _rate_output,
+    "rov_like": _rov_like,
+    "pure_gain": _pure_gain,
 }
 
 
@@ -360,6 +411,7 @@ def test_cli_json_matches_reference(name, documents):
         assert k in doc["equilibrium"], k
         assert doc["equilibrium"][k] == pytest.approx(v, rel=RTOL, abs=1e-9), k
     assert doc["equilibria_found"] == p.equilibria
+    assert doc["free"] == p.free
 
     A, B, C, D, E, F = jacobians(p, v0)
     for key, M in (("A", A), ("B", B), ("C", C), ("D", D)):
@@ -375,7 +427,8 @@ def test_cli_json_matches_reference(name, documents):
     # the JSON values are more accurate than numpy's split of a multiple eigenvalue,
     # so the comparison tolerance follows numpy (~eps^(1/k))
     close_sets(got, lam, 1e-4)
-    # the reference eigenvalues from the exact characteristic polynomial where known
+    if p.exact is not None:
+        close_sets(got, p.exact, 1e-9)
     assert doc["stability"] == expected_stability(A) == p.stability
 
     pairs = [(j, u, B, D) for j, u in enumerate(p.inputs)]
@@ -396,6 +449,12 @@ def test_cli_json_matches_reference(name, documents):
                 vals = [complex(*z) for z in g[key]]
                 assert vals == sorted(vals, key=lambda z: (z.real, z.imag)), (where, key)
                 close_sets(vals, ref, 1e-4)
+            # the modes that are not poles are the hidden ones
+            close_sets([complex(*z) for z in g["poles"]] + [complex(*z) for z in g["hidden_modes"]],
+                       got, 1e-9)
+            if p.exact is not None:
+                for z in g["poles"]:
+                    assert min(abs(complex(*z) - e) for e in p.exact) <= 1e-9, (where, z)
             assert g["gain"] == pytest.approx(num[0], rel=RTOL), where
             # type: poles at the origin (a zero at the origin counts −1, the
             # Bode form s^(−type)); bode_gain = lim s→0 s^type G(s)
@@ -403,9 +462,12 @@ def test_cli_json_matches_reference(name, documents):
             z0 = int(np.sum(np.abs(zeros) < 1e-7)) if len(zeros) else 0
             typ = p0 - z0
             assert g["type"] == typ, where
-            nl = np.trim_zeros(num, "b")[-1]
-            dl = np.trim_zeros(den, "b")[-1]
-            assert g["bode_gain"] == pytest.approx(nl / dl, rel=RTOL), where
+            if np.any(num):
+                nl = np.trim_zeros(num, "b")[-1]
+                dl = np.trim_zeros(den, "b")[-1]
+                assert g["bode_gain"] == pytest.approx(nl / dl, rel=RTOL), where
+            else:
+                assert g["bode_gain"] == 0.0 and g["den"] == [1.0], where
             # and the TF itself, at a few points, against C (sI − A)^-1 B + D
             n = A.shape[0]
             for s in (0.3 + 1.7j, -0.45 + 0.2j, 3.0j):

@@ -298,6 +298,6 @@ def _numeric_solve(eqs, unknowns, psubs, guesses) -> dict[sp.Symbol, sp.Expr]:
         step = np.full_like(x, np.inf)
     if (not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8 * max(1.0, np.max(np.abs(x)))
             or not np.all(np.isfinite(step)) or np.max(np.abs(step)) > 1e-6 * (1 + np.max(np.abs(x)))):
-        raise SolverError(f"the numeric search from {dict(zip([u.name for u in unknowns], x0))} "
+        raise SolverError(f"the numeric search from { {u.name: float(v) for u, v in zip(unknowns, x0)} } "
                           f"did not converge (residual {np.max(np.abs(r)):.3g})")
     return {u: sp.Float(float(v), 15) for u, v in zip(unknowns, x)}

@@ -121,6 +121,10 @@ class LinearModel:
         vals = self.op.values
         for b, _ in self.bar_values:
             subs[b] = vals[b.name[:-4]]
+        # A disturbance's symbol is its parameter; a value fixed in [operating_point]
+        # replaces the nominal one here too (A, B, ... already use it).
+        for w in self.model.disturbances:
+            subs[w] = vals[w.name]
         return subs
 
 

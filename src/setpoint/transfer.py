@@ -183,7 +183,10 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
     except SymbolicTimeout:
         symbolic_ok = False
 
-    eig = list(np.linalg.eigvals(np.asarray(lin.A))) if n else []
+    # Multiple eigenvalues merged (as in the free evolution), so that they match the
+    # poles, which are merged the same way.
+    from .modes import cluster_eigenvalues
+    eig = [z for z, k in cluster_eigenvalues(np.asarray(lin.A)) for _ in range(k)] if n else []
     out = []
     for j, name, kind, _, _, Bn, Dn in pairs:
         for i, oname in enumerate(lin.outputs):
@@ -211,6 +214,11 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunc
     if num.size == 0:
         num = np.array([0.0])
     den = den / den[0]
+    if not np.any(num):
+        # G = 0 in lowest terms is 0/1: no poles, every mode is hidden.
+        den = np.array([1.0])
+        if num_sym is not None:
+            num_sym, den_sym = sp.Integer(0), sp.Integer(1)
     zeros, _ = _roots(num) if np.any(num) else ([], 0)
     poles, _ = _roots(den)
     # Pole–zero cancellations (hidden modes).
