@@ -119,3 +119,32 @@ def polynomial(coeffs, var: str = "s", digits: int = 6) -> str:
 
 def strip_bar_names(text: str) -> str:
     return re.sub(r"_bar\b", MACRON, text)
+
+
+def polynomial_symbolic(expr, var) -> str:
+    """A polynomial in ``var`` with symbolic coefficients, highest power first."""
+    poly = sp.Poly(expr, var)
+    terms = []
+    deg = poly.degree()
+    for i, c in enumerate(poly.all_coeffs()):
+        if c == 0:
+            continue
+        p = deg - i
+        powr = "" if p == 0 else (var.name if p == 1 else var.name + str(p).translate(SUPERSCRIPT))
+        c = sp.factor_terms(sp.cancel(c))
+        ctext = math(c)
+        if p and c == 1:
+            body = powr
+        elif p and c == -1:
+            body = "−" + powr
+        elif p:
+            body = (ctext if c.is_Atom else f"({ctext})") + "·" + powr
+        else:
+            body = ctext
+        terms.append(body)
+    if not terms:
+        return "0"
+    text = terms[0]
+    for t in terms[1:]:
+        text += f" − {t[1:]}" if t.startswith("−") else f" + {t}"
+    return text

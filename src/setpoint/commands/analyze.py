@@ -157,7 +157,9 @@ def text_report(a) -> str:
         w(f"  {pp.name(g.output)}/{pp.name(g.input)}"
           + ("  (disturbance)" if g.kind == "disturbance" else "") + ":")
         if g.num_sym is not None:
-            w(f"    G(s) = ({pp.math(g.num_sym)}) / ({pp.math(g.den_sym)})")
+            s_var = sp.Symbol("s")
+            w(f"    G(s) = ({pp.polynomial_symbolic(g.num_sym, s_var)}) / "
+              f"({pp.polynomial_symbolic(g.den_sym, s_var)})")
         w(f"    G(s) = ({pp.polynomial(g.num)}) / ({pp.polynomial(g.den)})")
         w("    zeros: " + (", ".join(pp.complex_number(z) + (" (RHP)" if z.real > 0 else "")
                                     for z in g.zeros) or "none"))
