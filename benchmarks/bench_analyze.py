@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -19,10 +20,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def wall(cmd: list[str], env: dict) -> float:
+def wall(cmd: list[str], env: dict) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of the child): CPU time is what a loaded machine
+    disturbs least, wall time is what the user waits."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=ROOT)
-    return time.perf_counter() - start
+    elapsed = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return elapsed, cpu
 
 
 def main() -> int:
@@ -40,11 +47,12 @@ def main() -> int:
     for _ in range(args.runs):
         base.append(wall(baseline_cmd, env))
         ours.append(wall(analyze_cmd, env))
-    b, o = statistics.median(base), statistics.median(ours)
-    print(f"python -c 'import sympy'          median {b:.3f} s  (runs: {', '.join(f'{x:.2f}' for x in base)})")
-    print(f"setpoint analyze {Path(args.model).name:<15} median {o:.3f} s  (runs: {', '.join(f'{x:.2f}' for x in ours)})")
-    ratio = o / b
-    print(f"ratio {ratio:.2f}x  (goal ≤ 2.0x: {'met' if ratio <= 2.0 else 'NOT met'})")
+    for k, label in ((0, "wall"), (1, "CPU")):
+        b = statistics.median(x[k] for x in base)
+        o = statistics.median(x[k] for x in ours)
+        print(f"{label:>4}: python -c 'import sympy' median {b:.3f} s;  setpoint analyze "
+              f"{Path(args.model).name} median {o:.3f} s;  ratio {o / b:.2f}x "
+              f"(goal ≤ 2.0x: {'met' if o / b <= 2.0 else 'NOT met'})")
     return 0
 
 

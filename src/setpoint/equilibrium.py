@@ -147,7 +147,7 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
     if unknown_syms:
         try:
             with time_limit(SOLVE_SECONDS, "solving for the equilibrium"):
-                raw = sp.solve(eqs_to_solve, unknown_syms, dict=True)
+                raw = _solve(eqs_to_solve, unknown_syms)
             solutions = [s for s in raw if _is_real(s, psubs)]
             if raw and not solutions:
                 raise EquilibriumError(
@@ -246,6 +246,26 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
         parameters=tuple(pvals.items()), free=tuple(free),
         solved=tuple(u.name for u in unknown_syms), solutions=all_solutions, chosen=chosen,
         method=method, steps=tuple(steps))
+
+
+def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol]) -> list[dict]:
+    """All solutions.  Equations linear in the unknowns (the common case: the
+    inputs and constant forces that hold a fixed posture) go through Gaussian
+    elimination, which is much cheaper than SymPy's general ``solve``."""
+    uset = set(unknowns)
+    linear = all(not (sp.diff(e, u).free_symbols & uset) for e in eqs for u in unknowns)
+    if linear:
+        A, b = sp.linear_eq_to_matrix(eqs, unknowns)
+        if A.shape[0] == A.shape[1] and A.shape[0] and not _identically_zero(A.det()):
+            x = A.LUsolve(b)
+            return [{u: sp.factor_terms(sp.cancel(v)) for u, v in zip(unknowns, x)}]
+    return sp.solve(eqs, unknowns, dict=True)
+
+
+def _identically_zero(e: sp.Expr) -> bool:
+    from .statespace import _identically_zero as zero
+
+    return zero(e)
 
 
 def _scale(e: sp.Expr, psubs) -> float:

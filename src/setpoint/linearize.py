@@ -161,6 +161,27 @@ def _strong_components(n: int, edges: dict[int, list[int]]) -> list[list[int]]:
     return out
 
 
+def atomize(*mats: sp.Matrix) -> tuple[list[sp.Matrix], dict]:
+    """Replace cos θ̄, √(g h̄), ... by plain symbols, so SymPy's polynomial domains
+    (fast, exact) apply instead of its slow EX domain, which also trips on trig
+    coefficients in ``charpoly``.  Relations between them (sin² + cos² = 1) are not
+    used; the numeric cancellation check catches what that misses."""
+    atoms: set = set()
+    for M in mats:
+        atoms |= set(M.atoms(sp.Function))
+        atoms |= {p for p in M.atoms(sp.Pow) if not p.exp.is_Integer}
+    rep = {a: sp.Dummy(f"a{i}") for i, a in enumerate(sorted(atoms, key=sp.default_sort_key))}
+    return [M.xreplace(rep) for M in mats], {v: k for k, v in rep.items()}
+
+
+def charpoly(A: sp.Matrix) -> sp.Expr:
+    """det(sI − A), expanded in s."""
+    if A.shape[0] == 0:
+        return sp.Integer(1)
+    (Aa,), back = atomize(A)
+    return Aa.charpoly(S).as_expr().xreplace(back)
+
+
 def _block_factors(A: sp.Matrix):
     from ._timelimit import time_limit
     from .errors import SymbolicTimeout
@@ -172,14 +193,16 @@ def _block_factors(A: sp.Matrix):
     lead = sp.Integer(1)
     factors: dict[sp.Expr, int] = {}
     for comp in _strong_components(n, edges):
-        block = A.extract(comp, comp)
-        cp = sp.expand((S * sp.eye(len(comp)) - block).det(method="berkowitz"))
+        (block,), back = atomize(A.extract(comp, comp))
+        cp = block.charpoly(S).as_expr()
         try:
             with time_limit(4.0, "factoring the characteristic polynomial"):
                 c, parts = sp.factor_list(sp.Poly(cp, S))
         except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
             c, parts = sp.Integer(1), [(sp.Poly(cp, S), 1)]
-        lead *= c.as_expr() if hasattr(c, "as_expr") else c
+        c = sp.Mul(c).xreplace(back)
+        parts = [(sp.Poly(f.as_expr().xreplace(back), S), k) for f, k in parts]
+        lead *= c
         for f, k in parts:
             monic = f.monic() if f.LC() != 1 else f
             lead *= f.LC() ** k if f.LC() != 1 else 1

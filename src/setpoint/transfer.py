@@ -16,7 +16,7 @@ import sympy as sp
 
 from ._timelimit import time_limit
 from .errors import SymbolicTimeout
-from .linearize import LinearModel
+from .linearize import LinearModel, charpoly
 from .steps import Relation, Step
 
 S = sp.Symbol("s")
@@ -174,8 +174,8 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                     c = sp.Matrix(lin.at_point(lin.C_sym)[i, :])
                     b = sp.Matrix(lin.at_point(Bs)[:, j])
                     # Matrix determinant lemma: c·adj(P)·b = det(P + b c) − det(P);
-                    # one small determinant per pair instead of the whole adjugate.
-                    core = (sp.expand((P + b * c).det(method="berkowitz")) - det) if n else sp.Integer(0)
+                    # one characteristic polynomial per pair instead of the adjugate.
+                    core = sp.expand(charpoly(A_at - b * c) - det) if n else sp.Integer(0)
                     num = sp.expand(core + lin.at_point(Ds)[i, j] * det)
                     pn, pd = _lowest_terms(num, lin, subs)
                     CadjB[(kind, j, i)] = (pn, pd)
