@@ -58,10 +58,13 @@ class LinearModel:
     y_bar: tuple[float, ...]
     steps: tuple[Step, ...] = field(default_factory=tuple)
 
-    def characteristic_polynomial(self) -> sp.Expr:
-        """det(sI − A) at the operating point, expanded in s (shared by modes and G(s))."""
-        lead, factors = self.characteristic_factors()
-        return sp.expand(lead * sp.Mul(*[f ** k for f, k in factors]))
+    def characteristic_polynomial(self) -> sp.Poly:
+        """det(sI − A) at the operating point as a polynomial in s."""
+        cached = self.__dict__.get("_charpoly")
+        if cached is None:
+            cached = charpoly(sp.Matrix(self.at_point(self.A_sym)))
+            object.__setattr__(self, "_charpoly", cached)
+        return cached
 
     def characteristic_factors(self) -> tuple[sp.Expr, tuple[tuple[sp.Expr, int], ...]]:
         """det(sI − A) = lead · Π fᵢ(s)^kᵢ with each fᵢ monic and irreducible over the
@@ -88,6 +91,13 @@ class LinearModel:
         constants (θ̄ = π/4 gives √2, which makes every later cancel slow and the
         result unreadable: then cos θ̄ stays, as a student writes it).  Values that
         depend on parameters (F̄ = −(W d cos α + …)/b) stay symbols."""
+        memo = self.__dict__.setdefault("_at_point_memo", {})
+        if M in memo:
+            return memo[M]
+        memo[M] = result = self._at_point(M)
+        return result
+
+    def _at_point(self, M: sp.ImmutableMatrix) -> sp.ImmutableMatrix:
         simple = {b: v for b, v in self.bar_values if not v.free_symbols}
         if not simple:
             return M
@@ -174,12 +184,12 @@ def atomize(*mats: sp.Matrix) -> tuple[list[sp.Matrix], dict]:
     return [M.xreplace(rep) for M in mats], {v: k for k, v in rep.items()}
 
 
-def charpoly(A: sp.Matrix) -> sp.Expr:
-    """det(sI − A), expanded in s."""
+def charpoly(A: sp.Matrix) -> sp.Poly:
+    """det(sI − A) as a polynomial in s (coefficients in the parameters)."""
     if A.shape[0] == 0:
-        return sp.Integer(1)
+        return sp.Poly(1, S)
     (Aa,), back = atomize(A)
-    return Aa.charpoly(S).as_expr().xreplace(back)
+    return sp.Poly([c.xreplace(back) for c in Aa.charpoly(S).all_coeffs()], S)
 
 
 def _block_factors(A: sp.Matrix):

@@ -130,7 +130,7 @@ def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, 
     division then leaves no remainder.  This replaces a multivariate gcd over every
     parameter (``cancel``), which dominated the analysis time."""
     lead, factors = lin.characteristic_factors()
-    pn = sp.Poly(num, S)
+    pn = num if isinstance(num, sp.Poly) else sp.Poly(num, S)
     num_c = _numeric_coeffs(pn, subs) if not pn.is_zero else np.array([0.0])
     kept: list[tuple[sp.Expr, int]] = []
     for f, k in factors:
@@ -150,8 +150,9 @@ def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, 
         if left:
             kept.append((f, left))
     den = sp.Poly(sp.expand(sp.Mul(*[f ** k for f, k in kept])), S) if kept else sp.Poly(1, S)
-    pn = sp.Poly([sp.factor_terms(sp.cancel(c / lead)) for c in pn.all_coeffs()], S)
-    den = sp.Poly([sp.factor_terms(sp.cancel(c)) for c in den.all_coeffs()], S)
+    # together (no gcd) is enough to show each coefficient as one fraction.
+    pn = sp.Poly([sp.factor_terms(sp.together(c / lead)) for c in pn.all_coeffs()], S)
+    den = sp.Poly([sp.factor_terms(sp.together(c)) for c in den.all_coeffs()], S)
     return pn, den
 
 
@@ -166,7 +167,6 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
     try:
         with time_limit(SYMBOLIC_SECONDS, "the symbolic transfer functions"):
             A_at = sp.Matrix(lin.at_point(lin.A_sym))
-            P = S * sp.eye(n) - A_at
             det = lin.characteristic_polynomial()
             CadjB = {}
             for j, _, kind, Bs, Ds, _, _ in pairs:
@@ -175,8 +175,8 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                     b = sp.Matrix(lin.at_point(Bs)[:, j])
                     # Matrix determinant lemma: c·adj(P)·b = det(P + b c) − det(P);
                     # one characteristic polynomial per pair instead of the adjugate.
-                    core = sp.expand(charpoly(A_at - b * c) - det) if n else sp.Integer(0)
-                    num = sp.expand(core + lin.at_point(Ds)[i, j] * det)
+                    core = (charpoly(A_at - b * c) - det) if n else sp.Poly(0, S)
+                    num = core + det * lin.at_point(Ds)[i, j]
                     pn, pd = _lowest_terms(num, lin, subs)
                     CadjB[(kind, j, i)] = (pn, pd)
     except SymbolicTimeout:
