@@ -261,6 +261,21 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunc
         steps.append(Step.of(f"Transfer function {oname}/{iname} (symbolic)",
                              "G(s) = C adj(sI − A) B / det(sI − A) + D, in lowest terms:",
                              Relation(sp.Symbol(f"G_{oname},{iname}(s)"), num_sym / den_sym)))
+    G = sp.Symbol(f"G_{oname},{iname}(s)")
+    numeric = _poly_expr(num) / _poly_expr(den)
+    steps.append(Step.of(
+        f"Transfer function {oname}/{iname} (numeric)",
+        f"Zeros, poles (type {typ}: {p0} at the origin), the zero-pole-gain gain K0 and the "
+        f"Bode gain lim s→0 s^{typ}·G(s)."
+        + (" Non-minimum phase." if not minimum_phase else " Minimum phase.")
+        + (f" Hidden modes (eigenvalues of A that are not poles): "
+           + ", ".join(_fmt(z) for z in cancelled) + "." if cancelled else ""),
+        Relation(G, numeric),
+        Relation(sp.Symbol("zeros"), sp.ImmutableMatrix([[_c(z) for z in zeros]]) if zeros else sp.Symbol("none")),
+        Relation(sp.Symbol("poles"), sp.ImmutableMatrix([[_c(p) for p in poles]]) if poles else sp.Symbol("none")),
+        Relation(sp.Symbol("K_0"), sp.Float(gain, 8)),
+        Relation(sp.Symbol("K_Bode"), sp.Float(bode, 8)),
+        Relation(G, _bode_expr(bode, typ, factors))))
     return TransferFunction(
         input=iname, output=oname, kind=kind, num_sym=num_sym, den_sym=den_sym,
         num=tuple(float(c) for c in num), den=tuple(float(c) for c in den),
@@ -291,3 +306,38 @@ def _bode_factors(roots: tuple[complex, ...], role: str) -> list[BodeFactor]:
             wn = abs(r)
             out.append(BodeFactor(role, "complex", k, r, wn=float(wn), zeta=float(-r.real / wn)))
     return out
+
+
+def _fmt(z: complex) -> str:
+    if z.imag == 0:
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g} {'+' if z.imag > 0 else '−'} {abs(z.imag):.6g}j"
+
+
+def _c(z: complex) -> sp.Expr:
+    re = sp.Float(z.real, 8) if z.real else sp.Integer(0)
+    return re if z.imag == 0 else re + sp.Float(z.imag, 8) * sp.I
+
+
+def _poly_expr(coeffs) -> sp.Expr:
+    n = len(coeffs) - 1
+    return sp.Add(*[sp.Float(c, 6) * S ** (n - i) for i, c in enumerate(coeffs) if c])
+
+
+def _bode_expr(k: float, typ: int, factors) -> sp.Expr:
+    """K ∏(1 + τ's)∏(1 + 2ζs/ωn + s²/ωn²) / (s^h ∏(1 + τs)∏(...)), unevaluated."""
+    num, den = [], []
+    for f in factors:
+        if f.kind == "origin":
+            continue
+        if f.kind == "real":
+            term = 1 + sp.Float(f.tau, 6) * S
+        else:
+            wn, z = sp.Float(f.wn, 6), sp.Float(f.zeta, 6)
+            term = 1 + sp.Mul(2, z, S, sp.Pow(wn, -1), evaluate=False) + sp.Mul(
+                S ** 2, sp.Pow(wn ** 2, -1, evaluate=False), evaluate=False)
+        (num if f.role == "zero" else den).append(sp.Pow(term, f.multiplicity, evaluate=False)
+                                                  if f.multiplicity > 1 else term)
+    den_expr = sp.Mul(*([S ** typ] if typ > 0 else []), *den, evaluate=False) if (den or typ > 0) else 1
+    num_expr = sp.Mul(*([S ** (-typ)] if typ < 0 else []), *num, evaluate=False) if (num or typ < 0) else 1
+    return sp.Mul(sp.Float(k, 6), num_expr, sp.Pow(den_expr, -1, evaluate=False), evaluate=False)
