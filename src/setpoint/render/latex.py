@@ -1,0 +1,213 @@
+"""Steps as LaTeX: display math in ``aligned`` rows, prose with inline math.
+
+``step_to_latex(step)`` is the fragment ``setpoint analyze --latex`` and the
+report both print; it needs only ``amsmath`` (and compiles with pdflatex:
+non-ASCII prose characters become LaTeX commands).
+"""
+
+from __future__ import annotations
+
+import re
+
+import sympy as sp
+from sympy.printing.latex import LatexPrinter
+
+from ..steps import Relation, Step
+from .layout import Row, rows
+from .names import GREEK, label, nice
+
+
+class _Printer(LatexPrinter):
+    def __init__(self, settings=None):
+        super().__init__({"mat_delim": "[", "mat_str": "matrix", "imaginary_unit": "rj",
+                          **(settings or {})})
+
+    def _print_Symbol(self, expr, style="plain"):
+        lab = label(expr.name)
+        return lab.latex if lab else nice(expr.name).latex()
+
+    def _print_Float(self, expr):
+        # 1.0 and 0.0 in a numeric matrix read as 1 and 0.
+        if float(expr).is_integer() and abs(float(expr)) < 1e15:
+            return str(int(expr))
+        return super()._print_Float(expr)
+
+
+_PRINTER = _Printer()
+
+
+def expr_to_latex(e) -> str:
+    if isinstance(e, Relation):
+        return row_to_latex(Row(e.lhs, e.op, (e.rhs,)))
+    return _PRINTER.doprint(e)
+
+
+def symbol_names(model) -> dict[sp.Symbol, str]:
+    """Every symbol of a model (both assumption variants, and the ``_bar`` ones)
+    mapped to its LaTeX, for ``sympy.latex(expr, symbol_names=...)``."""
+    names: set[str] = set()
+    for s in list(model.states) + list(model.inputs) + list(model.unknowns) \
+            + list(model.disturbances) + list(model.outputs):
+        names.add(s.name)
+    for p, _ in model.parameters:
+        names.add(p.name)
+    for c, k in model.coordinates:
+        for j in range(k + 1):
+            names.add(c.name + "'" * j)
+    for n in list(names):
+        if not n.endswith("'"):
+            names.add(n + "_bar")
+    out: dict[sp.Symbol, str] = {}
+    for n in names:
+        tex = nice(n).latex()
+        out[sp.Symbol(n, real=True)] = tex
+        out[sp.Symbol(n)] = tex
+    return out
+
+
+_OPS = {"=": "=", "<=": r"\le", ">=": r"\ge", "<": "<", ">": ">", "≈": r"\approx",
+        "!=": r"\ne", "->": r"\to", ":=": ":="}
+
+
+def _terms(terms, first: bool) -> str:
+    out = []
+    for i, t in enumerate(terms):
+        if (i > 0 or not first) and isinstance(t, sp.Expr) and t.could_extract_minus_sign():
+            out.append("- " + _PRINTER.doprint(-t))
+        elif i > 0 or not first:
+            out.append("+ " + _PRINTER.doprint(t))
+        else:
+            out.append(_PRINTER.doprint(t))
+    return " ".join(out)
+
+
+def row_to_latex(r: Row) -> str:
+    body = _terms(r.terms, first=r.lhs is not None or bool(r.op))
+    if r.coeff is not None:
+        body = _PRINTER.doprint(r.coeff) + r" \Big( " + body
+    if r.close:
+        body += r" \Big)"
+    if r.lhs is None and not r.op:
+        return r"&\quad " + body
+    lhs = _PRINTER.doprint(r.lhs) if r.lhs is not None else ""
+    op = _OPS.get(r.op, r.op)
+    return f"{lhs} &{op} " + body
+
+
+def math_to_latex(item) -> str:
+    """One math item as the body of an ``aligned`` block (rows joined by ``\\\\``)."""
+    lines = []
+    for r in rows(item):
+        prefix = r"\text{where } " if r.note else ""
+        lines.append(prefix + row_to_latex(r))
+    return " \\\\\n".join(lines)
+
+
+def step_to_latex(step: Step, heading: str = r"\paragraph") -> str:
+    """A step as a LaTeX fragment: a run-in heading, the prose, the math."""
+    out = [heading + "{" + text_to_latex(step.title) + "}"]
+    if step.text:
+        out.append(text_to_latex(step.text))
+    if step.math:
+        body = " \\\\[4pt]\n".join(math_to_latex(m) for m in step.math)
+        out.append("\\begin{equation*}\n\\begin{aligned}\n" + body
+                   + "\n\\end{aligned}\n\\end{equation*}")
+    return "\n".join(out) + "\n"
+
+
+# ---------------------------------------------------------------- prose
+# Identifiers that are surely math in running text: Greek names, names with
+# primes, subscripts or a combining accent, δ-prefixed names, x0-style names.
+_TOKEN = re.compile(
+    r"(?<![\w\\])(δ?)([A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*)('*)([\u0304\u0307\u0308]?)(?![\w(])"
+    r"|([\u0370-\u03ff][\u0304\u0307\u0308]?)|([a-z][\u0304\u0307\u0308])|(ẋ|ẏ|ż)")
+_CHAR = {
+    "−": "-", "–": "--", "—": "---", "’": "'", "‘": "`", "“": "``", "”": "''",
+    "…": r"\dots{}", "·": r"\ensuremath{\cdot}", "→": r"\ensuremath{\to}",
+    "≤": r"\ensuremath{\le}", "≥": r"\ensuremath{\ge}", "≈": r"\ensuremath{\approx}",
+    "±": r"\ensuremath{\pm}", "×": r"\ensuremath{\times}", "∂": r"\ensuremath{\partial}",
+    "∞": r"\ensuremath{\infty}", "√": r"\ensuremath{\surd}", "°": r"\ensuremath{^\circ}",
+    "∈": r"\ensuremath{\in}",
+    "≠": r"\ensuremath{\ne}", "%": r"\%", "&": r"\&", "#": r"\#", "_": r"\_",
+    "$": r"\$", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\^{}",
+    "\\": r"\textbackslash{}", "²": r"\ensuremath{^2}", "³": r"\ensuremath{^3}",
+    "é": r"\'e", "è": r"\`e", "à": r"\`a", "ò": r"\`o", "ù": r"\`u", "ì": r"\`i",
+    "\u00a0": "~", "\u2009": r"\,", "ζ": r"\ensuremath{\zeta}", "ω": r"\ensuremath{\omega}",
+}
+_ACCENTS = {"\u0304": "bar", "\u0307": "dot", "\u0308": "ddot"}
+_SUPER = re.compile(r"([A-Za-z])\^\{([^{}]*)\}")
+
+
+def math_tokens(text: str):
+    """Split prose into ("text", str) and ("math", NiceName-ish LaTeX source) runs."""
+    out = []
+    pos = 0
+    for m in _TOKEN.finditer(text):
+        tex = _token_math(m)
+        if tex is None:
+            continue
+        if m.start() > pos:
+            out.append(("text", text[pos:m.start()]))
+        out.append(("math", tex))
+        pos = m.end()
+    if pos < len(text):
+        out.append(("text", text[pos:]))
+    return out
+
+
+def _token_math(m) -> str | None:
+    delta, ident, primes, acc, greek, lat_acc, dotted = m.groups()
+    if dotted:
+        return r"\dot{" + dotted[0].translate(str.maketrans("ẋẏż", "xyz")) + "}"
+    if lat_acc:
+        return "\\" + _ACCENTS[lat_acc[1]] + "{" + lat_acc[0] + "}"
+    if greek:
+        name = next((k for k, v in GREEK.items() if v == greek[0]), None)
+        if name is None:
+            return None
+        core = "\\" + name
+        return "\\" + _ACCENTS[greek[1]] + "{" + core + "}" if len(greek) > 1 else core
+    surely = (bool(delta) or bool(primes) or bool(acc) or ident in GREEK or "_" in ident
+              or bool(re.fullmatch(r"[A-Za-z]\d", ident))
+              or any(p in GREEK for p in ident.split("_")))
+    if not surely:
+        return None
+    n = nice(ident + primes)
+    tex = n.latex()
+    if acc:
+        tex = "\\" + _ACCENTS[acc] + "{" + tex + "}"
+    return (r"\delta " if delta else "") + tex
+
+
+def text_to_latex(text: str) -> str:
+    """Prose (Unicode, model names) as pdflatex-safe LaTeX with inline math."""
+    out = []
+    text = text.replace("⁽ⁿ⁾", "^{(n)}")
+    for kind, chunk in math_tokens(text):
+        if kind == "math":
+            out.append("$" + chunk + "$")
+            continue
+        pieces = []
+        last = 0
+        for sm in _SUPER.finditer(chunk):
+            pieces.append(_escape(chunk[last:sm.start()]))
+            pieces.append("$" + sm.group(1) + "^{" + sm.group(2) + "}$")
+            last = sm.end()
+        pieces.append(_escape(chunk[last:]))
+        out.append("".join(pieces))
+    return "".join(out)
+
+
+def _escape(s: str) -> str:
+    res = []
+    for ch in s:
+        if ch in _CHAR:
+            res.append(_CHAR[ch])
+        elif ord(ch) < 128:
+            res.append(ch)
+        elif ch in _ACCENTS:
+            continue      # a stray combining accent (handled with its letter above)
+        else:
+            name = next((k for k, v in GREEK.items() if v == ch), None)
+            res.append(r"\ensuremath{\%s}" % name if name else "?")
+    return "".join(res)
