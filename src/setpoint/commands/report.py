@@ -1,0 +1,37 @@
+"""``setpoint report MODEL -o DIR``: the whole workflow written up."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("model", help="model file (TOML)")
+    parser.add_argument("-o", "--output", required=True, metavar="DIR",
+                        help="directory for report.html, report.tex, report.md, figures/ "
+                             "and the MATLAB/Octave script")
+    parser.add_argument("--force", action="store_true",
+                        help="overwrite an existing report in DIR")
+    parser.add_argument("--timings", action="store_true",
+                        help="print how long each part took (stderr)")
+
+
+def run(args) -> int:
+    from ..modelfile import load_model
+    from ..report import build
+
+    t0 = time.perf_counter()
+    model = load_model(args.model)
+    t_load = time.perf_counter() - t0
+    built = build.build(model)
+    paths = build.write(built, args.output, force=args.force)
+    total = time.perf_counter() - t0
+    print(f"setpoint report: wrote {len(paths)} files to {args.output} "
+          f"(report.html, report.tex, report.md, {built.script_name}.m, "
+          f"{len(built.document.figures())} figures) in {total:.1f} s")
+    if args.timings:
+        print(f"  load model: {t_load:.2f} s", file=sys.stderr)
+        for k, v in built.timings.items():
+            print(f"  {k}: {v:.2f} s", file=sys.stderr)
+    return 0

@@ -1,0 +1,125 @@
+"""Model → Document → files: report.html, report.tex, report.md, the figures and
+the MATLAB/Octave script, written only once everything has been computed."""
+
+from __future__ import annotations
+
+import datetime
+import importlib.util
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._files import write_atomic
+from ..errors import OutputExistsError
+from . import analysis_sections, control_sections, matlab, writers
+from .document import Document, Note, Para, Section
+
+
+@dataclass
+class Built:
+    document: Document
+    script_name: str
+    script: str
+    timings: dict[str, float] = field(default_factory=dict)
+    numbers: dict = field(default_factory=dict)     # what the script must reproduce
+
+
+def _available(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
+
+
+def build(model, analysis=None) -> Built:
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    if analysis is None:
+        from ..analysis import analyze
+        analysis = analyze(model)
+    timings["analysis"] = time.perf_counter() - t0
+    a = analysis
+
+    t0 = time.perf_counter()
+    sections: list[Section] = analysis_sections.analysis_sections(a)
+    timings["analysis sections and figures"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    numbers: dict = {"poles": a.tf().poles if a.transfer else (), "zeros": a.tf().zeros if a.transfer else ()}
+    req_sec = control_sections.requirements_section(a)
+    if req_sec is not None:
+        sections.append(req_sec)
+    controller, source = control_sections.controller_source(a)
+    lp = None
+    step_figs = None
+    if controller is not None:
+        sec, lp = control_sections.loop_section(a, controller, source)
+        sections.append(sec)
+        lin_sec, step_figs = control_sections.linear_step_section(a, controller, lp)
+        sections.append(lin_sec)
+        numbers.update(margins=lp.margins, closed_poles=lp.closed_poles,
+                       settling_time=step_figs["settling_time"],
+                       overshoot=step_figs["overshoot"], undershoot=step_figs["undershoot"])
+    else:
+        sections.append(control_sections.missing("Controller and loop", source + ".", "2b–2d"))
+    timings["loop sections and figures"] = time.perf_counter() - t0
+
+    if not _available("setpoint.sim"):
+        sections.append(control_sections.missing(
+            "Nonlinear verification",
+            "Not available in this build: setpoint.sim (simulation) has not landed yet, so the "
+            "nonlinear closed loop is not simulated here. The MATLAB/Octave script simulates it "
+            "with ode45.", "2f"))
+    t0 = time.perf_counter()
+    req = model.sections.requirements
+    t_final = float(step_figs["t"][-1]) if step_figs else 35.0
+    script = matlab.generate(a, controller, reference=req.reference if req else 1.0,
+                             band=req.settling_band if req else 0.02, t_final=t_final,
+                             samples=len(step_figs["t"]) if step_figs else 20001)
+    name = matlab.script_name(model)
+    sections.append(Section("Reproducing the numbers", (
+        Para(f"The script {name}.m (beside this report) rebuilds A, B, C, D and G(s), the "
+             "controller, the margins, the linear step response and the nonlinear closed loop "
+             "with ode45 in MATLAB or GNU Octave, and prints the key numbers."),)))
+    timings["script"] = time.perf_counter() - t0
+    doc = Document(
+        title=f"{model.name}: analysis and control",
+        subtitle=(f"Written by setpoint from {Path(model.source).name} on "
+                  f"{datetime.date.today().isoformat()}"),
+        sections=tuple(sections))
+    return Built(doc, name, script, timings, numbers)
+
+
+def outputs(built: Built) -> dict[str, str | bytes]:
+    files: dict[str, str | bytes] = {}
+    t0 = time.perf_counter()
+    files["report.html"] = writers.to_html(built.document)
+    files["report.tex"] = writers.to_latex(built.document)
+    files["report.md"] = writers.to_markdown(built.document)
+    files[built.script_name + ".m"] = built.script
+    for fig in built.document.figures():
+        files[f"figures/{fig.name}.svg"] = fig.svg
+        files[f"figures/{fig.name}.pdf"] = fig.pdf
+    built.timings["writers"] = time.perf_counter() - t0
+    return files
+
+
+def write(built: Built, outdir: str | Path, force: bool = False) -> list[Path]:
+    """Refuse before writing anything if a report is already there (without force)."""
+    out = Path(outdir)
+    files = outputs(built)
+    if not force:
+        for rel in files:
+            p = out / rel
+            if p.exists() and (p.stat().st_size > 0 or rel.startswith("report.")):
+                raise OutputExistsError(f"{p} already exists", file=str(p),
+                                        hint="pass --force to overwrite the report, or choose "
+                                             "another directory")
+    written = []
+    for rel, data in files.items():
+        written.append(write_atomic(out / rel, data, force=True))
+    return written
+
+
+def note(text: str) -> Note:
+    return Note(text)

@@ -1,0 +1,264 @@
+"""The report's frequency-domain figures, drawn with numpy and matplotlib (Agg).
+
+Bode with the asymptotic diagrams of the Bode form, pole–zero map, root
+locus and Nyquist.  Each figure is written twice: SVG (text as paths, so
+the HTML needs no fonts) and PDF (for pdflatex).  matplotlib is imported
+inside the functions: nothing that ``setpoint analyze`` imports pays for it.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+
+from .document import Figure
+
+SIZE = (6.4, 3.9)       # inches; printed at ~0.9 of an A4 text width: 10 pt labels stay 9 pt
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    plt.rcParams.update({
+        "font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10, "legend.fontsize": 8.5,
+        "xtick.labelsize": 9, "ytick.labelsize": 9, "axes.grid": True, "grid.alpha": 0.35,
+        "grid.linewidth": 0.6, "lines.linewidth": 1.5, "figure.dpi": 100,
+        "svg.fonttype": "path", "axes.axisbelow": True,
+        "axes.prop_cycle": matplotlib.cycler(color=[
+            "#1f5fa8", "#d1495b", "#2e8b57", "#e08e0b", "#6a4c93", "#00798c", "#7a7a7a"]),
+    })
+    return plt
+
+
+def save(fig, name: str, caption: str, width: float = 0.9) -> Figure:
+    """SVG and PDF of a figure, reproducible (fixed ids, no dates)."""
+    import matplotlib.pyplot as plt
+    plt.rcParams["svg.hashsalt"] = name
+    fig.tight_layout()
+    sbuf = io.StringIO()
+    fig.savefig(sbuf, format="svg", metadata={"Date": None})
+    pbuf = io.BytesIO()
+    fig.savefig(pbuf, format="pdf", metadata={"CreationDate": None, "ModDate": None})
+    plt.close(fig)
+    svg = sbuf.getvalue()
+    svg = svg[svg.index("<svg"):]          # drop the XML prolog and DOCTYPE for inlining
+    return Figure(name, caption, svg, pbuf.getvalue(), width)
+
+
+# ---------------------------------------------------------------- frequency response
+def freqresp(num, den, w: np.ndarray) -> np.ndarray:
+    s = 1j * w
+    return np.polyval(num, s) / np.polyval(den, s)
+
+
+def _breaks(factors) -> list[float]:
+    out = []
+    for f in factors:
+        if f.kind == "real":
+            out.append(1.0 / abs(f.tau))
+        elif f.kind == "complex":
+            out.append(f.wn)
+    return out
+
+
+def frequency_grid(*factor_sets, extra=()) -> np.ndarray:
+    br = [b for fs in factor_sets for b in _breaks(fs)] + [x for x in extra if x > 0]
+    if not br:
+        br = [1.0]
+    lo = math.floor(math.log10(min(br))) - 1
+    hi = math.ceil(math.log10(max(br))) + 1
+    return np.logspace(lo, hi, 1200)
+
+
+def asymptotes(tf, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Asymptotic magnitude (dB) and phase (deg) of the Bode form
+    K·∏(1 + τ's)·∏(1 + 2ζ's/ω'n + s²/ω'n²) / (s^h·∏(1 + τs)·∏(...))."""
+    K = tf.bode_gain
+    mag = 20 * np.log10(abs(K)) * np.ones_like(w) - 20 * tf.type * np.log10(w)
+    phase = np.full_like(w, (-180.0 if K < 0 else 0.0) - 90.0 * tf.type)
+    for f in tf.factors:
+        if f.kind == "origin":
+            continue
+        sign = 1 if f.role == "zero" else -1
+        k = f.multiplicity
+        if f.kind == "real":
+            wb = 1.0 / abs(f.tau)
+            mag += sign * k * 20 * np.log10(np.maximum(1.0, w / wb))
+            lhp = f.root.real < 0
+            phase += np.where(w >= wb, sign * k * (90.0 if lhp else -90.0), 0.0)
+        else:
+            wb = f.wn
+            mag += sign * k * 40 * np.log10(np.maximum(1.0, w / wb))
+            lhp = f.root.real < 0
+            phase += np.where(w >= wb, sign * k * (180.0 if lhp else -180.0), 0.0)
+    return mag, phase
+
+
+def _unwrap_to(phase_deg: np.ndarray, start: float) -> np.ndarray:
+    p = np.degrees(np.unwrap(np.radians(phase_deg)))
+    return p - 360.0 * round((p[0] - start) / 360.0)
+
+
+def bode(tfs, name: str, caption: str, labels=None, asymptotic: bool = True,
+         margins: dict | None = None, time_unit: str = "s") -> Figure:
+    """Bode diagrams of one or more TransferFunction-like objects (num, den,
+    bode_gain, type, factors); the first gets its asymptotes."""
+    plt = _plt()
+    tfs = list(tfs)
+    w = frequency_grid(*[t.factors for t in tfs],
+                       extra=[margins.get("wc", 0), margins.get("w180", 0)] if margins else ())
+    fig, (am, ap) = plt.subplots(2, 1, figsize=(6.4, 5.4), sharex=True)
+    for i, t in enumerate(tfs):
+        G = freqresp(t.num, t.den, w)
+        a_mag, a_ph = asymptotes(t, w)
+        lab = (labels[i] if labels else None)
+        line, = am.semilogx(w, 20 * np.log10(np.abs(G)), label=lab)
+        ap.semilogx(w, _unwrap_to(np.degrees(np.angle(G)), a_ph[0]), color=line.get_color())
+        if asymptotic and i == 0:
+            am.semilogx(w, a_mag, "--", color=line.get_color(), lw=1.0, alpha=0.8,
+                        label="asymptotes" if lab is None else lab + ", asymptotes")
+            ap.semilogx(w, a_ph, "--", color=line.get_color(), lw=1.0, alpha=0.8)
+    if margins:
+        if margins.get("wc"):
+            am.axvline(margins["wc"], color="0.4", lw=0.8, ls=":")
+            ap.axvline(margins["wc"], color="0.4", lw=0.8, ls=":")
+            am.annotate(f"ωc = {margins['wc']:.3g} rad/{time_unit}", (margins["wc"], 0),
+                        xytext=(5, 6), textcoords="offset points", fontsize=8.5)
+        if margins.get("pm") is not None and margins.get("wc"):
+            ap.annotate(f"PM = {margins['pm']:.1f}°", (margins["wc"], -180 + margins["pm"]),
+                        xytext=(5, -12), textcoords="offset points", fontsize=8.5)
+    am.axhline(0, color="0.3", lw=0.7)
+    ap.axhline(-180, color="0.3", lw=0.7)
+    am.set_ylabel("magnitude [dB]")
+    ap.set_ylabel("phase [deg]")
+    ap.set_xlabel(f"ω [rad/{time_unit}]")
+    _phase_ticks(ap)
+    if labels or asymptotic:
+        am.legend(loc="best")
+    return save(fig, name, caption)
+
+
+def _phase_ticks(ax):
+    lo, hi = ax.get_ylim()
+    step = 45 if hi - lo <= 360 else 90
+    ax.set_yticks(np.arange(math.floor(lo / step) * step, hi + step, step))
+    ax.set_ylim(lo, hi)
+
+
+def pzmap(tf, name: str, caption: str, time_unit: str = "s") -> Figure:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=SIZE)
+    p = np.array(tf.poles, dtype=complex)
+    z = np.array(tf.zeros, dtype=complex)
+    ax.axhline(0, color="0.3", lw=0.7)
+    ax.axvline(0, color="0.3", lw=0.7)
+    if p.size:
+        ax.plot(p.real, p.imag, "x", ms=9, mew=2, color="#d1495b", label="poles")
+    if z.size:
+        ax.plot(z.real, z.imag, "o", ms=8, mfc="none", mew=1.8, color="#1f5fa8", label="zeros")
+    for v in list(p) + list(z):
+        txt = f"{v.real:.4g}" if abs(v.imag) < 1e-12 else f"{v.real:.4g}{v.imag:+.4g}j"
+        ax.annotate(txt, (v.real, v.imag), xytext=(4, 6 if v.imag >= 0 else -12),
+                    textcoords="offset points", fontsize=8)
+    pts = np.concatenate([p, z]) if (p.size + z.size) else np.array([0j])
+    _square_limits(ax, pts)
+    ax.set_xlabel(f"Re s [1/{time_unit}]")
+    ax.set_ylabel(f"Im s [1/{time_unit}]")
+    ax.legend(loc="best")
+    return save(fig, name, caption)
+
+
+def _square_limits(ax, pts, pad: float = 0.25):
+    re, im = pts.real, pts.imag
+    xr = max(re.max() - re.min(), 1e-3)
+    yr = max(im.max() - im.min(), 1e-3, 0.4 * xr)
+    ax.set_xlim(re.min() - pad * xr - 0.05 * yr, re.max() + pad * xr + 0.05 * yr)
+    ax.set_ylim(im.min() - pad * yr - 0.05 * xr, im.max() + pad * yr + 0.05 * xr)
+
+
+def root_locus(num, den, name: str, caption: str, gain_label: str = "k",
+               design: float | None = 1.0, time_unit: str = "s") -> Figure:
+    """Roots of den + k·num for k ≥ 0 (the loop gain scaled by k; k = 1 is the design)."""
+    from scipy.optimize import linear_sum_assignment
+    plt = _plt()
+    num = np.atleast_1d(np.asarray(num, float))
+    den = np.atleast_1d(np.asarray(den, float))
+    n = len(den) - 1
+    ks = np.concatenate([[0.0], np.logspace(-4, 3, 900)])
+    pad = np.concatenate([np.zeros(len(den) - len(num)), num])
+    branches = np.empty((len(ks), n), dtype=complex)
+    prev = None
+    for i, k in enumerate(ks):
+        r = np.roots(den + k * pad)
+        if len(r) < n:
+            r = np.concatenate([r, np.full(n - len(r), np.nan + 0j)])
+        if prev is not None:
+            cost = np.abs(prev[:, None] - r[None, :])
+            cost = np.where(np.isfinite(cost), cost, 1e12)
+            _, col = linear_sum_assignment(cost)
+            r = r[col]
+        branches[i] = r
+        prev = r
+    fig, ax = plt.subplots(figsize=SIZE)
+    ax.axhline(0, color="0.3", lw=0.7)
+    ax.axvline(0, color="0.3", lw=0.7)
+    for j in range(n):
+        ax.plot(branches[:, j].real, branches[:, j].imag, color="#1f5fa8", lw=1.3)
+    p0 = np.roots(den)
+    z0 = np.roots(num) if len(np.trim_zeros(num, "f")) > 1 else np.array([])
+    ax.plot(p0.real, p0.imag, "x", ms=9, mew=2, color="#d1495b", label="open-loop poles")
+    if z0.size:
+        ax.plot(z0.real, z0.imag, "o", ms=8, mfc="none", mew=1.8, color="#2e8b57",
+                label="open-loop zeros")
+    pts = np.concatenate([p0, z0])
+    if design is not None:
+        cl = np.roots(den + design * pad)
+        ax.plot(cl.real, cl.imag, "s", ms=6, color="#e08e0b",
+                label=f"closed loop, {gain_label} = {design:g}")
+        pts = np.concatenate([pts, cl])
+    _square_limits(ax, pts, pad=0.35)
+    ax.set_xlabel(f"Re s [1/{time_unit}]")
+    ax.set_ylabel(f"Im s [1/{time_unit}]")
+    ax.legend(loc="best")
+    return save(fig, name, caption)
+
+
+def nyquist(num, den, name: str, caption: str, margins: dict | None = None) -> Figure:
+    plt = _plt()
+    from ..transfer import _finish
+    tf = _finish("u", "y", "input", num, den, None, None)
+    w = frequency_grid(tf.factors)
+    w = np.logspace(math.log10(w[0]) - 2, math.log10(w[-1]) + 1, 4000)
+    L = freqresp(num, den, w)
+    fig, ax = plt.subplots(figsize=(5.6, 4.6))
+    ax.axhline(0, color="0.3", lw=0.7)
+    ax.axvline(0, color="0.3", lw=0.7)
+    th = np.linspace(0, 2 * np.pi, 300)
+    ax.plot(np.cos(th), np.sin(th), ":", color="0.5", lw=0.8, label="|L| = 1")
+    ax.plot(L.real, L.imag, color="#1f5fa8", label="ω > 0")
+    ax.plot(L.real, -L.imag, "--", color="#1f5fa8", lw=1.0, alpha=0.7, label="ω < 0")
+    ax.plot([-1], [0], "+", ms=12, mew=2, color="#d1495b", label="−1")
+    # Arrows in the direction of increasing ω.
+    for frac in (0.35, 0.6):
+        i = int(frac * len(w))
+        ax.annotate("", xy=(L.real[i + 5], L.imag[i + 5]), xytext=(L.real[i], L.imag[i]),
+                    arrowprops=dict(arrowstyle="->", color="#1f5fa8", lw=1.2))
+    # The view: the critical point and the finite part of the curve.
+    finite = np.abs(L) < 1e6
+    R = 2.5
+    if margins and margins.get("gm"):
+        R = max(R, 1.5 / margins["gm"])
+    inside = finite & (np.abs(L) <= max(R, 1.2))
+    pts = np.concatenate([L[inside], np.conj(L[inside]), [-1 + 0j, 1j, -1j]])
+    xr = pts.real.max() - pts.real.min()
+    yr = pts.imag.max() - pts.imag.min()
+    m = 0.08 * max(xr, yr)
+    ax.set_xlim(pts.real.min() - m, pts.real.max() + m)
+    ax.set_ylim(pts.imag.min() - m, pts.imag.max() + m)
+    ax.set_xlabel("Re L(jω)")
+    ax.set_ylabel("Im L(jω)")
+    ax.legend(loc="best")
+    return save(fig, name, caption)

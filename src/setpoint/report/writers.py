@@ -1,0 +1,202 @@
+"""The three writers: one self-contained HTML file, LaTeX for pdflatex, Markdown."""
+
+from __future__ import annotations
+
+import html
+
+import sympy as sp
+
+from ..render import latex as rl
+from ..render import markdown as rmd
+from ..render import mathml as rml
+from ..steps import Step
+from .document import Code, Document, Figure, Math, Note, Para, Section, Table
+
+# ---------------------------------------------------------------- HTML
+CSS = """
+body{font-family:"DejaVu Serif",Georgia,serif;max-width:52em;margin:2em auto;padding:0 1.2em;
+ line-height:1.45;color:#1b1b1b;font-size:16px}
+h1{font-size:1.7em;margin-bottom:.1em} h2{font-size:1.35em;border-bottom:1px solid #ccc;
+ margin-top:2em;padding-bottom:.15em} h3{font-size:1.15em;margin-top:1.6em} h4{font-size:1em;margin:1.2em 0 .3em}
+.subtitle{color:#555;margin-top:0}
+.item{color:#777;font-weight:normal;font-size:.8em;margin-left:.5em}
+math{font-size:1.08em} math[display=block]{margin:.55em 0;overflow-x:auto;overflow-y:hidden}
+mtable.rows mtd.l{text-align:right;padding:.18em 0} mtable.rows mtd.r{text-align:left;padding:.18em 0}
+table.data{border-collapse:collapse;margin:.8em auto;font-size:.95em}
+table.data th,table.data td{border-bottom:1px solid #ddd;padding:.3em .7em;text-align:left;vertical-align:middle}
+table.data th{border-bottom:2px solid #888} table.data caption{caption-side:top;font-style:italic;margin-bottom:.3em}
+figure{margin:1.2em 0;text-align:center} figure svg{max-width:100%;height:auto}
+figcaption{font-size:.92em;color:#333;margin-top:.2em}
+.note{background:#fff6e0;border-left:4px solid #e0a000;padding:.5em .8em;margin:1em 0}
+pre{background:#f6f6f6;padding:.8em;overflow-x:auto;font-size:.85em;line-height:1.3}
+nav ol{columns:2;font-size:.95em}
+"""
+
+
+def _cell_html(c) -> str:
+    if isinstance(c, sp.Basic):
+        return rml.inline(c)
+    return rml.text_to_html(str(c))
+
+
+def _block_html(b, level: int) -> str:
+    if isinstance(b, Step):
+        return rml.step_to_html(b, level=min(level + 1, 6))
+    if isinstance(b, Para):
+        return f"<p>{rml.text_to_html(b.text)}</p>"
+    if isinstance(b, Note):
+        return f'<p class="note">{rml.text_to_html(b.text)}</p>'
+    if isinstance(b, Math):
+        return "\n".join(rml.math_to_html(m) for m in b.items)
+    if isinstance(b, Table):
+        head = "".join(f"<th>{_cell_html(h)}</th>" for h in b.header)
+        body = "".join("<tr>" + "".join(f"<td>{_cell_html(c)}</td>" for c in r) + "</tr>"
+                       for r in b.rows)
+        cap = f"<caption>{rml.text_to_html(b.caption)}</caption>" if b.caption else ""
+        return f'<table class="data">{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+    if isinstance(b, Figure):
+        return (f'<figure id="fig-{b.name}">{b.svg}<figcaption>{rml.text_to_html(b.caption)}'
+                f"</figcaption></figure>")
+    if isinstance(b, Code):
+        return f"<pre><code>{html.escape(b.text)}</code></pre>"
+    raise TypeError(f"unknown block {type(b).__name__}")
+
+
+def _numbered(doc: Document):
+    for i, s in enumerate(doc.sections, 1):
+        yield str(i), s
+
+
+def _section_html(num: str, s: Section, level: int) -> str:
+    item = f'<span class="item">(item {html.escape(s.item)})</span>' if s.item else ""
+    out = [f'<section id="s{num}"><h{level}>{num} {rml.text_to_html(s.title)}{item}</h{level}>']
+    out += [_block_html(b, level) for b in s.blocks]
+    for j, sub in enumerate(s.subsections, 1):
+        out.append(_section_html(f"{num}.{j}", sub, level + 1))
+    out.append("</section>")
+    return "\n".join(out)
+
+
+def to_html(doc: Document) -> str:
+    toc = "".join(f'<li><a href="#s{n}">{rml.text_to_html(s.title)}</a></li>'
+                  for n, s in _numbered(doc))
+    body = "\n".join(_section_html(n, s, 2) for n, s in _numbered(doc))
+    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+            f'<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+            f"<title>{html.escape(doc.title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n"
+            f"<h1>{html.escape(doc.title)}</h1>\n<p class=\"subtitle\">{rml.text_to_html(doc.subtitle)}</p>\n"
+            f"<nav><ol>{toc}</ol></nav>\n{body}\n</body>\n</html>\n")
+
+
+# ---------------------------------------------------------------- LaTeX
+PREAMBLE = r"""\documentclass[11pt,a4paper]{article}
+\usepackage[T1]{fontenc}
+\usepackage[utf8]{inputenc}
+\usepackage[margin=2.2cm]{geometry}
+\usepackage{amsmath,amssymb}
+\usepackage{graphicx}
+\usepackage{booktabs}
+\usepackage{longtable}
+\usepackage{float}
+\usepackage{xcolor}
+\usepackage{listings}
+\usepackage[hidelinks]{hyperref}
+\lstset{basicstyle=\ttfamily\footnotesize,breaklines=true,columns=fullflexible}
+\allowdisplaybreaks
+\setlength{\parindent}{0pt}
+\setlength{\parskip}{0.5em}
+\newcommand{\note}[1]{\par\noindent\fcolorbox{orange}{yellow!10}{\parbox{0.96\linewidth}{#1}}\par}
+"""
+
+
+def _cell_tex(c) -> str:
+    if isinstance(c, sp.Basic):
+        return "$" + rl.expr_to_latex(c) + "$"
+    return rl.text_to_latex(str(c))
+
+
+def _block_tex(b) -> str:
+    if isinstance(b, Step):
+        return rl.step_to_latex(b)
+    if isinstance(b, Para):
+        return rl.text_to_latex(b.text) + "\n"
+    if isinstance(b, Note):
+        return r"\note{" + rl.text_to_latex(b.text) + "}\n"
+    if isinstance(b, Math):
+        body = " \\\\[4pt]\n".join(rl.math_to_latex(m) for m in b.items)
+        return "\\begin{equation*}\n\\begin{aligned}\n" + body + "\n\\end{aligned}\n\\end{equation*}\n"
+    if isinstance(b, Table):
+        cols = "l" * len(b.header)
+        head = " & ".join(_cell_tex(h) for h in b.header) + r" \\"
+        rows = "\n".join(" & ".join(_cell_tex(c) for c in r) + r" \\" for r in b.rows)
+        cap = (r"\caption*{" + rl.text_to_latex(b.caption) + "}\\\\\n") if b.caption else ""
+        return ("\\begin{longtable}{" + cols + "}\n" + cap + "\\toprule\n" + head + "\n\\midrule\n"
+                + rows + "\n\\bottomrule\n\\end{longtable}\n")
+    if isinstance(b, Figure):
+        return ("\\begin{figure}[H]\n\\centering\n\\includegraphics[width=" + f"{b.width:.2f}"
+                + "\\linewidth]{figures/" + b.name + ".pdf}\n\\caption{" + rl.text_to_latex(b.caption)
+                + "}\n\\end{figure}\n")
+    if isinstance(b, Code):
+        return "\\begin{lstlisting}\n" + b.text + "\n\\end{lstlisting}\n"
+    raise TypeError(f"unknown block {type(b).__name__}")
+
+
+def _section_tex(s: Section, depth: int) -> str:
+    cmd = ["section", "subsection", "subsubsection"][min(depth, 2)]
+    item = f" \\hfill{{\\normalfont\\small (item {rl.text_to_latex(s.item)})}}" if s.item else ""
+    out = ["\\" + cmd + "{" + rl.text_to_latex(s.title) + item + "}"]
+    out += [_block_tex(b) for b in s.blocks]
+    out += [_section_tex(sub, depth + 1) for sub in s.subsections]
+    return "\n".join(out)
+
+
+def to_latex(doc: Document) -> str:
+    return (PREAMBLE.replace(r"\usepackage{caption}", "") + "\\usepackage{caption}\n"
+            + "\\title{" + rl.text_to_latex(doc.title) + "}\n\\author{}\n\\date{"
+            + rl.text_to_latex(doc.subtitle) + "}\n\\begin{document}\n\\maketitle\n\\tableofcontents\n\n"
+            + "\n".join(_section_tex(s, 0) for s in doc.sections) + "\n\\end{document}\n")
+
+
+# ---------------------------------------------------------------- Markdown
+def _cell_md(c) -> str:
+    if isinstance(c, sp.Basic):
+        return "$" + rl.expr_to_latex(c) + "$"
+    return rmd.text_to_markdown(str(c)).replace("|", r"\|")
+
+
+def _block_md(b, level: int) -> str:
+    if isinstance(b, Step):
+        return rmd.step_to_markdown(b, level=min(level + 1, 6))
+    if isinstance(b, Para):
+        return rmd.text_to_markdown(b.text) + "\n"
+    if isinstance(b, Note):
+        return "> **Note.** " + rmd.text_to_markdown(b.text) + "\n"
+    if isinstance(b, Math):
+        return "\n\n".join(rmd.math_to_markdown(m) for m in b.items) + "\n"
+    if isinstance(b, Table):
+        out = []
+        if b.caption:
+            out.append("*" + rmd.text_to_markdown(b.caption) + "*\n")
+        out.append("| " + " | ".join(_cell_md(h) for h in b.header) + " |")
+        out.append("|" + "|".join("---" for _ in b.header) + "|")
+        out += ["| " + " | ".join(_cell_md(c) for c in r) + " |" for r in b.rows]
+        return "\n".join(out) + "\n"
+    if isinstance(b, Figure):
+        return f"![{b.caption}](figures/{b.name}.svg)\n\n*{rmd.text_to_markdown(b.caption)}*\n"
+    if isinstance(b, Code):
+        return f"```{b.language}\n{b.text}\n```\n"
+    raise TypeError(f"unknown block {type(b).__name__}")
+
+
+def _section_md(num: str, s: Section, level: int) -> str:
+    item = f" *(item {s.item})*" if s.item else ""
+    out = ["#" * level + f" {num} " + rmd.text_to_markdown(s.title) + item, ""]
+    out += [_block_md(b, level) for b in s.blocks]
+    for j, sub in enumerate(s.subsections, 1):
+        out.append(_section_md(f"{num}.{j}", sub, level + 1))
+    return "\n".join(out)
+
+
+def to_markdown(doc: Document) -> str:
+    return (f"# {doc.title}\n\n*{rmd.text_to_markdown(doc.subtitle)}*\n\n"
+            + "\n".join(_section_md(n, s, 2) for n, s in _numbered(doc)))
