@@ -8,6 +8,7 @@ non-ASCII prose characters become LaTeX commands).
 from __future__ import annotations
 
 import re
+import unicodedata
 
 import sympy as sp
 from sympy.printing.latex import LatexPrinter
@@ -110,8 +111,7 @@ def step_to_latex(step: Step, heading: str = r"\paragraph") -> str:
         out.append(text_to_latex(step.text))
     if step.math:
         body = " \\\\[4pt]\n".join(math_to_latex(m) for m in step.math)
-        out.append("\\begin{equation*}\n\\begin{aligned}\n" + body
-                   + "\n\\end{aligned}\n\\end{equation*}")
+        out.append("\\begin{align*}\n" + body + "\n\\end{align*}")
     return "\n".join(out) + "\n"
 
 
@@ -119,7 +119,7 @@ def step_to_latex(step: Step, heading: str = r"\paragraph") -> str:
 # Identifiers that are surely math in running text: Greek names, names with
 # primes, subscripts or a combining accent, δ-prefixed names, x0-style names.
 _TOKEN = re.compile(
-    r"(?<![\w\\])(δ?)([A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*)('*)([\u0304\u0307\u0308]?)(?![\w(])"
+    r"(?<![\w\\.])(δ?)([A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*)('*)([\u0304\u0307\u0308]?)(?!\w|\.\w)"
     r"|([\u0370-\u03ff][\u0304\u0307\u0308]?)|([a-z][\u0304\u0307\u0308])|(ẋ|ẏ|ż)")
 _CHAR = {
     "−": "-", "–": "--", "—": "---", "’": "'", "‘": "`", "“": "``", "”": "''",
@@ -132,14 +132,30 @@ _CHAR = {
     "$": r"\$", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\^{}",
     "\\": r"\textbackslash{}", "²": r"\ensuremath{^2}", "³": r"\ensuremath{^3}",
     "é": r"\'e", "è": r"\`e", "à": r"\`a", "ò": r"\`o", "ù": r"\`u", "ì": r"\`i",
+    "∏": r"\ensuremath{\prod}", "Σ": r"\ensuremath{\sum}", "∑": r"\ensuremath{\sum}",
+    "○": r"\ensuremath{\circ}", "≳": r"\ensuremath{\gtrsim}", "≲": r"\ensuremath{\lesssim}",
+    "⁻": r"\ensuremath{^-}", "¹": r"\ensuremath{^1}", "∠": r"\ensuremath{\angle}",
+    "√": r"\ensuremath{\surd}", "\u0301": "", "\u0300": "",
     "\u00a0": "~", "\u2009": r"\,", "ζ": r"\ensuremath{\zeta}", "ω": r"\ensuremath{\omega}",
 }
 _ACCENTS = {"\u0304": "bar", "\u0307": "dot", "\u0308": "ddot"}
-_SUPER = re.compile(r"([A-Za-z])\^\{([^{}]*)\}")
+_SUPER = re.compile(r"([A-Za-z)])\^\{([^{}]*)\}")
 
 
 def math_tokens(text: str):
-    """Split prose into ("text", str) and ("math", NiceName-ish LaTeX source) runs."""
+    """Split prose into ("text", str), ("math", LaTeX source) and ("code", str) runs;
+    `backticks` mark literals (file names) that stay as they are."""
+    text = unicodedata.normalize("NFD", text)
+    out = []
+    for i, piece in enumerate(text.split("`")):
+        if i % 2:
+            out.append(("code", unicodedata.normalize("NFC", piece)))
+        else:
+            out.extend(_math_tokens(piece))
+    return out
+
+
+def _math_tokens(text: str):
     out = []
     pos = 0
     for m in _TOKEN.finditer(text):
@@ -182,10 +198,13 @@ def _token_math(m) -> str | None:
 def text_to_latex(text: str) -> str:
     """Prose (Unicode, model names) as pdflatex-safe LaTeX with inline math."""
     out = []
-    text = text.replace("⁽ⁿ⁾", "^{(n)}")
+    text = text.replace("⁽ⁿ⁾", "^{(n)}").replace("⁻¹", "^{-1}")
     for kind, chunk in math_tokens(text):
         if kind == "math":
             out.append("$" + chunk + "$")
+            continue
+        if kind == "code":
+            out.append(r"\texttt{" + _escape(chunk) + "}")
             continue
         pieces = []
         last = 0

@@ -47,10 +47,12 @@ def width(e) -> float:
     if isinstance(e, sp.Add):
         return sum(width(a) for a in e.args) + 2.5 * (len(e.args) - 1)
     if isinstance(e, sp.Mul):
-        num, den = sp.fraction(e, exact=True)
+        num, den = split_fraction(e)
         if den != 1:
             return max(width(num), width(den)) + 1
         return sum(width(a) + (2 if isinstance(a, sp.Add) else 0.3) for a in e.args)
+    if isinstance(e, sp.Pow) and e.exp == -1:
+        return width(e.base) + 1
     if isinstance(e, sp.Pow):
         if e.exp == sp.Rational(1, 2):
             return width(e.base) + 1.5
@@ -64,6 +66,20 @@ def width(e) -> float:
     if e is sp.I:
         return 1
     return len(str(e))
+
+
+def split_fraction(e):
+    """Numerator and denominator, also of unevaluated products (zpk forms)."""
+    num, den = [], []
+    for a in (e.args if isinstance(e, sp.Mul) else (e,)):
+        if isinstance(a, sp.Pow) and a.exp.is_negative:
+            den.append(a.base if a.exp == -1 else sp.Pow(a.base, -a.exp, evaluate=False))
+        else:
+            num.append(a)
+    if not den:
+        return sp.fraction(e, exact=True)
+    mk = lambda xs: (xs[0] if len(xs) == 1 else sp.Mul(*xs, evaluate=False)) if xs else sp.Integer(1)
+    return mk(num), mk(den)
 
 
 def _as_relation(item) -> Relation:
@@ -118,7 +134,10 @@ def rows(item, limit: float = LIMIT, _depth: int = 0) -> list[Row]:
         return [Row(lhs, op, (sp.ImmutableMatrix(M),))] + extra
     if isinstance(rhs, sp.Add) and not _is_fraction(rhs):
         return _split_sum(lhs, op, rhs, limit)
-    num, den = sp.fraction(sp.together(rhs) if not isinstance(rhs, sp.Mul) else rhs, exact=True)
+    num, den = (split_fraction(rhs) if isinstance(rhs, sp.Mul) else
+                sp.fraction(sp.together(rhs), exact=True))
+    if max(width(num), width(den)) + (width(lhs) + 3 if lhs is not None else 0) <= limit:
+        return [Row(lhs, op, (rhs,))]
     if den != 1 and width(den) <= 12 and isinstance(num, sp.Add):
         # A short denominator: (1/den)·(sum), the sum broken over rows.
         body = _split_sum(lhs, op, num, limit - width(den) - 4)
@@ -144,7 +163,7 @@ def _with_note(rs: list[Row]) -> list[Row]:
 
 
 def _is_fraction(e) -> bool:
-    return isinstance(e, sp.Mul) and sp.fraction(e, exact=True)[1] != 1
+    return isinstance(e, sp.Mul) and split_fraction(e)[1] != 1
 
 
 def _short(lhs) -> str:

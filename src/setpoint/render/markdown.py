@@ -3,6 +3,8 @@ with KaTeX/MathJax render it); the LaTeX is the one ``render.latex`` writes."""
 
 from __future__ import annotations
 
+import unicodedata
+
 from ..steps import Step
 from .latex import math_to_latex, math_tokens
 
@@ -12,8 +14,10 @@ def text_to_markdown(text: str) -> str:
     for kind, chunk in math_tokens(text.replace("⁽ⁿ⁾", "^{(n)}")):
         if kind == "math":
             out.append("$" + chunk + "$")
+        elif kind == "code":
+            out.append("`" + chunk + "`")
         else:
-            out.append(chunk.replace("*", r"\*").replace("_", r"\_")
+            out.append(unicodedata.normalize("NFC", chunk).replace("*", r"\*").replace("_", r"\_")
                        .replace("^{(n)}", "⁽ⁿ⁾"))
     return "".join(out)
 

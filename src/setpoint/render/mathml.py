@@ -8,6 +8,8 @@ printer keeps it, and j for the imaginary unit.
 from __future__ import annotations
 
 import html
+import re
+import unicodedata
 from xml.dom.minidom import parseString
 
 import sympy as sp
@@ -145,9 +147,11 @@ def text_to_html(text: str) -> str:
     for kind, chunk in math_tokens(text.replace("⁽ⁿ⁾", "^{(n)}")):
         if kind == "math":
             out.append(_latexish_to_mathml(chunk))
+        elif kind == "code":
+            out.append("<code>" + html.escape(chunk) + "</code>")
         else:
-            out.append(html.escape(chunk).replace("^{(n)}", "<sup>(n)</sup>")
-                       .replace("^{At}", "<sup>At</sup>"))
+            out.append(re.sub(r"\^\{([^{}]*)\}", r"<sup>\1</sup>",
+                              html.escape(unicodedata.normalize("NFC", chunk))))
     return "".join(out)
 
 

@@ -167,6 +167,8 @@ _DDT = re.compile(r"^d/dt ∂([A-Za-z])/∂([A-Za-z][A-Za-z0-9_]*'*)$")
 _TF = re.compile(r"^G_([A-Za-z][A-Za-z0-9_']*),([A-Za-z][A-Za-z0-9_']*)\((\w)\)$")
 _INDEXED = re.compile(r"^([A-Za-zλ]+)(\d+)$")
 _CALL = re.compile(r"^([A-Za-z])\(([a-z, ]+)\)$")
+_SUBCALL = re.compile(r"^([A-Za-z])_([A-Za-z0-9]+)\((\w)\)$")
+_INDEXCALL = re.compile(r"^([A-Za-z])(\d+)\((\w)\)$")
 
 
 def label(text: str) -> Label | None:
@@ -209,6 +211,12 @@ def label(text: str) -> Label | None:
         g = GREEK_BY_CHAR.get(m.group(1), m.group(1))
         return Label("\\" + g + "_{" + m.group(2) + "}", GREEK[g] + m.group(2),
                      f"<msub><mi>{GREEK[g]}</mi><mn>{m.group(2)}</mn></msub>")
+    m = _SUBCALL.match(t) or _INDEXCALL.match(t)
+    if m:
+        f, sub, arg = nice(m.group(1)), nice(m.group(2)), m.group(3)
+        return Label(f.latex() + "_{" + sub.latex() + "}(" + arg + ")", t,
+                     f"<msub>{name_mathml(f)}<mrow>{name_mathml(sub)}</mrow></msub>"
+                     f"<mo>(</mo><mi>{arg}</mi><mo>)</mo>")
     m = _CALL.match(t)
     if m:
         args = [a.strip() for a in m.group(2).split(",")]

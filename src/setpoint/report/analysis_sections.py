@@ -23,7 +23,10 @@ def _f(v: float, digits: int = DIGITS) -> sp.Expr:
     """A float for display with ``digits`` significant digits (0 stays 0)."""
     if v == 0 or abs(v) < 1e-14:
         return sp.Integer(0)
-    return sp.Float(float(f"{v:.{digits}g}"), digits)
+    r = float(f"{v:.{digits}g}")
+    if r.is_integer() and abs(r) < 1e15:
+        return sp.Integer(int(r))
+    return sp.Float(r, digits)
 
 
 def _c(z: complex, digits: int = DIGITS) -> sp.Expr:
@@ -142,7 +145,7 @@ def free_section(a) -> Section:
                              sp.Integer(0)) for i in range(n)])
         cols.append(Relation(sp.Symbol(f"M_{k}"), sp.ImmutableMatrix(col)))
         terms.append(sp.Symbol(f"m_{k}(t)"))
-    msum = " + ".join(f"m{k}(t)·M{k}" for k in range(1, len(fe.modes) + 1))
+    msum = " + ".join(f"m_{k}(t)·M_{k}" for k in range(1, len(fe.modes) + 1))
     blocks.append(Step.of(
         "Free evolution M(A, x0)·m(t)",
         "x(t) = e^{At}x0 = M(A, x0)·m(t) = " + msum + ", where column k of M(A, x0) is the "
@@ -169,9 +172,11 @@ def stability_section(a) -> Section:
         if e.value.imag < 0:
             continue
         modes = [m for m in fe.modes if m.eigenvalue == e.value]
-        val = _c(e.value) if e.value.imag == 0 else _f(e.value.real) + sp.Symbol("±") * _f(e.value.imag) * sp.I
+        val = _c(e.value) if e.value.imag == 0 else \
+            f"{_txt(e.value.real)} ± {_txt(e.value.imag)}j"
+        t = sp.Symbol("t")
         rows.append((val, str(e.algebraic), str(e.geometric), str(e.index),
-                     ", ".join(m.describe() for m in modes),
+                     tuple(m.expression(t) for m in modes),
                      "; ".join(sorted({m.behaviour() for m in modes}))))
     step = next(s for s in fe.steps if s.title == "Stability")
     blocks = [Table(("eigenvalue", "alg. mult.", "geom. mult.", "index", "modes", "behaviour"),

@@ -15,7 +15,7 @@ import sympy as sp
 from ..steps import Relation, Step
 from . import figures, loop
 from .analysis_sections import _f, _txt, numeric_tf, unit_of
-from .document import Math, Note, Para, Section, Table
+from .document import Code, Math, Note, Para, Section, Table
 
 S = sp.Symbol("s")
 
@@ -55,13 +55,10 @@ def requirements_section(a) -> Section | None:
                    "the way the course does it (a dominant first-order closed loop):"),
               Table(("requirement", "specification"), tuple(rows))]
     if wc_min:
-        Gc = 1 / (1 + S / _f(wc_min, 4))
         steps.append(Step.of("Closed-loop approximation", "With the slowest allowed crossover the "
                              "closed loop behaves as one dominant pole:",
-                             Relation(sp.Symbol("G_c(s)"), sp.Symbol("1") / (1 + S / sp.Symbol("omega_c")),
-                                      "≈"),
+                             Relation(sp.Symbol("G_c(s)"), 1 / (1 + S / sp.Symbol("omega_c")), "≈"),
                              Relation(sp.Symbol("omega_c"), _f(wc_min, 4), ">=")))
-        del Gc
     blocks.extend(steps)
     return Section("Requirements → specifications", tuple(blocks), "2a")
 
@@ -89,9 +86,14 @@ def loop_section(a, controller, source: str) -> tuple[Section, loop.Loop]:
                             "δu = v − Ci(s)·δy with v = C(s)·(r − δy)."))]
     spec = model.sections.controller
     if spec is not None and spec.transfer_function is not None and source.startswith("the model"):
-        blocks.append(Math((Relation(sp.Symbol("C(s)"), spec.transfer_function),)))
-        if spec.inner_transfer_function not in (None, 0):
-            blocks.append(Math((Relation(sp.Symbol("C_i(s)"), spec.inner_transfer_function),)))
+        blocks.append(Para("As written in the model file:"))
+        blocks.append(Code("C(s) = " + spec.text + ("\nCi(s) = " + spec.inner_text
+                                                    if spec.inner_text.strip() not in ("", "0") else "")))
+        from .analysis_sections import bode_expression
+        from ..transfer import _finish
+        ctf = _finish("e", "u", "input", lp.C[0], lp.C[1], None, None)
+        blocks.append(Step.of("Controller in Bode form", f"Kc = {_txt(ctf.bode_gain)}, type "
+                              f"t = {ctf.type}:", Relation(sp.Symbol("C(s)"), bode_expression(ctf))))
     C_tf = lp.C
     blocks.append(Step.of("Controller (numeric)", "Numerator and denominator in powers of s:",
                           Relation(sp.Symbol("C(s)"), numeric_tf(*C_tf))))

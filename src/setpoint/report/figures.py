@@ -78,23 +78,36 @@ def asymptotes(tf, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     K·∏(1 + τ's)·∏(1 + 2ζ's/ω'n + s²/ω'n²) / (s^h·∏(1 + τs)·∏(...))."""
     K = tf.bode_gain
     mag = 20 * np.log10(abs(K)) * np.ones_like(w) - 20 * tf.type * np.log10(w)
-    phase = np.full_like(w, (-180.0 if K < 0 else 0.0) - 90.0 * tf.type)
+    phase = np.full_like(w, start_phase(tf))
+    # A zero and a pole that nearly cancel (a controller zero on a plant pole)
+    # break at one frequency, so their phase steps cancel instead of spiking.
+    breaks = sorted((1.0 / abs(f.tau) if f.kind == "real" else f.wn) for f in tf.factors
+                    if f.kind != "origin")
+    snap = {}
+    for b in breaks:
+        base = next((v for v in snap.values() if abs(b - v) <= 0.05 * v), b)
+        snap[b] = base
     for f in tf.factors:
         if f.kind == "origin":
             continue
         sign = 1 if f.role == "zero" else -1
         k = f.multiplicity
-        if f.kind == "real":
-            wb = 1.0 / abs(f.tau)
-            mag += sign * k * 20 * np.log10(np.maximum(1.0, w / wb))
-            lhp = f.root.real < 0
-            phase += np.where(w >= wb, sign * k * (90.0 if lhp else -90.0), 0.0)
-        else:
-            wb = f.wn
-            mag += sign * k * 40 * np.log10(np.maximum(1.0, w / wb))
-            lhp = f.root.real < 0
-            phase += np.where(w >= wb, sign * k * (180.0 if lhp else -180.0), 0.0)
+        wb = 1.0 / abs(f.tau) if f.kind == "real" else f.wn
+        slope, turn = (20, 90.0) if f.kind == "real" else (40, 180.0)
+        mag += sign * k * slope * np.log10(np.maximum(1.0, w / wb))
+        lhp = f.root.real < 0
+        phase += np.where(w >= snap[wb], sign * k * (turn if lhp else -turn), 0.0)
     return mag, phase
+
+
+def start_phase(tf) -> float:
+    """Low-frequency phase of K/s^h, in (−270°, 90°] (a negative gain reads +90° for h = 1)."""
+    p = (-180.0 if tf.bode_gain < 0 else 0.0) - 90.0 * tf.type
+    while p <= -270.0:
+        p += 360.0
+    while p > 90.0:
+        p -= 360.0
+    return p
 
 
 def _unwrap_to(phase_deg: np.ndarray, start: float) -> np.ndarray:
@@ -159,10 +172,14 @@ def pzmap(tf, name: str, caption: str, time_unit: str = "s") -> Figure:
         ax.plot(p.real, p.imag, "x", ms=9, mew=2, color="#d1495b", label="poles")
     if z.size:
         ax.plot(z.real, z.imag, "o", ms=8, mfc="none", mew=1.8, color="#1f5fa8", label="zeros")
-    for v in list(p) + list(z):
+    placed: list[complex] = []
+    span = max(1e-9, float(np.ptp(np.concatenate([p, z]).real)) if (p.size + z.size) else 1.0)
+    for v in sorted(list(p) + list(z), key=lambda c: (c.real, c.imag)):
         txt = f"{v.real:.4g}" if abs(v.imag) < 1e-12 else f"{v.real:.4g}{v.imag:+.4g}j"
-        ax.annotate(txt, (v.real, v.imag), xytext=(4, 6 if v.imag >= 0 else -12),
-                    textcoords="offset points", fontsize=8)
+        near = sum(1 for q in placed if abs(q - v) < 0.08 * span)
+        dy = (6 + 11 * near) if v.imag >= 0 else -12 - 11 * near
+        ax.annotate(txt, (v.real, v.imag), xytext=(4, dy), textcoords="offset points", fontsize=8)
+        placed.append(v)
     pts = np.concatenate([p, z]) if (p.size + z.size) else np.array([0j])
     _square_limits(ax, pts)
     ax.set_xlabel(f"Re s [1/{time_unit}]")
@@ -258,6 +275,7 @@ def nyquist(num, den, name: str, caption: str, margins: dict | None = None) -> F
     m = 0.08 * max(xr, yr)
     ax.set_xlim(pts.real.min() - m, pts.real.max() + m)
     ax.set_ylim(pts.imag.min() - m, pts.imag.max() + m)
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("Re L(jω)")
     ax.set_ylabel("Im L(jω)")
     ax.legend(loc="best")

@@ -111,7 +111,7 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
         iy = list(lin.outputs).index(controller.inputs[1])
     w(f"G = tf(sys({iy + 1}, {iu + 1}))   % from {lin.inputs[iu]} to {lin.outputs[iy]}")
     w("poles = eig(A);")
-    w(f"zeros_G = tzero(ss(A, B(:, {iu + 1}), C({iy + 1}, :), D({iy + 1}, {iu + 1})));")
+    w(f"zeros_G = zero(ss(A, B(:, {iu + 1}), C({iy + 1}, :), D({iy + 1}, {iu + 1})));")
     w("[Gz, Gp, Gk] = zpkdata(G, 'v');")
     if controller is not None:
         w("")

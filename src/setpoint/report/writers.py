@@ -34,6 +34,8 @@ nav ol{columns:2;font-size:.95em}
 
 
 def _cell_html(c) -> str:
+    if isinstance(c, tuple):
+        return ", ".join(_cell_html(x) for x in c)
     if isinstance(c, sp.Basic):
         return rml.inline(c)
     return rml.text_to_html(str(c))
@@ -110,9 +112,19 @@ PREAMBLE = r"""\documentclass[11pt,a4paper]{article}
 
 
 def _cell_tex(c) -> str:
+    if isinstance(c, tuple):
+        return ", ".join(_cell_tex(x) for x in c)
     if isinstance(c, sp.Basic):
         return "$" + rl.expr_to_latex(c) + "$"
     return rl.text_to_latex(str(c))
+
+
+def _col_spec(t: Table, j: int) -> str:
+    """Long prose columns wrap (p{...}); everything else stays as wide as it is."""
+    longest = max((len(str(r[j])) for r in t.rows if isinstance(r[j], str)), default=0)
+    if longest > 34:
+        return r"p{0.46\linewidth}" if len(t.header) <= 2 else r"p{0.3\linewidth}"
+    return "l"
 
 
 def _block_tex(b) -> str:
@@ -124,16 +136,16 @@ def _block_tex(b) -> str:
         return r"\note{" + rl.text_to_latex(b.text) + "}\n"
     if isinstance(b, Math):
         body = " \\\\[4pt]\n".join(rl.math_to_latex(m) for m in b.items)
-        return "\\begin{equation*}\n\\begin{aligned}\n" + body + "\n\\end{aligned}\n\\end{equation*}\n"
+        return "\\begin{align*}\n" + body + "\n\\end{align*}\n"
     if isinstance(b, Table):
-        cols = "l" * len(b.header)
+        cols = "".join(_col_spec(b, j) for j in range(len(b.header)))
         head = " & ".join(_cell_tex(h) for h in b.header) + r" \\"
         rows = "\n".join(" & ".join(_cell_tex(c) for c in r) + r" \\" for r in b.rows)
         cap = (r"\caption*{" + rl.text_to_latex(b.caption) + "}\\\\\n") if b.caption else ""
         return ("\\begin{longtable}{" + cols + "}\n" + cap + "\\toprule\n" + head + "\n\\midrule\n"
                 + rows + "\n\\bottomrule\n\\end{longtable}\n")
     if isinstance(b, Figure):
-        return ("\\begin{figure}[H]\n\\centering\n\\includegraphics[width=" + f"{b.width:.2f}"
+        return ("\\begin{figure}[htbp]\n\\centering\n\\includegraphics[width=" + f"{b.width:.2f}"
                 + "\\linewidth]{figures/" + b.name + ".pdf}\n\\caption{" + rl.text_to_latex(b.caption)
                 + "}\n\\end{figure}\n")
     if isinstance(b, Code):
@@ -159,6 +171,8 @@ def to_latex(doc: Document) -> str:
 
 # ---------------------------------------------------------------- Markdown
 def _cell_md(c) -> str:
+    if isinstance(c, tuple):
+        return ", ".join(_cell_md(x) for x in c)
     if isinstance(c, sp.Basic):
         return "$" + rl.expr_to_latex(c) + "$"
     return rmd.text_to_markdown(str(c)).replace("|", r"\|")
