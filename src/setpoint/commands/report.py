@@ -21,6 +21,17 @@ def run(args) -> int:
     from ..modelfile import load_model
     from ..report import build
 
+    from pathlib import Path
+    from ..errors import OutputExistsError
+
+    # Refuse before the (long) computation, not after it.
+    if not args.force:
+        for name in ("report.html", "report.tex", "report.md"):
+            p = Path(args.output) / name
+            if p.exists():
+                raise OutputExistsError(f"{p} already exists", file=str(p),
+                                        hint="pass --force to overwrite the report, or choose "
+                                             "another directory")
     t0 = time.perf_counter()
     model = load_model(args.model)
     t_load = time.perf_counter() - t0

@@ -84,6 +84,14 @@ class _Printer(MathMLPresentationPrinter):
 
 
 _PRINTER = _Printer()
+_NEG_MN = re.compile(r"<mn>-([0-9.]+)</mn>")
+
+
+def _p(e) -> str:
+    """Print, with a real minus sign (U+2212) instead of the hyphen."""
+    out = _PRINTER.doprint(e)
+    out = out.replace("<mo>-</mo>", "<mo>−</mo>")
+    return _NEG_MN.sub(r"<mo>−</mo><mn>\1</mn>", out)
 _OPS = {"=": "=", "<=": "≤", ">=": "≥", "≈": "≈", "->": "→", "!=": "≠", ":=": "≔"}
 
 
@@ -91,7 +99,7 @@ def expr_to_mathml(e) -> str:
     """A MathML fragment (no ``<math>`` wrapper)."""
     if isinstance(e, Relation):
         return _row(Row(e.lhs, e.op, (e.rhs,)))
-    return _PRINTER.doprint(e)
+    return _p(e)
 
 
 def _terms(terms, first: bool) -> str:
@@ -99,21 +107,21 @@ def _terms(terms, first: bool) -> str:
     for i, t in enumerate(terms):
         lead = i > 0 or not first
         if lead and isinstance(t, sp.Expr) and t.could_extract_minus_sign():
-            out.append("<mo>−</mo>" + _PRINTER.doprint(-t))
+            out.append("<mo>−</mo>" + _p(-t))
         elif lead:
-            out.append("<mo>+</mo>" + _PRINTER.doprint(t))
+            out.append("<mo>+</mo>" + _p(t))
         else:
-            out.append(_PRINTER.doprint(t))
+            out.append(_p(t))
     return "".join(out)
 
 
 def _row(r: Row) -> str:
     body = _terms(r.terms, first=r.lhs is not None or bool(r.op))
     if r.coeff is not None:
-        body = _PRINTER.doprint(r.coeff) + '<mo stretchy="false">(</mo>' + body
+        body = _p(r.coeff) + '<mo stretchy="false">(</mo>' + body
     if r.close:
         body += '<mo stretchy="false">)</mo>'
-    lhs = _PRINTER.doprint(r.lhs) if r.lhs is not None else ""
+    lhs = _p(r.lhs) if r.lhs is not None else ""
     op = f"<mo>{html.escape(_OPS.get(r.op, r.op))}</mo>" if r.op else ""
     return lhs + op + body
 
@@ -127,10 +135,10 @@ def math_to_html(item) -> str:
     for r in rs:
         body = _terms(r.terms, first=r.lhs is not None or bool(r.op))
         if r.coeff is not None:
-            body = _PRINTER.doprint(r.coeff) + '<mo stretchy="false">(</mo>' + body
+            body = _p(r.coeff) + '<mo stretchy="false">(</mo>' + body
         if r.close:
             body += '<mo stretchy="false">)</mo>'
-        lhs = _PRINTER.doprint(r.lhs) if r.lhs is not None else ""
+        lhs = _p(r.lhs) if r.lhs is not None else ""
         note = '<mtext>where&#160;</mtext>' if r.note else ""
         op = f"<mo>{html.escape(_OPS.get(r.op, r.op))}</mo>" if r.op else "<mspace width=\"2em\"/>"
         trs.append(f'<mtr><mtd class="l">{note}{lhs}</mtd><mtd class="r">{op}{body}</mtd></mtr>')
@@ -168,7 +176,7 @@ def _tex_name_to_mathml(core: str) -> str:
     from .names import GREEK
     m = re.fullmatch(r"\\(bar|dot|ddot)\{(.+)\}", core)
     if m:
-        mark = {"bar": "¯", "dot": "˙", "ddot": "¨"}[m.group(1)]
+        mark = {"bar": "‾", "dot": "˙", "ddot": "¨"}[m.group(1)]
         return f'<mover accent="true"><mrow>{_tex_name_to_mathml(m.group(2))}</mrow><mo>{mark}</mo></mover>'
     m = re.fullmatch(r"(.+?)_\{(.+)\}", core)
     if m:

@@ -146,7 +146,7 @@ def name_mathml(n: NiceName) -> str:
     base = n.base
     inner = _mi(base.unicode()) if not base.upright else f'<mi mathvariant="normal">{_esc(base.text)}</mi>'
     if n.accent:
-        mark = {"dot": "˙", "ddot": "¨", "dddot": "⃛", "bar": "¯"}[n.accent]
+        mark = {"dot": "˙", "ddot": "¨", "dddot": "⃛", "bar": "‾"}[n.accent]
         inner = f'<mover accent="true">{inner}<mo>{mark}</mo></mover>'
     if n.subscript:
         subs = "<mo>,</mo>".join(

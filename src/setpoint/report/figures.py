@@ -37,7 +37,15 @@ def save(fig, name: str, caption: str, width: float = 0.9) -> Figure:
     """SVG and PDF of a figure, reproducible (fixed ids, no dates)."""
     import matplotlib.pyplot as plt
     plt.rcParams["svg.hashsalt"] = name
-    fig.tight_layout()
+    # Fixed margins: tight_layout draws the figure once more just to measure it.
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=0.75 / w, right=1 - 0.15 / w, bottom=0.5 / h, top=1 - 0.15 / h,
+                        hspace=0.12)
+    for ax in fig.axes:
+        # Plain tick labels on log axes: matplotlib's mathtext for 10^k is slow.
+        if ax.get_xscale() == "log":
+            ax.xaxis.set_major_formatter(_log_formatter())
+            ax.xaxis.set_minor_formatter(_null_formatter())
     sbuf = io.StringIO()
     fig.savefig(sbuf, format="svg", metadata={"Date": None})
     pbuf = io.BytesIO()
@@ -46,6 +54,24 @@ def save(fig, name: str, caption: str, width: float = 0.9) -> Figure:
     svg = sbuf.getvalue()
     svg = svg[svg.index("<svg"):]          # drop the XML prolog and DOCTYPE for inlining
     return Figure(name, caption, svg, pbuf.getvalue(), width)
+
+
+def _log_formatter():
+    from matplotlib.ticker import FuncFormatter
+
+    def fmt(v, _pos):
+        if v <= 0:
+            return ""
+        k = math.log10(v)
+        if abs(k - round(k)) > 1e-9:
+            return ""
+        return f"{v:g}" if -3 <= k <= 3 else f"1e{int(round(k))}"
+    return FuncFormatter(fmt)
+
+
+def _null_formatter():
+    from matplotlib.ticker import NullFormatter
+    return NullFormatter()
 
 
 # ---------------------------------------------------------------- frequency response
