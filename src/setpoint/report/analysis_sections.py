@@ -179,8 +179,8 @@ def stability_section(a) -> Section:
                      tuple(m.expression(t) for m in modes),
                      "; ".join(sorted({m.behaviour() for m in modes}))))
     step = next(s for s in fe.steps if s.title == "Stability")
-    blocks = [Table(("eigenvalue", "alg. mult.", "geom. mult.", "index", "modes", "behaviour"),
-                    tuple(rows), "Eigenvalues of A and the modes they generate"), step]
+    blocks = [Table(("eigenvalue", "alg.", "geom.", "index", "modes", "behaviour"),
+                    tuple(rows), "Eigenvalues of A and the modes they generate (alg., geom.: algebraic and geometric multiplicity; index: multiplicity in the minimal polynomial)"), step]
     return Section("Stability", tuple(blocks), "1d")
 
 

@@ -119,12 +119,30 @@ def _cell_tex(c) -> str:
     return rl.text_to_latex(str(c))
 
 
-def _col_spec(t: Table, j: int) -> str:
-    """Long prose columns wrap (p{...}); everything else stays as wide as it is."""
-    longest = max((len(str(r[j])) for r in t.rows if isinstance(r[j], str)), default=0)
-    if longest > 34:
-        return r"p{0.46\linewidth}" if len(t.header) <= 2 else r"p{0.3\linewidth}"
-    return "l"
+def _cell_len(c) -> float:
+    if isinstance(c, tuple):
+        return sum(_cell_len(x) for x in c) + 2 * len(c)
+    if isinstance(c, sp.Basic):
+        from ..render.layout import width
+        return width(c)
+    return len(str(c))
+
+
+def _col_specs(t: Table) -> str:
+    """Columns as wide as their text, until the table would not fit: then the
+    widest prose columns wrap (p{...})."""
+    n = len(t.header)
+    widths = [max([_cell_len(t.header[j])] + [_cell_len(r[j]) for r in t.rows]) for j in range(n)]
+    prose = [j for j in range(n) if any(isinstance(r[j], (str, tuple)) for r in t.rows)]
+    specs = ["l"] * n
+    budget = 78.0 if n <= 4 else 88.0          # characters (tables with many columns are \small)
+    while sum(widths) + 2 * n > budget and prose:
+        j = max(prose, key=lambda k: widths[k])
+        prose.remove(j)
+        share = max(0.26, min(0.45, 0.8 * (budget - (sum(widths) - widths[j]) - 2 * n) / budget))
+        specs[j] = r"p{%.2f\linewidth}" % share
+        widths[j] = share * budget
+    return "".join(specs)
 
 
 def _block_tex(b) -> str:
@@ -138,12 +156,13 @@ def _block_tex(b) -> str:
         body = " \\\\[4pt]\n".join(rl.math_to_latex(m) for m in b.items)
         return "\\begin{align*}\n" + body + "\n\\end{align*}\n"
     if isinstance(b, Table):
-        cols = "".join(_col_spec(b, j) for j in range(len(b.header)))
+        cols = _col_specs(b)
         head = " & ".join(_cell_tex(h) for h in b.header) + r" \\"
         rows = "\n".join(" & ".join(_cell_tex(c) for c in r) + r" \\" for r in b.rows)
         cap = (r"\caption*{" + rl.text_to_latex(b.caption) + "}\\\\\n") if b.caption else ""
-        return ("\\begin{longtable}{" + cols + "}\n" + cap + "\\toprule\n" + head + "\n\\midrule\n"
-                + rows + "\n\\bottomrule\n\\end{longtable}\n")
+        size = ("{\\small\n", "}\n") if len(b.header) >= 5 else ("", "")
+        return (size[0] + "\\begin{longtable}{" + cols + "}\n" + cap + "\\toprule\n" + head
+                + "\n\\midrule\n" + rows + "\n\\bottomrule\n\\end{longtable}\n" + size[1])
     if isinstance(b, Figure):
         return ("\\begin{figure}[htbp]\n\\centering\n\\includegraphics[width=" + f"{b.width:.2f}"
                 + "\\linewidth]{figures/" + b.name + ".pdf}\n\\caption{" + rl.text_to_latex(b.caption)
