@@ -136,8 +136,11 @@ def _col_specs(t: Table) -> str:
     prose = [j for j in range(n) if any(isinstance(r[j], (str, tuple)) for r in t.rows)]
     specs = ["l"] * n
     budget = 78.0 if n <= 4 else 88.0          # characters (tables with many columns are \small)
-    while sum(widths) + 2 * n > budget and prose:
-        j = max(prose, key=lambda k: widths[k])
+    while sum(widths) + 2 * n > budget:
+        wide = [k for k in prose if widths[k] > 0.3 * budget]
+        if not wide:
+            break
+        j = max(wide, key=lambda k: widths[k])
         prose.remove(j)
         share = max(0.26, min(0.45, 0.8 * (budget - (sum(widths) - widths[j]) - 2 * n) / budget))
         specs[j] = r"p{%.2f\linewidth}" % share
