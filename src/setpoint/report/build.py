@@ -46,36 +46,64 @@ def build(model, analysis=None) -> Built:
 
     t0 = time.perf_counter()
     numbers: dict = {"poles": a.tf().poles if a.transfer else (), "zeros": a.tf().zeros if a.transfer else ()}
-    req_sec = control_sections.requirements_section(a)
-    if req_sec is not None:
-        sections.append(req_sec)
-    controller, source = control_sections.controller_source(a)
-    lp = None
+    d, why = (None, "setpoint.design is not available in this build")
+    if _available("setpoint.design"):
+        from . import design_sections as ds
+        d, why = ds.run_design(a)
+    timings["design"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    controller = None
     step_figs = None
-    if controller is not None:
-        sec, lp = control_sections.loop_section(a, controller, source)
+    if d is not None:
+        from . import design_sections as ds
+        controller = d.controller
+        sections.append(ds.specifications_section(d))
+        sec, lp = ds.controller_section(a, d)
         sections.append(sec)
-        lin_sec, step_figs = control_sections.linear_step_section(a, controller, lp)
-        sections.append(lin_sec)
-        numbers.update(margins=lp.margins, closed_poles=lp.closed_poles,
-                       settling_time=step_figs["settling_time"],
-                       overshoot=step_figs["overshoot"], undershoot=step_figs["undershoot"])
+        sections.extend(ds.verification_sections(a, d))
+        numbers.update(margins=d.margins, closed_poles=d.poles,
+                       settling_time=d.linear.figures["settling_time"] if d.linear else None)
+        if d.linear is not None and d.linear.t is not None:
+            step_figs = {"t": d.linear.t}
     else:
-        sections.append(control_sections.missing("Controller and loop", source + ".", "2b–2d"))
+        req_sec = control_sections.requirements_section(a)
+        if req_sec is not None:
+            sections.append(req_sec)
+        controller, source = control_sections.controller_source(a)
+        if controller is not None:
+            sec, lp = control_sections.loop_section(a, controller, source)
+            sections.append(sec)
+            lin_sec, step_figs = control_sections.linear_step_section(a, controller, lp)
+            sections.append(lin_sec)
+            numbers.update(margins=lp.margins, closed_poles=lp.closed_poles,
+                           settling_time=step_figs["settling_time"])
+        if model.sections.requirements is not None:
+            sections.append(control_sections.missing(
+                "Controller design and verification", f"Not in this report: {why}.", "2b–2f"))
     timings["loop sections and figures"] = time.perf_counter() - t0
 
-    if not _available("setpoint.sim"):
-        sections.append(control_sections.missing(
-            "Nonlinear verification",
-            "Not available in this build: setpoint.sim (simulation) has not landed yet, so the "
-            "nonlinear closed loop is not simulated here. The MATLAB/Octave script simulates it "
-            "with ode45.", "2f"))
+    t0 = time.perf_counter()
+    if _available("setpoint.sim"):
+        from . import design_sections as ds
+        for make in (ds.time_section, ds.parametric_section, ds.phase_section):
+            sec = make(a)
+            if sec is not None:
+                sections.append(sec)
+    else:
+        for what, present in (("Parametric study", model.sections.study is not None),
+                              ("Phase portraits", model.sections.phase is not None)):
+            if present:
+                sections.append(control_sections.missing(
+                    what, "Not available in this build: setpoint.sim (simulation) is missing."))
+    timings["simulation sections"] = time.perf_counter() - t0
+
     t0 = time.perf_counter()
     req = model.sections.requirements
     t_final = float(step_figs["t"][-1]) if step_figs else 35.0
-    script = matlab.generate(a, controller, reference=req.reference if req else 1.0,
-                             band=req.settling_band if req else 0.02, t_final=t_final,
-                             samples=len(step_figs["t"]) if step_figs else 20001)
+    script_controller = controller if (controller is not None and controller.num is not None
+                                       and len(controller.inputs) == 2) else None
+    script = matlab.generate(a, script_controller, reference=req.reference if req else 1.0,
+                             band=req.settling_band if req else 0.02, t_final=t_final)
     name = matlab.script_name(model)
     sections.append(Section("Reproducing the numbers", (
         Para(f"The script {name}.m (beside this report) rebuilds A, B, C, D and G(s), the "

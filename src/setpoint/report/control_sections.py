@@ -90,8 +90,7 @@ def loop_section(a, controller, source: str) -> tuple[Section, loop.Loop]:
         blocks.append(Code("C(s) = " + spec.text + ("\nCi(s) = " + spec.inner_text
                                                     if spec.inner_text.strip() not in ("", "0") else "")))
         from .analysis_sections import bode_expression
-        from ..transfer import _finish
-        ctf = _finish("e", "u", "input", lp.C[0], lp.C[1], None, None)
+        ctf = figures.tf_view(lp.C[0], lp.C[1])
         blocks.append(Step.of("Controller in Bode form", f"Kc = {_txt(ctf.bode_gain)}, type "
                               f"t = {ctf.type}:", Relation(sp.Symbol("C(s)"), bode_expression(ctf))))
     C_tf = lp.C
@@ -124,8 +123,7 @@ def loop_section(a, controller, source: str) -> tuple[Section, loop.Loop]:
 
     class _T:  # a TransferFunction-like view for the Bode helpers
         def __init__(self, nd):
-            from ..transfer import _finish
-            t = _finish("u", "y", "input", nd[0], nd[1], None, None)
+            t = figures.tf_view(nd[0], nd[1])
             self.num, self.den = t.num, t.den
             self.bode_gain, self.type, self.factors = t.bode_gain, t.type, t.factors
     Lv, Gv, Tv = _T(lp.L), _T(lp.Gi or lp.G), _T(lp.T)

@@ -33,6 +33,14 @@ def _plt():
     return plt
 
 
+def tf_view(num, den):
+    """A TransferFunction for a loop or a controller (zeros, poles, Bode factors), by the
+    same code as the plant's; its eigenvalues are its poles (nothing is hidden)."""
+    from ..transfer import _finish
+    den = np.asarray(den, float)
+    return _finish("u", "y", "input", num, den, None, None, list(np.roots(den)))
+
+
 def save(fig, name: str, caption: str, width: float = 0.9) -> Figure:
     """SVG and PDF of a figure, reproducible (fixed ids, no dates)."""
     import matplotlib.pyplot as plt
@@ -271,8 +279,7 @@ def root_locus(num, den, name: str, caption: str, gain_label: str = "k",
 
 def nyquist(num, den, name: str, caption: str, margins: dict | None = None) -> Figure:
     plt = _plt()
-    from ..transfer import _finish
-    tf = _finish("u", "y", "input", num, den, None, None)
+    tf = tf_view(num, den)
     w = frequency_grid(tf.factors)
     w = np.logspace(math.log10(w[0]) - 2, math.log10(w[-1]) + 1, 4000)
     L = freqresp(num, den, w)

@@ -1,0 +1,278 @@
+"""Report sections from ``setpoint.design`` (specifications, controller, linear and
+nonlinear verification) and ``setpoint.sim`` (time plots, parametric study,
+phase portraits).  Each is built only when the model asks for it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import control_sections as cs
+from . import figures
+from .analysis_sections import unit_of
+from .document import Note, Para, Section, Table
+
+
+def run_design(a):
+    """The design (or the check of the model's own [controller]), or (None, why)."""
+    from ..controller import from_model
+    from ..design.designer import design
+    from ..errors import SetpointError
+    model = a.model
+    if model.sections.requirements is None:
+        return None, "the model has no [requirements] section"
+    K = from_model(model, a.op.parameter_values) if model.sections.controller is not None else None
+    try:
+        return design(a, controller=K), ""
+    except SetpointError as exc:
+        return None, f"the design failed: {exc.message}" + (f" (hint: {exc.hint})" if exc.hint else "")
+
+
+def specifications_section(d) -> Section:
+    return Section("Requirements → specifications", tuple(d.specs.steps), "2a")
+
+
+def controller_section(a, d) -> tuple[Section, object | None]:
+    """The design's steps, its margins, and the loop figures of a single loop."""
+    n_spec = len(d.specs.steps)
+    blocks: list = [Para(("The model's [controller] is checked, not designed: "
+                          if d.checked_only else "Designed by setpoint: ") + d.verdict + ".")]
+    blocks += list(d.steps[n_spec:])
+    m = d.margins
+    unit = a.model.time_unit or "s"
+
+    def fin(v):
+        return v is not None and math.isfinite(v)
+    rows = (("gain margin", f"{m.gain_margin:.6g} ({m.gain_margin_db:.2f} dB)" if fin(m.gain_margin) else "∞",
+             f"{m.phase_crossover:.6g} rad/{unit}" if fin(m.phase_crossover) else "—"),
+            ("phase margin", f"{m.phase_margin:.2f}°" if fin(m.phase_margin) else "—",
+             f"{m.crossover:.6g} rad/{unit}" if fin(m.crossover) else "—"),
+            ("sensitivity peak", f"{m.sensitivity_peak:.4g}",
+             f"{m.sensitivity_peak_at:.4g} rad/{unit}" if fin(m.sensitivity_peak_at) else "—"),
+            ("delay margin", f"{m.delay_margin:.4g} {unit}" if fin(m.delay_margin) else "∞", ""))
+    blocks.append(Table(("margin", "value", "at ω"), rows, "Stability margins (loop broken at the "
+                        "plant input)"))
+    blocks.append(Para("Closed-loop poles: " + ", ".join(_ctxt(p) for p in d.poles) + "."))
+    lp = None
+    K = d.controller
+    if K.structure in ("unity", "inner-outer") and K.num is not None and len(K.inputs) == 2:
+        sec, lp = cs.loop_section(a, K, "the design")
+        keep = [b for b in sec.blocks if isinstance(b, figures.Figure)]
+        blocks += keep
+    else:
+        blocks.append(Note(f"The controller has the {K.structure} structure (it reads "
+                           + ", ".join(K.inputs[1:]) + "): the single-loop root locus and Nyquist "
+                           "diagram of C(s)G(s) do not apply to it."))
+    return Section("Inner loop and controller design", tuple(blocks), "2b–2d"), lp
+
+
+def _ctxt(z: complex) -> str:
+    if abs(z.imag) < 1e-12:
+        return f"{z.real:.4g}"
+    return f"{z.real:.4g} {'+' if z.imag > 0 else '−'} {abs(z.imag):.4g}j"
+
+
+def _figrows(checks, req) -> list[tuple]:
+    names = [("settling_time", "settling time", lambda v: f"{v:.4g}"),
+             ("overshoot", "overshoot", lambda v: f"{v:.2%}"),
+             ("undershoot", "undershoot", lambda v: f"{v:.2%}"),
+             ("steady_state_error", "steady-state error", lambda v: f"{v:.2g}"),
+             ("peak_control", "peak |δu|", lambda v: f"{v:.4g}")]
+    rows = []
+    for key, label, fmt in names:
+        vals = []
+        for c in checks:
+            v = c.figures.get(key) if c is not None else None
+            vals.append("—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt(v))
+        if all(v == "—" for v in vals):
+            continue
+        rows.append((label, *vals))
+    rows.append(("meets the requirements", *["yes" if c is not None and c.meets else "NO"
+                                             for c in checks]))
+    return rows
+
+
+def verification_sections(a, d) -> list[Section]:
+    model = a.model
+    req = model.sections.requirements
+    unit = model.time_unit or "s"
+    out, inp = d.output, d.input
+    yl = f"δ{out}" + (f" [{unit_of(model, out)}]" if unit_of(model, out) else "")
+    ul = f"δ{inp}" + (f" [{unit_of(model, inp)}]" if unit_of(model, inp) else "")
+    secs = []
+    band = d.specs.band
+    if d.linear is not None and d.linear.t is not None:
+        lin = d.linear
+        blocks = [Para(f"Step of amplitude {lin.amplitude:g} on the reference, linear closed loop."),
+                  Table(("figure of merit", "linear"), tuple(_figrows([lin], req)))]
+        final = lin.figures.get("final_value", lin.amplitude)
+        blocks.append(cs.step_figure(lin.t, lin.y, final, band, req, yl, unit, "step_linear",
+                                     "Closed-loop step response of the linear model, with the "
+                                     "settling band."))
+        secs.append(Section("Linear verification", tuple(blocks), "2e"))
+    nl = d.nonlinear
+    blocks = []
+    if d.disturbance is not None:
+        dist = d.disturbance
+        blocks.append(Para(f"Disturbance step of {dist.amplitude:g} on the nonlinear closed loop."))
+    checks = [c for c in (d.linear, nl) if c is not None]
+    heads = [("linear" if c.kind == "linear" else "nonlinear") + f" ({c.amplitude:g})" for c in checks]
+    blocks.append(Para("The nonlinear model in closed loop with the same controller: F = F̄ + δF, "
+                       "δy = y − ȳ, starting at the operating point." if nl.kind != "disturbance"
+                       else "The nonlinear model in closed loop, rejecting the disturbance step."))
+    blocks.append(Table(("figure of merit", *heads), tuple(_figrows(checks, req)),
+                        "Linear and nonlinear closed loop against the requirements"))
+    if not nl.ok:
+        blocks.append(Note("The nonlinear simulation failed: " + nl.message))
+    if nl.t is not None and len(nl.t):
+        extra = [(nl.t, nl.y, "nonlinear")]
+        base = d.linear if d.linear is not None and d.linear.t is not None else None
+        final = (base.figures.get("final_value") if base else None) or nl.amplitude
+        if base is not None:
+            blocks.append(cs.step_figure(base.t, base.y, final, band, req, yl, unit,
+                                         "step_linear_nonlinear", "Step responses: linear and "
+                                         "nonlinear closed loop.", extra=extra))
+            blocks.append(cs.effort_figure(base.t, base.u, ul, unit, "effort",
+                                           "Control effort δu(t), linear and nonlinear.",
+                                           extra=[(nl.t, nl.u, "nonlinear")]))
+        else:
+            blocks.append(cs.step_figure(nl.t, nl.y, final, band, req, yl, unit, "step_nonlinear",
+                                         "Nonlinear closed loop."))
+            blocks.append(cs.effort_figure(nl.t, nl.u, ul, unit, "effort",
+                                           "Control effort δu(t)."))
+    if d.max_step is not None:
+        ms = d.max_step
+        blocks.append(Para(f"Largest reference step that still meets the requirements on the "
+                           f"nonlinear model: {ms.amplitude:.4g} (searched up to {ms.bound:g}, "
+                           f"{ms.runs} runs). " + ms.reason))
+    if d.explanation:
+        blocks.append(Para(" ".join(d.explanation)))
+    secs.append(Section("Nonlinear verification", tuple(blocks), "2f"))
+    return secs
+
+
+# ---------------------------------------------------------------- simulation
+def _save(fig, name, caption):
+    return figures.save(fig, name, caption)
+
+
+def time_section(a) -> Section | None:
+    from ..sim import api
+    model = a.model
+    sim = model.sections.simulation
+    if not sim.t_final or not (sim.input or sim.initial):
+        return None
+    from ..plots.timeseries import plot_run
+    run = api.simulate(model, t_final=sim.t_final, initial=dict(sim.initial), inputs=dict(sim.input),
+                       op=a.op, points=sim.points or 2001, rtol=sim.rtol or 1e-8,
+                       atol=sim.atol or 1e-10)
+    text_in = ", ".join(f"{k} = {v}" for k, v in sim.input) or "inputs at the operating point"
+    text_x0 = ", ".join(f"{k}(0) = {v}" for k, v in sim.initial) or "the operating point"
+    blocks = [Para(f"The nonlinear model integrated for {sim.t_final:g} {model.time_unit} with "
+                   f"{text_in}, from {text_x0} (other states at the operating point).")]
+    if not run.ok:
+        blocks.append(Note(f"The simulation stopped at t = {run.failed_at}: {run.message}"))
+    times = [t for t in (1, 5, 10, 20, sim.t_final) if t <= sim.t_final]
+    times = sorted(set(times))
+    rows = []
+    for t in times:
+        i = int(np.argmin(np.abs(run.t - t)))
+        rows.append((f"{run.t[i]:g}", *[f"{run.states[s][i]:.6g}" for s in model.state_names]))
+    import sympy as sp
+    blocks.append(Table(("t", *[sp.Symbol(s, real=True) for s in model.state_names]), tuple(rows),
+                        "State at a few instants"))
+    fig = plot_run(model, run, title=f"{model.name}: {text_in}")
+    blocks.append(_save(fig, "time_plots", "States, outputs and inputs against time (nonlinear model)."))
+    return Section("Nonlinear simulation", tuple(blocks), "2")
+
+
+def parametric_section(a) -> Section | None:
+    from ..sim import api, study
+    from ..plots.timeseries import plot_overlay
+    model = a.model
+    st = model.sections.study
+    if st is None or not st.vary:
+        return None
+    sim = model.sections.simulation
+    vary = {k: list(v) for k, v in st.vary}
+    runs = study.one_at_a_time(vary) if st.mode == "one-at-a-time" else study.grid(vary)
+    pv = api.parameter_values(model)
+    nominal = dict(pv({}))
+    nominal.update({u.name: a.op.values[u.name] for u in model.unknowns})
+    inputs = dict(sim.input)
+    for u in model.input_names:
+        if u in inputs and not inputs[u].free_symbols:
+            nominal[u] = float(inputs[u])
+    sets = [dict(r.parameters) for r in runs]
+    trajs = api.simulate_batch(model, sets, t_final=sim.t_final or 10.0, initial=dict(sim.initial),
+                               inputs=inputs, op=a.op, points=sim.points or 1001,
+                               rtol=sim.rtol or 1e-8, atol=sim.atol or 1e-10)
+    blocks = [Para("Each parameter varied on its own, the others at their nominal values ("
+                   + ", ".join(f"{k} = {nominal.get(k, float('nan')):g}" for k in vary) + ").")]
+    failed = [r.label for r, t in zip(runs, trajs) if not t.ok]
+    if failed:
+        blocks.append(Note("Runs that stopped early: " + ", ".join(failed) + "."))
+    groups: dict[str, list] = {}
+    for r, t in zip(runs, trajs):
+        groups.setdefault(r.group, []).append((r, t))
+    for g, items in groups.items():
+        rs = [t for _, t in items]
+        labels = [r.label for r, _ in items]
+        values = [{**nominal, **r.parameters} for r, _ in items]
+        fig = plot_overlay(model, rs, labels, title=f"{model.name}: varying {g}", values=values,
+                           legend_title=g)
+        blocks.append(_save(fig, f"study_{g}", f"Parametric study: {g} ∈ {{"
+                            + ", ".join(f"{v:g}" for v in vary.get(g, [])) + "}."))
+    return Section("Parametric study", tuple(blocks), "2.1")
+
+
+def phase_section(a) -> Section | None:
+    from ..sim import simulate_batch, api
+    from ..sim.phase import equilibria, field_function
+    from ..sim.prepared import as_float
+    from ..plots.phase import portrait_2d, portrait_3d
+    model = a.model
+    spec = model.sections.phase
+    if spec is None or not spec.planes:
+        return None
+    sim = model.sections.simulation
+    values = api.parameter_values(model)({})
+    reference = dict(a.op.values)
+    inputs = dict(spec.input if spec.input else sim.input)
+    starts = [dict(s) for s in spec.initial] or ([dict(sim.initial)] if sim.initial else
+                                                 [{model.state_names[0]: 0.1}])
+    numeric = [{k: float(as_float(v, values, k)) for k, v in s.items()} for s in starts]
+    t_final = spec.t_final or sim.t_final or 10.0
+    runs = []
+    for s in numeric:
+        runs += simulate_batch(model, [{}], t_final=t_final, initial=s, inputs=inputs, op=a.op,
+                               points=4001, rtol=1e-8, atol=1e-10, threads=1)
+    labels = [", ".join(f"{k}₀ = {v:.4g}" for k, v in s.items()) for s in numeric]
+    good = [(r, lab) for r, lab in zip(runs, labels) if len(r.t) > 1]
+    in_text = ", ".join(f"{k} = {v}" for k, v in inputs.items())
+    blocks = [Para(f"Trajectories of the nonlinear model from {'; '.join(labels)} with {in_text}, "
+                   f"{t_final:g} {model.time_unit}; in the planes, arrows show the vector field "
+                   "with the other states at the operating point.")]
+    if not good:
+        blocks.append(Note("Every phase run failed."))
+        return Section("Phase portraits", tuple(blocks), "2.2")
+    truns, tlabels = [g[0] for g in good], [g[1] for g in good]
+    for pl in spec.planes:
+        pl = tuple(pl)
+        box = [(float(min(np.min(r.states[x]) for r in truns)),
+                float(max(np.max(r.states[x]) for r in truns))) for x in pl]
+        box = [(lo - 0.08 * (hi - lo) - 1e-9, hi + 0.08 * (hi - lo) + 1e-9) for lo, hi in box]
+        title = f"{', '.join(pl)}"
+        if len(pl) == 2:
+            F = field_function(model, pl, reference, inputs, values)
+            eq, singular = equilibria(model, pl, F, box)
+            fig, _ = portrait_2d(model, pl, truns, tlabels, F, eq, singular, title=title)
+        else:
+            F = field_function(model, pl, reference, inputs, values)
+            eq, singular = equilibria(model, pl, F, box)
+            fig, _ = portrait_3d(model, pl, truns, tlabels, eq, singular, title=title)
+        name = "phase_" + "_".join(x.replace("'", "d") for x in pl)
+        blocks.append(_save(fig, name, f"Phase {'plane' if len(pl) == 2 else 'space'} "
+                            f"({', '.join(pl)})."))
+    return Section("Phase portraits", tuple(blocks), "2.2")
