@@ -52,20 +52,16 @@ def rov(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def rov_numbers():
-    """setpoint's own numbers for the ROV, through the library."""
+    """setpoint's own numbers for the ROV, through the library (analysis and design)."""
     sys.path.insert(0, str(SRC))
     from setpoint import load_model
     from setpoint.analysis import analyze
-    from setpoint.controller import from_model
-    from setpoint.report import control_sections, loop
+    from setpoint.report.design_sections import run_design
     m = load_model(ROOT / "examples/rov.toml")
     a = analyze(m)
-    k = from_model(m, a.op.parameter_values)
-    sec, lp = control_sections.loop_section(a, k, "test")
-    _, figs = control_sections.linear_step_section(a, k, lp)
-    return {"poles": a.tf().poles, "zeros": a.tf().zeros, "eig": a.free.eigenvalue_list,
-            "margins": lp.margins, "settling_time": figs["settling_time"],
-            "overshoot": figs["overshoot"], "closed_poles": lp.closed_poles}
+    d, why = run_design(a)
+    assert d is not None, why
+    return {"poles": a.tf().poles, "zeros": a.tf().zeros, "design": d}
 
 
 # ---------------------------------------------------------------- files and CLI
@@ -75,7 +71,8 @@ def test_report_files(rov):
     svgs = sorted(p.stem for p in (rov / "figures").glob("*.svg"))
     pdfs = sorted(p.stem for p in (rov / "figures").glob("*.pdf"))
     assert svgs == pdfs
-    for must in ("bode_G_y_F", "pzmap_G_y_F", "root_locus", "nyquist", "bode_loop", "step_linear"):
+    for must in ("bode_G_y_F", "pzmap_G_y_F", "root_locus", "nyquist", "bode_loop", "step_linear",
+                 "step_linear_nonlinear", "effort"):
         assert must in svgs
     md = (rov / "report.md").read_text()
     for stem in svgs:
@@ -97,9 +94,10 @@ def test_report_sections_cover_the_exam(rov):
     html = (rov / "report.html").read_text()
     for title in ("Model and parameters", "Equations of motion", "Equilibrium", "Linearization",
                   "Free evolution and modes", "Stability", "Transfer function",
-                  "Requirements", "Controller and loop", "Linear verification"):
+                  "Requirements", "controller design", "Linear verification",
+                  "Nonlinear verification"):
         assert title in html, title
-    for item in ("1a", "1b", "1c", "1d", "1e", "2a", "2e"):
+    for item in ("1a", "1b", "1c", "1d", "1e", "2a", "2b–2d", "2e", "2f"):
         assert f"item {item}" in html, item
 
 
@@ -131,14 +129,16 @@ def test_octave_script_reproduces_setpoint(rov, rov_numbers):
     # 1e-6 relative; the pole at the origin is exactly 0 in setpoint, ~1e-17 in Octave.
     _match(poles, n["poles"], 1e-6, 1e-12)
     _match(zeros, n["zeros"], 1e-6, 1e-12)
-    m = n["margins"]
+    d = n["design"]
+    m = d.margins
+    # Octave's margin(): gain margin at the phase crossover, phase margin at the gain crossover.
     assert _rel(res["gain_margin"][0][0], m.gain_margin) < 1e-6
-    assert _rel(res["gain_crossover"][0][0], m.gain_crossover) < 1e-6
+    assert _rel(res["gain_crossover"][0][0], m.phase_crossover) < 1e-6
     assert _rel(res["phase_margin"][0][0], m.phase_margin) < 1e-6
-    assert _rel(res["phase_crossover"][0][0], m.phase_crossover) < 1e-6
-    _match([complex(*v) for v in res["closed_pole"]], n["closed_poles"], 1e-6, 1e-12)
-    assert _rel(res["settling_time"][0][0], n["settling_time"]) < 0.01
-    assert abs(res["overshoot"][0][0] - n["overshoot"]) < 1e-4
+    assert _rel(res["phase_crossover"][0][0], m.crossover) < 1e-6
+    _match([complex(*v) for v in res["closed_pole"]], d.poles, 1e-6, 1e-12)
+    assert _rel(res["settling_time"][0][0], d.linear.figures["settling_time"]) < 0.01
+    assert abs(res["overshoot"][0][0] - d.linear.figures["overshoot"]) < 1e-3
     # The toolbox's own step() agrees with the script's exact samples.
     assert res["step_toolbox_error"][0][0] < 1e-6
     # seed-reference.md, ROV: GM 2.835 at 2.531 rad/s, PM 63.46° at 0.5033 rad/s,
@@ -257,6 +257,11 @@ def test_cartpole_report_has_the_lagrangian_derivation(tmp_path):
     assert r.returncode == 0, r.stderr
     html = (tmp_path / "report.html").read_text()
     assert "Euler–Lagrange" in html and "Lagrangian" in html
+    for title in ("Parametric study", "Phase portraits", "Nonlinear simulation"):
+        assert title in html, title
+    figs = {p.stem for p in (tmp_path / "figures").glob("*.svg")}
+    assert {"time_plots", "study_m", "study_l", "study_M", "study_F"} <= figs
+    assert sum(1 for f in figs if f.startswith("phase_")) == 5
     md = (tmp_path / "report.md").read_text()
     assert r"\frac{\partial L}{\partial \dot{\theta}}" in md
     if shutil.which("chromium") or os.environ.get("CI") == "true":

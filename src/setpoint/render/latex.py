@@ -20,7 +20,7 @@ from .names import GREEK, label, nice
 
 class _Printer(LatexPrinter):
     def __init__(self, settings=None):
-        super().__init__({"mat_delim": "[", "mat_str": "matrix", "imaginary_unit": "rj",
+        super().__init__({"mat_delim": "[", "mat_str": "matrix", "imaginary_unit": "rj", "ln_notation": True,
                           **(settings or {})})
 
     def _print_Symbol(self, expr, style="plain"):
@@ -67,7 +67,9 @@ def symbol_names(model) -> dict[sp.Symbol, str]:
 
 
 _OPS = {"=": "=", "<=": r"\le", ">=": r"\ge", "<": "<", ">": ">", "≈": r"\approx",
-        "!=": r"\ne", "->": r"\to", ":=": ":="}
+        "!=": r"\ne", "->": r"\to", ":=": ":=", "≤": r"\le", "≥": r"\ge", "≲": r"\lesssim",
+        "≳": r"\gtrsim", "≠": r"\ne", "→": r"\to", "⇒": r"\Rightarrow", "∈": r"\in",
+        "≡": r"\equiv", "∝": r"\propto", "≔": ":="}
 
 
 def _terms(terms, first: bool) -> str:
@@ -91,7 +93,7 @@ def row_to_latex(r: Row) -> str:
     if r.lhs is None and not r.op:
         return r"&\quad " + body
     lhs = _PRINTER.doprint(r.lhs) if r.lhs is not None else ""
-    op = _OPS.get(r.op, r.op)
+    op = _OPS.get(r.op) or (r.op if r.op.isascii() else r"\text{" + _escape(r.op) + "}")
     return f"{lhs} &{op} " + body
 
 
@@ -120,9 +122,9 @@ def step_to_latex(step: Step, heading: str = r"\paragraph") -> str:
 # primes, subscripts or a combining accent, δ-prefixed names, x0-style names.
 _TOKEN = re.compile(
     r"(?<![\w\\.])(δ?)([A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*)('*)([\u0304\u0307\u0308]?)(?!\w|\.\w)"
-    r"|([\u0370-\u03ff][\u0304\u0307\u0308]?)|([a-z][\u0304\u0307\u0308])|(ẋ|ẏ|ż)")
+    r"|([\u0370-\u03ff][\u0304\u0307\u0308]?(?:_[A-Za-z0-9]+)?)|([a-z][\u0304\u0307\u0308])|(ẋ|ẏ|ż)")
 _CHAR = {
-    "−": "-", "–": "--", "—": "---", "’": "'", "‘": "`", "“": "``", "”": "''",
+    "−": "-", "–": r"\textendash{}", "—": r"\textemdash{}", "’": "'", "‘": "`", "“": "``", "”": "''",
     "…": r"\dots{}", "·": r"\ensuremath{\cdot}", "→": r"\ensuremath{\to}",
     "≤": r"\ensuremath{\le}", "≥": r"\ensuremath{\ge}", "≈": r"\ensuremath{\approx}",
     "±": r"\ensuremath{\pm}", "×": r"\ensuremath{\times}", "∂": r"\ensuremath{\partial}",
@@ -178,11 +180,13 @@ def _token_math(m) -> str | None:
     if lat_acc:
         return "\\" + _ACCENTS[lat_acc[1]] + "{" + lat_acc[0] + "}"
     if greek:
+        greek, _, sub = greek.partition("_")
         name = next((k for k, v in GREEK.items() if v == greek[0]), None)
         if name is None:
             return None
         core = "\\" + name
-        return "\\" + _ACCENTS[greek[1]] + "{" + core + "}" if len(greek) > 1 else core
+        core = "\\" + _ACCENTS[greek[1]] + "{" + core + "}" if len(greek) > 1 else core
+        return core + ("_{" + nice("x_" + sub).latex()[3:-1] + "}" if sub else "")
     surely = (bool(delta) or bool(primes) or bool(acc) or ident in GREEK or "_" in ident
               or bool(re.fullmatch(r"[A-Za-z]\d", ident))
               or any(p in GREEK for p in ident.split("_")))
@@ -229,4 +233,5 @@ def _escape(s: str) -> str:
         else:
             name = next((k for k, v in GREEK.items() if v == ch), None)
             res.append(r"\ensuremath{\%s}" % name if name else "?")
-    return "".join(res)
+    # --controller, not an en dash (mapped characters never produce "--").
+    return "".join(res).replace("--", "-{}-")

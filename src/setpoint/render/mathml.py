@@ -44,6 +44,24 @@ class _Printer(MathMLPresentationPrinter):
         x.appendChild(self.dom.createTextNode("e"))
         return x
 
+    def _print_log(self, expr):
+        # Natural logarithm, written ln as in the course.
+        mrow = self.dom.createElement("mrow")
+        mi = self.dom.createElement("mi")
+        mi.appendChild(self.dom.createTextNode("ln"))
+        mrow.appendChild(mi)
+        mrow.appendChild(self._fragment("<mo>&#8289;</mo>"))
+        paren = self.dom.createElement("mrow")
+        for ch, node in (("(", None), (None, expr.args[0]), (")", None)):
+            if ch:
+                mo = self.dom.createElement("mo")
+                mo.appendChild(self.dom.createTextNode(ch))
+                paren.appendChild(mo)
+            else:
+                paren.appendChild(self._print(node))
+        mrow.appendChild(paren)
+        return mrow
+
     def _print_Float(self, expr):
         if float(expr).is_integer() and abs(float(expr)) < 1e15:
             return self._print(sp.Integer(int(expr)))

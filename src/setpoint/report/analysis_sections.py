@@ -197,12 +197,14 @@ def numeric_tf(num, den, digits=DIGITS) -> sp.Expr:
 
 def zpk_expression(tf) -> sp.Expr:
     def factors(roots):
-        out = []
+        counts: dict = {}
         for r in roots:
-            if r == 0:
-                out.append(S)
-            else:
-                out.append(sp.Add(S, -_c(r), evaluate=False))
+            key = (round(r.real, 9), round(r.imag, 9))
+            counts[key] = counts.get(key, 0) + 1
+        out = []
+        for (re, im), k in counts.items():
+            base = S if (re, im) == (0, 0) else sp.Add(S, -_c(complex(re, im)), evaluate=False)
+            out.append(base if k == 1 else sp.Pow(base, k, evaluate=False))
         return out
     num = sp.Mul(_f(tf.gain), *factors(tf.zeros), evaluate=False)
     den = sp.Mul(*factors(tf.poles), evaluate=False) if tf.poles else sp.Integer(1)
@@ -224,9 +226,10 @@ def bode_expression(tf) -> sp.Expr:
         den.insert(0, S ** tf.type)
     elif tf.type < 0:
         num.insert(0, S ** (-tf.type))
-    top = sp.Mul(*num, evaluate=False) if num else sp.Integer(1)
-    bot = sp.Mul(*den, evaluate=False) if den else sp.Integer(1)
-    return sp.Mul(_f(tf.bode_gain), top, sp.Pow(bot, -1, evaluate=False), evaluate=False)
+    parts = [_f(tf.bode_gain)] + ([sp.Mul(*num, evaluate=False)] if num else [])
+    if den:
+        parts.append(sp.Pow(sp.Mul(*den, evaluate=False), -1, evaluate=False))
+    return sp.Mul(*parts, evaluate=False)
 
 
 def _collected(tf) -> Relation | None:

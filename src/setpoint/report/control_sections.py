@@ -197,29 +197,38 @@ def linear_step_section(a, controller, lp) -> tuple[Section, dict]:
     return Section("Linear verification", tuple(blocks), "2e"), figs
 
 
-def step_figure(t, y, final, band, req, ylabel, unit, name, caption, extra=()):
+def step_figure(t, y, final, band, req, ylabel, unit, name, caption, extra=(), show_band=True):
     plt = figures._plt()
     fig, ax = plt.subplots(figsize=figures.SIZE)
     ax.plot(t, y, label="linear" if extra else None)
     for (tt, yy, lab) in extra:
         ax.plot(tt, yy, label=lab)
-    ax.axhspan(final - band * abs(final), final + band * abs(final), color="#2e8b57", alpha=0.12,
-               label=f"±{band:.0%} band")
+    if show_band:
+        ax.axhspan(final - band * abs(final), final + band * abs(final), color="#2e8b57",
+                   alpha=0.12, label=f"±{band:.0%} band")
     if req and req.settling_time:
         ax.axvline(req.settling_time, color="#d1495b", ls="--", lw=1,
                    label=f"required settling {req.settling_time:g} {unit}")
+    _view(ax, t, req)
     ax.set_xlabel(f"t [{unit}]")
     ax.set_ylabel(ylabel)
     ax.legend(loc="best")
     return figures.save(fig, name, caption)
 
 
-def effort_figure(t, u, ylabel, unit, name, caption, extra=()):
+def _view(ax, t, req):
+    """Show the transient: a few required settling times, not the whole long horizon."""
+    if req and req.settling_time and len(t):
+        ax.set_xlim(0, min(float(t[-1]), 4 * req.settling_time))
+
+
+def effort_figure(t, u, ylabel, unit, name, caption, extra=(), req=None):
     plt = figures._plt()
     fig, ax = plt.subplots(figsize=(6.4, 3.0))
     ax.plot(t, u, label="linear" if extra else None)
     for (tt, uu, lab) in extra:
         ax.plot(tt, uu, label=lab)
+    _view(ax, t, req)
     ax.set_xlabel(f"t [{unit}]")
     ax.set_ylabel(ylabel)
     if extra:

@@ -135,12 +135,15 @@ def verification_sections(a, d) -> list[Section]:
                                          "nonlinear closed loop.", extra=extra))
             blocks.append(cs.effort_figure(base.t, base.u, ul, unit, "effort",
                                            "Control effort δu(t), linear and nonlinear.",
-                                           extra=[(nl.t, nl.u, "nonlinear")]))
+                                           extra=[(nl.t, nl.u, "nonlinear")], req=req))
         else:
-            blocks.append(cs.step_figure(nl.t, nl.y, final, band, req, yl, unit, "step_nonlinear",
-                                         "Nonlinear closed loop."))
+            fin = nl.figures.get("final_value", 0.0) or 0.0
+            blocks.append(cs.step_figure(nl.t, nl.y, fin, band, req, yl, unit, "step_nonlinear",
+                                         "Nonlinear closed loop" + (" rejecting the disturbance step"
+                                                                    if nl.kind == "disturbance" else "")
+                                         + ".", show_band=nl.kind != "disturbance"))
             blocks.append(cs.effort_figure(nl.t, nl.u, ul, unit, "effort",
-                                           "Control effort δu(t)."))
+                                           "Control effort δu(t).", req=req))
     if d.max_step is not None:
         ms = d.max_step
         blocks.append(Para(f"Largest reference step that still meets the requirements on the "
@@ -154,7 +157,7 @@ def verification_sections(a, d) -> list[Section]:
 
 # ---------------------------------------------------------------- simulation
 def _save(fig, name, caption):
-    return figures.save(fig, name, caption)
+    return figures.save(fig, name, caption, width=1.0, own=False)
 
 
 def time_section(a) -> Section | None:

@@ -41,23 +41,33 @@ def tf_view(num, den):
     return _finish("u", "y", "input", num, den, None, None, list(np.roots(den)))
 
 
-def save(fig, name: str, caption: str, width: float = 0.9) -> Figure:
-    """SVG and PDF of a figure, reproducible (fixed ids, no dates)."""
+def save(fig, name: str, caption: str, width: float = 0.9, own: bool = True) -> Figure:
+    """SVG and PDF of a figure, reproducible (fixed ids, no dates).  ``own``: drawn
+    here with fixed margins; otherwise a grid from setpoint.plots, resized so its
+    9 pt text prints at about 8 pt on an A4 page, and laid out again."""
     import matplotlib.pyplot as plt
     plt.rcParams["svg.hashsalt"] = name
-    # Fixed margins: tight_layout draws the figure once more just to measure it.
+    plt.rcParams["svg.fonttype"] = "path"       # self-contained SVG: no fonts needed
     w, h = fig.get_size_inches()
-    fig.subplots_adjust(left=0.75 / w, right=1 - 0.15 / w, bottom=0.5 / h, top=1 - 0.15 / h,
-                        hspace=0.12)
+    if own:
+        # Fixed margins: tight_layout draws the figure once more just to measure it.
+        fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.5 / h, top=1 - 0.15 / h,
+                            hspace=0.12)
+    elif w > 7.6:
+        k = 7.6 / w
+        fig.set_size_inches(w * k, max(h * k, 2.2 * math.ceil(len(fig.axes) / 3)))
+        fig.tight_layout(rect=(0, 0, 0.86, 1) if fig.legends else (0, 0, 1, 1))
     for ax in fig.axes:
         # Plain tick labels on log axes: matplotlib's mathtext for 10^k is slow.
         if ax.get_xscale() == "log":
             ax.xaxis.set_major_formatter(_log_formatter())
             ax.xaxis.set_minor_formatter(_null_formatter())
+    # Figures from setpoint.plots put their legend beside the axes: keep it in the picture.
+    extra = {} if own else {"bbox_inches": "tight", "pad_inches": 0.05}
     sbuf = io.StringIO()
-    fig.savefig(sbuf, format="svg", metadata={"Date": None})
+    fig.savefig(sbuf, format="svg", metadata={"Date": None}, **extra)
     pbuf = io.BytesIO()
-    fig.savefig(pbuf, format="pdf", metadata={"CreationDate": None, "ModDate": None})
+    fig.savefig(pbuf, format="pdf", metadata={"CreationDate": None, "ModDate": None}, **extra)
     plt.close(fig)
     svg = sbuf.getvalue()
     svg = svg[svg.index("<svg"):]          # drop the XML prolog and DOCTYPE for inlining
