@@ -127,3 +127,25 @@ def test_terminal_output(cli):
     for text in ("marginally stable", "non-minimum phase", "z̄ = 0  (free", "−97.2091421",
                  "1.37331 (RHP)", "type 1", "ωn = 0.205977", "ζ = 0.558316"):
         assert text in out, text
+
+
+def test_latex_output_compiles(cli, tmp_path):
+    import os
+    import shutil
+    import subprocess
+
+    res = cli("analyze", EXAMPLES / "rov.toml", "--latex")
+    assert res.returncode == 0, res.stderr
+    tex = res.stdout
+    assert "\\section*{ROV submarine}" in tex and "\\begin{align*}" in tex
+    assert "\\ddot{\\theta}" in tex and "\\bar{F}" in tex
+    if shutil.which("pdflatex") is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("pdflatex missing in CI")
+        pytest.skip("pdflatex not installed")
+    doc = tmp_path / "a.tex"
+    doc.write_text("\\documentclass{article}\\usepackage{amsmath}\\usepackage[T1]{fontenc}"
+                   "\\begin{document}\n" + tex + "\\end{document}\n")
+    run = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout[-2000:]

@@ -288,6 +288,13 @@ def _symbolic_eigenvalues(lin: LinearModel):
                     return None, product
                 for r, k in sp.roots(sp.Poly(factor, s)).items():
                     roots.extend([r] * (k * mult))
+            # Same order as the numeric list (by real, then imaginary part), so λ1 is λ1 in both.
+            fl = {k: sp.Float(v, 20) for k, v in lin.numeric_subs().items()}
+
+            def key(r):
+                z = complex(r.xreplace(fl).evalf(15))
+                return (round(z.real, 9), round(z.imag, 9))
+            roots.sort(key=key)
             return tuple(roots), product
     except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
         return None, None

@@ -46,9 +46,7 @@ def run(args) -> int:
         json.dump(analysis_document(result), sys.stdout, indent=2)
         sys.stdout.write("\n")
     elif args.latex:
-        from ..render.latex import analysis_latex
-
-        sys.stdout.write(analysis_latex(result))
+        sys.stdout.write(latex_report(result))
     else:
         sys.stdout.write(text_report(result))
     return 0
@@ -183,6 +181,22 @@ def text_report(a) -> str:
               "uncontrollable or unobservable): " + ", ".join(pp.complex_number(z) for z in g.cancelled))
     w("")
     return "\n".join(out)
+
+
+def latex_report(a) -> str:
+    """Every derivation step of the analysis as a LaTeX fragment (needs amsmath)."""
+    from ..render.latex import step_to_latex, text_to_latex
+
+    m = a.model
+    parts = [f"% setpoint analyze --latex {m.source}: paste into a document with \\usepackage{{amsmath}}",
+             f"\\section*{{{text_to_latex(m.name)}}}"]
+    groups = (("Equations of motion", m.steps), ("Equilibrium", a.op.steps),
+              ("Linearization", a.linear.steps), ("Free evolution and stability", a.free.steps),
+              ("Transfer functions", tuple(s for g in a.transfer for s in g.steps)))
+    for title, steps in groups:
+        parts.append(f"\\subsection*{{{title}}}")
+        parts.extend(step_to_latex(step) for step in steps)
+    return "\n\n".join(parts) + "\n"
 
 
 def bode_form(g) -> str:
