@@ -58,10 +58,13 @@ class LinearModel:
     y_bar: tuple[float, ...]
     steps: tuple[Step, ...] = field(default_factory=tuple)
 
-    def characteristic_polynomial(self) -> sp.Expr:
-        """det(sI − A) at the operating point, expanded in s (shared by modes and G(s))."""
-        lead, factors = self.characteristic_factors()
-        return sp.expand(lead * sp.Mul(*[f ** k for f, k in factors]))
+    def characteristic_polynomial(self) -> sp.Poly:
+        """det(sI − A) at the operating point as a polynomial in s."""
+        cached = self.__dict__.get("_charpoly")
+        if cached is None:
+            cached = charpoly(sp.Matrix(self.at_point(self.A_sym)))
+            object.__setattr__(self, "_charpoly", cached)
+        return cached
 
     def characteristic_factors(self) -> tuple[sp.Expr, tuple[tuple[sp.Expr, int], ...]]:
         """det(sI − A) = lead · Π fᵢ(s)^kᵢ with each fᵢ monic and irreducible over the
@@ -88,6 +91,13 @@ class LinearModel:
         constants (θ̄ = π/4 gives √2, which makes every later cancel slow and the
         result unreadable: then cos θ̄ stays, as a student writes it).  Values that
         depend on parameters (F̄ = −(W d cos α + …)/b) stay symbols."""
+        memo = self.__dict__.setdefault("_at_point_memo", {})
+        if M in memo:
+            return memo[M]
+        memo[M] = result = self._at_point(M)
+        return result
+
+    def _at_point(self, M: sp.ImmutableMatrix) -> sp.ImmutableMatrix:
         simple = {b: v for b, v in self.bar_values if not v.free_symbols}
         if not simple:
             return M
@@ -175,6 +185,27 @@ def _strong_components(n: int, edges: dict[int, list[int]]) -> list[list[int]]:
     return out
 
 
+def atomize(*mats: sp.Matrix) -> tuple[list[sp.Matrix], dict]:
+    """Replace cos θ̄, √(g h̄), ... by plain symbols, so SymPy's polynomial domains
+    (fast, exact) apply instead of its slow EX domain, which also trips on trig
+    coefficients in ``charpoly``.  Relations between them (sin² + cos² = 1) are not
+    used; the numeric cancellation check catches what that misses."""
+    atoms: set = set()
+    for M in mats:
+        atoms |= set(M.atoms(sp.Function))
+        atoms |= {p for p in M.atoms(sp.Pow) if not p.exp.is_Integer}
+    rep = {a: sp.Dummy(f"a{i}") for i, a in enumerate(sorted(atoms, key=sp.default_sort_key))}
+    return [M.xreplace(rep) for M in mats], {v: k for k, v in rep.items()}
+
+
+def charpoly(A: sp.Matrix) -> sp.Poly:
+    """det(sI − A) as a polynomial in s (coefficients in the parameters)."""
+    if A.shape[0] == 0:
+        return sp.Poly(1, S)
+    (Aa,), back = atomize(A)
+    return sp.Poly([c.xreplace(back) for c in Aa.charpoly(S).all_coeffs()], S)
+
+
 def _block_factors(A: sp.Matrix):
     from ._timelimit import time_limit
     from .errors import SymbolicTimeout
@@ -186,14 +217,16 @@ def _block_factors(A: sp.Matrix):
     lead = sp.Integer(1)
     factors: dict[sp.Expr, int] = {}
     for comp in _strong_components(n, edges):
-        block = A.extract(comp, comp)
-        cp = sp.expand((S * sp.eye(len(comp)) - block).det(method="berkowitz"))
+        (block,), back = atomize(A.extract(comp, comp))
+        cp = block.charpoly(S).as_expr()
         try:
             with time_limit(4.0, "factoring the characteristic polynomial"):
                 c, parts = sp.factor_list(sp.Poly(cp, S))
         except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
             c, parts = sp.Integer(1), [(sp.Poly(cp, S), 1)]
-        lead *= c.as_expr() if hasattr(c, "as_expr") else c
+        c = sp.Mul(c).xreplace(back)
+        parts = [(sp.Poly(f.as_expr().xreplace(back), S), k) for f, k in parts]
+        lead *= c
         for f, k in parts:
             monic = f.monic() if f.LC() != 1 else f
             lead *= f.LC() ** k if f.LC() != 1 else 1

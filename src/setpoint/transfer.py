@@ -16,7 +16,7 @@ import sympy as sp
 
 from ._timelimit import time_limit
 from .errors import SymbolicTimeout
-from .linearize import LinearModel
+from .linearize import LinearModel, charpoly
 from .steps import Relation, Step
 
 S = sp.Symbol("s")
@@ -131,7 +131,7 @@ def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, 
     division then leaves no remainder.  This replaces a multivariate gcd over every
     parameter (``cancel``), which dominated the analysis time."""
     lead, factors = lin.characteristic_factors()
-    pn = sp.Poly(num, S)
+    pn = num if isinstance(num, sp.Poly) else sp.Poly(num, S)
     num_c = _numeric_coeffs(pn, subs) if not pn.is_zero else np.array([0.0])
     kept: list[tuple[sp.Expr, int]] = []
     for f, k in factors:
@@ -151,8 +151,9 @@ def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, 
         if left:
             kept.append((f, left))
     den = sp.Poly(sp.expand(sp.Mul(*[f ** k for f, k in kept])), S) if kept else sp.Poly(1, S)
-    pn = sp.Poly([sp.factor_terms(sp.cancel(c / lead)) for c in pn.all_coeffs()], S)
-    den = sp.Poly([sp.factor_terms(sp.cancel(c)) for c in den.all_coeffs()], S)
+    # together (no gcd) is enough to show each coefficient as one fraction.
+    pn = sp.Poly([sp.factor_terms(sp.together(c / lead)) for c in pn.all_coeffs()], S)
+    den = sp.Poly([sp.factor_terms(sp.together(c)) for c in den.all_coeffs()], S)
     return pn, den
 
 
@@ -167,7 +168,6 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
     try:
         with time_limit(SYMBOLIC_SECONDS, "the symbolic transfer functions"):
             A_at = sp.Matrix(lin.at_point(lin.A_sym))
-            P = S * sp.eye(n) - A_at
             det = lin.characteristic_polynomial()
             CadjB = {}
             for j, _, kind, Bs, Ds, _, _ in pairs:
@@ -175,9 +175,9 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                     c = sp.Matrix(lin.at_point(lin.C_sym)[i, :])
                     b = sp.Matrix(lin.at_point(Bs)[:, j])
                     # Matrix determinant lemma: c·adj(P)·b = det(P + b c) − det(P);
-                    # one small determinant per pair instead of the whole adjugate.
-                    core = (sp.expand((P + b * c).det(method="berkowitz")) - det) if n else sp.Integer(0)
-                    num = sp.expand(core + lin.at_point(Ds)[i, j] * det)
+                    # one characteristic polynomial per pair instead of the adjugate.
+                    core = (charpoly(A_at - b * c) - det) if n else sp.Poly(0, S)
+                    num = core + det * lin.at_point(Ds)[i, j]
                     pn, pd = _lowest_terms(num, lin, subs)
                     CadjB[(kind, j, i)] = (pn, pd)
     except SymbolicTimeout:
@@ -270,6 +270,21 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunc
         steps.append(Step.of(f"Transfer function {oname}/{iname} (symbolic)",
                              "G(s) = C adj(sI − A) B / det(sI − A) + D, in lowest terms:",
                              Relation(sp.Symbol(f"G_{oname},{iname}(s)"), num_sym / den_sym)))
+    G = sp.Symbol(f"G_{oname},{iname}(s)")
+    numeric = _poly_expr(num) / _poly_expr(den)
+    steps.append(Step.of(
+        f"Transfer function {oname}/{iname} (numeric)",
+        f"Zeros, poles (type {typ}: {p0} at the origin), the zero-pole-gain gain K0 and the "
+        f"Bode gain lim s→0 s^{typ}·G(s)."
+        + (" Non-minimum phase." if not minimum_phase else " Minimum phase.")
+        + (f" Hidden modes (eigenvalues of A that are not poles): "
+           + ", ".join(_fmt(z) for z in cancelled) + "." if cancelled else ""),
+        Relation(G, numeric),
+        Relation(sp.Symbol("zeros"), sp.ImmutableMatrix([[_c(z) for z in zeros]]) if zeros else sp.Symbol("none")),
+        Relation(sp.Symbol("poles"), sp.ImmutableMatrix([[_c(p) for p in poles]]) if poles else sp.Symbol("none")),
+        Relation(sp.Symbol("K_0"), sp.Float(gain, 8)),
+        Relation(sp.Symbol("K_Bode"), sp.Float(bode, 8)),
+        Relation(G, _bode_expr(bode, typ, factors))))
     return TransferFunction(
         input=iname, output=oname, kind=kind, num_sym=num_sym, den_sym=den_sym,
         num=tuple(float(c) for c in num), den=tuple(float(c) for c in den),
@@ -300,3 +315,38 @@ def _bode_factors(roots: tuple[complex, ...], role: str) -> list[BodeFactor]:
             wn = abs(r)
             out.append(BodeFactor(role, "complex", k, r, wn=float(wn), zeta=float(-r.real / wn)))
     return out
+
+
+def _fmt(z: complex) -> str:
+    if z.imag == 0:
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g} {'+' if z.imag > 0 else '−'} {abs(z.imag):.6g}j"
+
+
+def _c(z: complex) -> sp.Expr:
+    re = sp.Float(z.real, 8) if z.real else sp.Integer(0)
+    return re if z.imag == 0 else re + sp.Float(z.imag, 8) * sp.I
+
+
+def _poly_expr(coeffs) -> sp.Expr:
+    n = len(coeffs) - 1
+    return sp.Add(*[sp.Float(c, 6) * S ** (n - i) for i, c in enumerate(coeffs) if c])
+
+
+def _bode_expr(k: float, typ: int, factors) -> sp.Expr:
+    """K ∏(1 + τ's)∏(1 + 2ζs/ωn + s²/ωn²) / (s^h ∏(1 + τs)∏(...)), unevaluated."""
+    num, den = [], []
+    for f in factors:
+        if f.kind == "origin":
+            continue
+        if f.kind == "real":
+            term = 1 + sp.Float(f.tau, 6) * S
+        else:
+            wn, z = sp.Float(f.wn, 6), sp.Float(f.zeta, 6)
+            term = 1 + sp.Mul(2, z, S, sp.Pow(wn, -1), evaluate=False) + sp.Mul(
+                S ** 2, sp.Pow(wn ** 2, -1, evaluate=False), evaluate=False)
+        (num if f.role == "zero" else den).append(sp.Pow(term, f.multiplicity, evaluate=False)
+                                                  if f.multiplicity > 1 else term)
+    den_expr = sp.Mul(*([S ** typ] if typ > 0 else []), *den, evaluate=False) if (den or typ > 0) else 1
+    num_expr = sp.Mul(*([S ** (-typ)] if typ < 0 else []), *num, evaluate=False) if (num or typ < 0) else 1
+    return sp.Mul(sp.Float(k, 6), num_expr, sp.Pow(den_expr, -1, evaluate=False), evaluate=False)
