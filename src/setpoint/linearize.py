@@ -15,7 +15,7 @@ import sympy as sp
 
 from . import expr as ex
 from .equilibrium import OperatingPoint
-from .errors import SolverError
+from .errors import EquilibriumError
 from .model import sym
 from .steps import Relation, Step
 
@@ -276,22 +276,40 @@ def linearize(op: OperatingPoint) -> LinearModel:
     for s in w:
         subs[s] = vals[s.name]
 
-    def num(M: sp.ImmutableMatrix) -> np.ndarray:
+    def num(M: sp.ImmutableMatrix, label: str, rows: list, cols: list) -> np.ndarray:
         if M.shape[0] * M.shape[1] == 0:
             arr = np.zeros(M.shape)
             arr.setflags(write=False)
             return arr
         fl = {k: sp.Float(v, 17) for k, v in subs.items()}
-        out = np.array(M.xreplace(fl).evalf(17).tolist(), dtype=complex)
-        if np.any(~np.isfinite(out)) or np.max(np.abs(out.imag)) > 1e-12:
-            raise SolverError("the linearization is not finite and real at this operating point",
-                              values={"matrix": M}, hint="check the operating point (a division "
-                              "by zero or a square root of a negative number)")
+        try:
+            out = np.array(M.xreplace(fl).evalf(17).tolist(), dtype=complex)
+        except TypeError:           # zoo / nan left symbolic by evalf
+            out = np.array([[complex(sp.N(e)) if e.is_finite else complex("nan")
+                             for e in M.xreplace(fl).evalf(17).row(i)] for i in range(M.rows)])
+        bad = ~np.isfinite(out) | (np.abs(np.nan_to_num(out.imag)) > 1e-12)
+        if np.any(bad):
+            # The user's operating point sits where f or h is not differentiable
+            # (1/x at x = 0, √h at h = 0): a model input error, exit 2, say where.
+            i, j = (int(k) for k in np.argwhere(bad)[0])
+            v = out[i, j]
+            what = (f"is complex ({v.real:.6g} {'+-'[v.imag < 0]} {abs(v.imag):.6g}j)"
+                    if np.isfinite(v) else "is infinite or undefined")
+            raise EquilibriumError(
+                f"the linearization is not finite and real at this operating point: "
+                f"{label}[{rows[i]}, {cols[j]}] = {sp.sstr(M[i, j])} {what} there",
+                file=model.source, values={"matrix": label, "entry": (rows[i], cols[j])},
+                hint="move the operating point away from the singularity (a division "
+                     "by zero or a square root of a negative number)")
         arr = out.real.copy()
         arr.setflags(write=False)
         return arr
 
-    A, B, C, D, E, F = (num(M) for M in (A_s, B_s, C_s, D_s, E_s, F_s))
+    xs, us, ws = [v.name for v in x], [v.name for v in u], [v.name for v in w]
+    ys = list(model.output_names)
+    A, B, C, D, E, F = (num(M, lab, r, c) for M, lab, r, c in (
+        (A_s, "A", xs, xs), (B_s, "B", xs, us), (C_s, "C", ys, xs), (D_s, "D", ys, us),
+        (E_s, "E", xs, ws), (F_s, "F", ys, ws)))
     y_bar_full = h.subs({s: vals[s.name] for s in x + u + list(model.unknowns) + w}
                         ).subs(op.parameters)
     y_bar = tuple(float(sp.N(v)) for v in y_bar_full)
