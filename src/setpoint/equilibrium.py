@@ -57,7 +57,8 @@ class OperatingPoint:
 
 
 def _n(e: sp.Expr, subs: dict) -> complex:
-    v = complex(sp.N(e.subs(subs), 17))
+    # xreplace with Floats: much cheaper than subs, and exact symbols stay exact until evalf.
+    v = complex(e.xreplace({k: sp.Float(x, 20) for k, x in subs.items()}).evalf(17))
     if not (math.isfinite(v.real) and math.isfinite(v.imag)):
         raise SolverError(f"non-finite value {v} evaluating {e}")
     return v
