@@ -12,7 +12,7 @@ from .errors import OutputExistsError
 def check_writable(path: str | Path, force: bool) -> Path:
     p = Path(path)
     if p.exists() and not force:
-        raise OutputExistsError(f"{p} already exists", file=str(p),
+        raise OutputExistsError("already exists", file=str(p),
                                 hint="pass --force to overwrite it, or choose another name")
     return p
 

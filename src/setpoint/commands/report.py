@@ -29,7 +29,7 @@ def run(args) -> int:
         for name in ("report.html", "report.tex", "report.md"):
             p = Path(args.output) / name
             if p.exists():
-                raise OutputExistsError(f"{p} already exists", file=str(p),
+                raise OutputExistsError("already exists", file=str(p),
                                         hint="pass --force to overwrite the report, or choose "
                                              "another directory")
     t0 = time.perf_counter()

@@ -140,7 +140,7 @@ def write(built: Built, outdir: str | Path, force: bool = False) -> list[Path]:
         for rel in files:
             p = out / rel
             if p.exists() and (p.stat().st_size > 0 or rel.startswith("report.")):
-                raise OutputExistsError(f"{p} already exists", file=str(p),
+                raise OutputExistsError("already exists", file=str(p),
                                         hint="pass --force to overwrite the report, or choose "
                                              "another directory")
     written = []
