@@ -1,13 +1,42 @@
-"""setpoint: from the equations of a nonlinear plant to a verified controller."""
+"""setpoint: from the equations of a nonlinear plant to a verified controller.
 
+    from setpoint import load_model, analyze
+    a = analyze(load_model("examples/rov.toml"))
+    a.tf("F", "y").poles
+
+The light core (parsing, analysis) is imported here; simulation, design and
+reports load on first use (``setpoint.simulate``, ``setpoint.design_controller``,
+``setpoint.build_report``), so importing setpoint never pays for SciPy, python-control
+or matplotlib.
+"""
+
+from .analysis import Analysis, analyze
 from .errors import (DesignError, EquilibriumError, ExpressionError, ModelError,
                      OutputExistsError, SetpointError, SolverError, SymbolicTimeout)
 from .modelfile import load_model, model_from_text
 
 __version__ = "0.1.0"
 
+_LAZY = {
+    "simulate": ("setpoint.sim", "simulate"),
+    "simulate_closed_loop": ("setpoint.sim", "simulate_closed_loop"),
+    "design_controller": ("setpoint.design.designer", "design"),
+    "build_report": ("setpoint.report.build", "build"),
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(module), attr)
+    raise AttributeError(f"module 'setpoint' has no attribute {name!r}")
+
+
 __all__ = [
-    "load_model", "model_from_text",
+    "load_model", "model_from_text", "analyze", "Analysis",
+    "simulate", "simulate_closed_loop", "design_controller", "build_report",
     "SetpointError", "ModelError", "ExpressionError", "EquilibriumError", "SolverError",
     "SymbolicTimeout", "DesignError", "OutputExistsError",
 ]
