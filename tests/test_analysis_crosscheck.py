@@ -486,16 +486,21 @@ def test_cli_json_matches_reference(name, documents):
                 for z in g["poles"]:
                     assert min(abs(complex(*z) - e) for e in p.exact) <= 1e-9, (where, z)
             assert g["gain"] == pytest.approx(num[0], rel=RTOL), where
-            # type: poles at the origin (a zero at the origin counts −1, the
-            # Bode form s^(−type)); bode_gain = lim s→0 s^type G(s)
+            # json-output.md: type = number of poles at the origin; bode_gain =
+            # lim s→0 s^type G(s) (0 when zeros sit at the origin); the Bode form's
+            # s^(−h) with h = poles − zeros at the origin is under bode_form.
             p0 = int(np.sum(np.abs(poles) < 1e-7)) if len(poles) else 0
             z0 = int(np.sum(np.abs(zeros) < 1e-7)) if len(zeros) else 0
-            typ = p0 - z0
-            assert g["type"] == typ, where
+            assert g["type"] == p0, where
+            assert g["bode_form"]["h"] == p0 - z0, where
             if np.any(num):
                 nl = np.trim_zeros(num, "b")[-1]
                 dl = np.trim_zeros(den, "b")[-1]
-                assert g["bode_gain"] == pytest.approx(nl / dl, rel=RTOL), where
+                assert g["bode_form"]["gain"] == pytest.approx(nl / dl, rel=RTOL), where
+                if z0 == 0:
+                    assert g["bode_gain"] == pytest.approx(nl / dl, rel=RTOL), where
+                else:
+                    assert g["bode_gain"] == 0.0, where
             else:
                 assert g["bode_gain"] == 0.0 and g["den"] == [1.0], where
             # and the TF itself, at a few points, against C (sI − A)^-1 B + D

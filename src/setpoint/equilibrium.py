@@ -17,7 +17,7 @@ from .errors import EquilibriumError, SolverError, SymbolicTimeout
 from .model import Model, sym
 from .steps import Relation, Step
 
-SOLVE_SECONDS = 8.0
+SOLVE_SECONDS = 4.0
 IMAG_TOL = 1e-9
 
 
@@ -168,6 +168,7 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
         except (SymbolicTimeout, NotImplementedError):
             solutions = []
             method = "numeric"
+        sympy_found_none = method == "symbolic" and not solutions
         if not solutions:
             if method == "symbolic":
                 # SymPy says no solution: confirm numerically before saying so.
@@ -176,7 +177,9 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
                 solutions = [_numeric_solve(eqs_to_solve, unknown_syms, psubs, guesses)]
             except SolverError as exc:
                 raise EquilibriumError(
-                    "no equilibrium found: " + exc.message,
+                    ("no equilibrium: SymPy finds no real solution of "
+                     + ", ".join(f"{ex.to_text(e)} = 0" for e in eqs_to_solve)
+                     + ", and " if sympy_found_none else "no equilibrium found: ") + exc.message,
                     file=model.source,
                     hint="give a guess in [operating_point] guess near the expected point, "
                          "or check the fixed values") from None

@@ -60,7 +60,11 @@ def analysis_document(a: Analysis) -> dict:
             "input": g.input, "output": g.output, "kind": g.kind,
             "num": [_f(c) for c in g.num], "den": [_f(c) for c in g.den],
             "zeros": sorted_complex(g.zeros), "poles": sorted_complex(g.poles),
-            "gain": _f(g.gain), "type": g.type, "bode_gain": _f(g.bode_gain),
+            "gain": _f(g.gain),
+            # The spec's type counts poles at the origin; zeros there make the Bode
+            # form's s^-h with h < 0, given under bode_form, and lim s^0·G = 0.
+            "type": max(g.type, 0), "bode_gain": _f(g.bode_gain) if g.type >= 0 else 0.0,
+            "bode_form": {"gain": _f(g.bode_gain), "h": g.type},
             "minimum_phase": g.minimum_phase,
             "hidden_modes": sorted_complex(g.cancelled),
             "bode_factors": [

@@ -220,7 +220,7 @@ def _block_factors(A: sp.Matrix):
         (block,), back = atomize(A.extract(comp, comp))
         cp = block.charpoly(S).as_expr()
         try:
-            with time_limit(4.0, "factoring the characteristic polynomial"):
+            with time_limit(3.0, "factoring the characteristic polynomial"):
                 c, parts = sp.factor_list(sp.Poly(cp, S))
         except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
             c, parts = sp.Integer(1), [(sp.Poly(cp, S), 1)]

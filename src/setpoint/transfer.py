@@ -21,7 +21,7 @@ from .steps import Relation, Step
 
 S = sp.Symbol("s")
 CANCEL_TOL = 1e-6
-SYMBOLIC_SECONDS = 10.0
+SYMBOLIC_SECONDS = 6.0
 
 
 @dataclass(frozen=True)

@@ -163,7 +163,11 @@ def text_report(a) -> str:
                                     for z in g.zeros) or "none"))
         w("    poles: " + (", ".join(pp.complex_number(p) + (" (RHP)" if p.real > 0 else "")
                                     for p in g.poles) or "none"))
-        w(f"    K0 = {pp.number(g.gain, 8)},  type {g.type},  Bode gain = {pp.number(g.bode_gain, 8)}")
+        if g.type >= 0:
+            w(f"    K0 = {pp.number(g.gain, 8)},  type {g.type},  Bode gain = {pp.number(g.bode_gain, 8)}")
+        else:
+            w(f"    K0 = {pp.number(g.gain, 8)},  type 0 with {-g.type} zero(s) at the origin: "
+              f"G(s) ≈ {pp.number(g.bode_gain, 8)}·s{'' if g.type == -1 else str(-g.type).translate(pp.SUPERSCRIPT)} at low frequency")
         w(f"    Bode form: {bode_form(g)}")
         for f in g.factors:
             if f.kind == "real":
@@ -208,6 +212,8 @@ def bode_form(g) -> str:
         if f.kind == "real":
             sign = "+" if f.tau > 0 else "−"
             body = f"(1 {sign} {pp.number(abs(f.tau))} s)"
+        elif f.zeta == 0:
+            body = f"(1 + s²/{pp.number(f.wn)}²)"
         else:
             body = (f"(1 + 2·{pp.number(f.zeta)}·s/{pp.number(f.wn)} + s²/{pp.number(f.wn)}²)")
         return body + (str(f.multiplicity).translate(pp.SUPERSCRIPT) if f.multiplicity > 1 else "")
