@@ -203,6 +203,14 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
     return tuple(out)
 
 
+def from_coefficients(num, den, *, input: str = "u", output: str = "y") -> TransferFunction:
+    """A numeric TransferFunction (zeros, poles, Bode form, ...) from num/den
+    coefficients in descending powers, e.g. for a loop L = C·G built elsewhere."""
+    den = np.asarray(den, dtype=float)
+    return _finish(input, output, "input", np.asarray(num, dtype=float), den, None, None,
+                   list(np.roots(den)) if den.size > 1 else [])
+
+
 def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunction:
     num = np.asarray(num, dtype=float)
     den = np.asarray(den, dtype=float)

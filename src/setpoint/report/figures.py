@@ -36,9 +36,9 @@ def _plt():
 def tf_view(num, den):
     """A TransferFunction for a loop or a controller (zeros, poles, Bode factors), by the
     same code as the plant's; its eigenvalues are its poles (nothing is hidden)."""
-    from ..transfer import _finish
+    from ..transfer import from_coefficients
     den = np.asarray(den, float)
-    return _finish("u", "y", "input", num, den, None, None, list(np.roots(den)))
+    return from_coefficients(num, den)
 
 
 def save(fig, name: str, caption: str, width: float = 0.9, own: bool = True) -> Figure:
