@@ -66,11 +66,39 @@ def _n(e: sp.Expr, subs: dict) -> complex:
 
 def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
                          guess: dict[str, float] | None = None) -> OperatingPoint:
-    """Solve f(x̄, ū) = 0 under the model's [operating_point] (plus overrides)."""
+    """Solve f(x̄, ū) = 0 under the model's [operating_point] (plus overrides).
+
+    Inputs that are neither fixed nor listed in ``solve`` are first taken at 0 (the
+    plant at rest with nothing applied, as a simulation starts); when that is no
+    equilibrium, they are solved for instead (holding a fixed posture needs them),
+    and the steps say so.  Coordinates and unknowns not fixed are always solved for."""
+    spec = model.sections.operating
+    given = dict(spec.fixed_map)
+    given.update(fixed or {})
+    idle = [u.name for u in model.inputs if u.name not in given and u.name not in spec.solve]
+    if not idle:
+        return _find(model, fixed, guess, {})
+    try:
+        return _find(model, fixed, guess, {n: 0 for n in idle})
+    except EquilibriumError as first:
+        try:
+            op = _find(model, fixed, guess, {})
+        except EquilibriumError:
+            raise first from None
+        note = Step.of("Inputs solved for",
+                       f"With {', '.join(idle)} = 0 there is no equilibrium ({first.message}); "
+                       f"{', '.join(idle)} {'is' if len(idle) == 1 else 'are'} solved for instead.")
+        return OperatingPoint(**{**op.__dict__, "steps": (note,) + op.steps})
+
+
+def _find(model: Model, fixed: dict | None, guess: dict | None,
+          idle_inputs: dict[str, int]) -> OperatingPoint:
     spec = model.sections.operating
     fixed_exprs: dict[str, sp.Expr] = spec.fixed_map
     for k, v in (fixed or {}).items():
         fixed_exprs[k] = sp.nsimplify(v) if isinstance(v, (int, float)) else v
+    for k, v in idle_inputs.items():
+        fixed_exprs[k] = sp.Integer(v)
     guesses = spec.guess_map
     guesses.update(guess or {})
     param_syms = {p.name: p for p in model.parameter_values}

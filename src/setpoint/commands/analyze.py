@@ -98,7 +98,8 @@ def text_report(a) -> str:
         num_text = pp.number(v, 10)
         tag = "  (free: does not appear at rest)" if n in op.free else ""
         tag = tag or ("  (solved)" if n in op.solved else "  (fixed)" if n in
-                      dict(m.sections.operating.fixed) else "")
+                      dict(m.sections.operating.fixed) else
+                      "  (input not fixed: at rest)" if n in m.input_names else "")
         if sym_text.replace("−", "-") == num_text.replace("−", "-") or sym_text == pp.number(v):
             w(f"  {pp.name(n + '_bar')} = {num_text}{tag}")
         else:
