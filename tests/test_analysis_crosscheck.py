@@ -463,8 +463,10 @@ def test_cli_json_matches_reference(name, documents):
 
     pairs = [(j, u, B, D) for j, u in enumerate(p.inputs)]
     pairs += [(j, w, E, F) for j, w in enumerate(p.disturbances)]
-    tfs = {(g["input"], g["output"]): g for g in doc["transfer_functions"]}
+    tfs = {(g["input"], g["output"]): g for g in doc["transfer_functions"] + doc["disturbance_transfer_functions"]}
     assert len(tfs) == len(pairs) * len(p.outputs)
+    # json-output.md: transfer_functions has one entry per (input, output) pair
+    assert len(doc["transfer_functions"]) == len(p.inputs) * len(p.outputs)
     for j, u, Bm, Dm in pairs:
         for i, y in enumerate(p.outputs):
             g = tfs[(u, y)]

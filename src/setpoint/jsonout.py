@@ -48,6 +48,9 @@ def analysis_document(a: Analysis) -> dict:
         "stability_reason": free.reason,
         "attractive": free.attractive,
         "transfer_functions": [],
+        # disturbance → output pairs, kept apart so transfer_functions is exactly
+        # one entry per (input, output) pair as the schema says
+        "disturbance_transfer_functions": [],
     }
     if lin.disturbances:
         doc["E"] = matrix(lin.E)
@@ -56,7 +59,8 @@ def analysis_document(a: Analysis) -> dict:
                      "mode": m.describe(), "coefficient": matrix(m.coefficient)}
                     for m in free.modes]
     for g in a.transfer:
-        doc["transfer_functions"].append({
+        key = "transfer_functions" if g.kind == "input" else "disturbance_transfer_functions"
+        doc[key].append({
             "input": g.input, "output": g.output, "kind": g.kind,
             "num": [_f(c) for c in g.num], "den": [_f(c) for c in g.den],
             "zeros": sorted_complex(g.zeros), "poles": sorted_complex(g.poles),
