@@ -13,7 +13,6 @@ name and comes back as the derivative of ``theta`` of order 2.
 from __future__ import annotations
 
 import ast
-import difflib
 import math
 import re
 from collections.abc import Callable, Iterable
@@ -69,6 +68,8 @@ def check_identifier(name: str, what: str = "name") -> str:
 
 
 def suggest(name: str, known: Iterable[str]) -> str | None:
+    import difflib  # only for error messages
+
     close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.5)
     return close[0] if close else None
 

@@ -123,7 +123,10 @@ def strip_bar_names(text: str) -> str:
 
 def polynomial_symbolic(expr, var) -> str:
     """A polynomial in ``var`` with symbolic coefficients, highest power first."""
-    poly = sp.Poly(expr, var)
+    # The transfer functions hand over c_k·s^k with s-free coefficients: no need
+    # to expand them (the slow part) before reading them off; cancel below
+    # normalises each coefficient either way.
+    poly = expr if isinstance(expr, sp.Poly) else sp.Poly(expr, var, expand=False)
     terms = []
     deg = poly.degree()
     for i, c in enumerate(poly.all_coeffs()):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 import sympy as sp
@@ -41,6 +40,8 @@ def run(args) -> int:
     model = load_model(args.model)
     result = analyze(model, fixed=_pairs(args.fix) or None)
     if args.json:
+        import json
+
         from ..jsonout import analysis_document
 
         json.dump(analysis_document(result), sys.stdout, indent=2)
@@ -140,9 +141,12 @@ def text_report(a) -> str:
                     for s in lin.states])
     w("  modes m(t) = (" + ", ".join(md.describe() for md in free.modes) + ")")
     w("  M(A, x0), one column per mode, x0 = (" + ", ".join(pp.name(str(v)) for v in x0) + "):")
+    xs = list(x0)
     for k, md in enumerate(free.modes, 1):
-        col = sp.Matrix(md.coefficient.round(10)) * x0
-        entries = [pp.math(e.evalf(6)) for e in col]
+        # Row by row from the numpy coefficients: the same sums as Matrix·x0
+        # (zero coefficients drop out either way) without building Matrices.
+        entries = [pp.math(sp.Add(*[sp.Float(float(c)) * x for c, x in zip(row, xs) if c != 0])
+                           .evalf(6)) for row in md.coefficient.round(10)]
         w(f"    m{k}(t) = {md.describe():<28} ↦ (" + ",  ".join(entries) + ")")
 
     head("5. Stability")
