@@ -318,3 +318,29 @@ class ModelPrinter(StrPrinter):
 
 def to_text(expr: sp.Expr) -> str:
     return ModelPrinter({"order": "none"}).doprint(expr)
+
+
+def as_sympy(value) -> sp.Basic:
+    """A SymPy object from a SymPy object or a number, never from text.
+
+    Internal code calls this where SymPy's ``sympify`` would be tempting: sympify
+    of a string runs it through ``eval``, so a model's text must never get there."""
+    if isinstance(value, sp.Basic):
+        return value
+    if isinstance(value, bool):
+        return sp.Integer(int(value))
+    if isinstance(value, int):
+        return sp.Integer(value)
+    if isinstance(value, float):
+        return sp.Float(value)
+    try:
+        import numpy as np
+
+        if isinstance(value, np.integer):
+            return sp.Integer(int(value))
+        if isinstance(value, np.floating):
+            return sp.Float(float(value))
+    except ImportError:  # pragma: no cover
+        pass
+    raise TypeError(f"expected a SymPy expression or a number, got {type(value).__name__}"
+                    " (text goes through setpoint.expr.parse)")

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
+from ..expr import as_sympy
 
 from ..controller import LinearController
 from ..model import sym
@@ -52,8 +53,8 @@ class _Plant:
         self.x_syms = list(model.states)
         self.u_syms = list(model.inputs)
         args = [self.x_syms, self.u_syms, self.w_syms]
-        f = [sp.sympify(e).subs(subs) for e in model.f]
-        h = [sp.sympify(e).subs(subs) for e in model.h]
+        f = [as_sympy(e).subs(subs) for e in model.f]
+        h = [as_sympy(e).subs(subs) for e in model.h]
         # SymPy objects (never text) turned into functions: allowed by the house rules.
         self.f = sp.lambdify(args, f, modules="math", cse=True)
         self.h = sp.lambdify(args, h, modules="math", cse=True)

@@ -17,13 +17,14 @@ def _grid(n: int) -> tuple[int, int]:
 def path_points(model, run, values: dict[str, float]):
     """The model's [plot] paths (e.g. the pendulum tip) along one run."""
     import sympy as sp
+    from ..expr import as_sympy
     from ..model import sym
     out = []
     for name, (hx, hy) in model.sections.plot.paths:
         subs = {sym(k): v for k, v in values.items()}
         args = [sym(s) for s in run.states]
-        fx = sp.lambdify(args, sp.sympify(hx).subs(subs), modules="numpy")
-        fy = sp.lambdify(args, sp.sympify(hy).subs(subs), modules="numpy")
+        fx = sp.lambdify(args, as_sympy(hx).subs(subs), modules="numpy")
+        fy = sp.lambdify(args, as_sympy(hy).subs(subs), modules="numpy")
         cols = [run.states[s] for s in run.states]
         px = np.broadcast_to(fx(*cols), run.t.shape)
         py = np.broadcast_to(fy(*cols), run.t.shape)

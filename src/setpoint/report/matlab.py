@@ -16,6 +16,7 @@ import re
 
 import numpy as np
 import sympy as sp
+from ..expr import as_sympy
 
 BEGIN = "--- setpoint results begin ---"
 END = "--- setpoint results end ---"
@@ -46,7 +47,7 @@ def _vec(v) -> str:
 
 
 def _octave(expr, subs) -> str:
-    return sp.octave_code(sp.sympify(expr).xreplace(subs))
+    return sp.octave_code(as_sympy(expr).xreplace(subs))
 
 
 def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,

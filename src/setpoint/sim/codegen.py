@@ -11,6 +11,7 @@ from __future__ import annotations
 from importlib import resources
 
 import sympy as sp
+from ..expr import as_sympy
 from sympy.printing.c import C99CodePrinter
 
 from .system import TIME, System
@@ -39,7 +40,7 @@ class _Printer(C99CodePrinter):
 
 def _block(exprs, mapping, targets, prefix) -> list[str]:
     """Assignments targets[i] = exprs[i], with shared subexpressions hoisted."""
-    exprs = [sp.sympify(e).xreplace(mapping) for e in exprs]
+    exprs = [as_sympy(e).xreplace(mapping) for e in exprs]
     if not exprs:
         return []
     temps = sp.numbered_symbols(prefix)

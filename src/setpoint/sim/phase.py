@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import sympy as sp
+from ..expr import as_sympy
 
 from ..model import sym
 from .system import TIME
@@ -19,13 +20,13 @@ def field_function(model, axes: tuple[str, ...], reference: dict[str, float],
                    inputs: dict, values: dict[str, float]):
     """F(*plane coordinates) -> (full ẋ as a list of arrays), numpy-vectorized."""
     subs = {sym(k): v for k, v in values.items()}
-    subs.update({u: sp.sympify(inputs.get(u.name, 0)).subs(subs).subs(TIME, 0)
+    subs.update({u: as_sympy(inputs.get(u.name, 0)).subs(subs).subs(TIME, 0)
                  for u in model.inputs})
     for s in model.states:
         if s.name not in axes:
             subs[s] = reference.get(s.name, 0.0)
     args = [sym(a) for a in axes]
-    f = [sp.sympify(e).xreplace(subs) for e in model.f]
+    f = [as_sympy(e).xreplace(subs) for e in model.f]
     fn = sp.lambdify(args, f, modules="numpy")
 
     def F(*coords):

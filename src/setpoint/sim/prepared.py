@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
+from ..expr import as_sympy
 
 from ..errors import ModelError
 from ..model import Model, sym
@@ -75,7 +76,7 @@ class ParameterValues:
         self.model = model
         self.steps: list[tuple[str, float | None, object, tuple[str, ...]]] = []
         for p, e in model.parameters:
-            e = sp.sympify(e)
+            e = as_sympy(e)
             if not e.free_symbols:
                 self.steps.append((p.name, float(sp.N(e)), None, ()))
             else:
@@ -101,7 +102,7 @@ def as_float(value, values: dict[str, float], what: str) -> float:
     """A number or a SymPy constant expression of the parameters, as a float."""
     if isinstance(value, (int, float, np.floating, np.integer)):
         return float(value)
-    e = sp.sympify(value)
+    e = as_sympy(value)
     free = {s.name for s in e.free_symbols}
     if free - set(values):
         raise ModelError(f"{what} = {e} uses {', '.join(sorted(free - set(values)))}, "

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
+from ..expr import as_sympy
 
 from .. import expr as ex
 from ..errors import ModelError
@@ -109,7 +110,7 @@ def breakpoints_of(exprs, values: dict[sp.Symbol, float]) -> tuple[float, ...]:
 
 
 def check_input_expr(name: str, e: sp.Expr, allowed: set[sp.Symbol]) -> sp.Expr:
-    e = sp.sympify(e)
+    e = as_sympy(e)
     extra = e.free_symbols - allowed - {TIME}
     if extra:
         raise ModelError(f"input {name} = {ex.to_text(e)} uses "
