@@ -49,7 +49,6 @@ def _vary(model, args) -> tuple[dict[str, list[float]], str]:
 
 
 def run(args) -> int:
-    import numpy as np
 
     import setpoint
     from ..progress import Progress

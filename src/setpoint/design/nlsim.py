@@ -9,7 +9,6 @@ importable, so ``setpoint design`` never depends on which branch is merged.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -33,7 +33,7 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
 
     # 1. Bode of the loop before and after design
     fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
-    for H, lab in ((G, f"G(jω) (before)"), (L, "L(jω) = C G (after)")):
+    for H, lab in ((G, "G(jω) (before)"), (L, "L(jω) = C G (after)")):
         a1.semilogx(w, 20 * np.log10(np.abs(H)), label=lab)
         a2.semilogx(w, np.degrees(np.unwrap(np.angle(H))), label=lab)
     a1.axhline(0, color="k", lw=0.5)

@@ -15,7 +15,7 @@ import sympy as sp
 from ..steps import Relation, Step
 from . import figures, loop
 from .analysis_sections import _f, _txt, numeric_tf, unit_of
-from .document import Code, Math, Note, Para, Section, Table
+from .document import Code, Note, Para, Section, Table
 
 S = sp.Symbol("s")
 

@@ -76,7 +76,7 @@ def c_source(system: System) -> str:
             body.append(f"    e[{i}] = p[{a}];" if kind == "r" else f"    e[{i}] = y[{a}] - p[{b}];")
         body.append(f"    const double *xk = x + {npl};")
         for i, (j, ubar) in enumerate(lay.targets):
-            body.append(f"    {{ double du = 0.0;")
+            body.append("    { double du = 0.0;")
             if nk:
                 body.append(f"      for (int c = 0; c < {nk}; c++) du += k[{oc} + {i * nk} + c] * xk[c];")
             body.append(f"      for (int c = 0; c < {ne}; c++) du += k[{od} + {i * ne} + c] * e[c];")
