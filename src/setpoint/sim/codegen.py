@@ -11,6 +11,7 @@ from __future__ import annotations
 from importlib import resources
 
 import sympy as sp
+from ..expr import as_sympy
 from sympy.printing.c import C99CodePrinter
 
 from .system import TIME, System
@@ -39,7 +40,7 @@ class _Printer(C99CodePrinter):
 
 def _block(exprs, mapping, targets, prefix) -> list[str]:
     """Assignments targets[i] = exprs[i], with shared subexpressions hoisted."""
-    exprs = [sp.sympify(e).xreplace(mapping) for e in exprs]
+    exprs = [as_sympy(e).xreplace(mapping) for e in exprs]
     if not exprs:
         return []
     temps = sp.numbered_symbols(prefix)
@@ -75,7 +76,7 @@ def c_source(system: System) -> str:
             body.append(f"    e[{i}] = p[{a}];" if kind == "r" else f"    e[{i}] = y[{a}] - p[{b}];")
         body.append(f"    const double *xk = x + {npl};")
         for i, (j, ubar) in enumerate(lay.targets):
-            body.append(f"    {{ double du = 0.0;")
+            body.append("    { double du = 0.0;")
             if nk:
                 body.append(f"      for (int c = 0; c < {nk}; c++) du += k[{oc} + {i * nk} + c] * xk[c];")
             body.append(f"      for (int c = 0; c < {ne}; c++) du += k[{od} + {i * ne} + c] * e[c];")
