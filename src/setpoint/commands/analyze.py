@@ -34,6 +34,11 @@ def _pairs(items: list[str]) -> dict[str, float]:
 
 
 def run(args) -> int:
+    import gc
+
+    # Everything imported so far (SymPy's hundreds of thousands of objects) lives
+    # until exit: keep the cyclic collector from re-scanning it on every full pass.
+    gc.freeze()
     from ..analysis import analyze
     from ..modelfile import load_model
 
