@@ -113,3 +113,42 @@ def test_theta_only_cartpole_is_refused_with_a_reason():
     a = analysis_for_design(setpoint.model_from_text(text))
     with pytest.raises(DesignError, match="cannot be seen from the measured outputs"):
         design(a)
+
+
+def test_maglev_design_meets_on_the_nonlinear_model_with_sane_effort():
+    # examples/maglev.toml: unstable (pole at 44.3 rad/s), settling ≤ 0.5 s (2 %),
+    # overshoot ≤ 10 %, reference step 1 mm.  The refinement used to buy speed without
+    # limit (crossover 253 rad/s, peak |δu| ≈ 1e5 V) and the nonlinear run blew up.
+    from setpoint.sim import simulate_closed_loop
+    from setpoint.sim.metrics import meets
+
+    a = _prep(ROOT / "examples" / "maglev.toml")
+    req = a.model.sections.requirements
+    d = design(a, verify_nonlinear=False)
+    assert all(p.real < 0 for p in d.poles)
+    ybar, ubar = 0.01, a.op.values["V"]      # fixed gap z = 0.01 m; ū = R·i = 15.66 V
+    assert ubar == pytest.approx(15.66, rel=1e-3)
+    tr = simulate_closed_loop(a.op, d.controller, reference=req.reference,
+                              t_final=10 * req.settling_time, points=5001)
+    assert tr.ok, tr.message
+    f = step_metrics(tr.t, tr.outputs["y"] - ybar, req.reference, req.settling_band)
+    assert meets(f, req), f
+    assert f["settling_time"] <= req.settling_time and f["overshoot"] <= req.overshoot, f
+    peak = float(np.max(np.abs(tr.inputs["V"] - ubar)))
+    assert peak < 20 * abs(ubar), peak
+
+
+def test_objective_does_not_reward_margin_beyond_the_target():
+    from setpoint.design.refine import TARGET, objective
+    # settling met 2× or 40× over: the same requirement part of the objective
+    v2, _ = objective({"settling_time": 0.5, "overshoot": 0.3}, 1.2, math.nan)
+    v40, _ = objective({"settling_time": 0.025, "overshoot": 0.3}, 1.2, math.nan)
+    assert 0.5 < TARGET and v2 == v40
+    # then effort decides: 1000× the natural effort loses to 2×
+    lo, _ = objective({"settling_time": 0.5}, 1.2, 2.0)
+    hi, _ = objective({"settling_time": 0.025}, 1.2, 1000.0)
+    assert lo < hi
+    # and a missed requirement loses to any met one, whatever the effort
+    miss, _ = objective({"settling_time": 1.05}, 1.1, 1.0)
+    met, _ = objective({"settling_time": 0.9, "sensitivity_peak": 0.95}, 1.9, 1e9)
+    assert met < miss

@@ -16,7 +16,7 @@ from ..steps import Step
 from . import lti
 from .inner import StateFeedback, inner_loop
 from .loopshape import first_cut, target_crossover
-from .refine import Evaluator, refine
+from .refine import TARGET, Evaluator, refine
 from .specs import Limits, Specifications, specifications
 from .tf import Tf
 from .verify import Check, MaxStep, Nonlinear, linear_check, max_step
@@ -33,6 +33,8 @@ class Candidate:
     Ci: Tf | None = None
     Gi: Tf | None = None
     steps: tuple[Step, ...] = ()
+    worst: float = math.inf          # worst requirement ratio on the linear loop
+    soft: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,17 @@ def _needs_inner(G: Tf) -> bool:
     return False
 
 
-def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist):
+def effort_scale(G: Tf, ubar: float, amplitude: float, tracking: bool) -> float | None:
+    """The natural size of δu: the operating input plus, for a reference step, the static
+    effort r/|G(0)| (finite for a type-0 plant).  None when both vanish (the refinement
+    then measures effort against the first cut)."""
+    scale = abs(ubar)
+    if tracking and G.type == 0 and G.bode_gain and math.isfinite(G.bode_gain):
+        scale += abs(amplitude / G.bode_gain)
+    return scale if scale > 0 and math.isfinite(scale) else None
+
+
+def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escale=None):
     out = []
     cuts = []
     for cz in (False, True):
@@ -108,19 +120,26 @@ def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist):
             C = shape.controller(x)
             return wrap(C)
         ev = Evaluator(plant, sp_, build, amplitude=amplitude, disturbance=dist,
-                       speed=target_crossover(sp_, G))
+                       speed=target_crossover(sp_, G), effort_scale=escale)
         cuts.append((key, shape, st, ev, ev.score(shape.x)))
     cuts.sort(key=lambda c: c[4].value)
     for key, shape, st, ev, s0 in cuts[:2]:
         x, s = refine(ev, shape.x, maxiter=130)
         sh = shape.with_x(x)
         C = sh.controller()
-        text = (f"First cut: worst requirement ratio {s0.value:.3g}; after a Nelder–Mead search "
-                f"over the gain, lead corners and high-frequency pole ({ev.calls} linear "
-                f"simulations): {s.value:.3g} (" + ", ".join(
-                    f"{k} {v:.2f}" for k, v in s.ratios.items()) + ").")
+        text = (f"First cut: objective {s0.value:.3g} (worst requirement ratio {s0.worst:.3g}); "
+                f"after a Nelder–Mead search over the gain, lead corners and high-frequency pole "
+                f"({ev.calls} linear simulations): {s.value:.3g} (" + _describe(s) + ").")
         out.append((sh, C, s, list(st) + [Step.of(f"Refinement ({shape.label})", text)]))
     return out
+
+
+def _describe(s) -> str:
+    """Requirement ratios and the soft terms of a Score, for the steps."""
+    parts = [f"{k} {v:.2f}" for k, v in s.ratios.items()]
+    if s.soft:
+        parts.append("soft terms " + ", ".join(f"{k} {v:.3g}" for k, v in s.soft.items()))
+    return ", ".join(parts)
 
 
 def design(analysis, *, requirements: Requirements | None = None, limits: Limits | None = None,
@@ -155,9 +174,11 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     dist_idx = None if tracking else 0
     eval_amp = amplitude if tracking else dist_amp
     hidden_bad = _hidden_unstable(lin.A, G)
+    escale = effort_scale(G, analysis.op.values[input_], eval_amp, tracking)
     single = lti.Plant.from_linear(lin, input_, output)
     full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
     candidates: list[Candidate] = []
+    pre_checked = None
     checked_only = controller is not None
     if controller is not None:
         plant = full if len(controller.inputs) - 1 > 1 else single
@@ -185,9 +206,9 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             wrap_u = (lambda C: unity(C.num, C.den, output, input_))
             if not _needs_inner(G):
                 for sh, C, s, st in _loopshape_candidates(G, single, sp_, eval_amp, wrap_u,
-                                                          "C(s) on G", dist_idx):
+                                                          "C(s) on G", dist_idx, escale):
                     candidates.append(Candidate(sh.label, "unity", wrap_u(C), s.value, s.ratios,
-                                                C, None, None, tuple(st)))
+                                                C, None, None, tuple(st), s.worst, s.soft or {}))
             else:
                 try:
                     Ci, Gi, st_i = inner_loop(G)
@@ -195,18 +216,19 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                     sp_i = specifications(req, _as_tf(Gi, Gt), limits)
                     sp_i = _with(sp_i, sp_)
                     for sh, C, s, st in _loopshape_candidates(Gi, single, sp_i, eval_amp, wrap_i,
-                                                              "C(s) on G_i", dist_idx):
+                                                              "C(s) on G_i", dist_idx, escale):
                         candidates.append(Candidate(sh.label, "inner-outer", wrap_i(C), s.value,
-                                                    s.ratios, C, Ci, Gi, tuple(st_i + st)))
+                                                    s.ratios, C, Ci, Gi, tuple(st_i + st),
+                                                    s.worst, s.soft or {}))
                 except DesignError as exc:
                     steps.append(Step.of("Inner loop", f"No inner loop: {exc.message}"))
-        best = min((c.score for c in candidates), default=math.inf)
+        best = min((c.worst for c in candidates), default=math.inf)
         if best > 0.9 or _needs_inner(G) or hidden_bad:
             try:
                 speed = max(target_crossover(sp_, G), 1e-3)
                 sf = StateFeedback(full if hidden_bad else single, tracking, speed)
                 ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
-                               speed=speed)
+                               speed=speed, effort_scale=escale)
                 # coarse scan of the control weight, then the 2-D search
                 scan = [(ev.score((lr, math.log(100.0))), lr) for lr in np.arange(-8, 16, 2.0)]
                 s0, lr0 = min(scan, key=lambda z: z[0].value)
@@ -216,24 +238,45 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                 text = (f"LQR on the plant{' augmented with ξ̇ = r − δy' if tracking else ''}: "
                         f"K = {np.array2string(gains[0], precision=4)}; observer gain L = "
                         f"{np.array2string(gains[1].ravel(), precision=4)} from the measured "
-                        f"outputs {', '.join(sf.plant.outputs)}. Weights searched: worst ratio "
-                        f"{s.value:.3g} (" + ", ".join(f"{k} {v:.2f}" for k, v in s.ratios.items()) + ").")
+                        f"outputs {', '.join(sf.plant.outputs)}. Weights searched: objective "
+                        f"{s.value:.3g}, worst requirement ratio {s.worst:.3g} (" + _describe(s)
+                        + ").")
                 candidates.append(Candidate("observer-based state feedback", "state-feedback", K,
                                             s.value, s.ratios, None, None, None,
                                             (Step.of("State feedback with integral action and an "
                                                      "observer" if tracking else
-                                                     "State feedback with an observer", text),)))
+                                                     "State feedback with an observer", text),),
+                                            s.worst, s.soft or {}))
             except DesignError as exc:
                 explanation.append(exc.message + (f" ({exc.hint})" if exc.hint else ""))
         if not candidates:
             raise DesignError("no controller structure applies: " + "; ".join(explanation),
                               hint="see the explanation above")
-        chosen = min(candidates, key=lambda c: c.score)
+        # The refinement's objective ranks the candidates; the nonlinear check (one
+        # simulation each) then vetoes: the best-ranked candidate that meets the
+        # requirements on the nonlinear model wins, the others are not simulated.
+        ranked = sorted(candidates, key=lambda c: c.score)
+        chosen, pre_checked, verdicts = ranked[0], None, []
+        if len(ranked) > 1:
+            for c in ranked:
+                chk = _nonlinear_check(analysis, c.controller, sp_, output, input_, tracking,
+                                       amplitude, dist_names, dist_amp)
+                verdicts.append((c, chk.meets))
+                if chk.meets:
+                    chosen, pre_checked = c, chk
+                    break
+            if pre_checked is None:
+                chosen = ranked[0]
         steps.extend(chosen.steps)
         if len(candidates) > 1:
-            steps.append(Step.of("Choice", "Candidates (worst requirement ratio, lower is more "
-                                 "margin): " + "; ".join(f"{c.label}: {c.score:.3g}"
-                                                          for c in candidates)
+            seen = {id(c): ok for c, ok in verdicts}
+            steps.append(Step.of("Choice", "Candidates (objective: worst requirement ratio "
+                                 f"clamped at {TARGET:g} plus robustness and effort terms, lower "
+                                 "is better; then the nonlinear step): " + "; ".join(
+                                     f"{c.label}: {c.score:.3g} (worst ratio {c.worst:.3g}"
+                                     + ("" if id(c) not in seen else
+                                        ", nonlinear " + ("meets" if seen[id(c)] else "fails"))
+                                     + ")" for c in ranked)
                                  + f". Chosen: {chosen.label}."))
         K, C, Ci, Gi, structure = chosen.controller, chosen.C, chosen.Ci, chosen.Gi, chosen.structure
         plant = full if chosen.structure == "state-feedback" and hidden_bad else single
@@ -247,7 +290,9 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     margins = lti.margins(plant, K)
     ybar = float(lin.y_bar[list(lin.outputs).index(output)])
     nl = Nonlinear(analysis.op, K, sp_, output, input_, ybar)
-    if tracking:
+    if not checked_only and pre_checked is not None:
+        nl_check = pre_checked
+    elif tracking:
         nl_check = nl.check(amplitude)
     else:
         nl_check = nl.check(dist_amp, disturbance=dist_names[0], kind="disturbance")
@@ -277,8 +322,19 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             verdict += ": the requirements conflict with the plant, see the explanation"
     return Design(model.name, input_, output, G, sp_, structure, K, C, Ci, Gi, margins, poles,
                   lin_check, nl_check, mstep, dist_check, meets, verdict, tuple(explanation),
-                  tuple((c.label, c.score, c.score <= 1.0) for c in candidates), checked_only,
+                  tuple((c.label, c.score, c.worst <= 1.0) for c in candidates), checked_only,
                   plant, tuple(steps), time.perf_counter() - t0)
+
+
+def _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude, dist_names,
+                     dist_amp) -> Check:
+    """The verification's nonlinear step (or disturbance step) for one controller."""
+    lin = analysis.linear
+    ybar = float(lin.y_bar[list(lin.outputs).index(output)])
+    nl = Nonlinear(analysis.op, K, sp_, output, input_, ybar)
+    if tracking:
+        return nl.check(amplitude)
+    return nl.check(dist_amp, disturbance=dist_names[0], kind="disturbance")
 
 
 def _as_tf(Gi: Tf, Gt):

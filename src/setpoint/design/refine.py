@@ -2,10 +2,17 @@
 time-domain requirements on the linear closed loop (all poles, hidden ones
 included), within the user's limits on bandwidth and control effort.
 
-The score is the worst ratio of a figure to its bound (settling time / T_s,
-overshoot / M_p, peak |δu| / max_control, ω_c / max_bandwidth, and the
-sensitivity peak / 2 for robustness): below 1 every requirement holds, and
-minimizing the worst ratio is the design with the most margin everywhere.
+The score starts from the worst ratio of a figure to its bound (settling time
+/ T_s, overshoot / M_p, peak |δu| / max_control, ω_c / max_bandwidth, the
+sensitivity peak / 2 for robustness): below 1 every requirement holds.  Each
+ratio is clamped from below at TARGET: a settling time met with a margin of
+2 is as good as one met 40 times over, so the search stops buying speed once
+the requirements hold with margin, and the soft terms decide among such
+designs: the sensitivity peak (robustness) and the control effort, peak |δu|
+for the step against a natural scale of the plant (|ū| plus the static effort
+r/|G(0)|), even when the user set no max_control.  A worst ratio above 1 is
+charged FAIL times its excess, so a design that misses a requirement always
+loses to one that meets them all.
 """
 
 from __future__ import annotations
@@ -22,7 +29,31 @@ from .specs import Specifications
 
 POLE_SPEED = 50.0
 MS_BOUND = 2.0           # sensitivity peak bound (6 dB): the robustness requirement we add
-UNSTABLE = 100.0
+UNSTABLE = 1000.0        # above any stable design's score (≤ ~550)
+TARGET = 0.6             # requirement ratios below this earn nothing more
+FAIL = 10.0              # slope of the score beyond a ratio of 1 (a missed requirement)
+W_ROBUST = 0.1           # weight of the sensitivity peak / MS_BOUND below the target
+W_EFFORT = 0.05          # weight of ln(peak |δu| / effort scale) when above the scale
+EFFORT_CAP = math.log(1e6)
+MISS = 1.0               # jump at a worst ratio of 1: above W_ROBUST + W_EFFORT·EFFORT_CAP
+
+
+def objective(ratios: dict, ms: float, effort: float) -> tuple[float, dict]:
+    """The refinement's and the designer's choice's one objective (see the module text).
+    ``ratios``: figure / bound per requirement; ``ms``: sensitivity peak; ``effort``:
+    peak |δu| / the effort scale (nan when unknown).  Returns (value, soft terms)."""
+    vals = [max(v, TARGET) if math.isfinite(v) else 50.0 for v in ratios.values()]
+    worst = max(vals) if vals else TARGET
+    # Soft terms are capped (robustness beyond MS_BOUND is the requirement's job, effort
+    # beyond 10⁶ times the scale is hopeless anyway) so that together they stay below
+    # the jump that a missed requirement costs: meeting the requirements always wins.
+    soft = {"robustness": W_ROBUST * min(ms / MS_BOUND if math.isfinite(ms) else 1.0, 1.0)}
+    if math.isfinite(effort) and effort > 0:
+        soft["effort"] = W_EFFORT * min(max(0.0, math.log(effort)), EFFORT_CAP)
+    value = worst + 0.01 * float(np.mean(vals or [TARGET]))
+    if worst > 1.0:
+        value += MISS + FAIL * (worst - 1.0)
+    return value + sum(soft.values()), soft
 
 
 @dataclass(frozen=True)
@@ -32,12 +63,14 @@ class Score:
     figures: lti.StepFigures | None
     stable: bool
     abscissa: float
+    worst: float = math.inf      # the worst requirement ratio (unclamped)
+    soft: dict | None = None     # robustness and effort terms of the objective
 
 
 class Evaluator:
     def __init__(self, plant: lti.Plant, sp_: Specifications, build: Callable, *,
                  amplitude: float = 1.0, disturbance: int | None = None,
-                 speed: float | None = None):
+                 speed: float | None = None, effort_scale: float | None = None):
         self.plant, self.sp, self.build = plant, sp_, build
         self.amplitude = amplitude
         self.disturbance = disturbance
@@ -48,6 +81,10 @@ class Evaluator:
         # Closed-loop poles beyond POLE_SPEED·ω_c are not a design (noise, sampling,
         # unmodelled dynamics): bounded like a requirement.
         self.max_pole = POLE_SPEED * speed if speed else None
+        # Peak |δu| is measured against this; without one (ū = 0 and an integrating
+        # plant) the first design scored, i.e. the first cut, sets the scale.
+        self.effort_scale = (effort_scale if effort_scale and math.isfinite(effort_scale)
+                             and effort_scale > 0 else None)
 
     def score(self, x) -> Score:
         self.calls += 1
@@ -84,16 +121,19 @@ class Evaluator:
             r["steady_state_error"] = f.steady_state_error / 0.01
         if sp_.limits.max_control:
             r["control"] = f.peak_control / sp_.limits.max_control
-        if sp_.limits.max_bandwidth or True:
-            m = self._ms_wc(K)
-            r["sensitivity_peak"] = m[0] / MS_BOUND
-            if sp_.limits.max_bandwidth and math.isfinite(m[1]):
-                r["bandwidth"] = m[1] / sp_.limits.max_bandwidth
+        m = self._ms_wc(K)
+        r["sensitivity_peak"] = m[0] / MS_BOUND
+        if sp_.limits.max_bandwidth and math.isfinite(m[1]):
+            r["bandwidth"] = m[1] / sp_.limits.max_bandwidth
         if self.max_pole:
             r["pole_speed"] = float(np.max(np.abs(cl.poles))) / self.max_pole
-        vals = [v if math.isfinite(v) else 50.0 for v in r.values()]
-        worst = max(vals) if vals else 0.0
-        return Score(worst + 0.01 * float(np.mean(vals)), r, f, True, a)
+        peak = f.peak_control
+        if self.effort_scale is None and math.isfinite(peak) and peak > 0:
+            self.effort_scale = peak
+        effort = peak / self.effort_scale if self.effort_scale else math.nan
+        value, soft = objective(r, m[0], effort)
+        worst = max((v if math.isfinite(v) else 50.0 for v in r.values()), default=0.0)
+        return Score(value, r, f, True, a, worst, soft)
 
     def _ms_wc(self, K: LinearController):
         if self.w is None:
