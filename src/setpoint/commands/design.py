@@ -22,7 +22,8 @@ def add_arguments(p) -> None:
     p.add_argument("--max-control", type=float, help="bound on |δu| for the reference step")
     p.add_argument("--max-step", type=float, help="bound of the nonlinear step search")
     p.add_argument("--disturbance-step", type=float,
-                   help="disturbance step amplitude (default 10 %% of its nominal value, or 1)")
+                   help="disturbance step amplitude (default: 10 %% of its nominal value; if that "
+                        "is 0, the step moving the output by 10 %% of the reference open loop)")
     p.add_argument("--json", action="store_true", help="print the setpoint.design/1 document")
     p.add_argument("--latex", metavar="FILE", help="write a LaTeX fragment")
     p.add_argument("--plots", metavar="DIR", help="write vector figures (SVG) into DIR")

@@ -90,6 +90,18 @@ def _hidden_unstable(A, G: Tf) -> list[complex]:
     return out
 
 
+def _disturbance_scale(analysis, dist: str, output: str, reference: float) -> float:
+    """A disturbance step of the plant's own size when its nominal value is 0: the
+    step whose open-loop static effect on the output is 10 % of the reference step
+    (a unit step of a leak of 1 m³/s empties a tank of 0.02 m²).  Without a finite,
+    non-zero static gain (an integrator, a zero at the origin), a unit step."""
+    for g in analysis.transfer:
+        if g.kind == "disturbance" and g.input == dist and g.output == output:
+            if g.type == 0 and g.bode_gain != 0 and math.isfinite(g.bode_gain):
+                return 0.1 * abs(reference) / abs(g.bode_gain)
+    return 1.0
+
+
 def _needs_inner(G: Tf) -> bool:
     for p in G.poles:
         if p.real > 1e-9 or (abs(p.real) <= 1e-9 and abs(p.imag) > 1e-9):
@@ -166,7 +178,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     if dist_names:
         w0 = analysis.op.values.get(dist_names[0], 0.0)
         dist_amp = disturbance_step if disturbance_step is not None else (
-            0.1 * abs(w0) if w0 else 1.0)
+            0.1 * abs(w0) if w0 else _disturbance_scale(analysis, dist_names[0], output,
+                                                       req.reference))
     if not tracking and not dist_names:
         raise DesignError("tracking = \"none\" (regulation) needs a disturbance to reject",
                           hint="declare [model] disturbances, or use tracking = \"step\"")
