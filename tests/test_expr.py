@@ -127,12 +127,27 @@ def _combine(children):
 expressions = st.recursive(atoms, _combine, max_leaves=12)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=600, deadline=None)
 @given(expressions)
 def test_print_parse_round_trip(text):
+    """Printing then parsing gives the same object.  SymPy's automatic evaluation is
+    path dependent (abs(max(x, 2)/x) is kept as abs(1/x)*max(2, x), which re-parses
+    to max(2, x)/abs(x)); there the law is: the same value everywhere, and the
+    printed form is a fixed point after one round trip."""
     try:
         e = parse(text)
     except ExpressionError:
         return  # e.g. a division by a literal zero
     again = parse(ex.to_text(e))
-    assert again == e, (text, ex.to_text(e))
+    if again == e:
+        return
+    assert parse(ex.to_text(again)) == again, (text, ex.to_text(e), ex.to_text(again))
+    syms = sorted(e.free_symbols | again.free_symbols, key=lambda s: s.name)
+    for k in range(3):
+        point = {s: sp.Float(0.37 + 0.61 * (i + 1) * (k + 1) % 2.3 + 0.1, 30)
+                 for i, s in enumerate(syms)}
+        try:
+            a, b = complex(e.xreplace(point).evalf(25)), complex(again.xreplace(point).evalf(25))
+        except (TypeError, ValueError):
+            continue  # a pole or a NaN at this point: try the next
+        assert abs(a - b) <= 1e-12 * max(1.0, abs(a)), (text, ex.to_text(e), a, b)

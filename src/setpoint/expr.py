@@ -316,6 +316,22 @@ class ModelPrinter(StrPrinter):
     def _print_Float(self, expr):
         return repr(float(expr))
 
+    def _print_Mul(self, expr):
+        # StrPrinter folds a rational coefficient into the denominator,
+        # 1/(2*(x + y)); parsed back, 2*(x + y) distributes to 2*x + 2*y, another
+        # object.  Writing the coefficient first, 1/2*1/(x + y), round-trips.
+        c, rest = expr.as_coeff_Mul()
+        if c == -1 and isinstance(rest, sp.Mul):
+            # -(a + b)*(c + d) would parse as (−a − b)*(c + d): negate the product.
+            return f"-({self._print(rest)})"
+        if c.is_Rational and not c.is_Integer and rest != 1:
+            body = self._print(rest)
+            if isinstance(rest, (sp.Add, sp.Mul)):
+                # a rational times an Add distributes; times a Mul it does not
+                body = f"({body})"
+            return f"{self._print(c)}*{body}"
+        return super()._print_Mul(expr)
+
 
 def to_text(expr: sp.Expr) -> str:
     return ModelPrinter({"order": "none"}).doprint(expr)

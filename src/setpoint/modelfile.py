@@ -187,13 +187,18 @@ class _Loader:
             raise self.src.error(exc, text if isinstance(text, str) else None, section, key) from None
 
     def resolver(self, allowed: dict[str, sp.Expr], *, derivatives: set[str] | None = None,
-                 what: str = "expression", allow_time: bool = False) -> ex.Resolver:
+                 what: str = "expression", allow_time: bool = False,
+                 defined: dict[str, sp.Expr] | None = None) -> ex.Resolver:
         derivatives = derivatives or set()
+        defined = defined or {}
 
         def resolve(name: str, order: int, col: int) -> sp.Expr:
             if order:
                 if name in derivatives:
                     return sym(ex.derivative_name(name, order))
+                if name in defined:
+                    varying = {n for n, k in self.kinds.items() if k in ("input", "disturbance")}
+                    return _time_derivative(defined[name], order, derivatives, varying, name, col)
                 kind = self.kinds.get(name)
                 raise ExpressionError(
                     f"derivative {name}{chr(39) * order} is not allowed in {what}"
@@ -380,7 +385,10 @@ class _Loader:
         texts = [t for t in raw if isinstance(t, str)]
         defs_raw = [t for t in m.get("definitions", []) if isinstance(t, str)] \
             if isinstance(m.get("definitions", []), list) else []
-        primed = self._primed_names(texts + defs_raw)
+        # v' of a definition v = z' is its time derivative (z''), not a new coordinate.
+        def_names = {m_.group(1) for t in defs_raw
+                     if (m_ := re.match(r"\s*([A-Za-z][A-Za-z0-9_]*)\s*=", t))}
+        primed = [c for c in self._primed_names(texts + defs_raw) if c not in def_names]
         for c in primed:
             if c in self.kinds:
                 raise self.fail(f"{c!r} is a {self.kinds[c]}, so {c}' has no meaning",
@@ -391,11 +399,12 @@ class _Loader:
         allowed = dict(base)
         allowed.update({c: sym(c) for c in coords})
         allowed.update({d.name: e for d, e in defs})
+        defined = {d.name: e for d, e in defs}
         equations = []
         for i, text in enumerate(raw, 1):
             lhs, rhs = self._split_equation(text, f"equation {i}", "model", "equations")
             where = f"equation {i}"
-            resolve = self.resolver(allowed, derivatives=set(coords), what=where)
+            resolve = self.resolver(allowed, derivatives=set(coords), what=where, defined=defined)
             L = self.parse(lhs, where, resolve, section="model", key="equations")
             R = self.parse(rhs, where, resolve, section="model", key="equations")
             line, _ = self.src.locate(text, "model", "equations")
@@ -746,6 +755,26 @@ class _Loader:
                                       self.resolver(param_syms, what="an input", allow_time=True),
                                       section=section, key="input", allow_step=True)))
         return tuple(out)
+
+
+def _time_derivative(e: sp.Expr, order: int, coords: set[str], varying: set[str],
+                     name: str, col: int) -> sp.Expr:
+    """d^k/dt^k of a definition by the chain rule through the coordinates; inputs
+    have no known derivative, parameters and unknowns are constant."""
+    for _ in range(order):
+        stray = sorted(s.name for s in e.free_symbols if s.name in varying)
+        if stray:
+            raise ExpressionError(
+                f"{name}' needs the derivative of {', '.join(stray)}, which is an input",
+                column=col, symbol=name,
+                hint="derivatives of definitions are taken through the coordinates only")
+        out = sp.Integer(0)
+        for s in e.free_symbols:
+            base, k = ex.split_derivative(s.name)
+            if base in coords:
+                out += sp.diff(e, s) * sym(ex.derivative_name(base, k + 1))
+        e = out
+    return e
 
 
 def _is_rational_in_s(e: sp.Expr) -> bool:
