@@ -138,6 +138,8 @@ def test_print_parse_round_trip(text):
         e = parse(text)
     except ExpressionError:
         return  # e.g. a division by a literal zero
+    if e.has(sp.I, sp.zoo, sp.nan):
+        return  # sqrt(cos(pi)) = i: the model language has no imaginary unit to print
     again = parse(ex.to_text(e))
     if again == e:
         return

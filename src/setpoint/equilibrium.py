@@ -168,8 +168,6 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
                     values={"residual": val.real},
                     hint="free one of the fixed values (move it to solve), or check the fixed values")
     eqs_to_solve = [e for e in eqs if e.free_symbols & unknown_set]
-    if len(unknown_syms) > len(eqs_to_solve) and unknown_syms:
-        pass  # the solver reports which ones stay undetermined
 
     method = "symbolic"
     solutions: list[dict[sp.Symbol, sp.Expr]] = []

@@ -16,7 +16,6 @@ import sympy as sp
 from . import expr as ex
 from .equilibrium import OperatingPoint
 from .errors import EquilibriumError
-from .model import sym
 from .steps import Relation, Step
 
 

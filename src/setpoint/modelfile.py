@@ -220,7 +220,7 @@ class _Loader:
                 f"unknown name {name!r}" + (f" (a {kind} cannot be used here)" if kind else ""),
                 column=col, symbol=name,
                 hint=(f"did you mean {guess!r}?" if guess else
-                      f"declare it in [parameters] or in [model] inputs/unknowns"))
+                      "declare it in [parameters] or in [model] inputs/unknowns"))
 
         return resolve
 
@@ -519,9 +519,7 @@ class _Loader:
     def load_sections(self, model_syms: dict[str, sp.Expr], inputs: list[str],
                       outputs: list[str], coords: list[str]) -> specs.Sections:
         d = self.data
-        values = {k: v for k, v in model_syms.items()}
         param_syms = {p.name: p for p, _ in self.params}
-        states = list(coords)  # state names checked at build; derivatives by prime
 
         # operating point
         op = self.table(d.get("operating_point"), "operating_point", "operating_point")

@@ -92,16 +92,6 @@ def _roots(coeffs: np.ndarray) -> tuple[list[complex], int]:
     return cleaned + [0j] * origin, origin
 
 
-def _conjugate_fix(roots: list[complex]) -> list[complex]:
-    out = []
-    for r in roots:
-        if r.imag > 0:
-            out += [r, r.conjugate()]
-        elif r.imag == 0:
-            out.append(r)
-    return out
-
-
 def _numeric_coeffs(poly: sp.Poly, subs: dict) -> np.ndarray:
     fl = {k: sp.Float(v, 17) for k, v in subs.items()}
     out = []
@@ -285,7 +275,7 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunc
         f"Zeros, poles (type {typ}: {p0} at the origin), the zero-pole-gain gain K0 and the "
         f"Bode gain lim s→0 s^{typ}·G(s)."
         + (" Non-minimum phase." if not minimum_phase else " Minimum phase.")
-        + (f" Hidden modes (eigenvalues of A that are not poles): "
+        + (" Hidden modes (eigenvalues of A that are not poles): "
            + ", ".join(_fmt(z) for z in cancelled) + "." if cancelled else ""),
         Relation(G, numeric),
         Relation(sp.Symbol("zeros"), sp.ImmutableMatrix([[_c(z) for z in zeros]]) if zeros else sp.Symbol("none")),

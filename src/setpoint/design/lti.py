@@ -116,7 +116,7 @@ def close(plant: Plant, K: LinearController) -> ClosedLoop:
     Bkr, Bky = Bk[:, :1], Bk[:, 1:]
     Dkr, Dky = Dk[:, :1], Dk[:, 1:]
     Q = np.linalg.inv(np.eye(1) - Dky @ D)   # algebraic loop through the plant's D
-    n, nk = A.shape[0], Ak.shape[0]
+    nk = Ak.shape[0]
     # δu = Q (Dky C δx + Ck xk + Dkr r (+ Dky F w))
     Ux = Q @ Dky @ C
     Uk = Q @ Ck

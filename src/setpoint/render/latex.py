@@ -137,7 +137,7 @@ _CHAR = {
     "∏": r"\ensuremath{\prod}", "Σ": r"\ensuremath{\sum}", "∑": r"\ensuremath{\sum}",
     "○": r"\ensuremath{\circ}", "≳": r"\ensuremath{\gtrsim}", "≲": r"\ensuremath{\lesssim}",
     "⁻": r"\ensuremath{^-}", "¹": r"\ensuremath{^1}", "∠": r"\ensuremath{\angle}",
-    "√": r"\ensuremath{\surd}", "\u0301": "", "\u0300": "",
+    "\u0301": "", "\u0300": "",
     "\u00a0": "~", "\u2009": r"\,", "ζ": r"\ensuremath{\zeta}", "ω": r"\ensuremath{\omega}",
 }
 _ACCENTS = {"\u0304": "bar", "\u0307": "dot", "\u0308": "ddot"}
