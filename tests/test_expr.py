@@ -4,7 +4,7 @@ import time
 
 import pytest
 import sympy as sp
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from setpoint import expr as ex
@@ -80,6 +80,7 @@ def test_step_only_where_allowed():
     ("9^64^2", "exponent"),
     ("(9^60)^60", "number too large"),
     ("théta", "not a valid name"),
+    ("max(x, sqrt(cos(2)))", r"max\(\) cannot take these arguments"),
 ])
 def test_refused(text, message):
     with pytest.raises(ExpressionError, match=message):
@@ -129,6 +130,7 @@ expressions = st.recursive(atoms, _combine, max_leaves=12)
 
 @settings(max_examples=600, deadline=None)
 @given(expressions)
+@example("max(x, sqrt(cos(2)))")  # found by hypothesis: SymPy's Max refuses non-real numbers
 def test_print_parse_round_trip(text):
     """Printing then parsing gives the same object.  SymPy's automatic evaluation is
     path dependent (abs(max(x, 2)/x) is kept as abs(1/x)*max(2, x), which re-parses

@@ -236,7 +236,14 @@ class _Builder:
                 f"{name}() takes {want} argument(s), got {len(node.args)} (column {col})",
                 column=col, symbol=name)
         args = [self.build(a, depth + 1) for a in node.args]
-        return make(*args)
+        try:
+            return make(*args)
+        except (ValueError, TypeError) as exc:
+            # SymPy refuses some argument values outright, e.g. max() of a number
+            # that is not real (max(x, sqrt(cos(2)))): that is the user's input.
+            raise ExpressionError(f"{name}() cannot take these arguments (column {col}): {exc}",
+                                  column=col, symbol=name,
+                                  hint=f"check that the arguments of {name}() are real") from None
 
 
 def _describe(node: ast.AST) -> str:
