@@ -4,20 +4,21 @@
     a = analyze(load_model("examples/rov.toml"))
     a.tf("F", "y").poles
 
-The light core (parsing, analysis) is imported here; simulation, design and
-reports load on first use (``setpoint.simulate``, ``setpoint.design_controller``,
-``setpoint.build_report``), so importing setpoint never pays for SciPy, python-control
-or matplotlib.
+Every name loads on first use: the analysis pulls in SymPy and NumPy, simulation,
+design and reports SciPy, python-control or matplotlib; ``import setpoint`` (and the
+command line, before it has parsed its arguments) pays for none of them.
 """
 
-from .analysis import Analysis, analyze
 from .errors import (DesignError, EquilibriumError, ExpressionError, ModelError,
                      OutputExistsError, SetpointError, SolverError, SymbolicTimeout)
-from .modelfile import load_model, model_from_text
 
 __version__ = "0.1.0"
 
 _LAZY = {
+    "load_model": ("setpoint.modelfile", "load_model"),
+    "model_from_text": ("setpoint.modelfile", "model_from_text"),
+    "analyze": ("setpoint.analysis", "analyze"),
+    "Analysis": ("setpoint.analysis", "Analysis"),
     "simulate": ("setpoint.sim", "simulate"),
     "simulate_closed_loop": ("setpoint.sim", "simulate_closed_loop"),
     "design_controller": ("setpoint.design.designer", "design"),

@@ -205,6 +205,17 @@ def charpoly(A: sp.Matrix) -> sp.Poly:
     return sp.Poly([c.xreplace(back) for c in Aa.charpoly(S).all_coeffs()], S)
 
 
+def charpoly_difference(A: sp.Matrix, B: sp.Matrix) -> sp.Poly:
+    """det(sI − B) − det(sI − A), subtracted while both are still polynomials over
+    the same atomized ring: subtracting the finished polynomials makes SymPy unify
+    two expression domains, which took most of the transfer-function time."""
+    if A.shape[0] == 0:
+        return sp.Poly(0, S)
+    (Aa, Ba), back = atomize(A, B)
+    diff = Ba.charpoly(S) - Aa.charpoly(S)
+    return sp.Poly([c.xreplace(back) for c in diff.all_coeffs()], S)
+
+
 def _block_factors(A: sp.Matrix):
     from ._timelimit import time_limit
     from .errors import SymbolicTimeout

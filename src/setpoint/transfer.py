@@ -16,7 +16,7 @@ import sympy as sp
 
 from ._timelimit import time_limit
 from .errors import SymbolicTimeout
-from .linearize import LinearModel, charpoly
+from .linearize import LinearModel, charpoly_difference
 from .steps import Relation, Step
 
 S = sp.Symbol("s")
@@ -166,8 +166,9 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                     b = sp.Matrix(lin.at_point(Bs)[:, j])
                     # Matrix determinant lemma: c·adj(P)·b = det(P + b c) − det(P);
                     # one characteristic polynomial per pair instead of the adjugate.
-                    core = (charpoly(A_at - b * c) - det) if n else sp.Poly(0, S)
-                    num = core + det * lin.at_point(Ds)[i, j]
+                    core = charpoly_difference(A_at, A_at - b * c)
+                    dij = lin.at_point(Ds)[i, j]
+                    num = core + det * dij if dij != 0 else core
                     pn, pd = _lowest_terms(num, lin, subs)
                     CadjB[(kind, j, i)] = (pn, pd)
     except SymbolicTimeout:
