@@ -9,6 +9,7 @@ median of several runs is compared, so machine load affects both alike.
 from __future__ import annotations
 
 import argparse
+import compileall
 import os
 import resource
 import statistics
@@ -37,6 +38,10 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--model", default=str(ROOT / "examples" / "rov.toml"))
     args = ap.parse_args()
+    # What `pip install .` leaves behind: byte-compiled modules.  (Without this, on
+    # a machine with PYTHONDONTWRITEBYTECODE set, every run would recompile
+    # setpoint's sources, ~60 ms that no installed copy pays.)
+    compileall.compile_dir(str(ROOT / "src" / "setpoint"), quiet=1)
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
     baseline_cmd = [sys.executable, "-c", "import sympy"]

@@ -121,20 +121,41 @@ def strip_bar_names(text: str) -> str:
     return re.sub(r"_bar\b", MACRON, text)
 
 
+def _coefficients(expr, var) -> list[tuple[int, sp.Expr]]:
+    """(power, coefficient), highest power first.  A sum of c_k·var^k (what the
+    transfer functions hand over, coefficients already tidy) is read term by term,
+    keeping each coefficient's form; anything else goes through a Poly, and then
+    each coefficient is normalised here."""
+    if not isinstance(expr, sp.Poly):
+        by_power: dict[int, list[sp.Expr]] = {}
+        for term in sp.Add.make_args(expr):
+            c, rest = term.as_independent(var, as_Add=False)
+            if rest == 1:
+                k = 0
+            elif rest == var:
+                k = 1
+            elif rest.is_Pow and rest.base == var and rest.exp.is_Integer and rest.exp > 0:
+                k = int(rest.exp)
+            else:
+                break
+            by_power.setdefault(k, []).append(c)
+        else:
+            return [(k, cs[0] if len(cs) == 1 else sp.factor_terms(sp.cancel(sp.Add(*cs))))
+                    for k, cs in sorted(by_power.items(), reverse=True) if sp.Add(*cs) != 0]
+    poly = expr if isinstance(expr, sp.Poly) else sp.Poly(expr, var, expand=False)
+    deg = poly.degree()
+    return [(deg - i, sp.factor_terms(sp.cancel(c)))
+            for i, c in enumerate(poly.all_coeffs()) if c != 0]
+
+
 def polynomial_symbolic(expr, var) -> str:
     """A polynomial in ``var`` with symbolic coefficients, highest power first."""
     # The transfer functions hand over c_k·s^k with s-free coefficients: no need
     # to expand them (the slow part) before reading them off; cancel below
     # normalises each coefficient either way.
-    poly = expr if isinstance(expr, sp.Poly) else sp.Poly(expr, var, expand=False)
     terms = []
-    deg = poly.degree()
-    for i, c in enumerate(poly.all_coeffs()):
-        if c == 0:
-            continue
-        p = deg - i
+    for p, c in _coefficients(expr, var):
         powr = "" if p == 0 else (var.name if p == 1 else var.name + str(p).translate(SUPERSCRIPT))
-        c = sp.factor_terms(sp.cancel(c))
         ctext = math(c)
         if p and c == 1:
             body = powr

@@ -141,10 +141,19 @@ def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, 
         if left:
             kept.append((f, left))
     den = sp.Poly(sp.expand(sp.Mul(*[f ** k for f, k in kept])), S) if kept else sp.Poly(1, S)
-    # together (no gcd) is enough to show each coefficient as one fraction.
-    pn = sp.Poly([sp.factor_terms(sp.together(c / lead)) for c in pn.all_coeffs()], S)
-    den = sp.Poly([sp.factor_terms(sp.together(c)) for c in den.all_coeffs()], S)
+    if lead != 1:
+        pn = sp.Poly([c / lead for c in pn.all_coeffs()], S)
     return pn, den
+
+
+def _tidy_polynomial(p: sp.Poly) -> sp.Expr:
+    """Σ c_k s^k with each coefficient in lowest terms and its common factors taken
+    out: ((J + M b²) cos θ̄ / (J M))·s, not cos θ̄/M + b² cos θ̄/J.  Built as an
+    expression on purpose: a Poly would expand the coefficients into its domain
+    again, and every printer (text, JSON, report) reads this form as it is."""
+    deg = p.degree()
+    return sp.Add(*[sp.factor_terms(sp.cancel(c)) * S ** (deg - i)
+                    for i, c in enumerate(p.all_coeffs()) if c != 0])
 
 
 def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
@@ -185,7 +194,7 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                 pn, pd = CadjB[(kind, j, i)]
                 num = _numeric_coeffs(pn, subs)
                 den = _numeric_coeffs(pd, subs)
-                num_sym, den_sym = pn.as_expr(), pd.as_expr()
+                num_sym, den_sym = _tidy_polynomial(pn), _tidy_polynomial(pd)
             else:
                 num, den = _numeric_pair(lin, np.asarray(Bn)[:, j], np.asarray(lin.C)[i, :],
                                          float(np.asarray(Dn)[i, j]))
