@@ -110,10 +110,10 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
 
     coords = [c for c, _ in model.coordinates]
     derivs = [s for s in model.states if s not in coords]
-    zero = {d: 0 for d in derivs}
+    zero = {d: sp.Integer(0) for d in derivs}
     for c, k in model.coordinates:
-        zero[sym(ex.derivative_name(c.name, k))] = 0
-    residuals = [sp.expand_mul(eq.residual.subs(zero)) for eq in model.equations]
+        zero[sym(ex.derivative_name(c.name, k))] = sp.Integer(0)
+    residuals = [sp.expand_mul(eq.residual.xreplace(zero)) for eq in model.equations]
 
     # Exact substitution of what is fixed (not parameters: they stay symbols).
     exact_fixed = {}

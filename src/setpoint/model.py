@@ -88,7 +88,7 @@ class Model:
             if p in over:
                 values[p] = float(over[p])
             else:
-                values[p] = float(sp.N(expr.subs(values)))
+                values[p] = float(sp.N(expr.xreplace({k: sp.Float(v) for k, v in values.items()})))
         return values
 
     def unit(self, name: str) -> str:

@@ -138,8 +138,8 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
                          " they may only appear multiplied by terms free of them",
                     values={"equation_line": eq.line})
     Mm = sp.Matrix([[sp.diff(r, hq) for hq in highest] for r in residuals])
-    zero = {hq: 0 for hq in highest}
-    rest = sp.Matrix([-r.subs(zero) for r in residuals])
+    zero = {hq: sp.Integer(0) for hq in highest}
+    rest = sp.Matrix([-r.xreplace(zero) for r in residuals])
     det = Mm.det(method="berkowitz")
     if _identically_zero(det):
         raise ModelError(
@@ -166,7 +166,7 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
         base, k = ex.split_derivative(s.name)
         nxt = sym(ex.derivative_name(base, k + 1))
         f.append(explicit.get(nxt, nxt))
-    h = [he.subs(explicit) for he in h_exprs]
+    h = [he.xreplace(explicit) for he in h_exprs]
     for he in h:
         stray = [s.name for s in he.free_symbols if ex.split_derivative(s.name)[1] > 0
                  and s not in states]
