@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from sympy.polys.polyroots import roots_linear, roots_quadratic
 import sympy as sp
 
 from ._timelimit import time_limit
@@ -301,8 +302,12 @@ def _symbolic_eigenvalues(lin: LinearModel):
                     continue
                 if deg > 2:
                     return None, product
-                for r, k in sp.roots(sp.Poly(factor, s)).items():
-                    roots.extend([r] * (k * mult))
+                # The factors are irreducible already: SymPy's closed forms directly,
+                # without roots()'s own factoring and decomposition pass (a third of
+                # the eigenvalue time for the ROV).
+                pf = sp.Poly(factor, s)
+                for r in (roots_linear(pf) if deg == 1 else roots_quadratic(pf)):
+                    roots.extend([r] * mult)
             # Same order as the numeric list (by real, then imaginary part), so λ1 is λ1 in both.
             fl = {k: sp.Float(v, 20) for k, v in lin.numeric_subs().items()}
 

@@ -117,6 +117,21 @@ def polynomial(coeffs, var: str = "s", digits: int = 6) -> str:
     return text
 
 
+def linear_combination(coeffs, names, digits: int = 6) -> str:
+    """Σ c_i·name_i in the order given, e.g. "z_0 − 8.01611·z_0'" (no 1·, no +−)."""
+    text = ""
+    for c, nm in zip(coeffs, names):
+        c = float(c)
+        if number(abs(c), digits) == "0":
+            continue
+        body = nm if number(abs(c), digits) == "1" else f"{number(abs(c), digits)}·{nm}"
+        if not text:
+            text = ("−" if c < 0 else "") + body
+        else:
+            text += (" − " if c < 0 else " + ") + body
+    return text or "0"
+
+
 def strip_bar_names(text: str) -> str:
     return re.sub(r"_bar\b", MACRON, text)
 

@@ -146,12 +146,9 @@ def text_report(a) -> str:
                     for s in lin.states])
     w("  modes m(t) = (" + ", ".join(md.describe() for md in free.modes) + ")")
     w("  M(A, x0), one column per mode, x0 = (" + ", ".join(pp.name(str(v)) for v in x0) + "):")
-    xs = list(x0)
+    x0_names = [pp.name(str(v)) for v in x0]
     for k, md in enumerate(free.modes, 1):
-        # Row by row from the numpy coefficients: the same sums as Matrix·x0
-        # (zero coefficients drop out either way) without building Matrices.
-        entries = [pp.math(sp.Add(*[sp.Float(float(c)) * x for c, x in zip(row, xs) if c != 0])
-                           .evalf(6)) for row in md.coefficient.round(10)]
+        entries = [pp.linear_combination(row, x0_names) for row in md.coefficient.round(10)]
         w(f"    m{k}(t) = {md.describe():<28} ↦ (" + ",  ".join(entries) + ")")
 
     head("5. Stability")
