@@ -252,9 +252,45 @@ def test_chromium_renders_the_rov_report(rov):
     assert res["leftover"] == []
 
 
-def test_cartpole_report_has_the_lagrangian_derivation(tmp_path):
-    r = setpoint("report", "examples/cartpole.toml", "-o", str(tmp_path))
+@pytest.fixture(scope="module")
+def cartpole(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cartpole")
+    r = setpoint("report", "examples/cartpole.toml", "-o", str(out))
     assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_cartpole_octave_script_checks_the_state_feedback(cartpole):
+    """The upright cart–pole is regulated by state feedback on two outputs (θ and the
+    cart position) and verified on a step of the disturbance force: the script must
+    rebuild that loop and, with its own ode45, find the nonlinear plant recovering
+    within the settling time the example asks for."""
+    octave = need("octave")
+    from setpoint.report.matlab import parse_results
+    work = Path(tempfile.mkdtemp())
+    shutil.copy(cartpole / "setpoint_cartpole.m", work)
+    r = subprocess.run([octave, "--no-gui", "--quiet", "--no-window-system", "setpoint_cartpole.m"],
+                       cwd=work, capture_output=True, text=True, timeout=240)
+    res = parse_results(r.stdout)
+    assert res["jacobian_error"][0][0] < 1e-6
+    # Physics on paper: upright poles ±sqrt(g (M + m) / (M l)), two at the origin.
+    assert sorted(round(v[0], 6) for v in res["pole"])[-1] > 0
+    assert all(v[0] < 0 for v in res["closed_pole"]) and len(res["closed_pole"]) > 4
+    assert res["step_toolbox_error"][0][0] < 1e-8
+    assert res["gain_margin"][0][0] > 1 and res["phase_margin"][0][0] > 30
+    # examples/cartpole.toml [requirements]: settling_time = 3 (2 % band).
+    assert res["settling_time"][0][0] <= 3.0
+    assert res["nonlinear_settling_time"][0][0] <= 3.0
+    assert abs(res["nonlinear_final"][0][0]) < 1e-6
+    lin_peak, nl_peak = res["peak_deviation"][0][0], res["nonlinear_peak_deviation"][0][0]
+    assert lin_peak > 0 and abs(nl_peak - lin_peak) <= 0.01 * lin_peak
+    md = (cartpole / "report.md").read_text()
+    # The script's margins are the report's (loop broken at the plant input).
+    assert f"{res['phase_margin'][0][0]:.4g}" in md.replace("°", "")
+
+
+def test_cartpole_report_has_the_lagrangian_derivation(cartpole):
+    tmp_path = cartpole
     html = (tmp_path / "report.html").read_text()
     assert "Euler–Lagrange" in html and "Lagrangian" in html
     for title in ("Parametric study", "Phase portraits", "Nonlinear simulation"):
@@ -267,3 +303,27 @@ def test_cartpole_report_has_the_lagrangian_derivation(tmp_path):
     if shutil.which("chromium") or os.environ.get("CI") == "true":
         res = browser_check(tmp_path / "report.html")
         assert res["errors"] == [] and res["leftover"] == [] and res["bad_fractions"] == 0
+
+
+def test_tanks_report_two_inputs_and_a_loop_without_phase_crossover(tmp_path):
+    """Two tanks: two inputs, two outputs, a disturbance, and a designed loop whose
+    phase never reaches −180° (no gain margin, no phase crossover): the Bode figure
+    and the script must cope with the missing crossover."""
+    r = setpoint("report", "examples/tanks.toml", "-o", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    md = (tmp_path / "report.md").read_text()
+    assert "| gain margin | ∞ |" in md
+    assert (tmp_path / "figures" / "bode_loop.svg").exists()
+    if not (shutil.which("octave") or os.environ.get("CI") == "true"):
+        return
+    from setpoint.report.matlab import parse_results
+    r = subprocess.run([need("octave"), "--no-gui", "--quiet", "--no-window-system",
+                        "setpoint_tanks.m"], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=240)
+    res = parse_results(r.stdout)
+    assert res["jacobian_error"][0][0] < 1e-6
+    assert all(v[0] < 0 for v in res["closed_pole"])
+    assert res["gain_margin"][0][0] == float("inf")
+    assert f"{res['phase_margin'][0][0]:.2f}°" in md
+    # The script's own ode45 closed loop ends at the reference step (tracking, type 1).
+    assert abs(res["nonlinear_final"][0][0] - 0.05) < 1e-4

@@ -100,10 +100,15 @@ def build(model, analysis=None) -> Built:
     t0 = time.perf_counter()
     req = model.sections.requirements
     t_final = float(step_figs["t"][-1]) if step_figs else 35.0
-    script_controller = controller if (controller is not None and controller.num is not None
-                                       and len(controller.inputs) == 2) else None
-    script = matlab.generate(a, script_controller, reference=req.reference if req else 1.0,
-                             band=req.settling_band if req else 0.02, t_final=t_final)
+    disturbance = None
+    if d is not None and d.nonlinear is not None and d.nonlinear.kind == "disturbance":
+        # Regulation: the design was verified on a disturbance step; so is the script.
+        disturbance = (a.linear.disturbances[0], float(d.nonlinear.amplitude))
+        if d.nonlinear.t is not None and len(d.nonlinear.t):
+            t_final = float(d.nonlinear.t[-1])
+    script = matlab.generate(a, controller, reference=req.reference if req else 1.0,
+                             band=req.settling_band if req else 0.02, t_final=t_final,
+                             disturbance=disturbance)
     name = matlab.script_name(model)
     sections.append(Section("Reproducing the numbers", (
         Para(f"The script {name}.m (beside this report) rebuilds A, B, C, D and G(s), the "

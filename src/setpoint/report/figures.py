@@ -109,7 +109,9 @@ def _breaks(factors) -> list[float]:
 
 
 def frequency_grid(*factor_sets, extra=()) -> np.ndarray:
-    br = [b for fs in factor_sets for b in _breaks(fs)] + [x for x in extra if x > 0]
+    # A margin that does not exist (no crossover) comes as None or inf.
+    br = [b for fs in factor_sets for b in _breaks(fs)] + [
+        x for x in extra if x is not None and math.isfinite(x) and x > 0]
     if not br:
         br = [1.0]
     lo = math.floor(math.log10(min(br))) - 1

@@ -51,7 +51,10 @@ def _octave(expr, subs) -> str:
 
 
 def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
-             t_final: float = 35.0, samples: int = 20001, source: str = "") -> str:
+             t_final: float = 35.0, samples: int = 20001, source: str = "",
+             disturbance: tuple[str, float] | None = None) -> str:
+    """``disturbance`` = (name, step): the closed loop is checked on a step of that
+    disturbance (regulation, tracking = "none") instead of a reference step."""
     model, lin, op = a.model, a.linear, a.op
     name = script_name(model)
     n = lin.n
@@ -79,104 +82,54 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
         subs[s] = sp.Symbol(f"x({i})")
     for j, u in enumerate(model.inputs, 1):
         subs[u] = sp.Symbol(f"u({j})")
-    for d in model.disturbances:
-        subs.setdefault(d, sp.Symbol(f"p.{d.name}"))
+    for k, d in enumerate(model.disturbances, 1):
+        subs[d] = sp.Symbol(f"w({k})")
     w("")
     w("%% Operating point")
     w(f"xbar = {_vec([vals[s] for s in lin.states])}';   % " + ", ".join(lin.states))
     w(f"ubar = {_vec([vals[u] for u in lin.inputs])}';   % " + ", ".join(lin.inputs))
     w(f"ybar = {_vec(lin.y_bar)}';   % " + ", ".join(lin.outputs))
+    if model.disturbances:
+        w(f"wbar = {_vec([vals[d.name] for d in model.disturbances])}';   % disturbances "
+          + ", ".join(d.name for d in model.disturbances) + " at their nominal values")
+    else:
+        w("wbar = zeros(0, 1);   % no disturbances")
     w("")
-    w("%% Nonlinear model dx/dt = f(x, u), y = h(x, u)")
-    w("f = @(x, u) [" + "; ".join(_octave(e, subs) for e in model.f) + "];")
-    w("h = @(x, u) [" + "; ".join(_octave(e, subs) for e in model.h) + "];")
+    w("%% Nonlinear model dx/dt = f(x, u, w), y = h(x, u, w)")
+    w("f = @(x, u, w) [" + "; ".join(_octave(e, subs) for e in model.f) + "];")
+    w("h = @(x, u, w) [" + "; ".join(_octave(e, subs) for e in model.h) + "];")
     w("")
     w("%% Linear model in deviation variables (setpoint's Jacobians at the operating point)")
     w(f"A = {_mat(lin.A)};")
     w(f"B = {_mat(lin.B)};")
     w(f"C = {_mat(lin.C)};")
     w(f"D = {_mat(lin.D)};")
+    if lin.disturbances:
+        w(f"E = {_mat(lin.E)};   % disturbances " + ", ".join(lin.disturbances))
+        w(f"F = {_mat(lin.F)};")
     w("sys = ss(A, B, C, D);")
     w("% Check: the Jacobian of f by central differences agrees with A and B")
     w("hstep = 1e-6; Anum = zeros(size(A)); Bnum = zeros(size(B));")
     w(f"for k = 1:{n}, e = zeros({n}, 1); e(k) = hstep; "
-      "Anum(:, k) = (f(xbar + e, ubar) - f(xbar - e, ubar)) / (2 * hstep); end")
+      "Anum(:, k) = (f(xbar + e, ubar, wbar) - f(xbar - e, ubar, wbar)) / (2 * hstep); end")
     w(f"for k = 1:{len(lin.inputs)}, e = zeros({len(lin.inputs)}, 1); e(k) = hstep; "
-      "Bnum(:, k) = (f(xbar, ubar + e) - f(xbar, ubar - e)) / (2 * hstep); end")
+      "Bnum(:, k) = (f(xbar, ubar + e, wbar) - f(xbar, ubar - e, wbar)) / (2 * hstep); end")
     w("jacobian_error = max([max(max(abs(Anum - A))), max(max(abs(Bnum - B)))]);")
     w("")
     w("%% Transfer functions, poles and zeros")
     iu, iy = 0, 0
+    measured: list[int] = [0]
     if controller is not None:
         iu = list(lin.inputs).index(controller.outputs[0])
-        iy = list(lin.outputs).index(controller.inputs[1])
+        measured = [list(lin.outputs).index(o) for o in controller.inputs[1:]]
+        iy = measured[0]          # the controlled output comes first (setpoint's convention)
     w(f"G = tf(sys({iy + 1}, {iu + 1}))   % from {lin.inputs[iu]} to {lin.outputs[iy]}")
     w("poles = eig(A);")
     w(f"zeros_G = zero(ss(A, B(:, {iu + 1}), C({iy + 1}, :), D({iy + 1}, {iu + 1})));")
     w("[Gz, Gp, Gk] = zpkdata(G, 'v');")
     if controller is not None:
-        w("")
-        w("%% Controller")
-        w(f"Cs = tf({_vec(controller.num)}, {_vec(controller.den)})")
-        if controller.structure == "inner-outer":
-            w(f"Ci = tf({_vec(controller.inner_num)}, {_vec(controller.inner_den)})")
-            w("Gi = feedback(G, Ci);")
-            w("Lo = Cs * Gi;")
-        else:
-            w("Lo = Cs * G;")
-        w("% The whole controller as one state-space system from [r; dy] to du")
-        w(f"Ak = {_mat(controller.A)};")
-        w(f"Bk = {_mat(controller.B)};")
-        w(f"Ck = {_mat(controller.C)};")
-        w(f"Dk = {_mat(controller.D)};")
-        w("")
-        w("%% Margins of the loop")
-        w("[gm, pm, wcg, wcp] = margin(Lo);")
-        w("")
-        w("%% Linear closed loop: plant and controller, r -> dy and r -> du")
-        w(f"b = B(:, {iu + 1}); c = C({iy + 1}, :); d = D({iy + 1}, {iu + 1});")
-        w("g = 1 / (1 - Dk(1, 2) * d); hh = 1 + d * g * Dk(1, 2);")
-        w("Acl = [A + g * Dk(1, 2) * (b * c), g * (b * Ck); hh * (Bk(:, 2) * c), "
-          "Ak + d * g * (Bk(:, 2) * Ck)];")
-        w("Bcl = [g * Dk(1, 1) * b; Bk(:, 1) + d * g * Dk(1, 1) * Bk(:, 2)];")
-        w("Ccl = [hh * c, d * g * Ck; g * Dk(1, 2) * c, g * Ck];")
-        w("Dcl = [d * g * Dk(1, 1); g * Dk(1, 1)];")
-        w("T = ss(Acl, Bcl, Ccl, Dcl);")
-        w("closed_poles = eig(Acl);")
-        w(f"r = {_num(reference)};   % reference step amplitude")
-        w(f"band = {_num(band)};     % settling band")
-        w(f"t = linspace(0, {_num(t_final)}, {samples})';")
-        w("% Exact samples of the step response (zero-order hold is exact for a step)")
-        w("nx = size(Acl, 1); dt = t(2) - t(1);")
-        w("E = expm([Acl, Bcl; zeros(1, nx + 1)] * dt); Phi = E(1:nx, 1:nx); Gam = E(1:nx, nx + 1);")
-        w("xs = zeros(nx, 1); Ys = zeros(numel(t), 2);")
-        w("for k = 1:numel(t), Ys(k, :) = (Ccl * xs + Dcl)' * r; xs = Phi * xs + Gam; end")
-        w("ylin = Ys(:, 1); ulin = Ys(:, 2);")
-        w("yfinal = r * (Dcl(1) - Ccl(1, :) * (Acl \\ Bcl));   % final value (DC gain)")
-        _settling(w, "t", "ylin", "yfinal", "ts_lin")
-        w("overshoot_lin = max(0, max(sign(yfinal) * (ylin - yfinal))) / abs(yfinal);")
-        w("undershoot_lin = max(0, max(-sign(yfinal) * ylin)) / abs(yfinal);")
-        w("ystep_toolbox = step(T(1, 1), t) * r;   % the toolbox's own step, for comparison")
-        w("step_toolbox_error = max(abs(ystep_toolbox(:) - ylin(:)));")
-        w("")
-        w("%% Nonlinear closed loop with ode45: u = ubar + du, du = K(s)[r; y - ybar]")
-        nk = controller.order
-        w(f"nk = {nk}; n = {n};")
-        w(f"iu = {iu + 1}; iy = {iy + 1};")
-        w("du_of = @(X) Ck * X(n + 1:end) + Dk * [r; subsref(h(X(1:n), ubar), "
-          "struct('type', '()', 'subs', {{iy}})) - ybar(iy)];")
-        w("uvec = @(du) ubar + du * ((1:numel(ubar))' == iu);")
-        w("rhs = @(tt, X) [f(X(1:n), uvec(du_of(X))); "
-          "Ak * X(n + 1:end) + Bk * [r; subsref(h(X(1:n), ubar), struct('type', '()', "
-          "'subs', {{iy}})) - ybar(iy)]];")
-        w("opts = odeset('RelTol', 1e-9, 'AbsTol', 1e-11);")
-        w("[tn, Xn] = ode45(rhs, t, [xbar; zeros(nk, 1)], opts);")
-        w("ynl = zeros(numel(tn), 1); unl = zeros(numel(tn), 1);")
-        w("for k = 1:numel(tn), yk = h(Xn(k, 1:n)', ubar); ynl(k) = yk(iy) - ybar(iy); "
-          "unl(k) = du_of(Xn(k, :)'); end")
-        w("ynl_final = ynl(end);")
-        _settling(w, "tn", "ynl", "ynl_final", "ts_nl")
-        w("overshoot_nl = max(0, max(sign(ynl(end)) * (ynl - ynl(end)))) / abs(ynl(end));")
+        _closed_loop(w, lin, controller, iu, measured, reference, band, t_final, samples,
+                     disturbance)
     w("")
     w("%% Key numbers")
     w(f"disp('{BEGIN}');")
@@ -192,12 +145,16 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
         w("for k = 1:numel(closed_poles), fprintf('closed_pole %.17g %.17g\\n', "
           "real(closed_poles(k)), imag(closed_poles(k))); end")
         w("fprintf('settling_time %.17g\\n', ts_lin);")
-        w("fprintf('overshoot %.17g\\n', overshoot_lin);")
-        w("fprintf('undershoot %.17g\\n', undershoot_lin);")
         w("fprintf('step_toolbox_error %.17g\\n', step_toolbox_error);")
         w("fprintf('nonlinear_settling_time %.17g\\n', ts_nl);")
-        w("fprintf('nonlinear_overshoot %.17g\\n', overshoot_nl);")
         w("fprintf('nonlinear_final %.17g\\n', ynl(end));")
+        if disturbance is None:
+            w("fprintf('overshoot %.17g\\n', overshoot_lin);")
+            w("fprintf('undershoot %.17g\\n', undershoot_lin);")
+            w("fprintf('nonlinear_overshoot %.17g\\n', overshoot_nl);")
+        else:
+            w("fprintf('peak_deviation %.17g\\n', peak_lin);")
+            w("fprintf('nonlinear_peak_deviation %.17g\\n', peak_nl);")
     w(f"disp('{END}');")
     if controller is not None:
         w("")
@@ -208,6 +165,103 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
         w("  figure; margin(Lo);")
         w("end")
     return "\n".join(L) + "\n"
+
+
+def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band: float,
+                 t_final: float, samples: int, disturbance: tuple[str, float] | None) -> None:
+    """Controller, margins, the linear and the nonlinear closed loop: the same
+    interconnection as setpoint.design.lti.close, for any number of measured outputs."""
+    iy = measured[0]
+    im = "[" + " ".join(str(i + 1) for i in measured) + "]"
+    w("")
+    w("%% Controller")
+    if K.num is not None:
+        w(f"Cs = tf({_vec(K.num)}, {_vec(K.den)})")
+    if K.structure == "inner-outer" and K.inner_num is not None:
+        w(f"Ci = tf({_vec(K.inner_num)}, {_vec(K.inner_den)})")
+        w("Gi = feedback(G, Ci);   % the inner loop")
+    w(f"% The whole controller as one state-space system from [r; d{'; d'.join(K.inputs[1:])}]"
+      f" to d{K.outputs[0]}")
+    w(f"Ak = {_mat(K.A)};")
+    w(f"Bk = {_mat(K.B)};")
+    w(f"Ck = {_mat(K.C)};")
+    w(f"Dk = {_mat(K.D)};")
+    w(f"nk = {K.order}; n = {lin.n}; iu = {iu + 1}; im = {im}; iy = {iy + 1};")
+    w("b = B(:, iu); Cm = C(im, :); dm = D(im, iu); c = C(iy, :); d = D(iy, iu);")
+    w("Bkr = Bk(:, 1); Bky = Bk(:, 2:end); Dkr = Dk(:, 1); Dky = Dk(:, 2:end);")
+    w("")
+    w("%% Margins of the loop broken at the plant input: L = -K_y(s) G_m(s)")
+    w("if nk > 0, Ky = ss(Ak, Bky, Ck, Dky); else, Ky = ss(Dky); end")
+    w("Lo = -Ky * ss(A, b, Cm, dm);")
+    w("[gm, pm, wcg, wcp] = margin(Lo);")
+    w("")
+    w("%% Linear closed loop: du = K(s)[r; dy_m], z = [dx; xk]")
+    w("q = 1 / (1 - Dky * dm);   % the algebraic loop through the plant's D")
+    w("Ux = q * Dky * Cm; Uk = q * Ck; Ur = q * Dkr;")
+    w("Acl = [A + b * Ux, b * Uk; Bky * (Cm + dm * Ux), Ak + Bky * dm * Uk];")
+    w("Cu = [Ux, Uk]; Cy = [c, zeros(1, nk)] + d * Cu;")
+    if disturbance is None:
+        excite = f"r = {_num(reference)};   % reference step amplitude"
+        w("Bcl = [b * Ur; Bkr + Bky * dm * Ur]; Dy = d * Ur; Du = Ur;")
+    else:
+        name, amp = disturbance
+        k = list(lin.disturbances).index(name) + 1
+        excite = f"r = {_num(amp)};   % step of the disturbance {name}"
+        w(f"iw = {k}; e = E(:, iw); Fm = F(im, iw);")
+        w("Uw = q * Dky * Fm;")
+        w("Bcl = [e + b * Uw; Bky * (Fm + dm * Uw)]; Dy = F(iy, iw) + d * Uw; Du = Uw;")
+    w("Ccl = [Cy; Cu]; Dcl = [Dy; Du];")
+    w("T = ss(Acl, Bcl, Ccl, Dcl);")
+    w("closed_poles = eig(Acl);")
+    w(excite)
+    w(f"band = {_num(band)};     % settling band")
+    w(f"t = linspace(0, {_num(t_final)}, {samples})';")
+    w("% Exact samples of the step response (zero-order hold is exact for a step)")
+    w("nx = size(Acl, 1); dt = t(2) - t(1);")
+    w("Ez = expm([Acl, Bcl; zeros(1, nx + 1)] * dt); Phi = Ez(1:nx, 1:nx); Gam = Ez(1:nx, nx + 1);")
+    w("xs = zeros(nx, 1); Ys = zeros(numel(t), 2);")
+    w("for k = 1:numel(t), Ys(k, :) = (Ccl * xs + Dcl)' * r; xs = Phi * xs + Gam; end")
+    w("ylin = Ys(:, 1); ulin = Ys(:, 2);")
+    w("yfinal = r * (Dcl(1) - Ccl(1, :) * (Acl \\ Bcl));   % final value (DC gain)")
+    if disturbance is None:
+        _settling(w, "t", "ylin", "yfinal", "ts_lin")
+        w("overshoot_lin = max(0, max(sign(yfinal) * (ylin - yfinal))) / abs(yfinal);")
+        w("undershoot_lin = max(0, max(-sign(yfinal) * ylin)) / abs(yfinal);")
+    else:
+        _recovery(w, "t", "ylin", "ts_lin", "peak_lin")
+    w("ystep_toolbox = step(T(1, 1), t) * r;   % the toolbox's own step, for comparison")
+    w("step_toolbox_error = max(abs(ystep_toolbox(:) - ylin(:)));")
+    w("")
+    w("%% Nonlinear closed loop with ode45: u = ubar + du, du = K(s)[r; y_m - ybar_m]")
+    if disturbance is None:
+        w("rr = r; wrun = wbar;")
+    else:
+        w("rr = 0; wrun = wbar; wrun(iw) = wbar(iw) + r;")
+    w("ym_of = @(X) subsref(h(X(1:n), ubar, wrun), struct('type', '()', 'subs', {{im}})) - ybar(im);")
+    w("du_of = @(X) Ck * X(n + 1:end) + Dk * [rr; ym_of(X)];")
+    w("uvec = @(du) ubar + du * ((1:numel(ubar))' == iu);")
+    w("rhs = @(tt, X) [f(X(1:n), uvec(du_of(X)), wrun); Ak * X(n + 1:end) + Bk * [rr; ym_of(X)]];")
+    w("opts = odeset('RelTol', 1e-9, 'AbsTol', 1e-11);")
+    w("[tn, Xn] = ode45(rhs, t, [xbar; zeros(nk, 1)], opts);")
+    w("ynl = zeros(numel(tn), 1); unl = zeros(numel(tn), 1);")
+    w("for k = 1:numel(tn), yk = h(Xn(k, 1:n)', ubar, wrun); ynl(k) = yk(iy) - ybar(iy); "
+      "unl(k) = du_of(Xn(k, :)'); end")
+    w("ynl_final = ynl(end);")
+    if disturbance is None:
+        _settling(w, "tn", "ynl", "ynl_final", "ts_nl")
+        w("overshoot_nl = max(0, max(sign(ynl(end)) * (ynl - ynl(end)))) / abs(ynl(end));")
+    else:
+        _recovery(w, "tn", "ynl", "ts_nl", "peak_nl")
+
+
+def _recovery(w, t: str, y: str, out: str, peak: str) -> None:
+    """A disturbance step (setpoint.design.verify's regulation metrics): the peak
+    deviation, and the recovery time, the last sample outside band·peak of the
+    final value."""
+    w(f"% Recovery of {y} after the disturbance step: last sample outside band * peak")
+    w(f"{peak} = max(abs({y}));")
+    w(f"outside = find(abs({y} - {y}(end)) > band * {peak});")
+    w(f"if isempty(outside), {out} = 0; else, {out} = {t}(min(outside(end) + 1, numel({t}))); end")
 
 
 def _settling(w, t: str, y: str, yf: str, out: str) -> None:
