@@ -133,8 +133,7 @@ def _double_pendulum():
         return {"a": ad, "b": bd, "a'": acc[0], "b'": acc[1]}
     return Plant(["a", "b", "a'", "b'"], ["tau1", "tau2"], ["y1", "y2"], f,
                  lambda v: {"y1": v["a"], "y2": l1 * math.sin(v["a"]) + l2 * math.sin(v["b"])},
-                 {"a": 0.4, "b": -0.2}, ["tau1", "tau2"], stability="asymptotically stable",
-                 slow=True)
+                 {"a": 0.4, "b": -0.2}, ["tau1", "tau2"], stability="asymptotically stable")
 
 
 def _tanks():
@@ -540,3 +539,22 @@ def test_bad_operating_points_fail_cleanly(case, tmp_path):
     assert res.returncode == 2, (res.returncode, res.stdout, res.stderr)
     assert "Traceback" not in res.stderr and res.stdout == ""
     assert str(path) in res.stderr and needle in res.stderr, res.stderr
+
+
+def test_oversized_closed_forms_are_skipped_with_the_reason():
+    """The tilted double pendulum's symbolic A has hundreds of operations: its G(s) in
+    the parameters would be thousands of terms, so it is not attempted (before, the
+    analysis waited out ~8 s of time limits for it); the reason is recorded in the
+    steps and in the text, the numeric results are complete."""
+    from setpoint.commands.analyze import text_report
+
+    a = analyze(load_model(PLANTS / "double_pendulum.toml"))
+    assert a.linear.closed_forms_skipped()
+    assert all(g.num_sym is None and "operations" in g.symbolic_note for g in a.transfer)
+    assert all(len(g.poles) == 4 for g in a.transfer)
+    assert any("Not in closed form" in s.text for s in a.steps)
+    assert "not computed" in text_report(a)
+    # ...and a plant of ordinary size keeps its closed forms.
+    rov = analyze(load_model(PLANTS / "rov_like.toml"))
+    assert not rov.linear.closed_forms_skipped()
+    assert all(g.num_sym is not None for g in rov.transfer)

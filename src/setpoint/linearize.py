@@ -20,6 +20,7 @@ from .steps import Relation, Step
 
 
 S = sp.Symbol("s")
+CLOSED_FORM_OPS = 250
 
 
 def bar(name: str) -> sp.Symbol:
@@ -64,6 +65,22 @@ class LinearModel:
             cached = charpoly(sp.Matrix(self.at_point(self.A_sym)))
             object.__setattr__(self, "_charpoly", cached)
         return cached
+
+    def closed_forms_skipped(self) -> str:
+        """Why the closed forms in the parameters (det(sI − A) factored, symbolic
+        eigenvalues and G(s)) are not attempted, or "" when they are.  Their size
+        grows like (entries of A)^n: past CLOSED_FORM_OPS operations in A they run
+        to thousands of terms nobody reads, and computing them only waits out the
+        time limits (the double pendulum at a tilted posture: 509 operations,
+        about 8 s for nothing)."""
+        ops = self.__dict__.get("_ops")
+        if ops is None:
+            ops = int(sp.count_ops(self.at_point(self.A_sym)))
+            object.__setattr__(self, "_ops", ops)
+        if ops > CLOSED_FORM_OPS:
+            return (f"the symbolic A has {ops} operations (limit {CLOSED_FORM_OPS}): a closed "
+                    f"form would run to thousands of terms")
+        return ""
 
     def characteristic_factors(self) -> tuple[sp.Expr, tuple[tuple[sp.Expr, int], ...]]:
         """det(sI − A) = lead · Π fᵢ(s)^kᵢ with each fᵢ monic and irreducible over the
@@ -205,15 +222,56 @@ def charpoly(A: sp.Matrix) -> sp.Poly:
     return sp.Poly([c.xreplace(back) for c in Aa.charpoly(S).all_coeffs()], S)
 
 
-def charpoly_difference(A: sp.Matrix, B: sp.Matrix) -> sp.Poly:
-    """det(sI − B) − det(sI − A), subtracted while both are still polynomials over
-    the same atomized ring: subtracting the finished polynomials makes SymPy unify
-    two expression domains, which took most of the transfer-function time."""
-    if A.shape[0] == 0:
-        return sp.Poly(0, S)
-    (Aa, Ba), back = atomize(A, B)
-    diff = Ba.charpoly(S) - Aa.charpoly(S)
-    return sp.Poly([c.xreplace(back) for c in diff.all_coeffs()], S)
+class CharpolyDifferences:
+    """det(sI − B) − det(sI − A) for several B = A − b·c, with det(sI − A) computed
+    once.  Subtracted while both are polynomials over the same atomized ring:
+    subtracting finished polynomials makes SymPy unify two expression domains,
+    which took most of the transfer-function time."""
+
+    def __init__(self, A: sp.Matrix):
+        self.n = A.shape[0]
+        self.rep: dict = {}
+        if self.n:
+            self.base = self._atomize(A).charpoly(S)
+
+    def _atomize(self, M: sp.Matrix) -> sp.Matrix:
+        atoms = set(M.atoms(sp.Function)) | {p for p in M.atoms(sp.Pow) if not p.exp.is_Integer}
+        for a in sorted(atoms - set(self.rep), key=sp.default_sort_key):
+            self.rep[a] = sp.Dummy(f"a{len(self.rep)}")
+        return M.xreplace(self.rep)
+
+    def __call__(self, B: sp.Matrix) -> sp.Poly:
+        if self.n == 0:
+            return sp.Poly(0, S)
+        diff = self._atomize(B).charpoly(S) - self.base
+        back = {v: k for k, v in self.rep.items()}
+        return sp.Poly([c.xreplace(back) for c in diff.all_coeffs()], S)
+
+
+def _irreducible_by_specialization(p: sp.Poly) -> bool:
+    """True when p(s) is certainly irreducible over its coefficient field: a
+    specialization of the other symbols that keeps the degree and is irreducible
+    over Q proves it (a factorization would specialize too).  Univariate factoring
+    over Q is fast; SymPy's multivariate factor_list took 2.5 s on the double
+    pendulum's quartic only to return it whole."""
+    import random
+
+    gens = sorted(set().union(*(c.free_symbols for c in p.all_coeffs())) - {S},
+                  key=lambda x: x.name if hasattr(x, "name") else str(x))
+    if not gens or p.degree() < 2:
+        return False
+    rng = random.Random(20261213)
+    for _ in range(2):
+        point = {g: sp.Integer(rng.randint(3, 97)) for g in gens}
+        coeffs = [c.xreplace(point) for c in p.all_coeffs()]
+        # A vanishing denominator gives zoo/nan, a vanishing leading coefficient a
+        # lower degree: neither specialization proves anything.
+        if not all(c.is_Rational for c in coeffs) or coeffs[0] == 0:
+            continue
+        q = sp.Poly(coeffs, S, domain="QQ")
+        if q.degree() == p.degree() and q.is_irreducible:
+            return True
+    return False
 
 
 def _block_factors(A: sp.Matrix):
@@ -228,12 +286,16 @@ def _block_factors(A: sp.Matrix):
     factors: dict[sp.Expr, int] = {}
     for comp in _strong_components(n, edges):
         (block,), back = atomize(A.extract(comp, comp))
-        cp = block.charpoly(S).as_expr()
+        cp = block.charpoly(S)
         try:
             with time_limit(3.0, "factoring the characteristic polynomial"):
-                c, parts = sp.factor_list(sp.Poly(cp, S))
+                pcp = sp.Poly.new(cp.rep, S)   # the PurePoly as it is (no expression round trip)
+                if _irreducible_by_specialization(pcp):
+                    c, parts = pcp.LC(), [(pcp.monic(), 1)]
+                else:
+                    c, parts = sp.factor_list(pcp)
         except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
-            c, parts = sp.Integer(1), [(sp.Poly(cp, S), 1)]
+            c, parts = sp.Integer(1), [(sp.Poly.new(cp.rep, S), 1)]
         c = sp.Mul(c).xreplace(back)
         parts = [(sp.Poly(f.as_expr().xreplace(back), S), k) for f, k in parts]
         lead *= c

@@ -240,6 +240,9 @@ def free_evolution(lin: LinearModel) -> FreeEvolution:
     if charpoly is not None:
         steps.append(Step.of("Characteristic polynomial", "",
                              Relation(sp.Symbol("det(λI − A)"), charpoly)))
+    elif lin.closed_forms_skipped():
+        steps.append(Step.of("Characteristic polynomial",
+                             f"Not in closed form: {lin.closed_forms_skipped()}."))
     if sym_eigs:
         steps.append(Step.of("Eigenvalues (symbolic)", "",
                              *[Relation(sp.Symbol(f"λ{i + 1}"), e) for i, e in enumerate(sym_eigs)]))
@@ -291,6 +294,8 @@ def _symbolic_eigenvalues(lin: LinearModel):
     into pieces of degree ≤ 2 in reasonable time."""
     lam = sp.Symbol("lambda")
     s = sp.Symbol("s")
+    if lin.closed_forms_skipped():
+        return None, None
     try:
         with time_limit(4.0, "the eigenvalues in closed form"):
             lead, factors = lin.characteristic_factors()

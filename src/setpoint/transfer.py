@@ -16,12 +16,13 @@ import sympy as sp
 
 from ._timelimit import time_limit
 from .errors import SymbolicTimeout
-from .linearize import LinearModel, charpoly_difference
+from .linearize import CharpolyDifferences, LinearModel
 from .steps import Relation, Step
 
 S = sp.Symbol("s")
 CANCEL_TOL = 1e-6
 SYMBOLIC_SECONDS = 6.0
+TIDY_OPS = 300
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,7 @@ class TransferFunction:
     minimum_phase: bool
     cancelled: tuple[complex, ...]    # hidden modes: eigenvalues of A that are not poles
     steps: tuple[Step, ...] = field(default_factory=tuple)
+    symbolic_note: str = ""           # why num_sym is None, when it is
 
     @property
     def expression(self) -> sp.Expr | None:
@@ -152,8 +154,17 @@ def _tidy_polynomial(p: sp.Poly) -> sp.Expr:
     expression on purpose: a Poly would expand the coefficients into its domain
     again, and every printer (text, JSON, report) reads this form as it is."""
     deg = p.degree()
-    return sp.Add(*[sp.factor_terms(sp.cancel(c)) * S ** (deg - i)
+    return sp.Add(*[_tidy_coefficient(c) * S ** (deg - i)
                     for i, c in enumerate(p.all_coeffs()) if c != 0])
+
+
+def _tidy_coefficient(c: sp.Expr) -> sp.Expr:
+    # cancel's multivariate gcd grows fast with size: on the double pendulum's
+    # coefficients (thousands of operations) it took seconds each for a form no
+    # one reads term by term; there one fraction (together) is enough.
+    if sp.count_ops(c) > TIDY_OPS:
+        return sp.factor_terms(sp.together(c))
+    return sp.factor_terms(sp.cancel(c))
 
 
 def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
@@ -163,43 +174,49 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
              for j, name in enumerate(lin.inputs)]
     pairs += [(j, name, "disturbance", lin.E_sym, lin.F_sym, lin.E, lin.F)
               for j, name in enumerate(lin.disturbances)]
-    symbolic_ok = True
-    try:
-        with time_limit(SYMBOLIC_SECONDS, "the symbolic transfer functions"):
-            A_at = sp.Matrix(lin.at_point(lin.A_sym))
-            det = lin.characteristic_polynomial()
-            CadjB = {}
-            for j, _, kind, Bs, Ds, _, _ in pairs:
-                for i in range(len(lin.outputs)):
-                    c = sp.Matrix(lin.at_point(lin.C_sym)[i, :])
-                    b = sp.Matrix(lin.at_point(Bs)[:, j])
-                    # Matrix determinant lemma: c·adj(P)·b = det(P + b c) − det(P);
-                    # one characteristic polynomial per pair instead of the adjugate.
-                    core = charpoly_difference(A_at, A_at - b * c)
-                    dij = lin.at_point(Ds)[i, j]
-                    num = core + det * dij if dij != 0 else core
-                    pn, pd = _lowest_terms(num, lin, subs)
-                    CadjB[(kind, j, i)] = (pn, pd)
-    except SymbolicTimeout:
-        symbolic_ok = False
+    why_not = lin.closed_forms_skipped()
+    CadjB = {}
+    if not why_not:
+        try:
+            with time_limit(SYMBOLIC_SECONDS, "the symbolic transfer functions"):
+                A_at = sp.Matrix(lin.at_point(lin.A_sym))
+                differences = CharpolyDifferences(A_at)
+                for j, _, kind, Bs, Ds, _, _ in pairs:
+                    for i in range(len(lin.outputs)):
+                        c = sp.Matrix(lin.at_point(lin.C_sym)[i, :])
+                        b = sp.Matrix(lin.at_point(Bs)[:, j])
+                        # Matrix determinant lemma: c·adj(P)·b = det(P + b c) − det(P);
+                        # one characteristic polynomial per pair instead of the adjugate.
+                        core = differences(A_at - b * c)
+                        dij = lin.at_point(Ds)[i, j]
+                        num = core + lin.characteristic_polynomial() * dij if dij != 0 else core
+                        pn, pd = _lowest_terms(num, lin, subs)
+                        CadjB[(kind, j, i)] = (pn, pd)
+        except SymbolicTimeout as exc:
+            why_not = str(exc)
+    symbolic_ok = not why_not
 
     # Multiple eigenvalues merged (as in the free evolution), so that they match the
     # poles, which are merged the same way.
     from .modes import cluster_eigenvalues
     eig = [z for z, k in cluster_eigenvalues(np.asarray(lin.A)) for _ in range(k)] if n else []
     out = []
+    tidy: dict = {}
     for j, name, kind, _, _, Bn, Dn in pairs:
         for i, oname in enumerate(lin.outputs):
             if symbolic_ok:
                 pn, pd = CadjB[(kind, j, i)]
                 num = _numeric_coeffs(pn, subs)
                 den = _numeric_coeffs(pd, subs)
-                num_sym, den_sym = _tidy_polynomial(pn), _tidy_polynomial(pd)
+                if pd not in tidy:     # every G(s) of a square plant shares det(sI − A)
+                    tidy[pd] = _tidy_polynomial(pd)
+                num_sym, den_sym = _tidy_polynomial(pn), tidy[pd]
             else:
                 num, den = _numeric_pair(lin, np.asarray(Bn)[:, j], np.asarray(lin.C)[i, :],
                                          float(np.asarray(Dn)[i, j]))
                 num_sym = den_sym = None
-            out.append(_finish(name, oname, kind, num, den, num_sym, den_sym, eig))
+            out.append(_finish(name, oname, kind, num, den, num_sym, den_sym, eig,
+                               why_not))
     return tuple(out)
 
 
@@ -211,7 +228,8 @@ def from_coefficients(num, den, *, input: str = "u", output: str = "y") -> Trans
                    list(np.roots(den)) if den.size > 1 else [])
 
 
-def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunction:
+def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
+            why_not: str = "") -> TransferFunction:
     num = np.asarray(num, dtype=float)
     den = np.asarray(den, dtype=float)
     scale = max(1.0, float(np.max(np.abs(den))))
@@ -278,6 +296,9 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunc
         steps.append(Step.of(f"Transfer function {oname}/{iname} (symbolic)",
                              "G(s) = C adj(sI − A) B / det(sI − A) + D, in lowest terms:",
                              Relation(sp.Symbol(f"G_{oname},{iname}(s)"), num_sym / den_sym)))
+    elif why_not:
+        steps.append(Step.of(f"Transfer function {oname}/{iname} (symbolic)",
+                             f"Not in closed form: {why_not}."))
     G = sp.Symbol(f"G_{oname},{iname}(s)")
     numeric = _poly_expr(num) / _poly_expr(den)
     steps.append(Step.of(
@@ -298,7 +319,8 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig) -> TransferFunc
         num=tuple(float(c) for c in num), den=tuple(float(c) for c in den),
         zeros=zeros, poles=poles, gain=gain, type=typ, bode_gain=bode,
         factors=tuple(factors), minimum_phase=minimum_phase,
-        cancelled=_sort(cancelled), steps=tuple(steps))
+        cancelled=_sort(cancelled), steps=tuple(steps),
+        symbolic_note="" if num_sym is not None else why_not)
 
 
 def _bode_factors(roots: tuple[complex, ...], role: str) -> list[BodeFactor]:

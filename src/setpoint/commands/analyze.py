@@ -136,6 +136,8 @@ def text_report(a) -> str:
     head("4. Free evolution x(t) = e^{At}·x0 = M(A, x0)·m(t)")
     if free.characteristic_polynomial is not None:
         w(f"  det(λI − A) = {pp.math(free.characteristic_polynomial)}")
+    elif lin.closed_forms_skipped():
+        w(f"  det(λI − A) in the parameters: not computed ({lin.closed_forms_skipped()})")
     if free.symbolic_eigenvalues:
         for i, e in enumerate(free.symbolic_eigenvalues, 1):
             w(f"  λ{i} = {pp.math(e)}")
@@ -165,6 +167,8 @@ def text_report(a) -> str:
             s_var = sp.Symbol("s")
             w(f"    G(s) = ({pp.polynomial_symbolic(g.num_sym, s_var)}) / "
               f"({pp.polynomial_symbolic(g.den_sym, s_var)})")
+        elif g.symbolic_note:
+            w(f"    G(s) in the parameters: not computed ({g.symbolic_note})")
         w(f"    G(s) = ({pp.polynomial(g.num)}) / ({pp.polynomial(g.den)})")
         w("    zeros: " + (", ".join(pp.complex_number(z) + (" (RHP)" if z.real > 0 else "")
                                     for z in g.zeros) or "none"))
