@@ -168,11 +168,16 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     Gt = analysis.tf(input_, output)
     G = Tf.of(Gt.num, Gt.den)
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
-    sp_ = specifications(req, Gt, limits)
+    lin = analysis.linear
+    single = lti.Plant.from_linear(lin, input_, output)
+    full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
+    kept = None
+    if len(full.outputs) > 1:
+        kept = lti.zeros_kept(full, [z for z in G.zeros if z.real > 1e-9])
+    sp_ = specifications(req, Gt, limits, loop_zeros=kept)
     steps: list[Step] = list(sp_.steps)
     explanation: list[str] = list(sp_.conflicts)
     tracking = sp_.tracking
-    lin = analysis.linear
     dist_names = tuple(lin.disturbances)
     dist_amp = None
     if dist_names:
@@ -188,8 +193,6 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     eval_amp = amplitude if tracking else dist_amp
     hidden_bad = _hidden_unstable(lin.A, G)
     escale = effort_scale(G, analysis.op.values[input_], eval_amp, tracking)
-    single = lti.Plant.from_linear(lin, input_, output)
-    full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
     candidates: list[Candidate] = []
     pre_checked = None
     checked_only = controller is not None
@@ -239,7 +242,10 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         if best > 0.9 or _needs_inner(G) or hidden_bad:
             try:
                 speed = max(target_crossover(sp_, G), 1e-3)
-                sf = StateFeedback(full if hidden_bad else single, tracking, speed)
+                # the observer reads every measured output: the others may see the unstable
+                # mode without the controlled output's right-half-plane zero (a cart-pole
+                # moving its cart, the angle measured)
+                sf = StateFeedback(full, tracking, speed)
                 ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
                                speed=speed, effort_scale=escale)
                 # coarse scan of the control weight, then the 2-D search
@@ -292,7 +298,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                                      + ")" for c in ranked)
                                  + f". Chosen: {chosen.label}."))
         K, C, Ci, Gi, structure = chosen.controller, chosen.C, chosen.Ci, chosen.Gi, chosen.structure
-        plant = full if chosen.structure == "state-feedback" and hidden_bad else single
+        plant = full if tuple(K.inputs[1:]) == full.outputs else single
     # ---------------------------------------------------------------- verification
     lin_check, cl = (linear_check(plant, K, sp_, amplitude) if tracking else (None, lti.close(plant, K)))
     poles = tuple(sorted((complex(p) for p in cl.poles), key=lambda z: (round(z.real, 9), z.imag)))

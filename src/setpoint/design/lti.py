@@ -65,6 +65,21 @@ class Plant:
         return ss_response(self.A, self.B, self.C, self.D, w)[:, :, 0]
 
 
+def zeros_kept(plant: Plant, candidates) -> tuple[complex, ...]:
+    """Those of ``candidates`` (zeros of one output's channel) at which the Rosenbrock
+    matrix [[A − sI, B], [C, D]] over every measured output loses rank: the zeros a
+    controller reading all of them still faces (the others are cancelled by no one, but
+    an output without them carries the information the zero blocks)."""
+    n = plant.n
+    out = []
+    for z in candidates:
+        M = np.block([[plant.A - z * np.eye(n), plant.B], [plant.C, plant.D]])
+        sv = np.linalg.svd(M, compute_uv=False)
+        if sv[-1] <= 1e-8 * max(sv[0], 1e-300):
+            out.append(complex(z))
+    return tuple(out)
+
+
 def ss_response(A, B, C, D, w) -> np.ndarray:
     """C (jωI − A)^{-1} B + D for each ω: shape (len(w), p, m)."""
     w = np.asarray(w, float)

@@ -76,8 +76,13 @@ def phase_margin_from_zeta(z: float) -> float:
     return math.degrees(math.atan(2 * z / math.sqrt(math.sqrt(1 + 4 * z ** 4) - 2 * z ** 2)))
 
 
-def specifications(req, G, limits: Limits | None = None) -> Specifications:
-    """``req``: the model's Requirements; ``G``: the plant TransferFunction (u → y)."""
+def specifications(req, G, limits: Limits | None = None, *,
+                   loop_zeros=None) -> Specifications:
+    """``req``: the model's Requirements; ``G``: the plant TransferFunction (u → y).
+    ``loop_zeros``: the right-half-plane zeros that remain when the controller reads every
+    measured output (the zeros of G common to all of them); None: G's own.  An unstable
+    pole is stabilized through whatever the controller measures, so the bounds that pit
+    it against a zero use these; the tracked output's bandwidth is still bounded by G's."""
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
     steps: list[Step] = []
     conflicts: list[str] = []
@@ -140,7 +145,7 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
     wc_max, why = math.inf, ""
     if rhp_z:
         zmin = min(abs(z) for z in rhp_z)
-        wc_max, why = zmin / 2, f"right-half-plane zero at {zmin:.4g}"
+        wc_max, why = zmin / 2, f"the right-half-plane zero at {zmin:.4g}"
         steps.append(Step.of(
             "Right-half-plane zero bounds the bandwidth",
             f"The zero at s = {zmin:.4g} adds the lag of the all-pass (z − s)/(z + s), "
@@ -149,6 +154,11 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
             Relation(wc, z_ / 2, "≲")))
     if limits.max_bandwidth is not None and limits.max_bandwidth < wc_max:
         wc_max, why = limits.max_bandwidth, "the user's max_bandwidth"
+    zl = rhp_z if loop_zeros is None else tuple(complex(z) for z in loop_zeros if z.real > 1e-9)
+    wc_loop, why_loop = (min(abs(z) for z in zl) / 2, f"the right-half-plane zero at "
+                         f"{min(abs(z) for z in zl):.4g}") if zl else (math.inf, "")
+    if limits.max_bandwidth is not None and limits.max_bandwidth < wc_loop:
+        wc_loop, why_loop = limits.max_bandwidth, "the user's max_bandwidth"
     wcu = 0.0
     if unst:
         pmax = max(abs(p) for p in unst)
@@ -158,12 +168,20 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
             f"The unstable pole at {pmax:.4g} must be overtaken by the loop: ω_c ≳ 2p = "
             f"{wcu:.4g} rad/s (and the inner loop or the state feedback must move it).",
             Relation(wc, 2 * p_, "≳")))
-        if rhp_z and min(abs(z) for z in rhp_z) < 2 * pmax:
+        if zl and min(abs(z) for z in zl) < 2 * pmax:
             conflicts.append(
                 f"an unstable pole at {pmax:.4g} and a right-half-plane zero at "
-                f"{min(abs(z) for z in rhp_z):.4g} closer than a factor 2: robust stabilization "
+                f"{min(abs(z) for z in zl):.4g} closer than a factor 2: robust stabilization "
                 f"with a useful margin is impossible (the sensitivity peak grows as "
                 f"(z + p)/(z − p))")
+        elif rhp_z and min(abs(z) for z in rhp_z) < 2 * pmax:
+            steps.append(Step.of(
+                "The other measured outputs stabilize",
+                f"{G.output} has a right-half-plane zero at {min(abs(z) for z in rhp_z):.4g}, "
+                f"closer than 2p to the unstable pole: a loop reading only {G.output} could not "
+                f"stabilize robustly, but the other measured outputs do not share that zero, so "
+                f"the stabilizing feedback reads them (ω_c ≳ 2p applies to that loop) and the "
+                f"zero only bounds how fast {G.output} follows the reference."))
     under = 0.0
     if rhp_z and req.settling_time is not None:
         zr = min(z.real for z in rhp_z if abs(z.imag) < 1e-9) if any(
@@ -177,11 +195,13 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
                 f"{100 * under:.3g} % (Middleton's bound).",
                 Relation(sp.Symbol("U"), (1 - b) / (sp.exp(z_ * Ts) - 1), "≥")))
     low = max(wc_min, wcu)
-    if low > wc_max:
+    over = [c for c in ((wc_min, "settling time", wc_max, why),
+                        (wcu, "unstable pole", wc_loop, why_loop)) if c[0] > c[2]]
+    if over:
+        need, what, cap, because = max(over, key=lambda c: c[0])
         conflicts.append(
-            f"the requirements need a crossover of at least {low:.4g} rad/s "
-            f"({'settling time' if wc_min >= wcu else 'unstable pole'}), but the {why} "
-            f"limits it to about {wc_max:.4g} rad/s")
+            f"the requirements need a crossover of at least {need:.4g} rad/s "
+            f"({what}), but {because} limits it to about {cap:.4g} rad/s")
     if np.isfinite(wc_max) and low > 0:
         steps.append(Step.of(
             "How close to the limit",

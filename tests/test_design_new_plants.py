@@ -1,0 +1,52 @@
+"""Designs for plants a user might bring (tests/plants/x_*.toml), each checked by
+simulating the NONLINEAR model in closed loop with the designed controller; the
+designer's own verdict is not trusted."""
+
+from pathlib import Path
+
+import numpy as np
+
+import setpoint
+from setpoint.design.designer import analysis_for_design, design
+from setpoint.design.nlsim import get_simulator
+from setpoint.sim.metrics import step_metrics
+
+PLANTS = Path(__file__).resolve().parent / "plants"
+
+
+def _prep(name):
+    return analysis_for_design(setpoint.load_model(PLANTS / f"{name}.toml"))
+
+
+def _ybar(a, out):
+    return float(a.linear.y_bar[list(a.linear.outputs).index(out)])
+
+
+def _step(a, d, amplitude=None):
+    """The reference step on the nonlinear plant: figures checked against [requirements]."""
+    req = a.model.sections.requirements
+    out = req.output or a.model.output_names[0]
+    amplitude = req.reference if amplitude is None else amplitude
+    tr = get_simulator()(a.op, d.controller, reference=amplitude,
+                         t_final=10 * req.settling_time, points=4001)
+    assert tr.ok, tr.message
+    f = step_metrics(tr.t, tr.outputs[out] - _ybar(a, out), amplitude, req.settling_band)
+    assert f["settling_time"] <= req.settling_time, f
+    assert f["overshoot"] <= req.overshoot + 1e-9, f
+    assert f["steady_state_error"] <= 0.01, f
+    if req.max_control is not None:
+        u = req.input or a.model.input_names[0]
+        assert np.max(np.abs(tr.inputs[u] - a.op.values[u])) <= req.max_control
+    return f
+
+
+def test_cart_position_is_controlled_with_the_angle_measured_too():
+    # x_pendulum_cart_position.toml: from F to the cart position a pole at +6.74 and a
+    # zero at +5.72; a loop on p alone cannot stabilize robustly, but the angle (also
+    # measured) does not share the zero.  The controller must read both.
+    a = _prep("x_pendulum_cart_position")
+    d = design(a, verify_nonlinear=False)
+    assert d.specs.feasible, d.specs.conflicts
+    assert d.controller.inputs == ("r", "p", "th")
+    assert all(p.real < 0 for p in d.poles)
+    _step(a, d)
