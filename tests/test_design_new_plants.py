@@ -50,3 +50,36 @@ def test_cart_position_is_controlled_with_the_angle_measured_too():
     assert d.controller.inputs == ("r", "p", "th")
     assert all(p.real < 0 for p in d.poles)
     _step(a, d)
+
+
+def _recovery(a, d, name, amount):
+    """A disturbance step on the nonlinear loop (reference held): the time after which
+    the output stays within settling_band × its peak deviation of its final value."""
+    req = a.model.sections.requirements
+    out = req.output or a.model.output_names[0]
+    tr = get_simulator()(a.op, d.controller, reference=0.0, t_final=10 * req.settling_time,
+                         disturbance={name: amount}, points=4001)
+    assert tr.ok, tr.message
+    dy = tr.outputs[out] - _ybar(a, out)
+    peak = np.max(np.abs(dy))
+    assert peak > 0 and abs(dy[-1]) <= req.settling_band * peak     # integral action
+    outside = np.flatnonzero(np.abs(dy - dy[-1]) > req.settling_band * peak)
+    return float(tr.t[outside[-1] + 1]) if outside.size else 0.0
+
+
+def test_dc_motor_rejects_a_load_torque_within_the_settling_time():
+    # x_dc_motor.toml: a PI zero on the slow mechanical pole (-1.31 rad/s) tracks the
+    # speed in 0.19 s but leaves that pole in the load-torque response: 3.2 s to recover
+    # where 0.3 s is required.  The design has to weigh the declared disturbance.
+    a = _prep("x_dc_motor")
+    d = design(a, verify_nonlinear=False)
+    _step(a, d)
+    assert _recovery(a, d, "T_L", 0.02) <= 0.3       # 10 % of the running torque 0.2 N m
+
+
+def test_tanks_reject_the_leak_within_the_settling_time():
+    # examples/tanks.toml: settling ≤ 300 s (5 %); the leak step used to take 417 s.
+    a = analysis_for_design(setpoint.load_model(PLANTS.parents[1] / "examples" / "tanks.toml"))
+    d = design(a, verify_nonlinear=False)
+    _step(a, d)
+    assert _recovery(a, d, "q_leak", 3e-6) <= 300

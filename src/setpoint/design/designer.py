@@ -119,11 +119,17 @@ def effort_scale(G: Tf, ubar: float, amplitude: float, tracking: bool) -> float 
     return scale if scale > 0 and math.isfinite(scale) else None
 
 
-def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escale=None):
+def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escale=None,
+                          reject=None):
     out = []
     cuts = []
-    for cz in (False, True):
-        shape, st = first_cut(G, sp_, cancel_zeros=cz, label=f"{label}{', zeros cancelled' if cz else ''}")
+    # A controller zero on a slow plant pole leaves that pole in the response to a
+    # disturbance entering before it (a load torque, a leak): when one is to be
+    # rejected, the family that keeps its zeros free is tried as well.
+    variants = [(True, False), (True, True)] + ([(False, False)] if reject is not None else [])
+    for cp, cz in variants:
+        lab = label + (", zeros cancelled" if cz else "") + ("" if cp else ", no cancellation")
+        shape, st = first_cut(G, sp_, cancel_zeros=cz, cancel_poles=cp, label=lab)
         key = (shape.cancel_poles_of_plant, shape.cancel_zeros_of_plant, shape.leads)
         if any(k == key for k, *_ in cuts):
             continue
@@ -132,7 +138,7 @@ def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escal
             C = shape.controller(x)
             return wrap(C)
         ev = Evaluator(plant, sp_, build, amplitude=amplitude, disturbance=dist,
-                       speed=target_crossover(sp_, G), effort_scale=escale)
+                       speed=target_crossover(sp_, G), effort_scale=escale, reject=reject)
         cuts.append((key, shape, st, ev, ev.score(shape.x)))
     cuts.sort(key=lambda c: c[4].value)
     for key, shape, st, ev, s0 in cuts[:2]:
@@ -190,6 +196,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                           hint="declare [model] disturbances, or use tracking = \"step\"")
     amplitude = req.reference
     dist_idx = None if tracking else 0
+    reject = 0 if tracking and dist_names else None   # the disturbance the verification steps
     eval_amp = amplitude if tracking else dist_amp
     hidden_bad = _hidden_unstable(lin.A, G)
     escale = effort_scale(G, analysis.op.values[input_], eval_amp, tracking)
@@ -222,7 +229,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             wrap_u = (lambda C: unity(C.num, C.den, output, input_))
             if not _needs_inner(G):
                 for sh, C, s, st in _loopshape_candidates(G, single, sp_, eval_amp, wrap_u,
-                                                          "C(s) on G", dist_idx, escale):
+                                                          "C(s) on G", dist_idx, escale, reject):
                     candidates.append(Candidate(sh.label, "unity", wrap_u(C), s.value, s.ratios,
                                                 C, None, None, tuple(st), s.worst, s.soft or {}))
             else:
@@ -232,7 +239,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                     sp_i = specifications(req, _as_tf(Gi, Gt), limits)
                     sp_i = _with(sp_i, sp_)
                     for sh, C, s, st in _loopshape_candidates(Gi, single, sp_i, eval_amp, wrap_i,
-                                                              "C(s) on G_i", dist_idx, escale):
+                                                              "C(s) on G_i", dist_idx, escale,
+                                                              reject):
                         candidates.append(Candidate(sh.label, "inner-outer", wrap_i(C), s.value,
                                                     s.ratios, C, Ci, Gi, tuple(st_i + st),
                                                     s.worst, s.soft or {}))
@@ -247,7 +255,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                 # moving its cart, the angle measured)
                 sf = StateFeedback(full, tracking, speed)
                 ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
-                               speed=speed, effort_scale=escale)
+                               speed=speed, effort_scale=escale, reject=reject)
                 # coarse scan of the control weight, then the 2-D search
                 scan = [(ev.score((lr, math.log(100.0))), lr) for lr in np.arange(-8, 16, 2.0)]
                 s0, lr0 = min(scan, key=lambda z: z[0].value)

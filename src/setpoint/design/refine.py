@@ -70,10 +70,14 @@ class Score:
 class Evaluator:
     def __init__(self, plant: lti.Plant, sp_: Specifications, build: Callable, *,
                  amplitude: float = 1.0, disturbance: int | None = None,
-                 speed: float | None = None, effort_scale: float | None = None):
+                 speed: float | None = None, effort_scale: float | None = None,
+                 reject: int | None = None):
         self.plant, self.sp, self.build = plant, sp_, build
         self.amplitude = amplitude
         self.disturbance = disturbance
+        # A declared disturbance the verification steps while tracking: its recovery
+        # time is held to the settling time too, so the search must see it.
+        self.reject = reject if disturbance is None and plant.E is not None else None
         ts = sp_.settling_time
         self.horizon = 5.0 * ts if ts else None
         self.w = None
@@ -115,6 +119,12 @@ class Evaluator:
         r = {}
         if sp_.settling_time:
             r["settling_time"] = f.settling_time / sp_.settling_time
+        peak = f.peak_control
+        if self.reject is not None and sp_.settling_time:
+            # relative figures: the linear loop's recovery does not depend on the size
+            t, y, u = lti.step(cl, 1.0, horizon, 700, "w", self.reject)
+            fd = lti.step_figures(t, y, u, 1.0, sp_.band, False, cl.dc_gain("w", self.reject)[0])
+            r["disturbance_settling"] = fd.settling_time / sp_.settling_time
         if sp_.overshoot is not None and self.disturbance is None:
             r["overshoot"] = f.overshoot / max(sp_.overshoot, 0.005)
         if sp_.tracking and self.disturbance is None:
@@ -127,7 +137,6 @@ class Evaluator:
             r["bandwidth"] = m[1] / sp_.limits.max_bandwidth
         if self.max_pole:
             r["pole_speed"] = float(np.max(np.abs(cl.poles))) / self.max_pole
-        peak = f.peak_control
         if self.effort_scale is None and math.isfinite(peak) and peak > 0:
             self.effort_scale = peak
         effort = peak / self.effort_scale if self.effort_scale else math.nan
