@@ -83,3 +83,34 @@ def test_tanks_reject_the_leak_within_the_settling_time():
     d = design(a, verify_nonlinear=False)
     _step(a, d)
     assert _recovery(a, d, "q_leak", 3e-6) <= 300
+
+
+def test_a_control_bound_too_tight_for_the_settling_time_is_explained():
+    # x_dc_motor.toml with max_control = 5 V: the fastest bounded input (here V̄ + 5 V
+    # held, the motor's impulse response being positive) cannot bring the speed within
+    # 2 % of a 20 rad/s step in 0.3 s: the designer must say so, not claim a design.
+    from dataclasses import replace
+
+    from setpoint.controller import LinearController
+    a = _prep("x_dc_motor")
+    req = replace(a.model.sections.requirements, max_control=5.0)
+    d = design(a, requirements=req, verify_nonlinear=False)
+    assert not d.specs.feasible and not d.meets
+    assert any("max_control = 5" in c for c in d.specs.conflicts), d.specs.conflicts
+    assert d.verdict.startswith("DOES NOT MEET") and "conflict" in d.verdict
+    # the bound is real: full positive effort from the operating point, nonlinear plant
+    hold = LinearController(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
+                            np.array([[5.0, 0.0]]), ("r", "y"), ("V",))
+    tr = get_simulator()(a.op, hold, reference=1.0, t_final=0.3, points=301)
+    assert tr.ok and tr.outputs["y"][-1] - 100.0 < 0.98 * 20
+
+
+def test_steady_effort_beyond_max_control_is_a_conflict():
+    # x_heated_tank.toml: 5 °C more at steady state needs r/|G(0)| = 814 W of heating
+    from setpoint.design.specs import Limits, specifications
+    a = _prep("x_heated_tank")
+    req = a.model.sections.requirements
+    sp_ = specifications(req, a.tf(), Limits(max_control=500.0))
+    assert not sp_.feasible
+    assert any("814.4" in c and "max_control = 500" in c for c in sp_.conflicts)
+    assert specifications(req, a.tf(), Limits(max_control=900.0)).feasible

@@ -180,7 +180,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     kept = None
     if len(full.outputs) > 1:
         kept = lti.zeros_kept(full, [z for z in G.zeros if z.real > 1e-9])
-    sp_ = specifications(req, Gt, limits, loop_zeros=kept)
+    sp_ = specifications(req, Gt, limits, loop_zeros=kept, plant=single)
     steps: list[Step] = list(sp_.steps)
     explanation: list[str] = list(sp_.conflicts)
     tracking = sp_.tracking

@@ -76,13 +76,32 @@ def phase_margin_from_zeta(z: float) -> float:
     return math.degrees(math.atan(2 * z / math.sqrt(math.sqrt(1 + 4 * z ** 4) - 2 * z ** 2)))
 
 
+def reachable(plant, T: float, points: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+    """t and R(t) = |D| + ∫₀ᵗ |g(τ)| dτ on [0, T], g the impulse response from the input to
+    the controlled output of the linear plant: the most any input with |δu| ≤ 1 can move
+    the output by time t (the input u(τ) = sgn g(t − τ) attains it)."""
+    from scipy.linalg import expm
+    A, B = np.asarray(plant.A, float), np.asarray(plant.B, float)
+    c = np.asarray(plant.C, float)[plant.controlled]
+    d = abs(float(np.asarray(plant.D, float)[plant.controlled, 0]))
+    t = np.linspace(0.0, T, points)
+    P = expm(A * (t[1] - t[0]))
+    x, g = B[:, 0].copy(), np.empty(points)
+    for k in range(points):
+        g[k] = c @ x
+        x = P @ x
+    a = np.abs(g)
+    return t, d + np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))])
+
+
 def specifications(req, G, limits: Limits | None = None, *,
-                   loop_zeros=None) -> Specifications:
+                   loop_zeros=None, plant=None) -> Specifications:
     """``req``: the model's Requirements; ``G``: the plant TransferFunction (u → y).
     ``loop_zeros``: the right-half-plane zeros that remain when the controller reads every
     measured output (the zeros of G common to all of them); None: G's own.  An unstable
     pole is stabilized through whatever the controller measures, so the bounds that pit
-    it against a zero use these; the tracked output's bandwidth is still bounded by G's."""
+    it against a zero use these; the tracked output's bandwidth is still bounded by G's.
+    ``plant``: the linear plant (lti.Plant), to bound what max_control allows."""
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
     steps: list[Step] = []
     conflicts: list[str] = []
@@ -194,6 +213,31 @@ def specifications(req, G, limits: Limits | None = None, *,
                 f"{100 * band:g} % in T_s undershoots by at least (1 − b)/(e^(z·T_s) − 1) = "
                 f"{100 * under:.3g} % (Middleton's bound).",
                 Relation(sp.Symbol("U"), (1 - b) / (sp.exp(z_ * Ts) - 1), "≥")))
+    mc = limits.max_control
+    if tracking and mc is not None and req.reference:
+        r = abs(req.reference)
+        if ptype == 0 and G.bode_gain and math.isfinite(G.bode_gain) and r / abs(G.bode_gain) > mc:
+            conflicts.append(
+                f"holding {G.output} at a step of {req.reference:g} takes |δu| = r/|G(0)| = "
+                f"{r / abs(G.bode_gain):.4g} at steady state, more than max_control = {mc:g}")
+        elif plant is not None and req.settling_time is not None:
+            tr, R = reachable(plant, req.settling_time)
+            need = (1 - band) * r
+            hit = np.flatnonzero(mc * R >= need)
+            steps.append(Step.of(
+                "Control bound → fastest response",
+                f"With |δu| ≤ {mc:g} the output can move at most max_control·(|D| + ∫₀ᵗ|g(τ)|dτ) "
+                f"by time t (g the impulse response of the linear plant); reaching "
+                f"{100 * (1 - band):g} % of the step {req.reference:g} "
+                + (f"is possible from t = {tr[hit[0]]:.4g} on." if hit.size else
+                   f"is not possible within T_s = {req.settling_time:g}.")))
+            if not hit.size:
+                conflicts.append(
+                    f"with |δu| ≤ max_control = {mc:g} the linear plant cannot bring {G.output} "
+                    f"within {100 * band:g} % of the step {req.reference:g} in T_s = "
+                    f"{req.settling_time:g}: by then the most any bounded input can move it is "
+                    f"{mc * R[-1]:.4g} (max_control·∫|g|, g the impulse response), short of "
+                    f"{need:.4g}")
     low = max(wc_min, wcu)
     over = [c for c in ((wc_min, "settling time", wc_max, why),
                         (wcu, "unstable pole", wc_loop, why_loop)) if c[0] > c[2]]
