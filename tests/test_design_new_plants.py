@@ -114,3 +114,20 @@ def test_steady_effort_beyond_max_control_is_a_conflict():
     assert not sp_.feasible
     assert any("814.4" in c and "max_control = 500" in c for c in sp_.conflicts)
     assert specifications(req, a.tf(), Limits(max_control=900.0)).feasible
+
+
+def test_meeting_beyond_a_rule_of_thumb_conflict_says_so():
+    # x_vandevusse.toml asked to settle in 0.015 h: ln(1/b)/T_s = 200 rad/h against the
+    # z/2 = 125 rad/h estimate of the zero at +250 — a conflict by the rules of thumb,
+    # yet a controller meets.  Meeting and "infeasible" must not stand uncommented.
+    from dataclasses import replace
+    a = _prep("x_vandevusse")
+    req = replace(a.model.sections.requirements, settling_time=0.015)
+    d = design(a, requirements=req, verify_nonlinear=False)
+    assert d.specs.conflicts and d.meets
+    out = "y"
+    tr = get_simulator()(a.op, d.controller, reference=req.reference, t_final=0.15, points=4001)
+    f = step_metrics(tr.t, tr.outputs[out] - _ybar(a, out), req.reference, req.settling_band)
+    assert tr.ok and f["settling_time"] <= 0.015 and f["overshoot"] <= req.overshoot, f
+    assert "rule-of-thumb" in d.verdict
+    assert any("meets the requirements nonetheless" in e for e in d.explanation)

@@ -336,6 +336,18 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         verdict = ("MEETS the requirements on the linear and on the nonlinear model"
                    if tracking else "MEETS the requirements (disturbance rejection) on the "
                    "nonlinear model; the linear model was the design target")
+        if sp_.conflicts:
+            # the bounds behind the conflicts are estimates (ω_c ≈ ln(1/b)/T_s, ω_c ≲ z/2,
+            # ω_c ≳ 2p): simulation shows this loop beats them, at a price worth stating
+            f = lin_check.figures if lin_check is not None else nl_check.figures
+            verdict += ", beyond the rule-of-thumb limit of the specifications (see the explanation)"
+            explanation.append(
+                "the conflict above rests on rules of thumb (ω_c ≈ ln(1/b)/T_s, ω_c ≲ z/2, "
+                "ω_c ≳ 2p), and this controller meets the requirements nonetheless: crossover "
+                f"{margins.crossover:.4g} rad/s, phase margin {margins.phase_margin:.3g}°, "
+                f"sensitivity peak {margins.sensitivity_peak:.3g}"
+                + (f", undershoot {100 * f['undershoot']:.3g} %" if f.get("undershoot") else "")
+                + "; judge its robustness from these figures")
     else:
         why = []
         if lin_check is not None and not lin_check.meets:
