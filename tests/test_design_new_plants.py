@@ -131,3 +131,16 @@ def test_meeting_beyond_a_rule_of_thumb_conflict_says_so():
     assert tr.ok and f["settling_time"] <= 0.015 and f["overshoot"] <= req.overshoot, f
     assert "rule-of-thumb" in d.verdict
     assert any("meets the requirements nonetheless" in e for e in d.explanation)
+
+
+def test_regulating_against_a_constant_disturbance_gets_integral_action():
+    # x_heated_tank.toml with tracking = "none": hold 60 °C against a colder inlet.  A
+    # loop without an integrator leaves 95 % of the peak deviation for ever, which the
+    # verification (output back within the band of its peak) rightly refuses.
+    from dataclasses import replace
+    a = _prep("x_heated_tank")
+    req = replace(a.model.sections.requirements, tracking="none")
+    d = design(a, requirements=req, verify_nonlinear=False)
+    assert d.specs.controller_type == 1
+    assert all(p.real < 0 for p in d.poles)
+    assert _recovery(a, d, "T_in", -5.0) <= req.settling_time

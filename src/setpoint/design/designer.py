@@ -102,6 +102,14 @@ def _disturbance_scale(analysis, dist: str, output: str, reference: float) -> fl
     return 1.0
 
 
+def _disturbance_type(analysis, dist: str, output: str) -> int | None:
+    """The type of the disturbance-to-output channel (None when it does not reach it)."""
+    for g in analysis.transfer:
+        if g.kind == "disturbance" and g.input == dist and g.output == output:
+            return int(g.type) if np.any(np.asarray(g.num, float)) else None
+    return None
+
+
 def _needs_inner(G: Tf) -> bool:
     for p in G.poles:
         if p.real > 1e-9 or (abs(p.real) <= 1e-9 and abs(p.imag) > 1e-9):
@@ -180,11 +188,13 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     kept = None
     if len(full.outputs) > 1:
         kept = lti.zeros_kept(full, [z for z in G.zeros if z.real > 1e-9])
-    sp_ = specifications(req, Gt, limits, loop_zeros=kept, plant=single)
+    dist_names = tuple(lin.disturbances)
+    dtype = _disturbance_type(analysis, dist_names[0], output) if dist_names else None
+    sp_ = specifications(req, Gt, limits, loop_zeros=kept, plant=single,
+                         disturbance=None if dtype is None else (dist_names[0], dtype))
     steps: list[Step] = list(sp_.steps)
     explanation: list[str] = list(sp_.conflicts)
     tracking = sp_.tracking
-    dist_names = tuple(lin.disturbances)
     dist_amp = None
     if dist_names:
         w0 = analysis.op.values.get(dist_names[0], 0.0)
@@ -253,7 +263,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                 # the observer reads every measured output: the others may see the unstable
                 # mode without the controlled output's right-half-plane zero (a cart-pole
                 # moving its cart, the angle measured)
-                sf = StateFeedback(full, tracking, speed)
+                sf = StateFeedback(full, tracking or sp_.controller_type > 0, speed)
                 ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
                                speed=speed, effort_scale=escale, reject=reject)
                 # coarse scan of the control weight, then the 2-D search
@@ -389,6 +399,8 @@ def _as_tf(Gi: Tf, Gt):
 
 
 def _with(sp_i: Specifications, sp_: Specifications) -> Specifications:
-    """G_i's specifications, keeping the original plant's bandwidth bounds."""
+    """G_i's specifications, keeping the original plant's bandwidth bounds and the
+    integrators a constant disturbance needs (counted on G: the inner C_i is finite at 0)."""
     from dataclasses import replace
-    return replace(sp_i, wc_unstable=sp_.wc_unstable, wc_max=min(sp_i.wc_max, sp_.wc_max))
+    return replace(sp_i, wc_unstable=sp_.wc_unstable, wc_max=min(sp_i.wc_max, sp_.wc_max),
+                   controller_type=max(sp_i.controller_type, sp_.controller_type))

@@ -95,13 +95,15 @@ def reachable(plant, T: float, points: int = 2001) -> tuple[np.ndarray, np.ndarr
 
 
 def specifications(req, G, limits: Limits | None = None, *,
-                   loop_zeros=None, plant=None) -> Specifications:
+                   loop_zeros=None, plant=None, disturbance=None) -> Specifications:
     """``req``: the model's Requirements; ``G``: the plant TransferFunction (u → y).
     ``loop_zeros``: the right-half-plane zeros that remain when the controller reads every
     measured output (the zeros of G common to all of them); None: G's own.  An unstable
     pole is stabilized through whatever the controller measures, so the bounds that pit
     it against a zero use these; the tracked output's bandwidth is still bounded by G's.
-    ``plant``: the linear plant (lti.Plant), to bound what max_control allows."""
+    ``plant``: the linear plant (lti.Plant), to bound what max_control allows.
+    ``disturbance``: (name, type) of the disturbance channel to the output that is
+    verified with a step: a constant disturbance must die out too."""
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
     steps: list[Step] = []
     conflicts: list[str] = []
@@ -133,6 +135,18 @@ def specifications(req, G, limits: Limits | None = None, *,
         ctype = 0
         steps.append(Step.of("Static specification", "tracking = \"none\": no integrator is "
                              "required; the loop only has to be stable and reject disturbances."))
+    if disturbance is not None and not origin_zeros and disturbance[1] >= 0:
+        dname, dtype = disturbance
+        need = max(0, dtype - ptype + 1)
+        if need > ctype:
+            steps.append(Step.of(
+                "Static specification: constant disturbance",
+                f"A constant {dname} reaches {G.output} through a channel of type {dtype}; its "
+                f"effect dies out (the verification wants {G.output} back within the band of its "
+                f"peak deviation) only if C·G has more poles at the origin: t + {ptype} > {dtype}, "
+                f"so the controller has t = {need} pole(s) at the origin.",
+                Relation(sp.Symbol("t"), sp.Max(0, sp.Integer(dtype) - ptype + 1))))
+            ctype = need
     zeta = zeta_from_overshoot(req.overshoot) if req.overshoot is not None else 0.7
     pm = phase_margin_from_zeta(zeta)
     if req.overshoot is not None:
