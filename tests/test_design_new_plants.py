@@ -144,3 +144,28 @@ def test_regulating_against_a_constant_disturbance_gets_integral_action():
     assert d.specs.controller_type == 1
     assert all(p.real < 0 for p in d.poles)
     assert _recovery(a, d, "T_in", -5.0) <= req.settling_time
+
+
+def test_max_bandwidth_holds_on_the_loop_itself():
+    # x_dc_motor.toml with max_bandwidth = 24 rad/s (settling needs about 13): the
+    # refinement read the crossover off a coarse grid (6 % low) and the verification did
+    # not look, so a loop crossing at 25.1 rad/s was called MEETS.
+    from dataclasses import replace
+    a = _prep("x_dc_motor")
+    req = replace(a.model.sections.requirements, max_bandwidth=24.0)
+    d = design(a, requirements=req, verify_nonlinear=False)
+    # L(jω) = −K_y(jω) G_m(jω) from the controller matrices and the linearization
+    K, lin = d.controller, a.linear
+    rows = [list(lin.outputs).index(o) for o in K.inputs[1:]]
+    A, B, C = (np.asarray(m, float) for m in (lin.A, lin.B, lin.C))
+    B, C = B[:, [list(lin.inputs).index("V")]], C[rows]
+    w = np.logspace(0, 3, 3001)
+    L = np.empty(w.size, complex)
+    for k, wk in enumerate(w):
+        G = C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B)
+        Ky = K.C @ np.linalg.solve(1j * wk * np.eye(K.order) - K.A, K.B[:, 1:]) + K.D[:, 1:]
+        L[k] = -(Ky @ G)[0, 0]
+    top = w[np.flatnonzero(np.abs(L) >= 1)[-1]]
+    assert top <= 24.0 or not d.meets, top
+    if d.meets:
+        _step(a, d)

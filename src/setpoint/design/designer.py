@@ -340,8 +340,11 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     if verify_nonlinear and nl_check.meets:
         if tracking:
             mstep = max_step(nl, amplitude, limits.max_step, model)
+    bw = limits.max_bandwidth
+    bw_fail = (f"crossover {margins.highest_crossover:.4g} rad/s > max_bandwidth {bw:g}"
+               if bw is not None and margins.highest_crossover > bw else None)
     meets = bool(stable and nl_check.meets and (lin_check is None or lin_check.meets)
-                 and (dist_check is None or dist_check.meets))
+                 and (dist_check is None or dist_check.meets) and bw_fail is None)
     if meets:
         verdict = ("MEETS the requirements on the linear and on the nonlinear model"
                    if tracking else "MEETS the requirements (disturbance rejection) on the "
@@ -366,6 +369,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             why.append("nonlinear: " + "; ".join(nl_check.failures))
         if dist_check is not None and not dist_check.meets:
             why.append("disturbance: " + "; ".join(dist_check.failures))
+        if bw_fail:
+            why.append("bandwidth: " + bw_fail)
         verdict = "DOES NOT MEET the requirements (" + " | ".join(why) + ")"
         if not checked_only and not sp_.feasible:
             verdict += ": the requirements conflict with the plant, see the explanation"

@@ -216,6 +216,7 @@ class Margins:
     sensitivity_peak: float     # max |1/(1+L)|
     sensitivity_peak_at: float
     delay_margin: float         # s
+    highest_crossover: float = float("nan")   # the last |L| = 1, rad/s: the loop's bandwidth
 
     def to_json(self) -> dict:
         def f(v):
@@ -225,7 +226,8 @@ class Margins:
                 "phase_margin_deg": f(self.phase_margin), "crossover_rad_s": f(self.crossover),
                 "sensitivity_peak": f(self.sensitivity_peak),
                 "sensitivity_peak_rad_s": f(self.sensitivity_peak_at),
-                "delay_margin_s": f(self.delay_margin)}
+                "delay_margin_s": f(self.delay_margin),
+                "highest_crossover_rad_s": f(self.highest_crossover)}
 
 
 def frequency_grid(plant: Plant, K: LinearController | None = None, points: int = 3000) -> np.ndarray:
@@ -298,7 +300,8 @@ def margins(plant: Plant, K: LinearController) -> Margins:
     Sf = 1.0 / np.abs(1.0 + loop_response(plant, K, wf))
     j = int(np.argmax(Sf))
     return Margins(float(gm), float(20 * np.log10(gm)) if np.isfinite(gm) else np.inf,
-                   float(wp), float(pm), float(wc), float(Sf[j]), float(wf[j]), float(dm))
+                   float(wp), float(pm), float(wc), float(Sf[j]), float(wf[j]), float(dm),
+                   float(max(wcs)) if wcs else float("nan"))
 
 
 # ----------------------------------------------------------------- step-response figures

@@ -149,9 +149,13 @@ class Evaluator:
             self.w = lti.frequency_grid(self.plant, None, 250)
         L = lti.loop_response(self.plant, K, self.w)
         ms = float(np.max(1.0 / np.abs(1.0 + L)))
-        mag = np.abs(L)
-        idx = np.flatnonzero(np.diff(np.sign(np.log(mag + 1e-300))) != 0)
-        wc = float(self.w[idx[-1]]) if idx.size else math.nan
+        m = np.log(np.abs(L) + 1e-300)
+        idx = np.flatnonzero(np.diff(np.sign(m)) != 0)
+        wc = math.nan
+        if idx.size:   # the last crossing, interpolated in log-log (the grid is coarse)
+            i = int(idx[-1])
+            f = m[i] / (m[i] - m[i + 1]) if m[i] != m[i + 1] else 0.0
+            wc = float(self.w[i] * (self.w[i + 1] / self.w[i]) ** f)
         return ms, wc
 
 
