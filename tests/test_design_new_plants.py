@@ -169,3 +169,19 @@ def test_max_bandwidth_holds_on_the_loop_itself():
     assert top <= 24.0 or not d.meets, top
     if d.meets:
         _step(a, d)
+
+
+def test_a_disturbance_that_misses_the_output_does_not_blind_the_search():
+    # w drives a state the output never sees: its "recovery" is not a requirement the
+    # refinement can score (it used to read it as never settling: every candidate 541)
+    text = "\n".join([
+        'name = "disturbance that misses the output"', "[parameters]", "w = 0", "[model]",
+        'inputs = ["u"]', 'disturbances = ["w"]', "equations = [\"x' = -x + u\", \"z' = -z + w\"]",
+        'outputs = ["y = x"]', "[operating_point]", "fixed = { x = 1 }", 'solve = ["u", "z"]',
+        "[requirements]", "settling_time = 1", "overshoot = 0.05", 'tracking = "step"',
+        "reference = 0.1"])
+    a = analysis_for_design(setpoint.model_from_text(text))
+    d = design(a, verify_nonlinear=False)
+    assert any(ok for _, _, ok in d.candidates), d.candidates
+    assert min(score for _, score, _ in d.candidates) < 2
+    _step(a, d)

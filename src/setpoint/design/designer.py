@@ -206,7 +206,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                           hint="declare [model] disturbances, or use tracking = \"step\"")
     amplitude = req.reference
     dist_idx = None if tracking else 0
-    reject = 0 if tracking and dist_names else None   # the disturbance the verification steps
+    # the disturbance the verification steps, when it reaches the output at all
+    reject = 0 if tracking and dtype is not None else None
     eval_amp = amplitude if tracking else dist_amp
     hidden_bad = _hidden_unstable(lin.A, G)
     escale = effort_scale(G, analysis.op.values[input_], eval_amp, tracking)
