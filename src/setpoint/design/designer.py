@@ -102,6 +102,14 @@ def _disturbance_scale(analysis, dist: str, output: str, reference: float) -> fl
     return 1.0
 
 
+def _disturbance_type(analysis, dist: str, output: str) -> int | None:
+    """The type of the disturbance-to-output channel (None when it does not reach it)."""
+    for g in analysis.transfer:
+        if g.kind == "disturbance" and g.input == dist and g.output == output:
+            return int(g.type) if np.any(np.asarray(g.num, float)) else None
+    return None
+
+
 def _needs_inner(G: Tf) -> bool:
     for p in G.poles:
         if p.real > 1e-9 or (abs(p.real) <= 1e-9 and abs(p.imag) > 1e-9):
@@ -119,11 +127,17 @@ def effort_scale(G: Tf, ubar: float, amplitude: float, tracking: bool) -> float 
     return scale if scale > 0 and math.isfinite(scale) else None
 
 
-def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escale=None):
+def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escale=None,
+                          reject=None):
     out = []
     cuts = []
-    for cz in (False, True):
-        shape, st = first_cut(G, sp_, cancel_zeros=cz, label=f"{label}{', zeros cancelled' if cz else ''}")
+    # A controller zero on a slow plant pole leaves that pole in the response to a
+    # disturbance entering before it (a load torque, a leak): when one is to be
+    # rejected, the family that keeps its zeros free is tried as well.
+    variants = [(True, False), (True, True)] + ([(False, False)] if reject is not None else [])
+    for cp, cz in variants:
+        lab = label + (", zeros cancelled" if cz else "") + ("" if cp else ", no cancellation")
+        shape, st = first_cut(G, sp_, cancel_zeros=cz, cancel_poles=cp, label=lab)
         key = (shape.cancel_poles_of_plant, shape.cancel_zeros_of_plant, shape.leads)
         if any(k == key for k, *_ in cuts):
             continue
@@ -132,7 +146,7 @@ def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escal
             C = shape.controller(x)
             return wrap(C)
         ev = Evaluator(plant, sp_, build, amplitude=amplitude, disturbance=dist,
-                       speed=target_crossover(sp_, G), effort_scale=escale)
+                       speed=target_crossover(sp_, G), effort_scale=escale, reject=reject)
         cuts.append((key, shape, st, ev, ev.score(shape.x)))
     cuts.sort(key=lambda c: c[4].value)
     for key, shape, st, ev, s0 in cuts[:2]:
@@ -168,12 +182,19 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     Gt = analysis.tf(input_, output)
     G = Tf.of(Gt.num, Gt.den)
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
-    sp_ = specifications(req, Gt, limits)
+    lin = analysis.linear
+    single = lti.Plant.from_linear(lin, input_, output)
+    full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
+    kept = None
+    if len(full.outputs) > 1:
+        kept = lti.zeros_kept(full, [z for z in G.zeros if z.real > 1e-9])
+    dist_names = tuple(lin.disturbances)
+    dtype = _disturbance_type(analysis, dist_names[0], output) if dist_names else None
+    sp_ = specifications(req, Gt, limits, loop_zeros=kept, plant=single,
+                         disturbance=None if dtype is None else (dist_names[0], dtype))
     steps: list[Step] = list(sp_.steps)
     explanation: list[str] = list(sp_.conflicts)
     tracking = sp_.tracking
-    lin = analysis.linear
-    dist_names = tuple(lin.disturbances)
     dist_amp = None
     if dist_names:
         w0 = analysis.op.values.get(dist_names[0], 0.0)
@@ -185,11 +206,11 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                           hint="declare [model] disturbances, or use tracking = \"step\"")
     amplitude = req.reference
     dist_idx = None if tracking else 0
+    # the disturbance the verification steps, when it reaches the output at all
+    reject = 0 if tracking and dtype is not None else None
     eval_amp = amplitude if tracking else dist_amp
     hidden_bad = _hidden_unstable(lin.A, G)
     escale = effort_scale(G, analysis.op.values[input_], eval_amp, tracking)
-    single = lti.Plant.from_linear(lin, input_, output)
-    full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
     candidates: list[Candidate] = []
     pre_checked = None
     checked_only = controller is not None
@@ -219,7 +240,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             wrap_u = (lambda C: unity(C.num, C.den, output, input_))
             if not _needs_inner(G):
                 for sh, C, s, st in _loopshape_candidates(G, single, sp_, eval_amp, wrap_u,
-                                                          "C(s) on G", dist_idx, escale):
+                                                          "C(s) on G", dist_idx, escale, reject):
                     candidates.append(Candidate(sh.label, "unity", wrap_u(C), s.value, s.ratios,
                                                 C, None, None, tuple(st), s.worst, s.soft or {}))
             else:
@@ -229,7 +250,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                     sp_i = specifications(req, _as_tf(Gi, Gt), limits)
                     sp_i = _with(sp_i, sp_)
                     for sh, C, s, st in _loopshape_candidates(Gi, single, sp_i, eval_amp, wrap_i,
-                                                              "C(s) on G_i", dist_idx, escale):
+                                                              "C(s) on G_i", dist_idx, escale,
+                                                              reject):
                         candidates.append(Candidate(sh.label, "inner-outer", wrap_i(C), s.value,
                                                     s.ratios, C, Ci, Gi, tuple(st_i + st),
                                                     s.worst, s.soft or {}))
@@ -239,9 +261,12 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         if best > 0.9 or _needs_inner(G) or hidden_bad:
             try:
                 speed = max(target_crossover(sp_, G), 1e-3)
-                sf = StateFeedback(full if hidden_bad else single, tracking, speed)
+                # the observer reads every measured output: the others may see the unstable
+                # mode without the controlled output's right-half-plane zero (a cart-pole
+                # moving its cart, the angle measured)
+                sf = StateFeedback(full, tracking or sp_.controller_type > 0, speed)
                 ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
-                               speed=speed, effort_scale=escale)
+                               speed=speed, effort_scale=escale, reject=reject)
                 # coarse scan of the control weight, then the 2-D search
                 scan = [(ev.score((lr, math.log(100.0))), lr) for lr in np.arange(-8, 16, 2.0)]
                 s0, lr0 = min(scan, key=lambda z: z[0].value)
@@ -292,7 +317,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                                      + ")" for c in ranked)
                                  + f". Chosen: {chosen.label}."))
         K, C, Ci, Gi, structure = chosen.controller, chosen.C, chosen.Ci, chosen.Gi, chosen.structure
-        plant = full if chosen.structure == "state-feedback" and hidden_bad else single
+        plant = full if tuple(K.inputs[1:]) == full.outputs else single
     # ---------------------------------------------------------------- verification
     lin_check, cl = (linear_check(plant, K, sp_, amplitude) if tracking else (None, lti.close(plant, K)))
     poles = tuple(sorted((complex(p) for p in cl.poles), key=lambda z: (round(z.real, 9), z.imag)))
@@ -316,12 +341,27 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     if verify_nonlinear and nl_check.meets:
         if tracking:
             mstep = max_step(nl, amplitude, limits.max_step, model)
+    bw = limits.max_bandwidth
+    bw_fail = (f"crossover {margins.highest_crossover:.4g} rad/s > max_bandwidth {bw:g}"
+               if bw is not None and margins.highest_crossover > bw else None)
     meets = bool(stable and nl_check.meets and (lin_check is None or lin_check.meets)
-                 and (dist_check is None or dist_check.meets))
+                 and (dist_check is None or dist_check.meets) and bw_fail is None)
     if meets:
         verdict = ("MEETS the requirements on the linear and on the nonlinear model"
                    if tracking else "MEETS the requirements (disturbance rejection) on the "
                    "nonlinear model; the linear model was the design target")
+        if sp_.conflicts:
+            # the bounds behind the conflicts are estimates (ω_c ≈ ln(1/b)/T_s, ω_c ≲ z/2,
+            # ω_c ≳ 2p): simulation shows this loop beats them, at a price worth stating
+            f = lin_check.figures if lin_check is not None else nl_check.figures
+            verdict += ", beyond the rule-of-thumb limit of the specifications (see the explanation)"
+            explanation.append(
+                "the conflict above rests on rules of thumb (ω_c ≈ ln(1/b)/T_s, ω_c ≲ z/2, "
+                "ω_c ≳ 2p), and this controller meets the requirements nonetheless: crossover "
+                f"{margins.crossover:.4g} rad/s, phase margin {margins.phase_margin:.3g}°, "
+                f"sensitivity peak {margins.sensitivity_peak:.3g}"
+                + (f", undershoot {100 * f['undershoot']:.3g} %" if f.get("undershoot") else "")
+                + "; judge its robustness from these figures")
     else:
         why = []
         if lin_check is not None and not lin_check.meets:
@@ -330,6 +370,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             why.append("nonlinear: " + "; ".join(nl_check.failures))
         if dist_check is not None and not dist_check.meets:
             why.append("disturbance: " + "; ".join(dist_check.failures))
+        if bw_fail:
+            why.append("bandwidth: " + bw_fail)
         verdict = "DOES NOT MEET the requirements (" + " | ".join(why) + ")"
         if not checked_only and not sp_.feasible:
             verdict += ": the requirements conflict with the plant, see the explanation"
@@ -363,6 +405,8 @@ def _as_tf(Gi: Tf, Gt):
 
 
 def _with(sp_i: Specifications, sp_: Specifications) -> Specifications:
-    """G_i's specifications, keeping the original plant's bandwidth bounds."""
+    """G_i's specifications, keeping the original plant's bandwidth bounds and the
+    integrators a constant disturbance needs (counted on G: the inner C_i is finite at 0)."""
     from dataclasses import replace
-    return replace(sp_i, wc_unstable=sp_.wc_unstable, wc_max=min(sp_i.wc_max, sp_.wc_max))
+    return replace(sp_i, wc_unstable=sp_.wc_unstable, wc_max=min(sp_i.wc_max, sp_.wc_max),
+                   controller_type=max(sp_i.controller_type, sp_.controller_type))

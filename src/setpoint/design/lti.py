@@ -65,6 +65,21 @@ class Plant:
         return ss_response(self.A, self.B, self.C, self.D, w)[:, :, 0]
 
 
+def zeros_kept(plant: Plant, candidates) -> tuple[complex, ...]:
+    """Those of ``candidates`` (zeros of one output's channel) at which the Rosenbrock
+    matrix [[A − sI, B], [C, D]] over every measured output loses rank: the zeros a
+    controller reading all of them still faces (the others are cancelled by no one, but
+    an output without them carries the information the zero blocks)."""
+    n = plant.n
+    out = []
+    for z in candidates:
+        M = np.block([[plant.A - z * np.eye(n), plant.B], [plant.C, plant.D]])
+        sv = np.linalg.svd(M, compute_uv=False)
+        if sv[-1] <= 1e-8 * max(sv[0], 1e-300):
+            out.append(complex(z))
+    return tuple(out)
+
+
 def ss_response(A, B, C, D, w) -> np.ndarray:
     """C (jωI − A)^{-1} B + D for each ω: shape (len(w), p, m)."""
     w = np.asarray(w, float)
@@ -201,6 +216,7 @@ class Margins:
     sensitivity_peak: float     # max |1/(1+L)|
     sensitivity_peak_at: float
     delay_margin: float         # s
+    highest_crossover: float = float("nan")   # the last |L| = 1, rad/s: the loop's bandwidth
 
     def to_json(self) -> dict:
         def f(v):
@@ -210,7 +226,8 @@ class Margins:
                 "phase_margin_deg": f(self.phase_margin), "crossover_rad_s": f(self.crossover),
                 "sensitivity_peak": f(self.sensitivity_peak),
                 "sensitivity_peak_rad_s": f(self.sensitivity_peak_at),
-                "delay_margin_s": f(self.delay_margin)}
+                "delay_margin_s": f(self.delay_margin),
+                "highest_crossover_rad_s": f(self.highest_crossover)}
 
 
 def frequency_grid(plant: Plant, K: LinearController | None = None, points: int = 3000) -> np.ndarray:
@@ -283,7 +300,8 @@ def margins(plant: Plant, K: LinearController) -> Margins:
     Sf = 1.0 / np.abs(1.0 + loop_response(plant, K, wf))
     j = int(np.argmax(Sf))
     return Margins(float(gm), float(20 * np.log10(gm)) if np.isfinite(gm) else np.inf,
-                   float(wp), float(pm), float(wc), float(Sf[j]), float(wf[j]), float(dm))
+                   float(wp), float(pm), float(wc), float(Sf[j]), float(wf[j]), float(dm),
+                   float(max(wcs)) if wcs else float("nan"))
 
 
 # ----------------------------------------------------------------- step-response figures

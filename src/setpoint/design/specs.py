@@ -76,8 +76,34 @@ def phase_margin_from_zeta(z: float) -> float:
     return math.degrees(math.atan(2 * z / math.sqrt(math.sqrt(1 + 4 * z ** 4) - 2 * z ** 2)))
 
 
-def specifications(req, G, limits: Limits | None = None) -> Specifications:
-    """``req``: the model's Requirements; ``G``: the plant TransferFunction (u → y)."""
+def reachable(plant, T: float, points: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+    """t and R(t) = |D| + ∫₀ᵗ |g(τ)| dτ on [0, T], g the impulse response from the input to
+    the controlled output of the linear plant: the most any input with |δu| ≤ 1 can move
+    the output by time t (the input u(τ) = sgn g(t − τ) attains it)."""
+    from scipy.linalg import expm
+    A, B = np.asarray(plant.A, float), np.asarray(plant.B, float)
+    c = np.asarray(plant.C, float)[plant.controlled]
+    d = abs(float(np.asarray(plant.D, float)[plant.controlled, 0]))
+    t = np.linspace(0.0, T, points)
+    P = expm(A * (t[1] - t[0]))
+    x, g = B[:, 0].copy(), np.empty(points)
+    for k in range(points):
+        g[k] = c @ x
+        x = P @ x
+    a = np.abs(g)
+    return t, d + np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))])
+
+
+def specifications(req, G, limits: Limits | None = None, *,
+                   loop_zeros=None, plant=None, disturbance=None) -> Specifications:
+    """``req``: the model's Requirements; ``G``: the plant TransferFunction (u → y).
+    ``loop_zeros``: the right-half-plane zeros that remain when the controller reads every
+    measured output (the zeros of G common to all of them); None: G's own.  An unstable
+    pole is stabilized through whatever the controller measures, so the bounds that pit
+    it against a zero use these; the tracked output's bandwidth is still bounded by G's.
+    ``plant``: the linear plant (lti.Plant), to bound what max_control allows.
+    ``disturbance``: (name, type) of the disturbance channel to the output that is
+    verified with a step: a constant disturbance must die out too."""
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
     steps: list[Step] = []
     conflicts: list[str] = []
@@ -109,6 +135,18 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
         ctype = 0
         steps.append(Step.of("Static specification", "tracking = \"none\": no integrator is "
                              "required; the loop only has to be stable and reject disturbances."))
+    if disturbance is not None and not origin_zeros and disturbance[1] >= 0:
+        dname, dtype = disturbance
+        need = max(0, dtype - ptype + 1)
+        if need > ctype:
+            steps.append(Step.of(
+                "Static specification: constant disturbance",
+                f"A constant {dname} reaches {G.output} through a channel of type {dtype}; its "
+                f"effect dies out (the verification wants {G.output} back within the band of its "
+                f"peak deviation) only if C·G has more poles at the origin: t + {ptype} > {dtype}, "
+                f"so the controller has t = {need} pole(s) at the origin.",
+                Relation(sp.Symbol("t"), sp.Max(0, sp.Integer(dtype) - ptype + 1))))
+            ctype = need
     zeta = zeta_from_overshoot(req.overshoot) if req.overshoot is not None else 0.7
     pm = phase_margin_from_zeta(zeta)
     if req.overshoot is not None:
@@ -140,7 +178,7 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
     wc_max, why = math.inf, ""
     if rhp_z:
         zmin = min(abs(z) for z in rhp_z)
-        wc_max, why = zmin / 2, f"right-half-plane zero at {zmin:.4g}"
+        wc_max, why = zmin / 2, f"the right-half-plane zero at {zmin:.4g}"
         steps.append(Step.of(
             "Right-half-plane zero bounds the bandwidth",
             f"The zero at s = {zmin:.4g} adds the lag of the all-pass (z − s)/(z + s), "
@@ -149,6 +187,11 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
             Relation(wc, z_ / 2, "≲")))
     if limits.max_bandwidth is not None and limits.max_bandwidth < wc_max:
         wc_max, why = limits.max_bandwidth, "the user's max_bandwidth"
+    zl = rhp_z if loop_zeros is None else tuple(complex(z) for z in loop_zeros if z.real > 1e-9)
+    wc_loop, why_loop = (min(abs(z) for z in zl) / 2, f"the right-half-plane zero at "
+                         f"{min(abs(z) for z in zl):.4g}") if zl else (math.inf, "")
+    if limits.max_bandwidth is not None and limits.max_bandwidth < wc_loop:
+        wc_loop, why_loop = limits.max_bandwidth, "the user's max_bandwidth"
     wcu = 0.0
     if unst:
         pmax = max(abs(p) for p in unst)
@@ -158,12 +201,20 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
             f"The unstable pole at {pmax:.4g} must be overtaken by the loop: ω_c ≳ 2p = "
             f"{wcu:.4g} rad/s (and the inner loop or the state feedback must move it).",
             Relation(wc, 2 * p_, "≳")))
-        if rhp_z and min(abs(z) for z in rhp_z) < 2 * pmax:
+        if zl and min(abs(z) for z in zl) < 2 * pmax:
             conflicts.append(
                 f"an unstable pole at {pmax:.4g} and a right-half-plane zero at "
-                f"{min(abs(z) for z in rhp_z):.4g} closer than a factor 2: robust stabilization "
+                f"{min(abs(z) for z in zl):.4g} closer than a factor 2: robust stabilization "
                 f"with a useful margin is impossible (the sensitivity peak grows as "
                 f"(z + p)/(z − p))")
+        elif rhp_z and min(abs(z) for z in rhp_z) < 2 * pmax:
+            steps.append(Step.of(
+                "The other measured outputs stabilize",
+                f"{G.output} has a right-half-plane zero at {min(abs(z) for z in rhp_z):.4g}, "
+                f"closer than 2p to the unstable pole: a loop reading only {G.output} could not "
+                f"stabilize robustly, but the other measured outputs do not share that zero, so "
+                f"the stabilizing feedback reads them (ω_c ≳ 2p applies to that loop) and the "
+                f"zero only bounds how fast {G.output} follows the reference."))
     under = 0.0
     if rhp_z and req.settling_time is not None:
         zr = min(z.real for z in rhp_z if abs(z.imag) < 1e-9) if any(
@@ -176,12 +227,39 @@ def specifications(req, G, limits: Limits | None = None) -> Specifications:
                 f"{100 * band:g} % in T_s undershoots by at least (1 − b)/(e^(z·T_s) − 1) = "
                 f"{100 * under:.3g} % (Middleton's bound).",
                 Relation(sp.Symbol("U"), (1 - b) / (sp.exp(z_ * Ts) - 1), "≥")))
+    mc = limits.max_control
+    if tracking and mc is not None and req.reference:
+        r = abs(req.reference)
+        if ptype == 0 and G.bode_gain and math.isfinite(G.bode_gain) and r / abs(G.bode_gain) > mc:
+            conflicts.append(
+                f"holding {G.output} at a step of {req.reference:g} takes |δu| = r/|G(0)| = "
+                f"{r / abs(G.bode_gain):.4g} at steady state, more than max_control = {mc:g}")
+        elif plant is not None and req.settling_time is not None:
+            tr, R = reachable(plant, req.settling_time)
+            need = (1 - band) * r
+            hit = np.flatnonzero(mc * R >= need)
+            steps.append(Step.of(
+                "Control bound → fastest response",
+                f"With |δu| ≤ {mc:g} the output can move at most max_control·(|D| + ∫₀ᵗ|g(τ)|dτ) "
+                f"by time t (g the impulse response of the linear plant); reaching "
+                f"{100 * (1 - band):g} % of the step {req.reference:g} "
+                + (f"is possible from t = {tr[hit[0]]:.4g} on." if hit.size else
+                   f"is not possible within T_s = {req.settling_time:g}.")))
+            if not hit.size:
+                conflicts.append(
+                    f"with |δu| ≤ max_control = {mc:g} the linear plant cannot bring {G.output} "
+                    f"within {100 * band:g} % of the step {req.reference:g} in T_s = "
+                    f"{req.settling_time:g}: by then the most any bounded input can move it is "
+                    f"{mc * R[-1]:.4g} (max_control·∫|g|, g the impulse response), short of "
+                    f"{need:.4g}")
     low = max(wc_min, wcu)
-    if low > wc_max:
+    over = [c for c in ((wc_min, "settling time", wc_max, why),
+                        (wcu, "unstable pole", wc_loop, why_loop)) if c[0] > c[2]]
+    if over:
+        need, what, cap, because = max(over, key=lambda c: c[0])
         conflicts.append(
-            f"the requirements need a crossover of at least {low:.4g} rad/s "
-            f"({'settling time' if wc_min >= wcu else 'unstable pole'}), but the {why} "
-            f"limits it to about {wc_max:.4g} rad/s")
+            f"the requirements need a crossover of at least {need:.4g} rad/s "
+            f"({what}), but {because} limits it to about {cap:.4g} rad/s")
     if np.isfinite(wc_max) and low > 0:
         steps.append(Step.of(
             "How close to the limit",
