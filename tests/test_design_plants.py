@@ -105,6 +105,13 @@ def test_cartpole_upright_state_feedback_rejects_a_push():
     # θ back within 2 % of its peak deviation after 3 s; cart stays bounded
     assert np.max(np.abs(th[late])) <= req.settling_band * peak
     assert np.max(np.abs(tr.states["x"])) < 10
+    # Regulation has no reference step: the linear verification is the same
+    # disturbance step on the linear loop (JSON "linear"), close to the nonlinear one.
+    from setpoint.design.render import to_json
+    doc = to_json(d)
+    assert doc["linear"]["amplitude"] == doc["nonlinear"]["amplitude"]
+    assert doc["linear"]["meets"] is True
+    assert abs(doc["linear"]["peak"] - doc["nonlinear"]["peak"]) <= 0.02 * doc["nonlinear"]["peak"]
 
 
 def test_theta_only_cartpole_is_refused_with_a_reason():

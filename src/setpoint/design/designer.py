@@ -19,7 +19,7 @@ from .loopshape import first_cut, target_crossover
 from .refine import TARGET, Evaluator, refine
 from .specs import Limits, Specifications, specifications
 from .tf import Tf
-from .verify import Check, MaxStep, Nonlinear, linear_check, max_step
+from .verify import Check, MaxStep, Nonlinear, linear_check, linear_disturbance_check, max_step
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,7 @@ class Design:
     plant: lti.Plant = field(repr=False, default=None)
     steps: tuple[Step, ...] = ()
     seconds: float = 0.0
+    linear_disturbance: Check | None = None   # regulation: the linear loop on the disturbance step
 
 
 def analysis_for_design(model):
@@ -325,6 +326,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     if not stable:
         explanation.append("the closed loop is not internally stable: pole(s) "
                            + ", ".join(f"{p:.4g}" for p in poles if p.real >= -1e-9))
+    lin_dist = (linear_disturbance_check(cl, sp_, dist_amp) if not tracking and stable
+                and cl.E is not None else None)
     margins = lti.margins(plant, K)
     ybar = float(lin.y_bar[list(lin.outputs).index(output)])
     nl = Nonlinear(analysis.op, K, sp_, output, input_, ybar)
@@ -378,7 +381,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     return Design(model.name, input_, output, G, sp_, structure, K, C, Ci, Gi, margins, poles,
                   lin_check, nl_check, mstep, dist_check, meets, verdict, tuple(explanation),
                   tuple((c.label, c.score, c.worst <= 1.0) for c in candidates), checked_only,
-                  plant, tuple(steps), time.perf_counter() - t0)
+                  plant, tuple(steps), time.perf_counter() - t0, linear_disturbance=lin_dist)
 
 
 def _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude, dist_names,

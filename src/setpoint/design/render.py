@@ -61,8 +61,11 @@ def to_json(d: Design) -> dict:
     doc["margins"].update({"gain_margin_db": _f(m.gain_margin_db),
                            "phase_margin_deg": _f(m.phase_margin),
                            "crossover_rad_s": _f(m.crossover)})
-    if d.linear is not None:
-        doc["linear"] = {k: _f(v) for k, v in d.linear.to_json().items()}
+    # Regulation (tracking = "none") has no reference step: "linear" is then the
+    # linear loop's response to the same disturbance step as "nonlinear".
+    linear = d.linear if d.linear is not None else d.linear_disturbance
+    if linear is not None:
+        doc["linear"] = {k: _f(v) for k, v in linear.to_json().items()}
     nl = {k: _f(v) for k, v in d.nonlinear.to_json().items()}
     if d.max_step is not None:
         nl["max_amplitude_meeting"] = _f(d.max_step.amplitude)

@@ -13,6 +13,7 @@ import numpy as np
 import sympy as sp
 
 from ..controller import LinearController
+from ..errors import DesignError
 from . import lti
 from .specs import Specifications
 
@@ -111,6 +112,29 @@ def linear_check(plant: lti.Plant, K: LinearController, sp_: Specifications,
     fig = _figs(f)
     meets, fails = judge(fig, sp_, tracking=True)
     return Check("linear", amplitude, fig, meets, fails, True, "", t, y, u), cl
+
+
+def linear_disturbance_check(cl: lti.ClosedLoop, sp_: Specifications, amplitude: float,
+                             which: int = 0) -> Check:
+    """Regulation: the linear closed loop's response to the disturbance step the
+    nonlinear loop is checked on, judged the same way (recovery time, residual)."""
+    T = _horizon(sp_, cl)
+    if cl.E is None:
+        raise DesignError("no disturbance channel to check",
+                          hint='declare [model] disturbances, or use tracking = "step"')
+    if cl.spectral_abscissa() >= 0:
+        fig = {"settling_time": math.inf, "peak": math.inf, "residual": math.inf,
+               "settled": False, "peak_control": math.inf}
+        return Check("linear", amplitude, fig, False, ("the closed loop is unstable",))
+    for _ in range(4):   # as for the nonlinear check: extend while the tail still drifts
+        t, y, u = lti.step(cl, amplitude, T, 2001, channel="w", which=which)
+        fig = _regulation_metrics(t, y, sp_.band)
+        if fig.get("settled"):
+            break
+        T *= 2
+    fig["peak_control"] = float(np.max(np.abs(u))) if u.size else math.nan
+    meets, fails = judge(fig, sp_, tracking=False)
+    return Check("linear", amplitude, fig, meets, fails, True, "", t, y, u)
 
 
 def _nl_figures(tr, ybar: float, ubar: float, output: str, input_: str, amplitude: float,
