@@ -232,7 +232,10 @@ def _block_factors(A: sp.Matrix):
         try:
             with time_limit(3.0, "factoring the characteristic polynomial"):
                 c, parts = sp.factor_list(sp.Poly(cp, S))
-        except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
+        except (SymbolicTimeout, sp.PolynomialError, NotImplementedError, TypeError):
+            # TypeError: SymPy's factoring over RR with symbols (a numeric equilibrium
+            # in exp(−E/(R T̄)) leaves Floats among the parameters) calls abs() on a
+            # rational function; keep the polynomial unfactored, as after a timeout.
             c, parts = sp.Integer(1), [(sp.Poly(cp, S), 1)]
         c = sp.Mul(c).xreplace(back)
         parts = [(sp.Poly(f.as_expr().xreplace(back), S), k) for f, k in parts]
