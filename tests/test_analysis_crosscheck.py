@@ -44,7 +44,7 @@ class Plant:
     guess: dict[str, float] = field(default_factory=dict)
     disturbances: dict[str, float] = field(default_factory=dict)   # nominal values
     stability: str = ""
-    equilibria: int = 1
+    equilibria: int | tuple[int, ...] = 1   # a tuple: any of these (timing-dependent)
     exact: list[complex] | None = None    # the spectrum on paper, multiplicities included
     slow: bool = False                    # symbolic timeouts (~10 s): JSON checks only
     free: list[str] = field(default_factory=list)
@@ -251,6 +251,158 @@ def _pure_gain():
                  stability="asymptotically stable")
 
 
+# --- plants a user might bring (second batch) ---------------------------------------
+
+def _ball_beam():
+    m, R, J, g, c, r0 = 0.11, 0.015, 0.02, 9.81, 0.01, 0.25
+    Jb = 2 / 5 * m * R ** 2
+    # Euler–Lagrange on paper, T = (m + Jb/R²) r'²/2 + (J + m r²) θ'²/2, V = m g r sin θ:
+    # (m + Jb/R²) r'' = m r θ'² − m g sin θ
+    # (J + m r²) θ''  = τ − c θ' − 2 m r r' θ' − m g r cos θ
+    f = _second_order({
+        "r": lambda v: (m * v["r"] * v["theta'"] ** 2 - m * g * math.sin(v["theta"])) / (m + Jb / R ** 2),
+        "theta": lambda v: (v["tau"] - c * v["theta'"] - 2 * m * v["r"] * v["r'"] * v["theta'"]
+                            - m * g * v["r"] * math.cos(v["theta"])) / (J + m * v["r"] ** 2)})
+    # sin θ = 0 at rest: θ = 0 and θ = π are both equilibria, the guess picks 0
+    return Plant(["r", "theta", "r'", "theta'"], ["tau"], ["y", "h"], f,
+                 lambda v: {"y": v["r"], "h": v["r"] * math.sin(v["theta"])},
+                 {"r": r0}, ["theta", "tau"], {"theta": 0.0, "tau": 0.3},
+                 stability="unstable", equilibria=2)
+
+
+def _pvtol():
+    m, J, g, c = 1.2, 0.015, 9.81, 0.3
+
+    def f(v):
+        T, th = v["T"], v["theta"]
+        return {"x": v["x'"], "theta": v["theta'"], "z": v["z'"],
+                "x'": (-T * math.sin(th) + v["F_w"] - c * v["x'"]) / m,
+                "theta'": v["M"] / J,
+                "z'": (T * math.cos(th) - m * g - c * v["z'"]) / m}
+    # Coordinates in order of first use (theta appears in the first equation, z in
+    # the second).  Hover tilted into the wind: T sin θ = F_w, T cos θ = m g.  SymPy
+    # needs ~3.5 s for the closed form (two solutions, T < 0 upside down); under its
+    # 4 s limit or not depends on the machine, so 1 (numeric) or 2 are both right.
+    return Plant(["x", "theta", "z", "x'", "theta'", "z'"], ["T", "M"], ["px", "pz", "att"], f,
+                 lambda v: {"px": v["x"], "pz": v["z"], "att": v["theta"]},
+                 {"x": 1.0, "z": 2.0}, ["T", "theta", "M"], {"T": 12.0, "theta": 0.1},
+                 {"F_w": 1.5}, stability="unstable", equilibria=(1, 2), slow=True)
+
+
+def _cstr():
+    q, V, rho, Cp, dH, E_R, k0, UA, C_Af = 100, 100, 1000, 0.239, -5e4, 8750, 7.2e10, 5e4, 1.0
+
+    def f(v):
+        r = k0 * math.exp(-E_R / v["T"]) * v["C_A"]
+        return {"C_A": q / V * (C_Af - v["C_A"]) - r,
+                "T": q / V * (v["T_f"] - v["T"]) - dH / (rho * Cp) * r
+                + UA / (V * rho * Cp) * (v["Tc"] - v["T"])}
+    # Seborg, Edgar & Mellichamp's CSTR: C_A ≈ 0.5, T ≈ 350 K at Tc = 300 K (their
+    # rounded figures); no closed form, found numerically.
+    return Plant(["C_A", "T"], ["Tc"], ["y", "conc"], f,
+                 lambda v: {"y": v["T"], "conc": v["C_A"]},
+                 {"Tc": 300.0}, ["C_A", "T"], {"C_A": 0.5, "T": 350.0}, {"T_f": 350.0},
+                 stability="unstable", slow=True)
+
+
+def _van_der_pol():
+    mu = 1.5
+    return Plant(["x", "x'"], ["u"], ["y", "energy"],
+                 _second_order({"x": lambda v: v["u"] - v["x"] + mu * (1 - v["x"] ** 2) * v["x'"]}),
+                 lambda v: {"y": v["x"], "energy": v["x'"] ** 2 / 2 + v["x"] ** 2 / 2},
+                 {"u": 0.4}, ["x"], stability="unstable")
+
+
+def _furuta():
+    Jr, m, r, l, g, br, bp = 0.002, 0.05, 0.1, 0.15, 9.81, 0.004, 0.0005
+
+    def f(v):
+        a, pd, ad = v["alpha"], v["phi'"], v["alpha'"]
+        sa, ca = math.sin(a), math.cos(a)
+        # Euler–Lagrange on paper with M11 = Jr + m r² + m l² sin²α, M12 = m r l cos α,
+        # M22 = m l²:
+        # M11 φ'' + M12 α'' = τ − br φ' − 2 m l² sinα cosα α' φ' + m r l sinα α'²
+        # M12 φ'' + M22 α'' = m l² sinα cosα φ'² + m g l sinα − bp α'
+        M = np.array([[Jr + m * r * r + m * l * l * sa * sa, m * r * l * ca],
+                      [m * r * l * ca, m * l * l]])
+        rhs = np.array([v["tau"] - br * pd - 2 * m * l * l * sa * ca * ad * pd + m * r * l * sa * ad ** 2,
+                        m * l * l * sa * ca * pd ** 2 + m * g * l * sa - bp * ad])
+        acc = np.linalg.solve(M, rhs)
+        return {"phi": pd, "alpha": ad, "phi'": acc[0], "alpha'": acc[1]}
+    return Plant(["phi", "alpha", "phi'", "alpha'"], ["tau"], ["arm", "pend"], f,
+                 lambda v: {"arm": v["phi"], "pend": v["alpha"]},
+                 {"alpha": 0.0}, ["tau"], stability="unstable", free=["phi"])
+
+
+def _two_mass():
+    J1, J2, k, d, b1, b2 = 0.01, 0.04, 50.0, 0.02, 0.001, 0.002
+
+    def f(v):
+        Ts = k * v["phi"] + d * (v["w1"] - v["w2"])
+        return {"w1": (v["T_m"] - Ts - b1 * v["w1"]) / J1,
+                "w2": (Ts - b2 * v["w2"] - v["T_L"]) / J2,
+                "phi": v["w1"] - v["w2"]}
+    return Plant(["w1", "w2", "phi"], ["T_m"], ["load", "motor", "shaft"], f,
+                 lambda v: {"load": v["w2"], "motor": v["w1"],
+                            "shaft": k * v["phi"] + d * (v["w1"] - v["w2"])},
+                 {"w2": 100.0}, ["T_m", "w1", "phi"], {"T_m": 1.0, "w1": 100.0},
+                 {"T_L": 0.5}, stability="asymptotically stable")
+
+
+def _boost():
+    L, C, r_L = 100e-6, 470e-6, 0.05
+    R = 24.0 ** 2 / 48.0
+
+    def f(v):
+        return {"i": (v["V_in"] - r_L * v["i"] - (1 - v["d"]) * v["v"]) / L,
+                "v": ((1 - v["d"]) * v["i"] - v["v"] / R) / C}
+    # r_L i² − V_in i + v²/R = 0: two equilibria, the guess picks the low current one
+    return Plant(["i", "v"], ["d"], ["vo", "iL", "P_in"], f,
+                 lambda v: {"vo": v["v"], "iL": v["i"], "P_in": v["V_in"] * v["i"]},
+                 {"v": 24.0}, ["d", "i"], {"d": 0.5, "i": 4.0}, {"V_in": 12.0},
+                 stability="asymptotically stable", equilibria=2)
+
+
+def _thermal_chain():
+    C1, C2, C3, R12, R23, R1a, R3a, sigma, epsA = 50, 200, 80, 0.5, 1.2, 4, 6, 5.67e-8, 0.02
+
+    def f(v):
+        T1, T2, T3, Ta = v["T1"], v["T2"], v["T3"], v["T_a"]
+        return {"T1": (v["P"] - (T1 - T2) / R12 - (T1 - Ta) / R1a - sigma * epsA * (T1 ** 4 - Ta ** 4)) / C1,
+                "T2": ((T1 - T2) / R12 - (T2 - T3) / R23) / C2,
+                "T3": ((T2 - T3) / R23 - (T3 - Ta) / R3a) / C3}
+    return Plant(["T1", "T2", "T3"], ["P"], ["y", "heater"], f,
+                 lambda v: {"y": v["T3"], "heater": v["T1"] - 273.15},
+                 {"T3": 333.15}, ["P", "T1", "T2"], {"P": 20.0, "T1": 340.0, "T2": 340.0},
+                 {"T_a": 293.15}, stability="asymptotically stable")
+
+
+def _thruster():
+    m, k_t, d1, d2, tau_n, n_max, V0 = 150, 0.8, 10, 25, 0.3, 20, 6
+
+    def f(v):
+        n, s = v["n"], v["v"]
+        return {"v": (k_t * n * abs(n) - d1 * s - d2 * s * abs(s)) / m,
+                "n": (n_max * math.tanh(v["V"] / V0) - n) / tau_n}
+    return Plant(["v", "n"], ["V"], ["speed", "thrust", "power"], f,
+                 lambda v: {"speed": v["v"], "thrust": k_t * v["n"] * abs(v["n"]),
+                            "power": k_t * v["n"] * abs(v["n"]) * v["v"]},
+                 {"v": 1.5}, ["n", "V"], {"n": 5.0, "V": 1.0},
+                 stability="asymptotically stable")
+
+
+def _maglev():
+    k = 4 * math.pi * 1e-7 * 400 ** 2 * 1e-4 / 4
+    m, g, Rc, Lc = 0.02, 9.81, 2.0, 0.05
+    # states in order of first use: i (second equation), then z (in a definition)
+    f = _second_order({"z": lambda v: g - k * (v["i"] / v["z"]) ** 2 / m},
+                      {"i": lambda v: (v["V"] - Rc * v["i"]) / Lc})
+    return Plant(["i", "z", "z'"], ["V"], ["gap", "sensor", "force"], f,
+                 lambda v: {"gap": v["z"], "sensor": 1 / v["z"], "force": k * (v["i"] / v["z"]) ** 2},
+                 {"z": 0.008}, ["i", "V"], {"i": 1.0, "V": 2.0},
+                 stability="unstable", equilibria=2)
+
+
 CASES = {
     "msd": _msd,
     "dc_motor": _dc_motor,
@@ -273,6 +425,16 @@ CASES = {
     "rate_output": _rate_output,
     "rov_like": _rov_like,
     "pure_gain": _pure_gain,
+    "ball_beam": _ball_beam,
+    "pvtol": _pvtol,
+    "cstr": _cstr,
+    "van_der_pol": _van_der_pol,
+    "furuta": _furuta,
+    "two_mass": _two_mass,
+    "boost": _boost,
+    "thermal_chain": _thermal_chain,
+    "thruster": _thruster,
+    "maglev": _maglev,
 }
 
 
@@ -291,7 +453,9 @@ def reference_equilibrium(p: Plant) -> dict[str, float]:
     if p.solve:
         z0 = np.array([p.guess.get(n, 0.1) for n in p.solve])
         sol = scipy.optimize.least_squares(residual, z0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
-        assert np.max(np.abs(residual(sol.x))) < 1e-12
+        # relative to the size of the terms (1/L = 10⁴ for the boost converter)
+        scale = max(1.0, float(np.max(np.abs(sol.jac))) * max(1.0, float(np.max(np.abs(sol.x)))))
+        assert np.max(np.abs(residual(sol.x))) < 1e-12 * scale
         base.update(dict(zip(p.solve, sol.x)))
     return base
 
@@ -303,7 +467,9 @@ def jacobians(p: Plant, v0: dict):
     def J(fun, keys, wrt):
         cols = []
         for n in wrt:
-            e = 1e-6 * max(1.0, abs(v0[n]))
+            # relative to the value when it is small: the maglev gap is 8 mm, and 1/z²
+            # with a 1e-6 step has a truncation error that moves a double zero at 0
+            e = 1e-6 * max(1e-2, abs(v0[n]))
             hi, lo = dict(v0), dict(v0)
             hi[n] += e
             lo[n] -= e
@@ -330,6 +496,32 @@ def close_sets(got, want, tol):
         best = min(left, key=lambda g: abs(g - w))
         assert abs(best - w) <= tol * max(1.0, abs(w)), (got, want)
         left.remove(best)
+
+
+def close_roots(got, want, coeffs):
+    """got are the roots of the polynomial coeffs: near the reference roots, or, where
+    those are ill-conditioned (a double zero at the origin, computed from
+    finite-difference entries that cancel: ±3e-4 for the maglev force), roots of
+    the reference polynomial to within its coefficient accuracy (backward error)."""
+    try:
+        close_sets(got, want, 1e-4)
+    except AssertionError:
+        assert len(got) == len(want), (got, want)
+        c = np.asarray(coeffs, dtype=float)
+        for z in got:
+            # the accuracy the coefficients themselves are checked to (RTOL)
+            bound = RTOL * np.max(np.abs(c)) * max(1.0, abs(z)) ** (len(c) - 1)
+            assert abs(np.polyval(c, z)) <= bound, (z, got, want)
+
+
+def origin_count(c):
+    """(roots at s = 0, lowest non-vanishing coefficient) of a reference polynomial."""
+    c = np.asarray(c, dtype=float)
+    tol = RTOL * np.max(np.abs(c)) if c.size else 0.0
+    k = 0
+    while k < len(c) - 1 and abs(c[len(c) - 1 - k]) <= tol:
+        k += 1
+    return k, c[len(c) - 1 - k]
 
 
 def reference_tf(A, b, c, d):
@@ -429,7 +621,8 @@ def test_cli_json_matches_reference(name, documents):
     for k, v in v0.items():
         assert k in doc["equilibrium"], k
         assert doc["equilibrium"][k] == pytest.approx(v, rel=RTOL, abs=1e-9), k
-    assert doc["equilibria_found"] == p.equilibria
+    allowed = p.equilibria if isinstance(p.equilibria, tuple) else (p.equilibria,)
+    assert doc["equilibria_found"] in allowed, doc["equilibria_found"]
     assert doc["free"] == p.free
 
     A, B, C, D, E, F = jacobians(p, v0)
@@ -480,7 +673,7 @@ def test_cli_json_matches_reference(name, documents):
             for key, ref in (("poles", poles), ("zeros", zeros)):
                 vals = [complex(*z) for z in g[key]]
                 assert vals == sorted(vals, key=lambda z: (z.real, z.imag)), (where, key)
-                close_sets(vals, ref, 1e-4)
+                close_roots(vals, ref, num if key == "zeros" else den)
             # the modes that are not poles are the hidden ones
             close_sets([complex(*z) for z in g["poles"]] + [complex(*z) for z in g["hidden_modes"]],
                        got, 1e-9)
@@ -491,13 +684,14 @@ def test_cli_json_matches_reference(name, documents):
             # json-output.md: type = number of poles at the origin; bode_gain =
             # lim s→0 s^type G(s) (0 when zeros sit at the origin); the Bode form's
             # s^(−h) with h = poles − zeros at the origin is under bode_form.
-            p0 = int(np.sum(np.abs(poles) < 1e-7)) if len(poles) else 0
-            z0 = int(np.sum(np.abs(zeros) < 1e-7)) if len(zeros) else 0
+            # Roots at the origin counted as trailing coefficients that vanish to the
+            # accuracy of the reference (the maglev force has s² in the numerator, whose
+            # constant term comes out of finite differences as 9e-8 of the leading one).
+            p0, dl = origin_count(den)
+            z0, nl = origin_count(num)
             assert g["type"] == p0, where
             assert g["bode_form"]["h"] == p0 - z0, where
             if np.any(num):
-                nl = np.trim_zeros(num, "b")[-1]
-                dl = np.trim_zeros(den, "b")[-1]
                 assert g["bode_form"]["gain"] == pytest.approx(nl / dl, rel=RTOL), where
                 if z0 == 0:
                     assert g["bode_gain"] == pytest.approx(nl / dl, rel=RTOL), where
