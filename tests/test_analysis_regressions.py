@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from .conftest import run_cli
 
@@ -27,3 +28,85 @@ def test_numeric_equilibrium_with_a_parameter_in_a_denominator(write_model):
     np.testing.assert_allclose(doc["A"], [[0, 1], [a21, -1]], rtol=1e-12)
     lam = sorted(np.roots([1, 1, -a21]), key=lambda z: (z.real, z.imag))
     np.testing.assert_allclose([complex(*z) for z in doc["eigenvalues"]], lam, rtol=1e-9)
+
+
+# --- user mistakes in models like the new plants: the message names the file, the
+# line, the symbol and the fix (model-format.md: "an error that names the file, the
+# line and the symbol, and suggests the likely fix") --------------------------------
+
+def _error(text: str):
+    from setpoint.errors import ModelError
+    from setpoint.modelfile import model_from_text
+
+    with pytest.raises(ModelError) as info:
+        model_from_text(text, "plant.toml")
+    return info.value, str(info.value)
+
+
+_WALL = ('name = "wall"\n[parameters]\n{params}\n[model]\ninputs = ["P"]\n{defs}'
+         'equations = ["{eq}"]\noutputs = ["y = T"]\n{extra}')
+
+
+def test_python_keyword_as_a_name_is_refused_where_it_is_declared():
+    # 'lambda' (a conductivity) used to pass as a name and then fail in every
+    # expression with "invalid syntax ... check for a missing operator such as '*'"
+    exc, msg = _error(_WALL.format(params="lambda = 0.8", defs="", eq="T' = P - lambda*T",
+                                   extra=""))
+    assert msg.startswith("plant.toml:3:") and exc.symbol == "lambda"
+    assert "reserved word" in msg and "lambda_" in msg and "missing operator" not in msg
+
+
+def test_parameter_used_before_its_definition():
+    # model-format.md: parameters are expressions of pi and *earlier* parameters; the
+    # hint said "declare it in [parameters]", where it already was
+    exc, msg = _error(_WALL.format(params='R = "V_out^2/P0"\nV_out = 24\nP0 = 48', defs="",
+                                   eq="T' = P - T/R", extra=""))
+    assert msg.startswith("plant.toml:3:") and exc.symbol == "V_out"
+    assert "before its definition" in msg and "move R below V_out" in msg
+    assert "declare it" not in msg
+
+
+def test_definition_used_before_its_definition():
+    exc, msg = _error(_WALL.format(params="k = 1", defs='definitions = ["F = k*g2", "g2 = T^2"]\n',
+                                   eq="T' = P - F", extra=""))
+    assert msg.startswith("plant.toml:6:") and exc.symbol == "g2"
+    assert "move F below g2" in msg and "declare it" not in msg
+
+
+def test_unit_for_a_misspelt_name():
+    # [units] used to accept any key: a typo labelled nothing, silently
+    exc, msg = _error(_WALL.format(params="k = 1", defs="", eq="T' = P - k*T",
+                                   extra='[units]\nT1 = "K"\n"T\'" = "K/s"\n'))
+    assert msg.startswith("plant.toml:9:") and exc.symbol == "T1"
+    assert "not a name of the model" in msg and "did you mean 'T'?" in msg
+
+
+def test_units_for_real_names_and_derivatives_load():
+    from setpoint.modelfile import model_from_text
+
+    m = model_from_text(_WALL.format(params="k = 1", defs="", eq="T' = P - k*T",
+                                     extra='[units]\nT = "K"\n"T\'" = "K/s"\nP = "W"\n'
+                                           'y = "K"\nk = "1/s"\n'), "plant.toml")
+    assert m.unit("T") == "K" and m.unit("T'") == "K/s" and m.unit("k") == "1/s"
+
+
+def test_fixing_a_velocity_says_to_use_the_rate_form():
+    # An equilibrium at a running speed (the thruster, the two-mass drive) needs the
+    # speed as a state; "cannot fix unknown name x', did you mean 'x'?" sent the user
+    # the wrong way.
+    exc, msg = _error('name = "surge"\n[parameters]\nd = 1\n[model]\ninputs = ["F"]\n'
+                      'equations = ["x\'\' = F - d*x\'"]\noutputs = ["v = x\'"]\n'
+                      '[operating_point]\nfixed = { "x\'" = 2 }\nsolve = ["F"]\n')
+    assert msg.startswith("plant.toml:9:") and exc.symbol == "x'"
+    assert "0 at every equilibrium" in msg and "rate form" in msg and "did you mean" not in msg
+
+
+def test_singular_kinetic_energy_names_its_line():
+    # A Furuta pendulum with the inertia terms left out: T depends on φ' + α' only.
+    # The hint spoke of duplicated equations, which a Lagrangian model has none of.
+    exc, msg = _error('name = "furuta"\n[parameters]\nm = 1\n[model]\ninputs = ["tau"]\n'
+                      'outputs = ["y = phi"]\n[model.lagrangian]\ncoordinates = ["phi", "alpha"]\n'
+                      'kinetic = "1/2*m*(phi\' + alpha\')^2"\npotential = "m*cos(alpha)"\n'
+                      'forces = { phi = "tau" }\n')
+    assert msg.startswith("plant.toml:9:") and "singular mass matrix" in msg
+    assert "kinetic energy" in msg and "duplicated" not in msg

@@ -13,6 +13,7 @@ name and comes back as the derivative of ``theta`` of order 2.
 from __future__ import annotations
 
 import ast
+import keyword
 import math
 import re
 from collections.abc import Callable, Iterable
@@ -64,6 +65,13 @@ def check_identifier(name: str, what: str = "name") -> str:
     if len(name) > 64:
         raise ExpressionError(f"{what} {name[:20]!r}... is longer than 64 characters",
                               symbol=name)
+    if keyword.iskeyword(name):
+        # Expressions are read with Python's own parser: 'lambda*T' (a thermal
+        # conductivity) would be a syntax error far from the cause, with a hint
+        # about a missing '*'.
+        raise ExpressionError(
+            f"{what} {name!r} is a reserved word of the expression syntax",
+            symbol=name, hint=f"rename it, e.g. {name}_")
     return name
 
 

@@ -282,6 +282,15 @@ class _Loader:
         for k, v in units:
             if not isinstance(v, str):
                 raise self.fail(f"unit of {k!r} must be a string", section="units", key=k)
+            # A misspelt name would silently label nothing.
+            base_name, order = ex.split_derivative(k)
+            if self.kinds.get(base_name) is None or (order and self.kinds[base_name] != "coordinate"):
+                guess = ex.suggest(k, list(self.kinds))
+                raise self.fail(f"unit for {k!r}, which is not a name of the model", needle=k,
+                                section="units", key=k, symbol=k,
+                                hint=f"did you mean {guess!r}?" if guess else
+                                "units label parameters, coordinates (and their derivatives), "
+                                "inputs, unknowns, disturbances, definitions and outputs")
         return Model(
             name=name.strip(), source=self.src.path, description=description,
             time_unit=time_unit, parameters=tuple(self.params),
@@ -308,7 +317,9 @@ class _Loader:
                                 f"not {type(value).__name__}", section="parameters", key=name,
                                 symbol=name, hint=f'{name} = 1.5   or   {name} = "pi/6"')
             allowed = {p.name: p for p, _ in self.params}
-            expr = self.parse(value, f"parameter {name!r}", self.resolver(allowed, what="a parameter"),
+            resolve = _in_order(self.resolver(allowed, what="a parameter"), "parameter", name,
+                                allowed, list(table))
+            expr = self.parse(value, f"parameter {name!r}", resolve,
                               section="parameters", key=name)
             numeric = sp.N(expr.subs(self.params))
             if not numeric.is_number or not numeric.is_real or not math.isfinite(float(numeric)):
@@ -369,8 +380,11 @@ class _Loader:
             allowed = dict(base)
             allowed.update({c: sym(c) for c in coords})
             allowed.update({d.name: e for d, e in defs})
-            value = self.parse(rhs, f"definition {i} ({dname})",
-                               self.resolver(allowed, derivatives=coords, what="a definition"),
+            later = [m_.group(1) for t in raw if isinstance(t, str)
+                     if (m_ := re.match(r"\s*([A-Za-z][A-Za-z0-9_]*)\s*=", t))]
+            resolve = _in_order(self.resolver(allowed, derivatives=coords, what="a definition"),
+                                "definition", dname, allowed, later)
+            value = self.parse(rhs, f"definition {i} ({dname})", resolve,
                                section="model", key="definitions")
             defs.append((sym(dname), value))
         return defs
@@ -527,6 +541,15 @@ class _Loader:
         fixable = set(model_syms)
         fixed = []
         for k, v in self.table(op.get("fixed"), "fixed", "operating_point", "fixed").items():
+            base_name, order = ex.split_derivative(k)
+            if order and base_name in coords:
+                raise self.fail(f"{k!r} is a derivative: it is 0 at every equilibrium, so it "
+                                "cannot be fixed", needle=k, section="operating_point",
+                                key="fixed", symbol=k,
+                                hint=f"to hold a constant {k}, write the model in rate form: "
+                                     f"a state v with v' = ... in place of {base_name}'' = ..., "
+                                     f"then fix v (a drifting {base_name} has no equilibrium: "
+                                     "leave it out)")
             if k not in fixable:
                 guess = ex.suggest(k, fixable)
                 raise self.fail(f"cannot fix unknown name {k!r}", needle=k, section="operating_point",
@@ -753,6 +776,24 @@ class _Loader:
                                       self.resolver(param_syms, what="an input", allow_time=True),
                                       section=section, key="input", allow_step=True)))
         return tuple(out)
+
+
+def _in_order(resolve: ex.Resolver, kind: str, name: str, known: dict, names: list[str]
+              ) -> ex.Resolver:
+    """A resolver that says so when a name is one of the same table's, defined
+    below (or is the name itself): "unknown name, declare it in [parameters]"
+    misleads when it is declared, only later."""
+    def checked(n: str, order: int, col: int) -> sp.Expr:
+        if not order and n not in known and n in names:
+            if n == name:
+                raise ExpressionError(f"{name!r} refers to itself",
+                                      column=col, symbol=n,
+                                      hint=f"give {name} a value that does not use {name}")
+            raise ExpressionError(
+                f"name {n!r} is used before its definition", column=col, symbol=n,
+                hint=f"{kind}s may only use earlier ones: move {name} below {n}")
+        return resolve(n, order, col)
+    return checked
 
 
 def _time_derivative(e: sp.Expr, order: int, coords: set[str], varying: set[str],

@@ -145,9 +145,16 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
         raise ModelError(
             "singular mass matrix: the equations cannot be solved for "
             + ", ".join(h.name for h in highest),
-            hint="two equations give the same combination of highest derivatives; "
-                 "check for a duplicated or dependent equation",
-            values={"mass_matrix": Mm})
+            hint=("the kinetic energy gives a singular mass matrix (its Hessian in the "
+                  "velocities): some combination of velocities carries no inertia; check that "
+                  "every coordinate's velocity has a mass or inertia term"
+                  if equations and all(e.text.startswith("Euler–Lagrange") for e in equations)
+                  else "two equations give the same combination of highest derivatives; "
+                       "check for a duplicated or dependent equation"),
+            # the Lagrangian's equations all carry the kinetic energy's line
+            values={"mass_matrix": Mm,
+                    "equation_line": equations[0].line if len({e.line for e in equations}) == 1
+                    else None})
     if Mm.is_diagonal():
         sol = [rest[i] / Mm[i, i] for i in range(n_q)]
     else:
