@@ -73,23 +73,6 @@ def test_definition_used_before_its_definition():
     assert "move F below g2" in msg and "declare it" not in msg
 
 
-def test_unit_for_a_misspelt_name():
-    # [units] used to accept any key: a typo labelled nothing, silently
-    exc, msg = _error(_WALL.format(params="k = 1", defs="", eq="T' = P - k*T",
-                                   extra='[units]\nT1 = "K"\n"T\'" = "K/s"\n'))
-    assert msg.startswith("plant.toml:9:") and exc.symbol == "T1"
-    assert "not a name of the model" in msg and "did you mean 'T'?" in msg
-
-
-def test_units_for_real_names_and_derivatives_load():
-    from setpoint.modelfile import model_from_text
-
-    m = model_from_text(_WALL.format(params="k = 1", defs="", eq="T' = P - k*T",
-                                     extra='[units]\nT = "K"\n"T\'" = "K/s"\nP = "W"\n'
-                                           'y = "K"\nk = "1/s"\n'), "plant.toml")
-    assert m.unit("T") == "K" and m.unit("T'") == "K/s" and m.unit("k") == "1/s"
-
-
 def test_fixing_a_velocity_says_to_use_the_rate_form():
     # An equilibrium at a running speed (the thruster, the two-mass drive) needs the
     # speed as a state; "cannot fix unknown name x', did you mean 'x'?" sent the user

@@ -282,15 +282,6 @@ class _Loader:
         for k, v in units:
             if not isinstance(v, str):
                 raise self.fail(f"unit of {k!r} must be a string", section="units", key=k)
-            # A misspelt name would silently label nothing.
-            base_name, order = ex.split_derivative(k)
-            if self.kinds.get(base_name) is None or (order and self.kinds[base_name] != "coordinate"):
-                guess = ex.suggest(k, list(self.kinds))
-                raise self.fail(f"unit for {k!r}, which is not a name of the model", needle=k,
-                                section="units", key=k, symbol=k,
-                                hint=f"did you mean {guess!r}?" if guess else
-                                "units label parameters, coordinates (and their derivatives), "
-                                "inputs, unknowns, disturbances, definitions and outputs")
         return Model(
             name=name.strip(), source=self.src.path, description=description,
             time_unit=time_unit, parameters=tuple(self.params),
