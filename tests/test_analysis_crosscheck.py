@@ -698,6 +698,11 @@ def test_cli_json_matches_reference(name, documents):
                     assert g["bode_gain"] == 0.0, where
             else:
                 assert g["bode_gain"] == 0.0 and g["den"] == [1.0], where
+            # the closed form carries no floating-point residue of an exact cancellation
+            # (a numeric T̄ substituted into the CSTR's Jacobian left 1e-19·E_R·UA)
+            if g["symbolic"] is not None:
+                text = g["symbolic"]["num"] + " " + g["symbolic"]["den"]
+                assert not re.search(r"\de-(1\d|[2-9]\d|\d{3})", text), (where, text)
             # and the TF itself, at a few points, against C (sI − A)^-1 B + D
             n = A.shape[0]
             for s in (0.3 + 1.7j, -0.45 + 0.2j, 3.0j):

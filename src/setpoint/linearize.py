@@ -106,7 +106,9 @@ class LinearModel:
         by it (θ̄ = 0 collapses sin θ̄ cos θ̄ terms), unless that brings in irrational
         constants (θ̄ = π/4 gives √2, which makes every later cancel slow and the
         result unreadable: then cos θ̄ stays, as a student writes it).  Values that
-        depend on parameters (F̄ = −(W d cos α + …)/b) stay symbols."""
+        depend on parameters (F̄ = −(W d cos α + …)/b) stay symbols, and so do the
+        Floats of a numeric search: terms that cancel exactly in T̄ (the CSTR's
+        E·UA/T̄ − E·UA·T̄/T̄²) would leave 1e-19·E·UA behind in G(s)."""
         memo = self.__dict__.setdefault("_at_point_memo", {})
         if M in memo:
             return memo[M]
@@ -114,7 +116,7 @@ class LinearModel:
         return result
 
     def _at_point(self, M: sp.ImmutableMatrix) -> sp.ImmutableMatrix:
-        simple = {b: v for b, v in self.bar_values if not v.free_symbols}
+        simple = {b: v for b, v in self.bar_values if not v.free_symbols and not v.has(sp.Float)}
         if not simple:
             return M
         def irrational(mat):
