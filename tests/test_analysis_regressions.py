@@ -93,3 +93,15 @@ def test_singular_kinetic_energy_names_its_line():
                       'forces = { phi = "tau" }\n')
     assert msg.startswith("plant.toml:9:") and "singular mass matrix" in msg
     assert "kinetic energy" in msg and "duplicated" not in msg
+
+
+def test_algebraic_relation_among_the_equations_points_to_definitions():
+    # The two-mass drive with the shaft torque written as a fourth equation: the
+    # message was "unknown name 'T_s', did you mean 'T_m'?" (the motor torque).
+    exc, msg = _error('name = "two-mass"\n[parameters]\nJ1 = 0.01\nJ2 = 0.04\nk = 50\nd = 0.02\n'
+                      '[model]\ninputs = ["T_m"]\nequations = [\n  "J1*w1\' = T_m - T_s",\n'
+                      '  "J2*w2\' = T_s",\n  "phi\' = w1 - w2",\n  "T_s = k*phi + d*(w1 - w2)",\n]\n'
+                      'outputs = ["load = w2"]\n')
+    assert msg.startswith("plant.toml:10:") and exc.symbol == "T_s"
+    assert "equation 4" in msg and 'definitions = ["T_s = k*phi + d*(w1 - w2)"]' in msg
+    assert "did you mean" not in msg

@@ -405,11 +405,20 @@ class _Loader:
         allowed.update({c: sym(c) for c in coords})
         allowed.update({d.name: e for d, e in defs})
         defined = {d.name: e for d, e in defs}
+        # "T_s = k*phi + ..." among the equations: an algebraic relation for an
+        # undeclared name, which belongs in definitions (the plain "unknown name
+        # 'T_s', did you mean 'T_m'?" sends the user the wrong way).
+        algebraic = {m_.group(1): (i, t.strip()) for i, t in enumerate(raw, 1)
+                     if isinstance(t, str) and "'" not in t
+                     and (m_ := re.match(r"\s*([A-Za-z][A-Za-z0-9_]*)\s*=", t))
+                     and m_.group(1) not in allowed}
         equations = []
         for i, text in enumerate(raw, 1):
             lhs, rhs = self._split_equation(text, f"equation {i}", "model", "equations")
             where = f"equation {i}"
-            resolve = self.resolver(allowed, derivatives=set(coords), what=where, defined=defined)
+            resolve = _algebraic_hint(
+                self.resolver(allowed, derivatives=set(coords), what=where, defined=defined),
+                algebraic)
             L = self.parse(lhs, where, resolve, section="model", key="equations")
             R = self.parse(rhs, where, resolve, section="model", key="equations")
             line, _ = self.src.locate(text, "model", "equations")
@@ -783,6 +792,19 @@ def _in_order(resolve: ex.Resolver, kind: str, name: str, known: dict, names: li
             raise ExpressionError(
                 f"name {n!r} is used before its definition", column=col, symbol=n,
                 hint=f"{kind}s may only use earlier ones: move {name} below {n}")
+        return resolve(n, order, col)
+    return checked
+
+
+def _algebraic_hint(resolve: ex.Resolver, algebraic: dict[str, tuple[int, str]]) -> ex.Resolver:
+    def checked(n: str, order: int, col: int) -> sp.Expr:
+        if not order and n in algebraic:
+            i, text = algebraic[n]
+            raise ExpressionError(
+                f"undeclared {n!r}, given only by equation {i} ({text!r}), which has no "
+                "derivative: an algebraic relation,", column=col, symbol=n,
+                hint=f'move it to [model] definitions = ["{text}"] (equations are for '
+                     "the dynamics; an output goes in outputs)")
         return resolve(n, order, col)
     return checked
 
