@@ -106,7 +106,9 @@ class LinearModel:
         by it (θ̄ = 0 collapses sin θ̄ cos θ̄ terms), unless that brings in irrational
         constants (θ̄ = π/4 gives √2, which makes every later cancel slow and the
         result unreadable: then cos θ̄ stays, as a student writes it).  Values that
-        depend on parameters (F̄ = −(W d cos α + …)/b) stay symbols."""
+        depend on parameters (F̄ = −(W d cos α + …)/b) stay symbols, and so do the
+        Floats of a numeric search: terms that cancel exactly in T̄ (the CSTR's
+        E·UA/T̄ − E·UA·T̄/T̄²) would leave 1e-19·E·UA behind in G(s)."""
         memo = self.__dict__.setdefault("_at_point_memo", {})
         if M in memo:
             return memo[M]
@@ -114,7 +116,7 @@ class LinearModel:
         return result
 
     def _at_point(self, M: sp.ImmutableMatrix) -> sp.ImmutableMatrix:
-        simple = {b: v for b, v in self.bar_values if not v.free_symbols}
+        simple = {b: v for b, v in self.bar_values if not v.free_symbols and not v.has(sp.Float)}
         if not simple:
             return M
         def irrational(mat):
@@ -294,7 +296,10 @@ def _block_factors(A: sp.Matrix):
                     c, parts = pcp.LC(), [(pcp.monic(), 1)]
                 else:
                     c, parts = sp.factor_list(pcp)
-        except (SymbolicTimeout, sp.PolynomialError, NotImplementedError):
+        except (SymbolicTimeout, sp.PolynomialError, NotImplementedError, TypeError):
+            # TypeError: SymPy's factoring over RR with symbols (a numeric equilibrium
+            # in exp(−E/(R T̄)) leaves Floats among the parameters) calls abs() on a
+            # rational function; keep the polynomial unfactored, as after a timeout.
             c, parts = sp.Integer(1), [(sp.Poly.new(cp.rep, S), 1)]
         c = sp.Mul(c).xreplace(back)
         parts = [(sp.Poly(f.as_expr().xreplace(back), S), k) for f, k in parts]
