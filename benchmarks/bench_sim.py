@@ -14,6 +14,7 @@ points, rtol 1e-6, atol 1e-9; Monte Carlo with M and D uniform within ±20 %.
 
 from __future__ import annotations
 
+import compileall
 import ctypes
 import math
 import os
@@ -168,6 +169,25 @@ def main() -> None:
           f"rtol {RTOL:g}, atol {ATOL:g}; Monte Carlo {SAMPLES} samples, M and D ±20 %\n")
     rows = []
 
+    # ---- the CLI command, end to end.  First, while this process is idle: after the
+    # python-control and threaded batch runs below, this process's BLAS and worker
+    # threads keep spinning for a while and took CPU from the command on 2 cores
+    # (2.3 s measured instead of 1.3 s).
+    cmd = [sys.executable, "-m", "setpoint", "sweep", str(ROOT / "examples" / "rov.toml"),
+           "--closed-loop", "--samples", str(SAMPLES), "--perturb", "M=0.2", "--perturb",
+           "D=0.2", "--json"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    walls = {}
+    # What `pip install .` leaves behind: byte-compiled modules (with
+    # PYTHONDONTWRITEBYTECODE set, each run would otherwise recompile the sources).
+    compileall.compile_dir(str(ROOT / "src" / "setpoint"), quiet=1)
+    with tempfile.TemporaryDirectory() as cache:
+        env["SETPOINT_CACHE"] = cache
+        for label in ("cold cache", "warm cache"):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+            walls[label] = time.perf_counter() - t0
+
     # ---- plain C
     with tempfile.TemporaryDirectory() as tmp:
         lib = plain_c(Path(tmp))
@@ -263,19 +283,6 @@ def main() -> None:
                                             solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL})
     pc_single = (time.perf_counter() - t0) / 20
     pc_y = float(res.outputs[-1])
-
-    # ---- the CLI command, end to end
-    cmd = [sys.executable, "-m", "setpoint", "sweep", str(ROOT / "examples" / "rov.toml"),
-           "--closed-loop", "--samples", str(SAMPLES), "--perturb", "M=0.2", "--perturb",
-           "D=0.2", "--json"]
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    walls = {}
-    with tempfile.TemporaryDirectory() as cache:
-        env["SETPOINT_CACHE"] = cache
-        for label in ("cold cache", "warm cache"):
-            t0 = time.perf_counter()
-            subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
-            walls[label] = time.perf_counter() - t0
 
     ms = 1e3
     print(f"{'one run':<44}{'per run':>12}")
