@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,3 +106,18 @@ def test_algebraic_relation_among_the_equations_points_to_definitions():
     assert msg.startswith("plant.toml:10:") and exc.symbol == "T_s"
     assert "equation 4" in msg and 'definitions = ["T_s = k*phi + d*(w1 - w2)"]' in msg
     assert "did you mean" not in msg
+
+
+def test_abs_derivative_reads_as_twice_the_absolute_value():
+    """d(n|n|)/dn = |n| + n·sign(n) = 2|n| for real n: the symbolic A says 2|n̄|."""
+    import sympy as sp
+
+    from setpoint.analysis import analyze
+    from setpoint.modelfile import load_model
+
+    a = analyze(load_model(Path(__file__).parent / "plants" / "analysis" / "thruster.toml"))
+    A = a.linear.A_sym
+    assert not A.has(sp.sign)
+    n_bar = next(s for s in A.free_symbols if s.name == "n_bar")
+    k_t, m = (next(s for s in A.free_symbols if s.name == name) for name in ("k_t", "m"))
+    assert sp.simplify(A[0, 1] - 2 * k_t * sp.Abs(n_bar) / m) == 0

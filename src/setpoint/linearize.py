@@ -312,6 +312,23 @@ def _block_factors(A: sp.Matrix):
     return sp.cancel(lead), tuple(factors.items())
 
 
+def _abs_products(e: sp.Expr) -> sp.Expr:
+    """x·sign(x) → |x| (the symbols are real): d(n|n|)/dn = |n| + n·sign(n) then reads
+    2|n̄|, as a student writes it, instead of n̄·sign(n̄) + |n̄|."""
+    if not e.has(sp.sign):
+        return e
+
+    def fold(m):
+        args = list(m.args)
+        for s in [a for a in args if isinstance(a, sp.sign)]:
+            if s.args[0] in args and s in args:
+                args.remove(s)
+                args.remove(s.args[0])
+                args.append(sp.Abs(s.args[0]))
+        return sp.Mul(*args)
+    return e.replace(lambda m: m.is_Mul and any(isinstance(a, sp.sign) for a in m.args), fold)
+
+
 def linearize(op: OperatingPoint) -> LinearModel:
     model = op.model
     x = list(model.states)
@@ -338,7 +355,7 @@ def linearize(op: OperatingPoint) -> LinearModel:
     def jac(vec, wrt):
         if not wrt:
             return sp.ImmutableMatrix(sp.zeros(len(vec), 0))
-        return sp.ImmutableMatrix(vec.jacobian(wrt).xreplace(at))
+        return sp.ImmutableMatrix(vec.jacobian(wrt).xreplace(at).applyfunc(_abs_products))
 
     A_s, B_s, E_s = jac(f, x), jac(f, u), jac(f, w)
     C_s, D_s, F_s = jac(h, x), jac(h, u), jac(h, w)
