@@ -753,6 +753,10 @@ def test_oversized_closed_forms_are_skipped_with_the_reason():
     assert all(len(g.poles) == 4 for g in a.transfer)
     assert any("Not in closed form" in s.text for s in a.steps)
     assert "not computed" in text_report(a)
+    from setpoint.jsonout import analysis_document
+    doc = analysis_document(a)
+    assert all(t["symbolic"] is None and "operations" in t["symbolic_note"]
+               for t in doc["transfer_functions"])
     # ...and a plant of ordinary size keeps its closed forms.
     rov = analyze(load_model(PLANTS / "rov_like.toml"))
     assert not rov.linear.closed_forms_skipped()

@@ -79,5 +79,8 @@ def analysis_document(a: Analysis) -> dict:
                 for f in g.factors],
             "symbolic": None if g.num_sym is None else
             {"num": ex.to_text(g.num_sym), "den": ex.to_text(g.den_sym)},
+            # Why "symbolic" is null (a time limit, an oversized closed form).
+            **({"symbolic_note": g.symbolic_note} if g.num_sym is None and g.symbolic_note
+               else {}),
         })
     return doc
