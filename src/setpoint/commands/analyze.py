@@ -146,18 +146,18 @@ def text_report(a) -> str:
         for e in free.eigenvalues))
     x0 = sp.Matrix([sp.Symbol(f"{split_derivative(s)[0]}_0" + "'" * split_derivative(s)[1])
                     for s in lin.states])
-    w("  modes m(t) = (" + ", ".join(md.describe() for md in free.modes) + ")")
+    w("  modes m(t) = (" + ", ".join(_mode(md) for md in free.modes) + ")")
     w("  M(A, x0), one column per mode, x0 = (" + ", ".join(pp.name(str(v)) for v in x0) + "):")
     x0_names = [pp.name(str(v)) for v in x0]
     for k, md in enumerate(free.modes, 1):
         entries = [pp.linear_combination(row, x0_names) for row in md.coefficient.round(10)]
-        w(f"    m{k}(t) = {md.describe():<28} ↦ (" + ",  ".join(entries) + ")")
+        w(f"    m{k}(t) = {_mode(md):<28} ↦ (" + ",  ".join(entries) + ")")
 
     head("5. Stability")
     w(f"  {free.stability}: {free.reason}.")
     w(f"  the equilibrium is {'attractive' if free.attractive else 'not attractive'}.")
     for k, md in enumerate(free.modes, 1):
-        w(f"    m{k}(t) = {md.describe()}: {md.behaviour()}")
+        w(f"    m{k}(t) = {_mode(md)}: {md.behaviour()}")
 
     head("6. Transfer functions")
     for g in a.transfer:
@@ -239,3 +239,8 @@ def bode_form(g) -> str:
     if den:
         text += f" / ({den})"
     return text
+
+
+def _mode(md) -> str:
+    """A mode as the text report shows it (typographic minus; JSON keeps ASCII)."""
+    return md.describe().replace("-", "−")
