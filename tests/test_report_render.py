@@ -104,3 +104,26 @@ def test_markdown_uses_dollar_math():
                                       Relation(sp.Symbol("F_bar"), sp.Integer(2))))
     assert r"$\bar{F}$" in md
     assert "$$\n\\begin{aligned}\n\\bar{F} &= 2" in md
+
+
+def test_a_transfer_function_that_is_zero_gets_a_sentence_not_a_bode_diagram():
+    """u2 never reaches y: G(s) = 0 has no Bode form (log 0) and no zeros to draw."""
+    from setpoint.analysis import analyze
+    from setpoint.modelfile import model_from_text
+    from setpoint.report.analysis_sections import transfer_section
+
+    a = analyze(model_from_text('''
+name = "Two lags, one measured"
+[parameters]
+a = 2
+[model]
+inputs = ["u1", "u2"]
+equations = ["x1' = -a*x1 + u1", "x2' = -x2 + u2"]
+outputs = ["y = x1"]
+'''))
+    sec = transfer_section(a, "s")
+    by_title = {s.title: s for s in sec.subsections}
+    zero = by_title["G(s) from u2 to y"]
+    assert any("G(s) = 0" in getattr(b, "text", "") for b in zero.blocks)
+    assert not any(getattr(b, "name", "").startswith("bode") for b in zero.blocks)
+    assert any(getattr(b, "name", "") == "bode_G_y_u1" for b in by_title["G(s) from u1 to y"].blocks)

@@ -256,6 +256,14 @@ def transfer_section(a, unit: str) -> Section:
         blocks.append(Para(f"From the {kind}input δ{tf.input} to the output δ{tf.output}, "
                            "G(s) = C(sI − A)⁻¹B + D = C adj(sI − A) B / det(sI − A) + D."))
         blocks.extend(tf.steps)
+        if not any(tf.num):
+            # δu does not reach δy at all in the linearization (the PVTOL's thrust on its
+            # horizontal position at hover): nothing to factor, no Bode diagram.
+            blocks.append(Para(f"G(s) = 0: the {kind}input δ{tf.input} does not reach "
+                               f"δ{tf.output} in the linearized model, so there are no zeros, "
+                               "no Bode form and no frequency response to draw."))
+            subs.append(Section(f"G(s) from {tf.input} to {tf.output}", tuple(blocks)))
+            continue
         col = _collected(tf)
         if col is not None:
             blocks.append(Step.of("Collected in s", "Clearing the common denominator of the "

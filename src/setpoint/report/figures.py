@@ -230,7 +230,8 @@ def pzmap(tf, name: str, caption: str, time_unit: str = "s") -> Figure:
     _square_limits(ax, pts)
     ax.set_xlabel(f"Re s [1/{time_unit}]")
     ax.set_ylabel(f"Im s [1/{time_unit}]")
-    ax.legend(loc="best")
+    if ax.get_legend_handles_labels()[0]:      # a pure gain has neither poles nor zeros
+        ax.legend(loc="best")
     return save(fig, name, caption)
 
 
