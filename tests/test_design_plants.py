@@ -112,6 +112,10 @@ def test_cartpole_upright_state_feedback_rejects_a_push():
     assert doc["linear"]["amplitude"] == doc["nonlinear"]["amplitude"]
     assert doc["linear"]["meets"] is True
     assert abs(doc["linear"]["peak"] - doc["nonlinear"]["peak"]) <= 0.02 * doc["nonlinear"]["peak"]
+    # ...and the largest disturbance step the nonlinear loop still rejects was searched.
+    nl = doc["nonlinear"]
+    assert nl["max_amplitude_meeting"] >= nl["amplitude"] > 0
+    assert d.max_step is not None and d.max_step.runs > 1
 
 
 def test_theta_only_cartpole_is_refused_with_a_reason():

@@ -344,6 +344,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     if verify_nonlinear and nl_check.meets:
         if tracking:
             mstep = max_step(nl, amplitude, limits.max_step, model)
+        else:   # regulation: how large a disturbance step the nonlinear loop rejects
+            mstep = max_step(nl, dist_amp, None, model, disturbance=dist_names[0])
     bw = limits.max_bandwidth
     bw_fail = (f"crossover {margins.highest_crossover:.4g} rad/s > max_bandwidth {bw:g}"
                if bw is not None and margins.highest_crossover > bw else None)

@@ -148,7 +148,8 @@ def text(d: Design) -> str:
             L.append(f"  ✗ {c.kind}: {f}")
     if d.max_step is not None:
         L.append("")
-        L.append(f"Largest step meeting the requirements on the nonlinear model: "
+        what = "disturbance step" if d.nonlinear.kind == "disturbance" else "step"
+        L.append(f"Largest {what} meeting the requirements on the nonlinear model: "
                  f"{d.max_step.amplitude:.4g} (searched up to {d.max_step.bound:g})")
         L.append(f"  beyond: {d.max_step.reason}")
     L.append("")

@@ -217,7 +217,15 @@ def nonlinear_variables(model) -> list[str]:
     return out
 
 
-def max_step(nl: Nonlinear, reference: float, bound: float | None, model) -> MaxStep:
+def max_step(nl: Nonlinear, reference: float, bound: float | None, model,
+             disturbance: str | None = None) -> MaxStep:
+    """The largest step (of the reference, or of ``disturbance`` for a regulation
+    design) for which the nonlinear closed loop still meets the requirements."""
+    def check(a):
+        if disturbance is None:
+            return nl.check(a)
+        return nl.check(a, disturbance=disturbance, kind="disturbance")
+
     a0 = abs(reference) if reference else 1.0
     sgn = 1.0 if reference >= 0 else -1.0
     bound = bound if bound else 20.0 * a0
@@ -226,7 +234,7 @@ def max_step(nl: Nonlinear, reference: float, bound: float | None, model) -> Max
         grid.append(bound)
     passed, failed, fcheck = 0.0, None, None
     for a in grid:
-        c = nl.check(sgn * a)
+        c = check(sgn * a)
         if c.meets:
             passed = a
         else:
@@ -236,7 +244,7 @@ def max_step(nl: Nonlinear, reference: float, bound: float | None, model) -> Max
         lo, hi = passed, failed
         for _ in range(6):
             mid = math.sqrt(lo * hi)
-            c = nl.check(sgn * mid)
+            c = check(sgn * mid)
             if c.meets:
                 lo = mid
             else:
@@ -246,14 +254,15 @@ def max_step(nl: Nonlinear, reference: float, bound: float | None, model) -> Max
         reason = f"meets the requirements for every step up to the search bound {bound:g}"
     else:
         reason = (f"at a step of {sgn * failed:.4g}: " + "; ".join(fcheck.failures)
-                  + "." + _why(nl, fcheck, model))
+                  + "." + _why(nl, fcheck, model, disturbance))
     return MaxStep(sgn * passed, None if failed is None else sgn * failed, bound, reason, nl.runs)
 
 
-def _why(nl: Nonlinear, c: Check, model) -> str:
+def _why(nl: Nonlinear, c: Check, model, disturbance: str | None = None) -> str:
     """Which nonlinear variables moved how far from the operating point."""
     try:
-        tr = nl.run(c.amplitude, float(c.t[-1]) if c.t is not None and c.t.size else _horizon(nl.sp))
+        tr = nl.run(c.amplitude, float(c.t[-1]) if c.t is not None and c.t.size else _horizon(nl.sp),
+                    {disturbance: c.amplitude} if disturbance else None)
     except Exception:   # diagnosis only: never mask the verdict
         return ""
     op = nl.op.values

@@ -146,7 +146,8 @@ def verification_sections(a, d) -> list[Section]:
                                            "Control effort δu(t).", req=req))
     if d.max_step is not None:
         ms = d.max_step
-        blocks.append(Para(f"Largest reference step that still meets the requirements on the "
+        what = "disturbance" if nl.kind == "disturbance" else "reference"
+        blocks.append(Para(f"Largest {what} step that still meets the requirements on the "
                            f"nonlinear model: {ms.amplitude:.4g} (searched up to {ms.bound:g}, "
                            f"{ms.runs} runs). " + ms.reason))
     if d.explanation:
