@@ -149,7 +149,7 @@ def verification_sections(a, d) -> list[Section]:
         what = "disturbance" if nl.kind == "disturbance" else "reference"
         blocks.append(Para(f"Largest {what} step that still meets the requirements on the "
                            f"nonlinear model: {ms.amplitude:.4g} (searched up to {ms.bound:g}, "
-                           f"{ms.runs} runs). " + ms.reason))
+                           f"{ms.runs} runs). " + ms.reason[:1].upper() + ms.reason[1:]))
     if d.explanation:
         blocks.append(Para(" ".join(d.explanation)))
     secs.append(Section("Nonlinear verification", tuple(blocks), "2f"))
