@@ -78,6 +78,9 @@ def _figrows(checks, req) -> list[tuple]:
              ("overshoot", "overshoot", lambda v: f"{v:.2%}"),
              ("undershoot", "undershoot", lambda v: f"{v:.2%}"),
              ("steady_state_error", "steady-state error", lambda v: f"{v:.2g}"),
+             # a disturbance step (regulation): how far the output is pushed, what remains
+             ("peak", "peak |δy|", lambda v: f"{v:.4g}"),
+             ("residual", "residual / peak", lambda v: f"{v:.2%}"),
              ("peak_control", "peak |δu|", lambda v: f"{v:.4g}")]
     rows = []
     for key, label, fmt in names:
@@ -116,11 +119,13 @@ def verification_sections(a, d) -> list[Section]:
     if d.disturbance is not None:
         dist = d.disturbance
         blocks.append(Para(f"Disturbance step of {dist.amplitude:g} on the nonlinear closed loop."))
-    checks = [c for c in (d.linear, nl) if c is not None]
+    checks = [c for c in (d.linear or d.linear_disturbance, nl) if c is not None]
     heads = [("linear" if c.kind == "linear" else "nonlinear") + f" ({c.amplitude:g})" for c in checks]
-    blocks.append(Para("The nonlinear model in closed loop with the same controller: F = F̄ + δF, "
-                       "δy = y − ȳ, starting at the operating point." if nl.kind != "disturbance"
-                       else "The nonlinear model in closed loop, rejecting the disturbance step."))
+    blocks.append(Para(f"The nonlinear model in closed loop with the same controller: {inp} = "
+                       f"{inp}̄ + δ{inp}, δ{out} = {out} − {out}̄, starting at the operating point."
+                       if nl.kind != "disturbance"
+                       else "The nonlinear model in closed loop, rejecting the disturbance step "
+                            "(the linear loop on the same step for comparison)."))
     blocks.append(Table(("figure of merit", *heads), tuple(_figrows(checks, req)),
                         "Linear and nonlinear closed loop against the requirements"))
     if not nl.ok:
@@ -134,6 +139,16 @@ def verification_sections(a, d) -> list[Section]:
                                          "step_linear_nonlinear", "Step responses: linear and "
                                          "nonlinear closed loop.", extra=extra))
             blocks.append(cs.effort_figure(base.t, base.u, ul, unit, "effort",
+                                           "Control effort δu(t), linear and nonlinear.",
+                                           extra=[(nl.t, nl.u, "nonlinear")], req=req))
+        elif d.linear_disturbance is not None and d.linear_disturbance.t is not None:
+            # Regulation: the linear and the nonlinear loop on the same disturbance step.
+            ld = d.linear_disturbance
+            blocks.append(cs.step_figure(ld.t, ld.y, 0.0, band, req, yl, unit,
+                                         "step_linear_nonlinear", "Disturbance step of "
+                                         f"{nl.amplitude:.4g}: linear and nonlinear closed loop.",
+                                         extra=extra, show_band=False))
+            blocks.append(cs.effort_figure(ld.t, ld.u, ul, unit, "effort",
                                            "Control effort δu(t), linear and nonlinear.",
                                            extra=[(nl.t, nl.u, "nonlinear")], req=req))
         else:
