@@ -121,3 +121,19 @@ def test_abs_derivative_reads_as_twice_the_absolute_value():
     n_bar = next(s for s in A.free_symbols if s.name == "n_bar")
     k_t, m = (next(s for s in A.free_symbols if s.name == name) for name in ("k_t", "m"))
     assert sp.simplify(A[0, 1] - 2 * k_t * sp.Abs(n_bar) / m) == 0
+
+
+def test_exponential_next_to_its_own_unknown_gets_a_short_symbolic_budget():
+    """Arrhenius-type equations (exp(−E/(R T)) next to T) have no elementary closed
+    form: SymPy gets 1 s instead of 4 s before the numeric search.  Trigonometric
+    equations of an angle (T sin θ = …) keep the full budget: SymPy solves those."""
+    import sympy as sp
+
+    from setpoint.equilibrium import _exponential_and_algebraic
+
+    T, C, th, F = sp.symbols("T C theta F", real=True)
+    assert _exponential_and_algebraic([C * sp.exp(-5 / T) - T + 3], {T, C})
+    assert _exponential_and_algebraic([T + sp.exp(T) / 10 - 1], {T})
+    assert not _exponential_and_algebraic([F * sp.sin(th) - 2, F * sp.cos(th) - 9.81], {F, th})
+    assert not _exponential_and_algebraic([sp.exp(T) - 3], {T})          # log solves it
+    assert not _exponential_and_algebraic([C * sp.exp(-5) - T], {T, C})  # no unknown inside

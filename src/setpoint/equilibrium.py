@@ -18,6 +18,7 @@ from .model import Model, sym
 from .steps import Relation, Step
 
 SOLVE_SECONDS = 4.0
+MIXED_SOLVE_SECONDS = 1.0
 IMAG_TOL = 1e-9
 
 
@@ -173,7 +174,9 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
     solutions: list[dict[sp.Symbol, sp.Expr]] = []
     if unknown_syms:
         try:
-            with time_limit(SOLVE_SECONDS, "solving for the equilibrium"):
+            budget = (MIXED_SOLVE_SECONDS if _exponential_and_algebraic(eqs_to_solve, unknown_set)
+                      else SOLVE_SECONDS)
+            with time_limit(budget, "solving for the equilibrium"):
                 raw = _solve(eqs_to_solve, unknown_syms)
             solutions = [s for s in raw if _is_real(s, psubs)]
             if raw and not solutions:
@@ -276,6 +279,26 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
         parameters=tuple(pvals.items()), free=tuple(free),
         solved=tuple(u.name for u in unknown_syms), solutions=all_solutions, chosen=chosen,
         method=method, steps=tuple(steps))
+
+
+def _exponential_and_algebraic(eqs, unknowns: set) -> bool:
+    """An unknown both inside exp/log/hyperbolic functions and outside them in the
+    same equation (Arrhenius: C·exp(−E/(R T)) next to T; x + eˣ/10): such equations
+    have no elementary closed form apart from Lambert-W special cases, and SymPy
+    spent its whole budget (4 s of CPU) on each before the numeric search.  They get
+    a short one.  Trigonometric functions of an angle next to the angle's own forces
+    (T sin θ = …, T cos θ = m g) are not counted: SymPy does solve those."""
+    kinds = (sp.exp, sp.log, sp.sinh, sp.cosh, sp.tanh)
+    for e in eqs:
+        inside = set()
+        for f in e.atoms(*kinds):
+            inside |= f.free_symbols & unknowns
+        if not inside:
+            continue
+        bare = e.replace(lambda a: isinstance(a, kinds), lambda a: sp.Dummy())
+        if bare.free_symbols & inside:
+            return True
+    return False
 
 
 def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol]) -> list[dict]:
