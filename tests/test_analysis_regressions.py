@@ -137,3 +137,19 @@ def test_exponential_next_to_its_own_unknown_gets_a_short_symbolic_budget():
     assert not _exponential_and_algebraic([F * sp.sin(th) - 2, F * sp.cos(th) - 9.81], {F, th})
     assert not _exponential_and_algebraic([sp.exp(T) - 3], {T})          # log solves it
     assert not _exponential_and_algebraic([C * sp.exp(-5) - T], {T, C})  # no unknown inside
+
+
+def test_terminal_g_of_s_clears_a_common_monomial_denominator():
+    """The ROV's G(s) coefficients all sit over J·M: the terminal shows
+    (… ) / (J·M·s⁴ + (D·J + …)·s³ + …), not ((D·J + …)/(J·M))·s³ in a monic denominator;
+    a denominator that is not a monomial (the tanks' h̄1 − h̄2) is left as it is."""
+    import sympy as sp
+
+    from setpoint import pretty as pp
+
+    s, J, M, D, k = sp.symbols("s J M D k", positive=True)
+    text = pp.ratio_symbolic(D / (J * M) * s + k / M, s**2 + (D + k) / (J * M) * s + k / J, s)
+    assert text == "(D·s + J·k) / (J·M·s² + (D + k)·s + M·k)"
+    kept = pp.ratio_symbolic(1 / (J - M), s + 1 / (J - M), s)
+    assert "/(J − M)" in kept.replace(" / ", "|")
+    assert pp.ratio_symbolic(sp.Integer(1), s**2 + k, s) == "1 / (s² + k)"

@@ -168,8 +168,39 @@ def polynomial_symbolic(expr, var) -> str:
     # The transfer functions hand over c_k·s^k with s-free coefficients: no need
     # to expand them (the slow part) before reading them off; cancel below
     # normalises each coefficient either way.
+    return _terms(_coefficients(expr, var), var)
+
+
+def ratio_symbolic(num, den, var) -> str:
+    """num/den as "(…) / (…)", with a common monomial denominator of the coefficients
+    (J·M for the ROV) cleared from both: J·M·s⁴ + (D·J + …)·s³ + … reads like the
+    page of a notebook, ((D·J + …)/(J·M))·s³ does not.  Only monomials are cleared:
+    multiplying by them cancels by SymPy's automatic power arithmetic, no gcd."""
+    nc, dc = _coefficients(num, var), _coefficients(den, var)
+    common: dict = {}
+    for _, c in nc + dc:
+        for f in sp.Mul.make_args(sp.fraction(c)[1]):
+            if f.is_Number:
+                continue
+            base, exp = f.as_base_exp()
+            if not exp.is_Integer or base.has(sp.Add) or base.has(var):
+                common = {}
+                break
+            common[base] = max(common.get(base, 0), int(exp))
+        else:
+            continue
+        break
+    if common:
+        m = sp.Mul(*[b ** e for b, e in common.items()])
+        nc = [(k, c * m) for k, c in nc]
+        dc = [(k, c * m) for k, c in dc]
+    n, d = _terms(nc, var), _terms(dc, var)
+    return (n if " " not in n else f"({n})") + " / " + (d if " " not in d else f"({d})")
+
+
+def _terms(coeffs, var) -> str:
     terms = []
-    for p, c in _coefficients(expr, var):
+    for p, c in coeffs:
         powr = "" if p == 0 else (var.name if p == 1 else var.name + str(p).translate(SUPERSCRIPT))
         ctext = math(c)
         if p and c == 1:
@@ -177,7 +208,9 @@ def polynomial_symbolic(expr, var) -> str:
         elif p and c == -1:
             body = "−" + powr
         elif p:
-            body = (ctext if c.is_Atom else f"({ctext})") + "·" + powr
+            # A product reads unambiguously before ·s^k; a sum or a fraction needs (…).
+            plain = c.is_Atom or (c.is_Mul and "/" not in ctext) or (c.is_Pow and c.exp > 0)
+            body = (ctext if plain else f"({ctext})") + "·" + powr
         else:
             body = ctext
         terms.append(body)

@@ -165,8 +165,7 @@ def text_report(a) -> str:
           + ("  (disturbance)" if g.kind == "disturbance" else "") + ":")
         if g.num_sym is not None:
             s_var = sp.Symbol("s")
-            w(f"    G(s) = ({pp.polynomial_symbolic(g.num_sym, s_var)}) / "
-              f"({pp.polynomial_symbolic(g.den_sym, s_var)})")
+            w(f"    G(s) = {pp.ratio_symbolic(g.num_sym, g.den_sym, s_var)}")
         elif g.symbolic_note:
             w(f"    G(s) in the parameters: not computed ({g.symbolic_note})")
         w(f"    G(s) = ({pp.polynomial(g.num)}) / ({pp.polynomial(g.den)})")
