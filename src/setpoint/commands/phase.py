@@ -29,7 +29,7 @@ def run(args) -> int:
     import numpy as np
 
     import setpoint
-    from ..plots.phase import portrait_2d, portrait_3d
+    from ..plots.phase import _box, portrait_2d, portrait_3d
     from ..plots.style import numbered, save
     from ..sim import api, simulate_batch
     from ..sim.phase import equilibria, field_function
@@ -51,6 +51,10 @@ def run(args) -> int:
     values = api.parameter_values(model)(parameters)
     op = cli.operating_point(model, required=False)
     reference = dict(op.values) if op is not None else {}
+    # the vector field needs the unknowns too (F_L of the ROV): the operating point's
+    # values, as the simulation uses, unless --parameter overrides one
+    values = {**{u.name: reference[u.name] for u in model.unknowns}, **values,
+              **{k: v for k, v in parameters.items() if k not in values}}
     inputs = dict(spec.input if spec and spec.input else sim.input)
     inputs.update(cli.parse_inputs(model, args.input))
     common = cli.parse_initial(model, args.initial)
@@ -98,9 +102,7 @@ def run(args) -> int:
                         for s, r in zip(numeric, runs)]}
     for pl in planes:
         F = field_function(model, pl, reference, inputs, values)
-        box = [(float(min(np.min(r.states[a]) for r in truns)),
-                float(max(np.max(r.states[a]) for r in truns))) for a in pl]
-        box = [(lo - 0.08 * (hi - lo) - 1e-9, hi + 0.08 * (hi - lo) + 1e-9) for lo, hi in box]
+        box = [(lo - 1e-9, hi + 1e-9) for lo, hi in _box(truns, pl)]   # the drawn area
         eq, singular = equilibria(model, pl, F, box)
         title = f"{model.name}: phase {'plane' if len(pl) == 2 else 'space'} " \
                 f"({', '.join(pl)}), {in_text}, {t_final:g} {model.time_unit}"

@@ -12,7 +12,9 @@ def _box(runs, axes, margin=0.08):
     for a in axes:
         vals = np.concatenate([r.states[a] for r in runs if len(r.t)])
         lo, hi = float(vals.min()), float(vals.max())
-        pad = margin * (hi - lo) if hi > lo else max(abs(lo), 1.0) * 0.5
+        # a state the runs leave at rest drifts by round-off only: give it a real span
+        flat = hi - lo <= 1e-9 * max(1.0, abs(lo), abs(hi))
+        pad = max(abs(lo), 1.0) * 0.5 if flat else margin * (hi - lo)
         box.append((lo - pad, hi + pad))
     return box
 

@@ -20,7 +20,9 @@ def field_function(model, axes: tuple[str, ...], reference: dict[str, float],
                    inputs: dict, values: dict[str, float]):
     """F(*plane coordinates) -> (full ẋ as a list of arrays), numpy-vectorized."""
     subs = {sym(k): v for k, v in values.items()}
-    subs.update({u: as_sympy(inputs.get(u.name, 0)).subs(subs).subs(TIME, 0)
+    # an input not given is held at the operating point, as the simulation holds it
+    subs.update({u: as_sympy(inputs.get(u.name, reference.get(u.name, 0.0))).subs(subs)
+                 .subs(TIME, 0)
                  for u in model.inputs})
     for s in model.states:
         if s.name not in axes:
