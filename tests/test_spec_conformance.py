@@ -18,3 +18,35 @@ def test_phase_with_an_unknown_and_inputs_at_the_operating_point(cli, tmp_path):
     doc = json.loads(r.stdout)
     eq = doc["planes"][0]["equilibria"]
     assert len(eq) == 1 and abs(eq[0][0] - 0.7853981634) < 1e-8 and abs(eq[0][1]) < 1e-8
+
+
+PENDULUM = """name = "pendulum"
+[parameters]
+g = 9.81
+[model]
+inputs = ["u"]
+equations = ["theta'' = -g*sin(theta) + u"]
+outputs = ["y = theta", "y = theta'"]
+[requirements]
+output = "y"
+"""
+
+
+def test_duplicate_output_is_located_on_the_outputs_line(cli, write_model):
+    # model-format.md: "a name used twice ... names the file, the line and the symbol";
+    # the bare "y" of [requirements] output = "y" (line 9) must not be taken for it
+    path = write_model(PENDULUM)
+    r = cli("analyze", path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"{path}:7:" in r.stderr and "'y' is used twice" in r.stderr
+    assert "as an output" in r.stderr and "hint:" in r.stderr
+
+
+def test_unit_of_a_misspelt_name_is_an_error(cli, write_model):
+    text = PENDULUM.replace('"y = theta\'"', '"w = theta\'"') + '[units]\ntheta = "rad"\nthta = "rad"\n'
+    path = write_model(text)
+    r = cli("analyze", path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"{path}:12:" in r.stderr and "'thta'" in r.stderr and "did you mean 'theta'" in r.stderr
+    ok = write_model(text.replace('thta = "rad"\n', "y = \"rad\"\n\"theta'\" = \"rad/s\"\n"), "ok.toml")
+    assert cli("analyze", ok).returncode == 0

@@ -162,14 +162,18 @@ class _Loader:
                 raise self.src.error(exc, name, section, key) from None
         return list(obj)
 
-    def declare(self, name: str, kind: str, section: str, key: str | None = None) -> None:
+    def declare(self, name: str, kind: str, section: str, key: str | None = None,
+                needle: str | None = None) -> None:
+        def a(k: str) -> str:
+            return ("an " if k[0] in "aeiou" else "a ") + k
         if name in ex.RESERVED:
-            raise self.fail(f"{name!r} is reserved and cannot be a {kind}", needle=name,
+            raise self.fail(f"{name!r} is reserved and cannot be {a(kind)}", needle=needle or name,
                             section=section, key=key, symbol=name,
                             hint="t is time, pi is π, and function names are taken; rename it")
         if name in self.kinds:
-            raise self.fail(f"name {name!r} is used twice: as a {self.kinds[name]} and as a {kind}",
-                            needle=name, section=section, key=key, symbol=name,
+            raise self.fail(f"name {name!r} is used twice: as {a(self.kinds[name])} and as "
+                            f"{a(kind)}", needle=needle or name, section=section, key=key,
+                            symbol=name,
                             hint="every name means one thing; rename one of them")
         self.kinds[name] = kind
 
@@ -282,6 +286,14 @@ class _Loader:
         for k, v in units:
             if not isinstance(v, str):
                 raise self.fail(f"unit of {k!r} must be a string", section="units", key=k)
+            # a misspelt name would silently lose its unit on every label
+            known = set(self.kinds) | set(coord_order) | {"t"}
+            if k.rstrip("'") not in known:
+                guess = ex.suggest(k, known)
+                raise self.fail(f"unit for {k!r}, which is not a name of the model",
+                                section="units", key=k, symbol=k,
+                                hint=f"did you mean {guess!r}?" if guess else
+                                "give units of states, inputs, unknowns, parameters or outputs")
         return Model(
             name=name.strip(), source=self.src.path, description=description,
             time_unit=time_unit, parameters=tuple(self.params),
@@ -502,7 +514,8 @@ class _Loader:
                 ex.check_identifier(oname, "output")
             except ExpressionError as exc:
                 raise self.src.error(exc, text, "model", "outputs") from None
-            self.declare(oname, "output", "model", "outputs")
+            # the whole "y = ..." text: a bare "y" is found first in [requirements] output = "y"
+            self.declare(oname, "output", "model", "outputs", needle=text)
             value = self.parse(rhs, f"output {oname!r}",
                                self.resolver(allowed, derivatives=set(coords),
                                              what=f"output {oname!r}"),
