@@ -50,3 +50,17 @@ def test_unit_of_a_misspelt_name_is_an_error(cli, write_model):
     assert f"{path}:12:" in r.stderr and "'thta'" in r.stderr and "did you mean 'theta'" in r.stderr
     ok = write_model(text.replace('thta = "rad"\n', "y = \"rad\"\n\"theta'\" = \"rad/s\"\n"), "ok.toml")
     assert cli("analyze", ok).returncode == 0
+
+
+def test_structural_errors_without_an_equation_name_the_line(cli, write_model):
+    # model-format.md: too few equations is an error naming the file and the line
+    few = write_model('name = "few"\n[model]\ninputs = ["u"]\n'
+                      'equations = ["x\' = -x + u + v\'"]\noutputs = ["o = x"]\n')
+    r = cli("analyze", few)
+    assert r.returncode == 2 and f"{few}:4:" in r.stderr + ":" and "too few" in r.stderr
+    lag = write_model('name = "lag"\n[model]\ninputs = ["F"]\noutputs = ["y = x"]\n'
+                      '[model.lagrangian]\ncoordinates = ["x", "phi"]\n'
+                      'kinetic = "1/2*x\'^2"\nforces = { x = "F" }\n', "lag.toml")
+    r = cli("analyze", lag)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"{lag}:6" in r.stderr and "'phi'" in r.stderr and "hint:" in r.stderr

@@ -281,6 +281,9 @@ class _Loader:
                                       h_exprs, base_order=coord_order)
         except SetpointError as exc:
             line = exc.values.get("equation_line")
+            if line is None:   # too few equations, a coordinate without derivative: the list
+                line = (self.src.locate("equations", "model") if has_eq else
+                        self.src.locate("coordinates", "model.lagrangian"))[0]
             raise exc.located(file=self.src.path, line=line) from None
         units = tuple(sorted(self.table(d.get("units"), "units", "units").items()))
         for k, v in units:

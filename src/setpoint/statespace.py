@@ -99,7 +99,9 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
     highest = [sym(ex.derivative_name(c, order[c])) for c in coords]
     for c in coords:
         if order[c] == 0:
-            raise ModelError(f"coordinate {c!r} has no derivative in any equation", symbol=c)
+            raise ModelError(f"coordinate {c!r} has no derivative in any equation", symbol=c,
+                             hint=f"its velocity {c}' must appear (in the kinetic energy of a "
+                                  f"Lagrangian), or {c} is not a coordinate")
     hset = set(highest)
     for i, (eq, r) in enumerate(zip(equations, residuals), 1):
         present = r.free_symbols & hset
