@@ -64,3 +64,12 @@ def test_structural_errors_without_an_equation_name_the_line(cli, write_model):
     r = cli("analyze", lag)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert f"{lag}:6" in r.stderr and "'phi'" in r.stderr and "hint:" in r.stderr
+
+
+def test_design_without_requirements_is_a_model_error(cli, write_model):
+    # a model file without the section a command needs: exit 2 with file and hint
+    path = write_model('name = "p"\n[model]\ninputs = ["u"]\nequations = ["x\' = -x + u"]\n'
+                       'outputs = ["y = x"]\n')
+    r = cli("design", path, "--json")
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    assert str(path) in r.stderr and "[requirements]" in r.stderr and "hint:" in r.stderr

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..controller import LinearController, inner_outer, unity
-from ..errors import DesignError
+from ..errors import DesignError, ModelError
 from ..specs import Requirements
 from ..steps import Step
 from . import lti
@@ -176,7 +176,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     model = analysis.model
     req = requirements or model.sections.requirements
     if req is None:
-        raise DesignError("the model has no [requirements] section", file=model.source,
+        # the file lacks a section the command needs: a model error (exit 2), like a missing key
+        raise ModelError("the model has no [requirements] section", file=model.source,
                           hint="add [requirements] settling_time, overshoot, tracking")
     output = req.output or model.output_names[0]
     input_ = req.input or model.input_names[0]
