@@ -121,6 +121,7 @@ def test_cartpole_upright_state_feedback_rejects_a_push():
 def test_theta_only_cartpole_is_refused_with_a_reason():
     text = (ROOT / "examples" / "cartpole.toml").read_text()
     text = text.replace('outputs = ["y = theta", "p = x"]', 'outputs = ["y = theta"]')
+    text = text.replace('\np = "m"\n', "\n")     # its unit goes with the output (a stale one is an error)
     a = analysis_for_design(setpoint.model_from_text(text))
     with pytest.raises(DesignError, match="cannot be seen from the measured outputs"):
         design(a)
