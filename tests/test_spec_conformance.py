@@ -73,3 +73,17 @@ def test_design_without_requirements_is_a_model_error(cli, write_model):
     r = cli("design", path, "--json")
     assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
     assert str(path) in r.stderr and "[requirements]" in r.stderr and "hint:" in r.stderr
+
+
+def test_a_fixed_free_coordinate_is_still_reported_free(write_model, cli):
+    """model-format.md, The operating point: a coordinate that does not appear at rest
+    "is free: it is reported as arbitrary and set to its fixed value or 0"."""
+    import json
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "rov.toml").read_text()
+    text = text.replace('fixed = { theta = "pi/4", B = 1500 }',
+                        'fixed = { theta = "pi/4", B = 1500, z = 3 }')
+    r = cli("analyze", write_model(text), "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["free"] == ["z"] and doc["equilibrium"]["z"] == 3.0

@@ -102,7 +102,9 @@ def text_report(a) -> str:
             continue
         sym_text = pp.math(exact[n])
         num_text = pp.number(v, 10)
-        tag = "  (free: does not appear at rest)" if n in op.free else ""
+        fixed_here = n in dict(m.sections.operating.fixed)
+        tag = (("  (free: does not appear at rest; set to its fixed value)" if fixed_here else
+                "  (free: does not appear at rest)") if n in op.free else "")
         tag = tag or ("  (solved)" if n in op.solved else "  (fixed)" if n in
                       dict(m.sections.operating.fixed) else
                       "  (input not fixed: at rest)" if n in m.input_names else "")
