@@ -459,6 +459,23 @@ def reference_equilibrium(p: Plant) -> dict[str, float]:
     return base
 
 
+def _fixed_but_free(p: Plant, v0: dict) -> set[str]:
+    """Fixed coordinates that the hand-written f at rest does not depend on."""
+    out = set()
+    rest = np.array(list(p.f(v0).values()))
+    for q in p.fixed:
+        if q not in p.states or q.endswith("'"):
+            continue
+        try:
+            moved = [np.array(list(p.f(dict(v0, **{q: v0[q] + d})).values()))
+                     for d in (0.037, -0.011)]
+        except (ValueError, ZeroDivisionError):   # √ of a negative level: it matters
+            continue
+        if all(np.allclose(m, rest, rtol=1e-12, atol=1e-12) for m in moved):
+            out.add(q)
+    return out
+
+
 def jacobians(p: Plant, v0: dict):
     """Central differences of the hand-written f, h in states, inputs, disturbances."""
     groups = [p.states, p.inputs, list(p.disturbances)]
@@ -622,7 +639,9 @@ def test_cli_json_matches_reference(name, documents):
         assert doc["equilibrium"][k] == pytest.approx(v, rel=RTOL, abs=1e-9), k
     allowed = p.equilibria if isinstance(p.equilibria, tuple) else (p.equilibria,)
     assert doc["equilibria_found"] in allowed, doc["equilibria_found"]
-    assert doc["free"] == p.free
+    # model-format.md: a coordinate absent at rest is free, "reported as arbitrary and set
+    # to its fixed value or 0" — so a fixed one the physics at rest ignores is free too.
+    assert sorted(doc["free"]) == sorted(set(p.free) | _fixed_but_free(p, v0))
 
     A, B, C, D, E, F = jacobians(p, v0)
     for key, M in (("A", A), ("B", B), ("C", C), ("D", D)):
