@@ -87,3 +87,24 @@ def test_a_fixed_free_coordinate_is_still_reported_free(write_model, cli):
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["free"] == ["z"] and doc["equilibrium"]["z"] == 3.0
+
+
+def test_a_misspelt_coordinate_in_the_lagrangian_gets_a_suggestion(write_model, cli):
+    text = '''name = "pendulum"
+[parameters]
+m = 1
+l = 1
+g = 9.81
+[model]
+inputs = ["F"]
+outputs = ["y = theta"]
+[model.lagrangian]
+coordinates = ["theta"]
+kinetic = "1/2*m*l^2*thet'^2"
+potential = "-m*g*l*cos(theta)"
+forces = { theta = "F" }
+'''
+    r = cli("analyze", write_model(text))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert ":11:" in r.stderr and "unknown name 'thet'" in r.stderr
+    assert "did you mean theta'?" in r.stderr

@@ -204,8 +204,16 @@ class _Loader:
                     varying = {n for n, k in self.kinds.items() if k in ("input", "disturbance")}
                     return _time_derivative(defined[name], order, derivatives, varying, name, col)
                 kind = self.kinds.get(name)
+                primes = chr(39) * order
+                if kind is None and name not in allowed:
+                    # Not a name of the model at all: most likely a misspelt coordinate.
+                    guess = ex.suggest(name, sorted(derivatives))
+                    raise ExpressionError(
+                        f"unknown name {name!r} in {name}{primes}", column=col, symbol=name,
+                        hint=(f"did you mean {guess}{primes}?" if guess else
+                              "only the coordinates (states) have derivatives"))
                 raise ExpressionError(
-                    f"derivative {name}{chr(39) * order} is not allowed in {what}"
+                    f"derivative {name}{primes} is not allowed"
                     + (f" ({name!r} is a {kind})" if kind else ""),
                     column=col, symbol=name,
                     hint="derivatives of coordinates may appear in the equations and definitions")
