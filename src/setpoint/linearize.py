@@ -203,15 +203,17 @@ def _strong_components(n: int, edges: dict[int, list[int]]) -> list[list[int]]:
     return out
 
 
+def _non_polynomial_atoms(M: sp.Matrix) -> set:
+    """Function values and non-integer powers: what keeps M out of a polynomial ring."""
+    return set(M.atoms(sp.Function)) | {p for p in M.atoms(sp.Pow) if not p.exp.is_Integer}
+
+
 def atomize(*mats: sp.Matrix) -> tuple[list[sp.Matrix], dict]:
     """Replace cos θ̄, √(g h̄), ... by plain symbols, so SymPy's polynomial domains
     (fast, exact) apply instead of its slow EX domain, which also trips on trig
     coefficients in ``charpoly``.  Relations between them (sin² + cos² = 1) are not
     used; the numeric cancellation check catches what that misses."""
-    atoms: set = set()
-    for M in mats:
-        atoms |= set(M.atoms(sp.Function))
-        atoms |= {p for p in M.atoms(sp.Pow) if not p.exp.is_Integer}
+    atoms: set = set().union(*(_non_polynomial_atoms(M) for M in mats))
     rep = {a: sp.Dummy(f"a{i}") for i, a in enumerate(sorted(atoms, key=sp.default_sort_key))}
     return [M.xreplace(rep) for M in mats], {v: k for k, v in rep.items()}
 
@@ -237,8 +239,7 @@ class CharpolyDifferences:
             self.base = self._atomize(A).charpoly(S)
 
     def _atomize(self, M: sp.Matrix) -> sp.Matrix:
-        atoms = set(M.atoms(sp.Function)) | {p for p in M.atoms(sp.Pow) if not p.exp.is_Integer}
-        for a in sorted(atoms - set(self.rep), key=sp.default_sort_key):
+        for a in sorted(_non_polynomial_atoms(M) - set(self.rep), key=sp.default_sort_key):
             self.rep[a] = sp.Dummy(f"a{len(self.rep)}")
         return M.xreplace(self.rep)
 

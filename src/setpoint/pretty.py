@@ -163,14 +163,6 @@ def _coefficients(expr, var) -> list[tuple[int, sp.Expr]]:
             for i, c in enumerate(poly.all_coeffs()) if c != 0]
 
 
-def polynomial_symbolic(expr, var) -> str:
-    """A polynomial in ``var`` with symbolic coefficients, highest power first."""
-    # The transfer functions hand over c_k·s^k with s-free coefficients: no need
-    # to expand them (the slow part) before reading them off; cancel below
-    # normalises each coefficient either way.
-    return _terms(_coefficients(expr, var), var)
-
-
 def ratio_symbolic(num, den, var) -> str:
     """num/den as "(…) / (…)", with a common monomial denominator of the coefficients
     (J·M for the ROV) cleared from both: J·M·s⁴ + (D·J + …)·s³ + … reads like the
