@@ -82,3 +82,123 @@ def meets(figures: dict, requirements) -> bool:
     if requirements.tracking == "step":
         ok &= figures["steady_state_error"] <= requirements.settling_band
     return bool(ok)
+
+
+# --- Many runs at once ------------------------------------------------------
+# The Monte Carlo sweep summarises hundreds of runs on one time grid; the
+# functions below give, row by row, exactly what step_metrics and meets give
+# (bitwise: every element goes through the same IEEE operations in the same
+# order; only the selection logic is vectorized).
+
+def _crossing_batch(t, v0, v1, i, level):
+    """_crossing for many rows: v0 = v[r, i[r]], v1 = v[r, i[r] + 1]."""
+    ti, ti1 = t[i], t[i + 1]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        s = (level - v0) / (v1 - v0)
+    # min(max(s, 0.0), 1.0) as Python evaluates it (keeps s when it ties or is NaN).
+    s = np.where(0.0 > s, 0.0, s)
+    s = np.where(1.0 < s, 1.0, s)
+    with np.errstate(over="ignore", invalid="ignore"):
+        x = ti + s * (ti1 - ti)
+    return np.where(v1 == v0, ti1, x)
+
+
+def _positive_part(x):
+    """max(0.0, x) as Python evaluates it: +0.0 unless x > 0 (also for x = -0.0)."""
+    return np.where(x > 0.0, x, 0.0)
+
+
+def step_metrics_batch(t, DY, amplitude: float, band: float = 0.02) -> dict[str, np.ndarray]:
+    """step_metrics for each row of DY (runs × points) on the common grid t.
+
+    Every value is an array over runs equal to step_metrics(t, DY[r], amplitude,
+    band)[key]; "settled" is a bool array, the rest float.
+    """
+    t = np.asarray(t, dtype=float)
+    DY = np.asarray(DY, dtype=float)
+    if t.ndim != 1 or t.size < 2 or DY.ndim != 2 or DY.shape[1] != t.size:
+        raise ValueError("step_metrics_batch needs t (points,) and δy (runs, points) "
+                         "with at least two samples")
+    runs, n = DY.shape
+    # Row extremes serve three purposes: NaN/Inf detection (NaN propagates through
+    # max, ±Inf shows up as an extreme), overshoot and undershoot.
+    dmax = DY.max(axis=1) if runs else np.empty(0)
+    dmin = DY.min(axis=1) if runs else np.empty(0)
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(dmax)) and np.all(np.isfinite(dmin))):
+        raise ValueError("step_metrics_batch got NaN or Inf samples (a failed run?)")
+    band = float(band)
+    yf = DY[:, -1].copy()
+    nan = np.full(runs, math.nan)
+    out = {"final_value": yf, "settling_band": np.full(runs, band)}
+    if amplitude != 0:
+        with np.errstate(over="ignore", invalid="ignore"):
+            out["steady_state_error"] = np.abs(amplitude - yf) / abs(amplitude)
+    else:
+        out["steady_state_error"] = nan.copy()
+
+    defined = yf != 0
+    sg = np.where(yf < 0, -1.0, 1.0)               # copysign(1, y_f) for y_f ≠ 0
+    ayf = np.where(defined, np.abs(yf), 1.0)      # a harmless divisor where y_f = 0
+    pos = sg > 0
+    with np.errstate(over="ignore", invalid="ignore"):
+        # max_i sg·(δy_i − y_f) = sg·(extreme − y_f) exactly: rounding is monotonic
+        # and negation exact, so the maximum commutes with the subtraction.
+        over = np.where(pos, dmax - yf, yf - dmin)
+        under = np.where(pos, -dmin, dmax)
+        out["overshoot"] = np.where(defined, _positive_part(over) / ayf, math.nan)
+        out["undershoot"] = np.where(defined, _positive_part(under) / ayf, math.nan)
+
+    rows = np.arange(runs)
+    col = yf[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        dev = DY - col
+        np.abs(dev, out=dev)
+        tol = band * np.abs(yf)
+    outside = dev > tol[:, None]
+    # Last sample outside the band: first True of the reversed row.
+    last = n - 1 - np.argmax(outside[:, ::-1], axis=1)
+    any_out = outside[rows, last]
+    i = np.minimum(last, n - 2)
+    ts = _crossing_batch(t, dev[rows, i], dev[rows, i + 1], i, tol)
+    ts = np.where(last == n - 1, t[-1], ts)
+    ts = np.where(any_out, ts, t[0])
+    del outside
+    out["settling_time"] = np.where(defined, ts - t[0], math.nan)
+    out["settled"] = defined & (ts <= t[0] + 0.8 * (t[-1] - t[0]))
+
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        # sg·δy/|y_f| = sg·(δy/|y_f|) exactly (division is sign-symmetric).
+        v = np.divide(DY, ayf[:, None], out=dev)   # reuse the buffer: 8 MB for 1000×1000
+        v *= sg[:, None]
+    t10, has10 = _first_reach(t, v, rows, 0.1)
+    t90, has90 = _first_reach(t, v, rows, 0.9)
+    out["rise_time"] = np.where(defined & has10 & has90, t90 - t10, math.nan)
+    return {k: out[k] for k in ("final_value", "settling_time", "overshoot", "undershoot",
+                                "steady_state_error", "rise_time", "settling_band", "settled")}
+
+
+def _first_reach(t, v, rows, level):
+    """Per row: the interpolated time v first reaches level (t[0] if it starts
+    there), and whether it ever does."""
+    reach = v >= level
+    k = np.argmax(reach, axis=1)
+    has = reach[rows, k]
+    j = np.maximum(k - 1, 0)
+    tc = _crossing_batch(t, v[rows, j], v[rows, j + 1], j, level)
+    return np.where(k == 0, t[0], tc), has
+
+
+def meets_batch(figures_batch: dict, requirements) -> np.ndarray:
+    """meets for each run of a step_metrics_batch result (bool array over runs)."""
+    shape = np.shape(figures_batch["final_value"])
+    if requirements is None:
+        return np.ones(shape, dtype=bool)
+    ok = np.zeros(shape, dtype=bool) | np.asarray(figures_batch.get("settled", False), dtype=bool)
+    # NaN compares False, as in the scalar code.
+    if requirements.settling_time is not None:
+        ok &= np.asarray(figures_batch["settling_time"]) <= requirements.settling_time
+    if requirements.overshoot is not None:
+        ok &= np.asarray(figures_batch["overshoot"]) <= requirements.overshoot
+    if requirements.tracking == "step":
+        ok &= np.asarray(figures_batch["steady_state_error"]) <= requirements.settling_band
+    return ok
