@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import sympy as sp
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:       # annotations only: a cached sweep rebuilds Requirements without SymPy
+    import sympy as sp
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,10 @@ import math
 import sys
 from pathlib import Path
 
-from .. import expr as ex
 from ..errors import ModelError
+
+# setpoint.expr (SymPy) is imported inside the functions that parse: a sweep
+# whose plan is cached never needs it.
 
 
 def add_common(p, *, closed_loop: bool = True) -> None:
@@ -47,6 +49,7 @@ def split_assignment(text: str, what: str) -> tuple[str, str]:
 
 
 def resolver(model, *, allow_time: bool):
+    from .. import expr as ex
     params = {p.name: p for p, _ in model.parameters}
 
     def resolve(name: str, order: int, col: int):
@@ -64,11 +67,13 @@ def resolver(model, *, allow_time: bool):
 
 
 def ExpressionErrorAt(message: str, col: int):
+    from .. import expr as ex
     return ex.ExpressionError(f"{message} (column {col})", column=col)
 
 
 def parse_value(model, name: str, text: str, *, allow_time: bool = False):
     """A command-line expression, through the model-file whitelist parser."""
+    from .. import expr as ex
     try:
         return ex.parse(text, resolver(model, allow_time=allow_time), allow_step=allow_time)
     except ex.ExpressionError as exc:
@@ -76,6 +81,7 @@ def parse_value(model, name: str, text: str, *, allow_time: bool = False):
 
 
 def parse_inputs(model, items) -> dict:
+    from .. import expr as ex
     out = {}
     known = set(model.input_names) | set(model.disturbance_names)
     for item in items:
@@ -90,6 +96,7 @@ def parse_inputs(model, items) -> dict:
 
 
 def parse_initial(model, items) -> dict:
+    from .. import expr as ex
     out = {}
     for item in items:
         name, text = split_assignment(item, "--initial")
@@ -103,6 +110,7 @@ def parse_initial(model, items) -> dict:
 
 
 def parse_parameters(model, items) -> dict[str, float]:
+    from .. import expr as ex
     out = {}
     known = {p.name for p, _ in model.parameters} | {u.name for u in model.unknowns}
     for item in items:
@@ -141,10 +149,14 @@ def operating_point(model, *, required: bool):
     return find_operating_point(model)
 
 
-def tolerances(args, model) -> tuple[float, float]:
-    sim = model.sections.simulation
-    rtol = args.rtol if args.rtol is not None else (sim.rtol or 1e-6)
-    atol = args.atol if args.atol is not None else (sim.atol or 1e-9)
+def tolerances(args, model=None, *, defaults: tuple | None = None) -> tuple[float, float]:
+    """--rtol/--atol, else the model's [simulation] values (or ``defaults``, the
+    pair stored with a cached plan), else 1e-6 and 1e-9."""
+    if defaults is None:
+        sim = model.sections.simulation
+        defaults = (sim.rtol, sim.atol)
+    rtol = args.rtol if args.rtol is not None else (defaults[0] or 1e-6)
+    atol = args.atol if args.atol is not None else (defaults[1] or 1e-9)
     if not (0 < rtol < 1 and atol > 0):
         raise ModelError(f"tolerances must be 0 < rtol < 1 and atol > 0 (got {rtol}, {atol})")
     return rtol, atol

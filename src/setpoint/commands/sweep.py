@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
 import sys
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
+from . import _plancache as plancache
 from . import _simcli as cli
 
 
@@ -30,45 +35,75 @@ def add_arguments(p) -> None:
                    help="overlaid figures (one per varied name: FILE-NAME.svg; PNG by suffix)")
 
 
-def _vary(model, args) -> tuple[dict[str, list[float]], str]:
-    if args.vary:
-        vary = {}
-        for item in args.vary:
-            name, text = cli.split_assignment(item, "--vary")
-            vals = [float(cli.parse_value(model, name, v.strip()).subs(model.numeric_parameters()))
-                    for v in text.split(",") if v.strip()]
-            if not vals:
-                raise cli.ModelError(f"--vary {name}: no values")
-            vary[name] = vals
-        return vary, args.mode or "one-at-a-time"
-    study = model.sections.study
-    if study is None or not study.vary:
-        raise cli.ModelError(f"{model.name} has no [study] section",
-                             hint="give --vary NAME=v1,v2,... or --samples N --perturb NAME=F")
-    return {k: list(v) for k, v in study.vary}, args.mode or study.mode
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 
 
-def run(args) -> int:
+@dataclass(frozen=True)
+class _Setup:
+    """Everything a sweep derives from the model file, the controller and the
+    options that shape the plan: kept on disk (commands._plancache), so a second
+    sweep of the same model runs without SymPy."""
+    plan: object                        # setpoint.sim.plan.BatchPlan
+    parameter_names: tuple[str, ...]
+    base: dict                          # --parameter values
+    nominal: dict                       # parameters, unknowns (and constant inputs)
+    tolerances: tuple                   # the model's [simulation] rtol, atol (or None)
+    points: int | None
+    t_final: float                      # the default horizon
+    reference: float | None             # closed loop: the default step
+    output: str | None
+    ybar: float
+    requirements: dict | None
+    study: list | None                  # [[name, [values]], ...] from [study]
+    study_mode: str | None
 
-    import setpoint
-    from ..progress import Progress
-    from ..sim import api, study
+    def to_json(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "plan"}
+        return {**d, "plan": self.plan.to_json()}
 
-    t_start = time.perf_counter()
-    model = setpoint.load_model(args.model)
+    @classmethod
+    def from_json(cls, d: dict) -> "_Setup":
+        from ..sim.plan import BatchPlan
+        fields = {k: d[k] for k in cls.__dataclass_fields__ if k != "plan"}
+        fields["parameter_names"] = tuple(fields["parameter_names"])
+        fields["tolerances"] = tuple(fields["tolerances"])
+        return cls(plan=BatchPlan.from_json(d["plan"]), **fields)
+
+    def requirements_record(self):
+        from ..specs import Requirements
+        return None if self.requirements is None else Requirements(**self.requirements)
+
+
+def _cache_key(args) -> str | None:
+    from ..sim.build import backend_is_compiled
+    if args.dask or not backend_is_compiled():
+        return None
+    options = {"closed_loop": args.closed_loop, "parameter": args.parameter}
+    if not args.closed_loop:
+        options.update(input=args.input, initial=args.initial)
+    return plancache.key("sweep", [args.model, args.controller], options)
+
+
+def _build_setup(model, args) -> _Setup:
+    from ..sim import api
     sim = model.sections.simulation
-    rtol, atol = cli.tolerances(args, model)
     base = cli.parse_parameters(model, args.parameter)
-    points = args.points or sim.points or 1001
     pv = api.parameter_values(model)
-
     closed = args.closed_loop
     op = cli.operating_point(model, required=closed)
     nominal = dict(pv(base))
     if op is not None:
         nominal.update({u.name: op.values[u.name] for u in model.unknowns})
-    inputs = {}
-    if not closed:
+    req = model.sections.requirements
+    output, ybar, reference = None, 0.0, None
+    if closed:
+        K = cli.load_controller(model, args.controller)
+        plan = api.closed_loop_plan(op, K)
+        reference = req.reference if req else 1.0
+        output = req.output if req and req.output else model.output_names[0]
+        ybar = api.y_bar(op)[output]
+        horizon = cli.closed_loop_horizon(model)
+    else:
         inputs = dict(sim.input)
         inputs.update(cli.parse_inputs(model, args.input))
         for u in model.input_names:
@@ -76,6 +111,83 @@ def run(args) -> int:
                 nominal[u] = float(inputs[u])
             elif u not in inputs:
                 nominal[u] = op.values[u] if op is not None else 0.0
+        initial = dict(sim.initial)
+        initial.update(cli.parse_initial(model, args.initial))
+        plan = api.open_loop_plan(model, initial=initial, inputs=inputs, op=op)
+        horizon = sim.t_final or 10.0
+    study = model.sections.study
+    return _Setup(plan, tuple(sorted(pv.names)), base, nominal, (sim.rtol, sim.atol),
+                  sim.points, horizon, reference, output, ybar,
+                  None if req is None else dataclasses.asdict(req),
+                  [[k, list(v)] for k, v in study.vary] if study and study.vary else None,
+                  study.mode if study else None)
+
+
+class _Model:
+    """The model, loaded only when something needs it (a cache miss, --plot, an
+    expression in --vary)."""
+
+    def __init__(self, path: str, model=None):
+        self.path, self._model = path, model
+
+    def __call__(self):
+        if self._model is None:
+            import setpoint
+            self._model = setpoint.load_model(self.path)
+        return self._model
+
+
+def _setup(args) -> tuple[_Setup, _Model]:
+    key = _cache_key(args)
+    doc = plancache.load(key)
+    if doc is not None:
+        try:
+            setup = _Setup.from_json(doc)
+            if Path(setup.plan.library).exists():
+                setup.plan.load()
+                return setup, _Model(args.model)
+        except (KeyError, TypeError, ValueError, AttributeError, OSError):
+            pass                        # a damaged entry: rebuild it
+    model = _Model(args.model)
+    setup = _build_setup(model(), args)
+    if key is not None and setup.plan.library:
+        plancache.save(key, setup.to_json())
+    return setup, model
+
+
+def _vary(setup: _Setup, model: _Model, args) -> tuple[dict[str, list[float]], str]:
+    if args.vary:
+        vary = {}
+        for item in args.vary:
+            name, text = cli.split_assignment(item, "--vary")
+            vals = [float(v) if _NUMBER.fullmatch(v.strip()) else
+                    float(cli.parse_value(model(), name, v.strip())
+                          .subs(model().numeric_parameters()))
+                    for v in text.split(",") if v.strip()]
+            if not vals:
+                raise cli.ModelError(f"--vary {name}: no values")
+            vary[name] = vals
+        return vary, args.mode or "one-at-a-time"
+    if not setup.study:
+        raise cli.ModelError(f"{setup.plan.model_name} has no [study] section",
+                             hint="give --vary NAME=v1,v2,... or --samples N --perturb NAME=F")
+    return {k: list(v) for k, v in setup.study}, args.mode or setup.study_mode
+
+
+def run(args) -> int:
+    from ..progress import Progress
+    from ..sim import study
+    from ..sim.core import Options
+    from ..sim.plan import grid
+
+    t_start = time.perf_counter()
+    setup, model = _setup(args)
+    t_ready = time.perf_counter()
+    plan = setup.plan
+    rtol, atol = cli.tolerances(args, defaults=setup.tolerances)
+    points = args.points or setup.points or 1001
+    nominal = setup.nominal
+    closed = args.closed_loop
 
     if args.samples is not None or args.perturb:
         if not args.samples or not args.perturb:
@@ -84,75 +196,77 @@ def run(args) -> int:
         for item in args.perturb:
             name, text = cli.split_assignment(item, "--perturb")
             if name not in nominal:
-                raise cli.ModelError(f"--perturb {name}: not a parameter of {model.name}",
-                                     hint="parameters: " + ", ".join(sorted(pv.names)))
+                raise cli.ModelError(f"--perturb {name}: not a parameter of {plan.model_name}",
+                                     hint="parameters: " + ", ".join(setup.parameter_names))
             perturb[name] = float(text)
         runs = study.monte_carlo(nominal, perturb, args.samples, args.seed, args.distribution)
         mode = "monte-carlo"
         vary = {}
     else:
-        vary, mode = _vary(model, args)
+        vary, mode = _vary(setup, model, args)
         for name in vary:
             if name not in nominal:
                 raise cli.ModelError(f"--vary {name}: not a parameter"
                                      + ("" if closed else " or constant input")
-                                     + f" of {model.name}")
+                                     + f" of {plan.model_name}")
         runs = study.one_at_a_time(vary) if mode == "one-at-a-time" else study.grid(vary)
-    sets = [{**base, **r.parameters} for r in runs]
+    sets = [{**setup.base, **r.parameters} for r in runs]
 
-    kwargs = dict(rtol=rtol, atol=atol, points=points)
-    out_name, ybar, reference, req, K = None, 0.0, None, model.sections.requirements, None
+    req = setup.requirements_record()
+    out_name, ybar = setup.output, setup.ybar
+    reference = None
     if closed:
-        K = cli.load_controller(model, args.controller)
-        reference = args.reference if args.reference is not None else (
-            req.reference if req else 1.0)
-        out_name = req.output if req and req.output else model.output_names[0]
-        ybar = api.y_bar(op)[out_name]
-        kwargs.update(t_final=args.t_final or cli.closed_loop_horizon(model), reference=reference)
-    else:
-        initial = dict(sim.initial)
-        initial.update(cli.parse_initial(model, args.initial))
-        kwargs.update(t_final=args.t_final or sim.t_final or 10.0, initial=initial,
-                      inputs=inputs)
+        reference = args.reference if args.reference is not None else setup.reference
+    t = grid(args.t_final or setup.t_final, None, points)
 
     bar = Progress(f"sweep {len(sets)} runs")
     stats: dict = {}
     if args.dask:
         from ..sim.distributed import run_on_dask
-        t0 = time.perf_counter()
-        trajs, interrupted = run_on_dask(args.dask, "closed" if closed else "open", model, op,
-                                         K, sets, kwargs, progress=bar)
-        stats = {"batch_s": time.perf_counter() - t0, "backend": "dask", "prepare_s": 0.0}
-    else:
+        kwargs = dict(rtol=rtol, atol=atol, points=points, t_final=float(t[-1]))
+        m = model()
+        op = cli.operating_point(m, required=closed)
+        K = None
         if closed:
-            trajs = api.closed_loop_batch(op, K, parameter_sets=sets, threads=args.threads,
-                                          progress=bar, stats=stats, **kwargs)
+            K = cli.load_controller(m, args.controller)
+            kwargs.update(reference=reference)
         else:
-            trajs = api.simulate_batch(model, sets, op=op, threads=args.threads, progress=bar,
-                                       stats=stats, **kwargs)
+            sim = m.sections.simulation
+            inputs = dict(sim.input)
+            inputs.update(cli.parse_inputs(m, args.input))
+            initial = dict(sim.initial)
+            initial.update(cli.parse_initial(m, args.initial))
+            kwargs.update(initial=initial, inputs=inputs)
+        t0 = time.perf_counter()
+        trajs, interrupted = run_on_dask(args.dask, "closed" if closed else "open", m, op,
+                                         K, sets, kwargs, progress=bar)
+        stats = {"batch_s": time.perf_counter() - t0, "backend": "dask"}
+    else:
+        refs = [reference] * len(sets) if closed else None
+        trajs = plan.run(sets, t, Options(rtol=rtol, atol=atol), references=refs,
+                         threads=args.threads, progress=bar, stats=stats)
         interrupted = stats.get("interrupted", False)
     bar.close()
     finished = [(r, tr) for r, tr in zip(runs, trajs)
                 if tr is not None and tr.message not in ("interrupted",
                                                          "not run (interrupted before it started)")]
-    docs = [study.summary(r, tr, closed_loop=closed, output=out_name, ybar=ybar,
-                          reference=reference, requirements=req) for r, tr in finished]
+    docs = study.summaries(finished, closed_loop=closed, output=out_name, ybar=ybar,
+                           reference=reference, requirements=req)
     failed = sum(not d["ok"] for d in docs)
-    doc = {"schema": "setpoint.sweep/1", "model": model.name, "mode": mode,
+    doc = {"schema": "setpoint.sweep/1", "model": plan.model_name, "mode": mode,
            "closed_loop": closed, "runs": docs, "failed": failed,
            "finished": len(docs), "requested": len(sets), "interrupted": bool(interrupted),
-           "elapsed_s": stats.get("batch_s"), "prepare_s": stats.get("prepare_s"),
+           "elapsed_s": stats.get("batch_s"), "prepare_s": t_ready - t_start,
            "total_s": time.perf_counter() - t_start, "backend": stats.get("backend")}
     if closed:
         doc["reference"] = reference
         doc["meets"] = sum(bool(d.get("meets")) for d in docs)
     if args.json:
-        json.dump(doc, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        sys.stdout.write(json.dumps(doc, allow_nan=False) + "\n")
     else:
         _summary(doc, docs)
     if args.plot and finished:
-        _plots(model, args, mode, vary, finished, nominal, closed, out_name, ybar, reference,
+        _plots(model(), args, mode, vary, finished, nominal, closed, out_name, ybar, reference,
                req, doc)
     if failed:
         cli.note(f"setpoint sweep: {failed} of {len(docs)} runs failed")

@@ -11,19 +11,23 @@ from ..errors import ModelError
 from ..model import Model
 from . import core
 from .codegen import controller_array
-from .prepared import ParameterValues, as_float, grid, prepare
+from .plan import BatchPlan, Program
+from .prepared import as_float, grid, parameter_program, prepare, value_step
 from .system import closed_loop, open_loop
-from .trajectory import Trajectory, from_raw
+from .trajectory import Trajectory
 
-_pvals: dict[int, tuple[Model, ParameterValues]] = {}
+_programs: dict = {}
 _linear: dict[int, tuple[object, object]] = {}
 
 
-def parameter_values(model: Model) -> ParameterValues:
-    hit = _pvals.get(id(model))
+def parameter_values(model: Model, fixed: dict[str, float] | None = None) -> Program:
+    """The model's parameters as a Program (call it with overrides for floats);
+    kept per model, so a design loop builds it once."""
+    key = (id(model), tuple(sorted((fixed or {}).items())))
+    hit = _programs.get(key)
     if hit is None or hit[0] is not model:
-        hit = (model, ParameterValues(model))
-        _pvals[id(model)] = hit
+        hit = (model, parameter_program(model, fixed))
+        _programs[key] = hit
     return hit[1]
 
 
@@ -43,6 +47,45 @@ def _unknown_values(model: Model, op) -> dict[str, float]:
     return {u.name: op.values[u.name] for u in model.unknowns}
 
 
+def open_loop_plan(model: Model, *, initial: dict | None = None, inputs: dict | None = None,
+                   op=None) -> BatchPlan:
+    """The open-loop batch: every input given (constants are runtime slots, so a
+    sweep may vary them), the initial state by name (numbers or expressions of the
+    parameters; default x̄ with ``op``, else 0)."""
+    opv = op.values if op is not None else {}
+    given = dict(inputs or {})
+    for u in model.inputs:
+        if u.name not in given:
+            given[u.name] = opv.get(u.name, 0.0)
+    system = open_loop(model, given)
+    prep = prepare(system)
+    _check_names(model, initial or {}, set(model.state_names), "a state")
+    params = parameter_values(model)
+    unknown = _unknown_values(model, op)
+    fixed = list(unknown.items())
+    varied, by_expression = [], []
+    for u in model.inputs:
+        key = f"u:{u.name}"
+        if key in prep.index:
+            varied.append(u.name)
+            fixed.append((key, as_float(given[u.name], {}, f"input {u.name}")))
+        else:
+            by_expression.append(u.name)
+    known = params.names | set(unknown) | {f"u:{u}" for u in varied}
+    steps = []
+    for name in model.state_names:
+        step = value_step(name, (initial or {}).get(name, opv.get(name, 0.0)))
+        missing = set(step[3]) - known
+        if missing:
+            raise ModelError(f"initial {name} uses {', '.join(sorted(missing))}, "
+                             "which has no value")
+        steps.append(step)
+    return BatchPlan(model.name, system.layout(), tuple(sl.name for sl in system.slots),
+                     params, tuple(fixed), tuple(unknown), tuple(varied), tuple(by_expression),
+                     0, Program(tuple(steps)), None, (), system.breakpoints,
+                     prep.path).with_engine(prep)
+
+
 def simulate_batch(model: Model, parameter_sets: list[dict] | None = None, *, t_final: float,
                    initial: dict | None = None, inputs: dict | None = None, op=None,
                    t_eval=None, points: int = 1001, rtol: float = 1e-6, atol: float = 1e-9,
@@ -52,58 +95,21 @@ def simulate_batch(model: Model, parameter_sets: list[dict] | None = None, *, t_
     """Open-loop runs, one per parameter set (a dict of parameter, unknown or constant
     input values overriding the nominal ones), all with one compiled right-hand side."""
     sets = [dict(s or {}) for s in (parameter_sets or [{}])]
-    opv = op.values if op is not None else {}
-    given = dict(inputs or {})
-    for u in model.inputs:
-        if u.name not in given:
-            given[u.name] = opv.get(u.name, 0.0)
-    system = open_loop(model, given)
     t_prep = time.perf_counter()
-    prep = prepare(system)
+    plan = open_loop_plan(model, initial=initial, inputs=inputs, op=op)
     t_start = time.perf_counter()
-    pv = parameter_values(model)
-    unknown = _unknown_values(model, op)
-    allowed = set(pv.names) | set(unknown) | set(model.input_names)
     t = grid(t_final, t_eval, points, t0)
-    state_names = model.state_names
-    _check_names(model, initial or {}, set(state_names), "a state")
-    P = np.empty((len(sets), len(system.slots)))
-    X0 = np.empty((len(sets), system.n))
-    for r, s in enumerate(sets):
-        _check_names(model, s, allowed, "a parameter, unknown or input")
-        vals = pv({k: v for k, v in s.items() if k in pv.names})
-        vals.update(unknown)
-        vals.update({k: float(v) for k, v in s.items() if k in unknown})
-        for k, v in s.items():
-            if k in model.input_names:
-                if f"u:{k}" not in prep.index:
-                    raise ModelError(f"input {k} is an expression of t; it cannot be varied "
-                                     "as a constant", hint=f"give {k} as a constant")
-                vals[f"u:{k}"] = float(v)
-        for u in model.inputs:
-            key = f"u:{u.name}"
-            if key not in vals and key in prep.index:
-                vals[key] = as_float(given[u.name], vals, f"input {u.name}")
-        P[r] = [vals[sl.name] for sl in system.slots]
-        for i, name in enumerate(state_names):
-            v = (initial or {}).get(name, opv.get(name, 0.0))
-            X0[r, i] = as_float(v, vals, f"initial {name}")
     opts = options or core.Options(rtol=rtol, atol=atol)
-    raw = prep.run(P, np.zeros((1, 1)), X0, t, opts, threads=threads, progress=progress)
-    out = [from_raw(system, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r], raw.nout[r],
-                    opts, parameters=sets[r]) for r in range(len(sets))]
-    _stats(stats, prep, t_prep, t_start, raw)
+    out = plan.run(sets, t, opts, threads=threads, progress=progress, stats=stats)
+    _stats(stats, plan, t_start - t_prep)
     return out
 
 
-def _stats(stats, prep, t_prep, t_start, raw) -> None:
-    """Timings for benchmarks and the sweep's elapsed_s: the batch alone, without
-    code generation and compilation."""
-    if stats is None:
-        return
-    stats.update(batch_s=time.perf_counter() - t_start, prepare_s=t_start - t_prep,
-                 compiled=prep.compiled, backend=prep.backend, interrupted=raw.interrupted,
-                 runs=int(raw.status.size), not_run=int(np.sum(raw.status == -1)))
+def _stats(stats, plan: BatchPlan, prepare_s: float) -> None:
+    """Timings for benchmarks and the sweep's elapsed_s: batch_s is the batch alone,
+    without code generation and compilation (prepare_s)."""
+    if stats is not None:
+        stats.update(prepare_s=prepare_s, compiled=getattr(plan._engine, "compiled", False))
 
 
 def simulate(model: Model, *, t_final: float, initial: dict | None = None,
@@ -140,6 +146,34 @@ def y_bar(op, lin=None) -> dict[str, float]:
     return {name: float(e.xreplace(subs)) for name, e in zip(model.output_names, model.h)}
 
 
+def closed_loop_plan(op, controller, *, linear=False) -> BatchPlan:
+    """The closed-loop batch around ``op``: the nominal controller (ū, ȳ and its
+    matrices) on the plant (nonlinear, or its linearization with ``linear``), from
+    x̄ with the controller state at 0."""
+    model = op.model
+    lin = _linear_model(op, linear)
+    system = closed_loop(model, controller, linear=lin)
+    prep = prepare(system)
+    opv = op.values
+    # the op's fixed parameter overrides make the nominal plant; others derive as usual
+    default = parameter_values(model)()
+    fixed = {p.name: v for p, v in op.parameter_values.items()
+             if p.name in default and default[p.name] != v}
+    params = parameter_values(model, fixed)
+    unknown = {u.name: opv[u.name] for u in model.unknowns}
+    ybar = y_bar(op, lin)
+    slots = list(unknown.items())
+    for u in model.inputs:
+        slots += [(f"ubar:{u.name}", opv[u.name]), (f"u:{u.name}", opv[u.name])]
+    slots += [(f"ybar:{y}", ybar[y]) for y in model.output_names]
+    nref = sum(1 for kind, _, _ in system.controller.sources if kind == "r")
+    x0 = tuple(float(opv[nm]) for nm in model.state_names) + (0.0,) * controller.order
+    return BatchPlan(model.name, system.layout(), tuple(sl.name for sl in system.slots),
+                     params, tuple(slots), tuple(unknown), (), (), nref, None, x0,
+                     tuple(map(float, controller_array(controller))), (),
+                     prep.path).with_engine(prep)
+
+
 def closed_loop_batch(op, controller, *, references: list[float] | None = None,
                       parameter_sets: list[dict] | None = None, reference: float | None = None,
                       t_final: float, disturbance: dict | None = None, points: int = 1001,
@@ -165,46 +199,15 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
     refs = list(references) if references is not None else [
         1.0 if reference is None else reference] * n_runs
     sets = [dict(s or {}) for s in (parameter_sets or [{}] * n_runs)]
-    system = closed_loop(model, controller, linear=lin)
-    t_prep = time.perf_counter()
-    prep = prepare(system)
-    t_start = time.perf_counter()
-    pv = parameter_values(model)
-    opv = op.values
-    unknown = {u.name: opv[u.name] for u in model.unknowns}
-    ybar = y_bar(op, lin)
-    # the op's fixed parameter overrides make the nominal plant; others derive as usual
-    default = pv()
-    fixed = {p.name: v for p, v in op.parameter_values.items()
-             if p.name in default and default[p.name] != v}
     _check_names(model, disturbance or {}, set(model.disturbance_names), "a disturbance")
+    t_prep = time.perf_counter()
+    plan = closed_loop_plan(op, controller, linear=lin if lin is not None else False)
+    t_start = time.perf_counter()
     t = grid(t_final, t_eval, points)
-    P = np.empty((n_runs, len(system.slots)))
-    for r, (ref, s) in enumerate(zip(refs, sets)):
-        _check_names(model, s, set(pv.names) | set(unknown), "a parameter or unknown")
-        vals = pv({**fixed, **{k: v for k, v in s.items() if k in pv.names}})
-        vals.update(unknown)
-        vals.update({k: float(v) for k, v in s.items() if k in unknown})
-        for k, dv in (disturbance or {}).items():
-            vals[k] = vals[k] + float(dv)
-        for u in model.inputs:
-            vals[f"ubar:{u.name}"] = opv[u.name]
-            vals[f"u:{u.name}"] = opv[u.name]
-        for y in model.output_names:
-            vals[f"ybar:{y}"] = ybar[y]
-        nref = sum(1 for kind, _, _ in system.controller.sources if kind == "r")
-        rr = np.broadcast_to(np.asarray(ref, float).ravel(), (nref,)) if nref else []
-        for i in range(nref):
-            vals[f"r:{i}"] = float(rr[i])
-        P[r] = [vals[sl.name] for sl in system.slots]
-    x0 = np.concatenate([[opv[nm] for nm in model.state_names], np.zeros(controller.order)])
-    K = controller_array(controller)[None, :]
     opts = options or core.Options(rtol=rtol, atol=atol)
-    raw = prep.run(P, K, x0[None, :], t, opts, threads=threads, progress=progress)
-    out = [from_raw(system, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r], raw.nout[r],
-                    opts, parameters=sets[r], reference=float(np.ravel(refs[r])[0]))
-           for r in range(n_runs)]
-    _stats(stats, prep, t_prep, t_start, raw)
+    out = plan.run(sets, t, opts, references=refs, disturbance=disturbance, threads=threads,
+                   progress=progress, stats=stats)
+    _stats(stats, plan, t_start - t_prep)
     return out
 
 

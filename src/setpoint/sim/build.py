@@ -18,8 +18,12 @@ from pathlib import Path
 
 from ..errors import SolverError
 
-CFLAGS = ["-O2", "-fno-math-errno", "-shared", "-fPIC", "-std=c99"]
-_loaded: dict[str, ctypes.CDLL] = {}
+# -O1, not -O2: measured on the ROV closed loop and the cart-pole, -O2 doubles the
+# compile time (0.17 / 0.19 s against 0.11 / 0.10 s) for no faster runs (within 5 %),
+# and a first run pays the compile.
+CFLAGS = ["-O1", "-fno-math-errno", "-shared", "-fPIC", "-std=c99"]
+_loaded: dict[str, ctypes.CDLL] = {}          # by library path
+_by_key: dict[str, tuple[ctypes.CDLL, str]] = {}   # by source hash
 
 
 def cache_dir() -> Path:
@@ -38,6 +42,12 @@ def compiler() -> str | None:
     return None
 
 
+def backend_is_compiled() -> bool:
+    """Whether simulations run on compiled C (not SETPOINT_SIM_BACKEND=scipy, and a
+    compiler exists)."""
+    return os.environ.get("SETPOINT_SIM_BACKEND", "c") != "scipy" and compiler() is not None
+
+
 def _signature(lib: ctypes.CDLL) -> ctypes.CDLL:
     d, i = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
     lib.sp_batch.argtypes = [ctypes.c_int, d, ctypes.c_int, d, ctypes.c_int, d, ctypes.c_int,
@@ -45,17 +55,29 @@ def _signature(lib: ctypes.CDLL) -> ctypes.CDLL:
     lib.sp_batch.restype = ctypes.c_int
     lib.sp_nstates.restype = ctypes.c_int
     lib.sp_nrecord.restype = ctypes.c_int
+    lib.sp_nslots.restype = ctypes.c_int
+    lib.sp_ncontroller.restype = ctypes.c_int
     return lib
 
 
-def load(source: str) -> tuple[ctypes.CDLL, bool]:
-    """The library for ``source``; the flag says whether this call compiled it."""
+def load_library(path: str) -> ctypes.CDLL:
+    """A library compiled earlier (a stored BatchPlan names it)."""
+    lib = _loaded.get(path)
+    if lib is None:
+        lib = _signature(ctypes.CDLL(path))
+        _loaded[path] = lib
+    return lib
+
+
+def load(source: str) -> tuple[ctypes.CDLL, bool, str]:
+    """The library for ``source``, whether this call compiled it, and its path."""
     cc = compiler()
     if cc is None:
         raise SolverError("no C compiler found", hint="install gcc (or set CC)")
     key = hashlib.sha256(("\0".join([source, os.path.basename(cc)] + CFLAGS)).encode()).hexdigest()[:24]
-    if key in _loaded:
-        return _loaded[key], False
+    if key in _by_key:
+        lib, path = _by_key[key]
+        return lib, False, path
     folder = cache_dir()
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -82,6 +104,6 @@ def load(source: str) -> tuple[ctypes.CDLL, bool]:
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
-    lib = _signature(ctypes.CDLL(str(lib_path)))
-    _loaded[key] = lib
-    return lib, compiled
+    lib = load_library(str(lib_path))
+    _by_key[key] = (lib, str(lib_path))
+    return lib, compiled, str(lib_path)

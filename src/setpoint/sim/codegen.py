@@ -110,6 +110,9 @@ def c_source(system: System) -> str:
         "double *dx) { sp_eval(t, x, p, k, 0, dx); }",
         "static void sp_record(double t, const double *x, const double *p, const double *k, "
         "double *y) { sp_eval(t, x, p, k, y, 0); }",
+        # sizes a stored plan is checked against before it runs (plan._Compiled)
+        f"int sp_nslots(void) {{ return {len(system.slots)}; }}",
+        f"int sp_ncontroller(void) {{ return {lay.size if lay is not None else 0}; }}",
         "",
     ]
     integrator = resources.files("setpoint.sim").joinpath("dopri5.c").read_text(encoding="utf-8")

@@ -8,7 +8,6 @@ and keeps the result in memory keyed by the System, so a design loop calling
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -20,6 +19,7 @@ from ..errors import ModelError
 from ..model import Model, sym
 from . import build, core
 from .codegen import c_source
+from .plan import FUNCTIONS, Program, Step, grid  # noqa: F401 - grid's old home
 from .system import System
 
 _prepared: dict = {}
@@ -32,6 +32,7 @@ class Prepared:
     compiled: bool            # this process compiled it (not from cache)
     seconds: float            # code generation + compilation (or loading)
     backend: str              # "c" or "scipy"
+    path: str = ""            # the compiled library ("" for the SciPy core)
     index: dict[str, int] = field(default_factory=dict)
 
     def run(self, P, K, X0, t, options, *, threads=None, progress=None) -> core.RawBatch:
@@ -44,9 +45,7 @@ class Prepared:
 
 def backend() -> str:
     """"c" (compiled) or "scipy" (no compiler, or SETPOINT_SIM_BACKEND=scipy)."""
-    if os.environ.get("SETPOINT_SIM_BACKEND", "c") == "scipy" or build.compiler() is None:
-        return "scipy"
-    return "c"
+    return "c" if build.backend_is_compiled() else "scipy"
 
 
 def prepare(system: System) -> Prepared:
@@ -60,42 +59,58 @@ def prepare(system: System) -> Prepared:
         from .fallback import PythonCore
         prep = Prepared(system, PythonCore(system), False, time.perf_counter() - start, "scipy")
     else:
-        lib, compiled = build.load(c_source(system))
-        prep = Prepared(system, lib, compiled, time.perf_counter() - start, "c")
+        lib, compiled, path = build.load(c_source(system))
+        prep = Prepared(system, lib, compiled, time.perf_counter() - start, "c", path)
     prep.index = system.slot_index()
     _prepared[key] = prep
     return prep
 
 
-class ParameterValues:
-    """Model parameters as floats for any overrides, fast enough to call per run:
-    numbers are read once, expressions of earlier parameters are lambdified
-    (from SymPy objects) and evaluated in file order."""
+def expression_tree(e: sp.Expr) -> tuple[list, tuple[str, ...]]:
+    """``e`` as a plan.evaluate tree over its free symbols (by name, in ``args``
+    order): plain data, so a stored plan can hold it and never needs eval."""
+    args = tuple(sorted(s.name for s in e.free_symbols))
+    index = {a: i for i, a in enumerate(args)}
 
-    def __init__(self, model: Model):
-        self.model = model
-        self.steps: list[tuple[str, float | None, object, tuple[str, ...]]] = []
-        for p, e in model.parameters:
-            e = as_sympy(e)
-            if not e.free_symbols:
-                self.steps.append((p.name, float(sp.N(e)), None, ()))
-            else:
-                args = tuple(sorted(s.name for s in e.free_symbols))
-                fn = sp.lambdify([sym(a) for a in args], e, modules="math")
-                self.steps.append((p.name, None, fn, args))
-        self.names = {p.name for p, _ in model.parameters}
+    def walk(x):
+        if x.is_Symbol:
+            return ["v", index[x.name]]
+        if x.is_number and not x.free_symbols:
+            v = complex(sp.N(x))
+            if v.imag:
+                raise ModelError(f"{x} is not a real number")
+            return ["n", v.real]
+        if x.is_Add:
+            return ["+", *map(walk, x.args)]
+        if x.is_Mul:
+            return ["*", *map(walk, x.args)]
+        if x.is_Pow:
+            return ["^", walk(x.base), walk(x.exp)]
+        name = type(x).__name__
+        if isinstance(x, sp.Function) and name in FUNCTIONS:
+            return ["f", name, *map(walk, x.args)]
+        raise ModelError(f"{e}: setpoint cannot evaluate {name} numerically here",
+                         hint="write the value with " + ", ".join(sorted(FUNCTIONS)))
+    return walk(e), args
 
-    def __call__(self, overrides: dict[str, float] | None = None) -> dict[str, float]:
-        over = overrides or {}
-        vals: dict[str, float] = {}
-        for name, const, fn, args in self.steps:
-            if name in over:
-                vals[name] = float(over[name])
-            elif fn is None:
-                vals[name] = const
-            else:
-                vals[name] = float(fn(*(vals[a] for a in args)))
-        return vals
+
+def value_step(name: str, e) -> Step:
+    """A Program step: a number, or the tree of an expression of other names."""
+    if isinstance(e, (int, float, np.floating, np.integer)):
+        return (name, float(e), None, ())
+    e = as_sympy(e)
+    if not e.free_symbols:
+        return (name, float(sp.N(e)), None, ())
+    tree, args = expression_tree(e)
+    return (name, None, tree, args)
+
+
+def parameter_program(model: Model, fixed: dict[str, float] | None = None) -> Program:
+    """The model's parameters in file order (``fixed`` ones as numbers): one call
+    gives every value as a float for any overrides, fast enough to call per run."""
+    fixed = fixed or {}
+    return Program(tuple((p.name, float(fixed[p.name]), None, ()) if p.name in fixed
+                         else value_step(p.name, e) for p, e in model.parameters))
 
 
 def as_float(value, values: dict[str, float], what: str) -> float:
@@ -111,16 +126,3 @@ def as_float(value, values: dict[str, float], what: str) -> float:
     if not math.isfinite(v):
         raise ModelError(f"{what} is not finite ({v})")
     return v
-
-
-def grid(t_final: float, t_eval=None, points: int = 1001, t0: float = 0.0) -> np.ndarray:
-    if t_eval is not None:
-        t = np.asarray(t_eval, dtype=float).ravel()
-        if t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
-            raise ModelError("t_eval must be at least two increasing finite times")
-        return t
-    if not (t_final is not None and math.isfinite(t_final) and t_final > t0):
-        raise ModelError(f"t_final must be a finite time after {t0:g}, got {t_final}")
-    if int(points) < 2:
-        raise ModelError("points must be at least 2")
-    return np.linspace(t0, float(t_final), int(points))

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ModelError
-from .metrics import meets, step_metrics
+from .metrics import meets_batch, step_metrics_batch
 
 
 @dataclass(frozen=True)
@@ -53,23 +53,36 @@ def monte_carlo(nominal: dict[str, float], perturb: dict[str, float], samples: i
     return runs
 
 
-def summary(run: Run, traj, *, closed_loop: bool, output: str | None = None,
-            ybar: float = 0.0, reference: float | None = None, requirements=None) -> dict:
-    """One entry of the sweep's "runs" list (json-output.md step figures for closed loop)."""
-    doc: dict = {"parameters": run.parameters, "ok": bool(traj.ok)}
-    if not traj.ok:
-        doc["message"] = traj.message
-        doc["failed_at"] = traj.failed_at
-    if closed_loop and traj.ok:
+def summaries(finished, *, closed_loop: bool, output: str | None = None, ybar: float = 0.0,
+              reference: float | None = None, requirements=None) -> list[dict]:
+    """One entry of the sweep's "runs" list per (Run, Trajectory) pair: parameters,
+    ok (else message and failed_at), closed loop the step figures of json-output.md
+    (computed for all successful runs at once) and meets, final and max |x|."""
+    docs = [{"parameters": r.parameters, "ok": bool(tr.ok)} for r, tr in finished]
+    for d, (_, tr) in zip(docs, finished):
+        if not tr.ok:
+            d["message"] = tr.message
+            d["failed_at"] = tr.failed_at
+    ok = [i for i, (_, tr) in enumerate(finished) if tr.ok]
+    if closed_loop and ok:
         band = requirements.settling_band if requirements else 0.02
-        f = step_metrics(traj.t, traj.outputs[output] - ybar, reference, band)
-        for k in ("settling_time", "overshoot", "undershoot", "steady_state_error",
-                  "rise_time", "final_value", "settled"):
-            v = f[k]
-            doc[k] = (None if isinstance(v, float) and not math.isfinite(v) else v)
-        doc["meets"] = meets(f, requirements)
-    if len(traj.t):
-        doc["t_end"] = float(traj.t[-1])
-        doc["final"] = {k: float(v[-1]) for k, v in traj.states.items()}
-        doc["max_abs"] = {k: float(np.max(np.abs(v))) for k, v in traj.states.items()}
-    return doc
+        t = finished[ok[0]][1].t
+        DY = np.stack([finished[i][1].outputs[output] for i in ok]) - ybar
+        f = step_metrics_batch(t, DY, reference, band)
+        passed = meets_batch(f, requirements)
+        for j, i in enumerate(ok):
+            for k in _FIGURES:
+                v = f[k][j]
+                docs[i][k] = bool(v) if k == "settled" else (
+                    None if not math.isfinite(v) else float(v))
+            docs[i]["meets"] = bool(passed[j])
+    for d, (_, tr) in zip(docs, finished):
+        if len(tr.t):
+            d["t_end"] = float(tr.t[-1])
+            d["final"] = {k: float(v[-1]) for k, v in tr.states.items()}
+            d["max_abs"] = {k: float(np.max(np.abs(v))) for k, v in tr.states.items()}
+    return docs
+
+
+_FIGURES = ("settling_time", "overshoot", "undershoot", "steady_state_error", "rise_time",
+            "final_value", "settled")

@@ -21,6 +21,7 @@ from ..expr import as_sympy
 from .. import expr as ex
 from ..errors import ModelError
 from ..model import Model, sym
+from .plan import Layout
 
 TIME = ex.TIME
 
@@ -80,8 +81,16 @@ class System:
         return names
 
     @property
+    def input_names(self) -> tuple[str, ...]:
+        return tuple(u.name for u in self.inputs)
+
+    @property
     def record_names(self) -> tuple[str, ...]:
-        return tuple(self.outputs) + tuple(u.name for u in self.inputs)
+        return tuple(self.outputs) + self.input_names
+
+    def layout(self) -> Layout:
+        return Layout(self.label, self.state_names, self.n_plant, tuple(self.outputs),
+                      self.input_names)
 
     def slot_index(self) -> dict[str, int]:
         return {s.name: i for i, s in enumerate(self.slots)}

@@ -79,6 +79,6 @@ def from_raw(system, t, X, Y, status, tfail, nout, options, *, parameters, refer
     states = {nm: _ro(X[:, i]) for i, nm in enumerate(names[:npl])}
     ny = len(system.outputs)
     outputs = {nm: _ro(Y[:, i]) for i, nm in enumerate(system.outputs)}
-    inputs = {u.name: _ro(Y[:, ny + j]) for j, u in enumerate(system.inputs)}
+    inputs = {u: _ro(Y[:, ny + j]) for j, u in enumerate(system.input_names)}
     return Trajectory(_ro(t[:npts]), states, inputs, outputs, _ro(X[:, npl:].T), ok, message,
                       failed, dict(parameters), reference, system.label)

@@ -1,0 +1,361 @@
+"""A batch of runs as plain numbers: what one compiled System needs, run after run.
+
+Building a plan takes SymPy (the model, its operating point, the generated C);
+running one takes only NumPy and the compiled library.  So a plan written to
+disk (``to_json``) lets a second ``setpoint sweep`` of the same model skip the
+parsing and the analysis altogether, and every batch, cached or not, goes
+through ``BatchPlan.run``.
+
+Per run, the runtime vector ``p`` (one value per System slot) is filled as:
+the model's parameters (a ``Program``: numbers, and expressions of earlier
+parameters, recomputed when a run overrides one), then the fixed slots
+(unknowns, ū, ȳ, constant inputs), then the run's overrides of those, then
+references.  Open loop, the initial state is a second Program over those
+values; closed loop, it is x̄ with the controller state at zero.
+
+This module never imports SymPy.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ModelError
+from . import core
+from .trajectory import Trajectory, from_raw
+
+def _sign(v: float) -> float:
+    return float((v > 0) - (v < 0))
+
+
+# The functions a model file may use (setpoint.expr.FUNCTIONS), by SymPy class name.
+FUNCTIONS = {"sin": math.sin, "cos": math.cos, "tan": math.tan, "asin": math.asin,
+             "acos": math.acos, "atan": math.atan, "atan2": math.atan2, "sinh": math.sinh,
+             "cosh": math.cosh, "tanh": math.tanh, "exp": math.exp, "log": math.log,
+             "Abs": abs, "sign": _sign, "Min": min, "Max": max}
+
+
+def evaluate(node, args) -> float:
+    """An expression tree: ["n", number], ["v", i] (the i-th argument), ["+", ...],
+    ["*", ...], ["^", base, exponent] or ["f", name, ...] with a name in FUNCTIONS.
+
+    Written by hand, and deliberately small: a stored plan is read back from disk,
+    and evaluating its expressions must not be able to run code (no eval, no
+    lambdify on stored text); the tree can only do arithmetic and call FUNCTIONS."""
+    op = node[0]
+    if op == "n":
+        return float(node[1])
+    if op == "v":
+        return args[node[1]]
+    if op == "+":
+        return math.fsum(evaluate(a, args) for a in node[1:])
+    if op == "*":
+        out = 1.0
+        for a in node[1:]:
+            out *= evaluate(a, args)
+        return out
+    if op == "^":
+        return math.pow(evaluate(node[1], args), evaluate(node[2], args))
+    if op == "f":
+        return float(FUNCTIONS[node[1]](*(evaluate(a, args) for a in node[2:])))
+    raise ValueError(f"not an expression node: {op!r}")
+
+
+def check_tree(node, nargs: int, depth: int = 0) -> None:
+    """A stored tree is well formed (node kinds, argument indices, depth)."""
+    if depth > 200 or not isinstance(node, (list, tuple)) or not node:
+        raise ValueError("malformed expression tree")
+    op = node[0]
+    if op == "n":
+        if len(node) != 2 or not isinstance(node[1], (int, float)):
+            raise ValueError("malformed number")
+    elif op == "v":
+        if len(node) != 2 or not isinstance(node[1], int) or not 0 <= node[1] < nargs:
+            raise ValueError("malformed argument index")
+    elif op in ("+", "*", "^", "f"):
+        rest = node[2:] if op == "f" else node[1:]
+        if op == "f" and node[1] not in FUNCTIONS:
+            raise ValueError(f"unknown function {node[1]!r}")
+        if op == "^" and len(rest) != 2:
+            raise ValueError("malformed power")
+        for a in rest:
+            check_tree(a, nargs, depth + 1)
+    else:
+        raise ValueError(f"not an expression node: {op!r}")
+
+
+def grid(t_final: float, t_eval=None, points: int = 1001, t0: float = 0.0) -> np.ndarray:
+    if t_eval is not None:
+        t = np.asarray(t_eval, dtype=float).ravel()
+        if t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
+            raise ModelError("t_eval must be at least two increasing finite times")
+        return t
+    if not (t_final is not None and math.isfinite(t_final) and t_final > t0):
+        raise ModelError(f"t_final must be a finite time after {t0:g}, got {t_final}")
+    if int(points) < 2:
+        raise ModelError("points must be at least 2")
+    return np.linspace(t0, float(t_final), int(points))
+
+
+Step = tuple[str, "float | None", "list | None", tuple[str, ...]]
+
+
+def _frozen(node):
+    return tuple(_frozen(a) if isinstance(a, list) else a for a in node)
+
+
+@dataclass(frozen=True)
+class Program:
+    """Named values in order: a number, or an expression tree (``evaluate``) of
+    earlier names (``args``).  An override replaces a value and feeds the later
+    ones, as a derived parameter follows the one it derives from."""
+    steps: tuple[Step, ...]
+
+    def __post_init__(self) -> None:
+        steps = []
+        for name, const, tree, args in self.steps:
+            if tree is None:
+                if not isinstance(const, float):
+                    raise ValueError(f"{name}: neither a number nor an expression")
+            else:
+                check_tree(tree, len(args))
+                tree = _frozen(tree)
+            steps.append((str(name), const, tree, tuple(args)))
+        object.__setattr__(self, "steps", tuple(steps))
+
+    @property
+    def names(self) -> set[str]:
+        return {s[0] for s in self.steps}
+
+    def __call__(self, overrides: dict | None = None, values: dict | None = None
+                 ) -> dict[str, float]:
+        """``values`` plus every step's value, overrides first."""
+        over = overrides or {}
+        vals: dict[str, float] = dict(values or {})
+        for name, const, tree, args in self.steps:
+            if name in over:
+                vals[name] = float(over[name])
+            elif tree is None:
+                vals[name] = const
+            else:
+                try:
+                    vals[name] = evaluate(tree, [vals[a] for a in args])
+                except (ValueError, ZeroDivisionError, OverflowError, TypeError) as exc:
+                    used = {a: vals[a] for a in args}
+                    raise ModelError(f"{name} cannot be evaluated with "
+                                     + ", ".join(f"{k} = {v:g}" for k, v in used.items())
+                                     + f": {exc}", symbol=name, values=used,
+                                     hint="check the values given for " + ", ".join(args)
+                                     ) from None
+        return vals
+
+    def to_json(self) -> list:
+        return [[n, c, s, list(a)] for n, c, s, a in self.steps]   # tuples dump as lists
+
+    @classmethod
+    def from_json(cls, doc) -> "Program":
+        return cls(tuple((str(n), None if c is None else float(c), s, tuple(a))
+                         for n, c, s, a in doc))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What a Trajectory needs of its System: names and the plant's size."""
+    label: str
+    state_names: tuple[str, ...]        # plant states, then xk1, xk2, ...
+    n_plant: int
+    outputs: tuple[str, ...]
+    input_names: tuple[str, ...]
+
+    @property
+    def n(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_record(self) -> int:
+        return len(self.outputs) + len(self.input_names)
+
+
+@dataclass(frozen=True)
+class BatchPlan:
+    model_name: str
+    layout: Layout
+    slots: tuple[str, ...]
+    parameters: Program
+    fixed: tuple[tuple[str, float], ...]       # unknowns, ū, ȳ, u (constant inputs)
+    unknowns: tuple[str, ...]
+    varied_inputs: tuple[str, ...]             # inputs a run may set (constant slots)
+    fixed_inputs: tuple[str, ...]              # inputs given as expressions: no override
+    references: int                             # r slots (closed loop)
+    initial: Program | None                     # open loop: x0 by state name
+    x0: tuple[float, ...] | None                # closed loop: x̄ and zeros
+    controller: tuple[float, ...]               # Ak, Bk, Ck, Dk (empty open loop)
+    breakpoints: tuple[float, ...] = ()
+    library: str = ""                           # compiled library; "" for the SciPy core
+    _engine: object = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        known = (self.parameters.names | {k for k, _ in self.fixed} | set(self.unknowns)
+                 | {f"r:{i}" for i in range(self.references)})
+        missing = [s for s in self.slots if s not in known]
+        if missing:
+            raise ValueError(f"plan slots without a value: {', '.join(missing)}")
+        if (self.x0 is None) == (self.initial is None):
+            raise ValueError("a plan has either an initial-state program or x0")
+        if self.x0 is not None and len(self.x0) != self.layout.n:
+            raise ValueError("x0 does not match the states")
+        if self.initial is not None and [s[0] for s in self.initial.steps] != list(
+                self.layout.state_names):
+            raise ValueError("the initial-state program does not match the states")
+
+    @property
+    def closed_loop(self) -> bool:
+        return self.x0 is not None
+
+    def with_engine(self, engine) -> "BatchPlan":
+        object.__setattr__(self, "_engine", engine)
+        return self
+
+    # ----------------------------------------------------------------- runs
+    def _check(self, s: dict) -> None:
+        allowed = self.parameters.names | set(self.unknowns) | set(self.varied_inputs)
+        bad = [k for k in s if k not in allowed]
+        if not bad:
+            return
+        fixed = [k for k in bad if k in self.fixed_inputs]
+        if fixed:
+            raise ModelError(f"input {fixed[0]} is an expression of t; it cannot be varied "
+                             "as a constant", hint=f"give {fixed[0]} as a constant")
+        what = ("a parameter or unknown" if self.closed_loop
+                else "a parameter, unknown or input")
+        raise ModelError(f"{', '.join(bad)}: not {what} of {self.model_name}",
+                         hint="known: " + ", ".join(sorted(allowed)))
+
+    def values(self, s: dict | None = None) -> dict[str, float]:
+        """Every slot's value (and the parameters') for one run's overrides."""
+        s = s or {}
+        self._check(s)
+        names = self.parameters.names
+        vals = self.parameters({k: v for k, v in s.items() if k in names})
+        vals.update(self.fixed)
+        for k, v in s.items():
+            if k in names:
+                continue
+            vals[k if k in self.unknowns else f"u:{k}"] = float(v)
+        return vals
+
+    def arrays(self, sets: list[dict], references=None, disturbance: dict | None = None):
+        """P (runs × slots), K (1 × controller size) and X0 (runs or 1 × n)."""
+        n_runs = len(sets)
+        P = np.empty((n_runs, len(self.slots)))
+        X0 = None if self.closed_loop else np.empty((n_runs, self.layout.n))
+        for k in disturbance or {}:
+            if k not in self.parameters.names:
+                raise ModelError(f"{k}: not a disturbance of {self.model_name}")
+        for r, s in enumerate(sets):
+            vals = self.values(s)
+            for k, dv in (disturbance or {}).items():
+                vals[k] = vals[k] + float(dv)
+            if self.references:
+                ref = 1.0 if references is None else references[r]
+                rr = np.broadcast_to(np.asarray(ref, float).ravel(), (self.references,))
+                for i in range(self.references):
+                    vals[f"r:{i}"] = float(rr[i])
+            P[r] = [vals[name] for name in self.slots]
+            if X0 is not None:
+                x0 = self.initial({}, vals)
+                for i, name in enumerate(self.layout.state_names):
+                    v = x0[name]
+                    if not math.isfinite(v):
+                        raise ModelError(f"initial {name} is not finite ({v})")
+                    X0[r, i] = v
+        if X0 is None:
+            X0 = np.asarray(self.x0, float)[None, :]
+        K = (np.asarray(self.controller, float)[None, :] if self.controller
+             else np.zeros((1, 1)))
+        return P, K, X0
+
+    def run(self, sets: list[dict], t: np.ndarray, options: core.Options, *,
+            references=None, disturbance: dict | None = None, threads: int | None = None,
+            progress=None, stats: dict | None = None) -> list[Trajectory]:
+        """One trajectory per override set (references: one per set, closed loop)."""
+        start = time.perf_counter()
+        sets = [dict(s or {}) for s in sets]
+        P, K, X0 = self.arrays(sets, references, disturbance)
+        raw = self._runner().run(P, K, X0, t, options, threads=threads, progress=progress)
+        out = [from_raw(self.layout, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r],
+                        raw.nout[r], options, parameters=sets[r],
+                        reference=(float(np.ravel(references[r])[0])
+                                   if references is not None else None))
+               for r in range(len(sets))]
+        if stats is not None:
+            stats.update(batch_s=time.perf_counter() - start, interrupted=raw.interrupted,
+                         runs=int(raw.status.size), not_run=int(np.sum(raw.status == -1)),
+                         backend="c" if self.library else "scipy")
+        return out
+
+    def load(self) -> "BatchPlan":
+        """Load and check the compiled library now (ValueError if it does not match)."""
+        self._runner()
+        return self
+
+    def _runner(self):
+        if self._engine is None:
+            if not self.library:
+                raise ModelError("this plan has no compiled library to run on")
+            from .build import load_library
+            self.with_engine(_Compiled(load_library(self.library), self))
+        return self._engine
+
+    # ------------------------------------------------------------ storage
+    def to_json(self) -> dict:
+        if not self.library:
+            raise ModelError("only a plan on the compiled core can be stored")
+        lay = self.layout
+        return {"model_name": self.model_name,
+                "layout": [lay.label, list(lay.state_names), lay.n_plant, list(lay.outputs),
+                           list(lay.input_names)],
+                "slots": list(self.slots), "parameters": self.parameters.to_json(),
+                "fixed": [[k, v] for k, v in self.fixed], "unknowns": list(self.unknowns),
+                "varied_inputs": list(self.varied_inputs),
+                "fixed_inputs": list(self.fixed_inputs), "references": self.references,
+                "initial": None if self.initial is None else self.initial.to_json(),
+                "x0": None if self.x0 is None else list(self.x0),
+                "controller": list(self.controller), "breakpoints": list(self.breakpoints),
+                "library": self.library}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "BatchPlan":
+        label, states, n_plant, outputs, inputs = d["layout"]
+        return cls(str(d["model_name"]), Layout(label, tuple(states), int(n_plant),
+                                                tuple(outputs), tuple(inputs)),
+                   tuple(d["slots"]), Program.from_json(d["parameters"]),
+                   tuple((k, float(v)) for k, v in d["fixed"]), tuple(d["unknowns"]),
+                   tuple(d["varied_inputs"]), tuple(d["fixed_inputs"]), int(d["references"]),
+                   None if d["initial"] is None else Program.from_json(d["initial"]),
+                   None if d["x0"] is None else tuple(map(float, d["x0"])),
+                   tuple(map(float, d["controller"])), tuple(map(float, d["breakpoints"])),
+                   str(d["library"]))
+
+
+class _Compiled:
+    """The compiled core behind a plan (the SciPy core has the same ``run``)."""
+
+    def __init__(self, lib, plan: BatchPlan):
+        lay = plan.layout
+        sizes = (lib.sp_nstates(), lib.sp_nrecord(), lib.sp_nslots(), lib.sp_ncontroller())
+        if sizes != (lay.n, lay.n_record, len(plan.slots), len(plan.controller)):
+            # a library that does not belong to the plan would read past its arrays
+            raise ValueError(f"the library {plan.library} does not match the plan "
+                             f"(states, records, slots, controller: {sizes})")
+        self.lib, self.plan = lib, plan
+
+    def run(self, P, K, X0, t, options, *, threads=None, progress=None) -> core.RawBatch:
+        lay = self.plan.layout
+        return core.run_batch(self.lib, lay.n, lay.n_record, P, K, X0, t,
+                              self.plan.breakpoints, options, threads=threads,
+                              progress=progress)
