@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import compileall
 import ctypes
+import json
 import math
 import os
 import subprocess
@@ -181,12 +182,25 @@ def main() -> None:
     # What `pip install .` leaves behind: byte-compiled modules (with
     # PYTHONDONTWRITEBYTECODE set, each run would otherwise recompile the sources).
     compileall.compile_dir(str(ROOT / "src" / "setpoint"), quiet=1)
-    with tempfile.TemporaryDirectory() as cache:
-        env["SETPOINT_CACHE"] = cache
-        for label in ("cold cache", "warm cache"):
-            t0 = time.perf_counter()
-            subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
-            walls[label] = time.perf_counter() - t0
+    # Cold: an empty cache (the C compiler runs, SymPy derives the model); warm: the
+    # same command again (the compiled library and the stored plan are reused, as on
+    # any second sweep of a model).  Best of 2 fresh caches and of 3 warm runs.
+    cli_docs = {}
+    for label, caches, repeats in (("cold cache", 2, 1), ("warm cache", 1, 3)):
+        best_wall = math.inf
+        for _ in range(caches):
+            with tempfile.TemporaryDirectory() as cache:
+                env["SETPOINT_CACHE"] = cache
+                if label == "warm cache":
+                    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    res = subprocess.run(cmd, env=env, check=True, capture_output=True,
+                                         text=True)
+                    wall = time.perf_counter() - t0
+                    if wall < best_wall:
+                        best_wall, cli_docs[label] = wall, json.loads(res.stdout)
+        walls[label] = best_wall
 
     # ---- plain C
     with tempfile.TemporaryDirectory() as tmp:
@@ -308,6 +322,14 @@ def main() -> None:
     print(f"  python-control / CLI command, cold cache:   {pc_single * SAMPLES / walls['cold cache']:8.0f}x  (goal >= 200)")
     print(f"  python-control / CLI command, warm cache:   {pc_single * SAMPLES / walls['warm cache']:8.0f}x")
     print(f"  SciPy stacked / setpoint batch (all cores): {sc_stacked / sp_batchN:8.1f}x")
+    warm = cli_docs["warm cache"]
+    print(f"  CLI sweep's own elapsed_s (batch, all cores) / plain C (1 thread): "
+          f"{warm['elapsed_s'] / c_batch:5.2f}")
+    # the command's runs are the API's: same samples (seed 0), same figures
+    if cli_docs["cold cache"]["runs"] != warm["runs"]:
+        raise SystemExit("the cold and the warm CLI runs differ")
+    print(f"  CLI: {warm['finished']} runs, {warm['failed']} failed, {warm['meets']} meet R1 "
+          f"(cold and warm identical)")
     nominal = simulate_closed_loop(op, K, reference=1.0, t_final=T_FINAL, points=POINTS,
                                    rtol=RTOL, atol=ATOL)
     print(f"\nagreement: max |y(30) setpoint - plain C| over the samples = {agree:.2e}; "

@@ -90,22 +90,26 @@ def _build_setup(model, args) -> _Setup:
     base = cli.parse_parameters(model, args.parameter)
     pv = api.parameter_values(model)
     closed = args.closed_loop
-    op = cli.operating_point(model, required=closed)
-    nominal = dict(pv(base))
-    if op is not None:
-        nominal.update({u.name: op.values[u.name] for u in model.unknowns})
     req = model.sections.requirements
     output, ybar, reference = None, 0.0, None
     if closed:
         K = cli.load_controller(model, args.controller)
+        api.prefetch(model, K)         # the compiler runs while the equilibrium is found
+    else:
+        inputs = dict(sim.input)
+        inputs.update(cli.parse_inputs(model, args.input))
+        api.prefetch(model, inputs=inputs)
+    op = cli.operating_point(model, required=closed)
+    nominal = dict(pv(base))
+    if op is not None:
+        nominal.update({u.name: op.values[u.name] for u in model.unknowns})
+    if closed:
         plan = api.closed_loop_plan(op, K)
         reference = req.reference if req else 1.0
         output = req.output if req and req.output else model.output_names[0]
         ybar = api.y_bar(op)[output]
         horizon = cli.closed_loop_horizon(model)
     else:
-        inputs = dict(sim.input)
-        inputs.update(cli.parse_inputs(model, args.input))
         for u in model.input_names:
             if u in inputs and not inputs[u].free_symbols:
                 nominal[u] = float(inputs[u])
@@ -137,7 +141,9 @@ class _Model:
         return self._model
 
 
-def _setup(args) -> tuple[_Setup, _Model]:
+def _setup(args) -> tuple[_Setup, _Model, str | None]:
+    """The setup from the cache, or built from the model (then also the key to
+    store it under, once its library exists)."""
     key = _cache_key(args)
     doc = plancache.load(key)
     if doc is not None:
@@ -145,14 +151,11 @@ def _setup(args) -> tuple[_Setup, _Model]:
             setup = _Setup.from_json(doc)
             if Path(setup.plan.library).exists():
                 setup.plan.load()
-                return setup, _Model(args.model)
+                return setup, _Model(args.model), None
         except (KeyError, TypeError, ValueError, AttributeError, OSError):
             pass                        # a damaged entry: rebuild it
     model = _Model(args.model)
-    setup = _build_setup(model(), args)
-    if key is not None and setup.plan.library:
-        plancache.save(key, setup.to_json())
-    return setup, model
+    return _build_setup(model(), args), model, key
 
 
 def _vary(setup: _Setup, model: _Model, args) -> tuple[dict[str, list[float]], str]:
@@ -181,7 +184,7 @@ def run(args) -> int:
     from ..sim.plan import grid
 
     t_start = time.perf_counter()
-    setup, model = _setup(args)
+    setup, model, store_as = _setup(args)
     t_ready = time.perf_counter()
     plan = setup.plan
     rtol, atol = cli.tolerances(args, defaults=setup.tolerances)
@@ -246,6 +249,8 @@ def run(args) -> int:
         trajs = plan.run(sets, t, Options(rtol=rtol, atol=atol), references=refs,
                          threads=args.threads, progress=bar, stats=stats)
         interrupted = stats.get("interrupted", False)
+        if store_as is not None and plan.library and Path(plan.library).exists():
+            plancache.save(store_as, setup.to_json())
     bar.close()
     finished = [(r, tr) for r, tr in zip(runs, trajs)
                 if tr is not None and tr.message not in ("interrupted",

@@ -13,6 +13,7 @@ from . import core
 from .codegen import controller_array
 from .plan import BatchPlan, Program
 from .prepared import as_float, grid, parameter_program, prepare, value_step
+from .prepared import prefetch as prefetch_system
 from .system import closed_loop, open_loop
 from .trajectory import Trajectory
 
@@ -45,6 +46,23 @@ def _unknown_values(model: Model, op) -> dict[str, float]:
         from ..equilibrium import find_operating_point
         op = find_operating_point(model)
     return {u.name: op.values[u.name] for u in model.unknowns}
+
+
+def prefetch(model: Model, controller=None, *, inputs: dict | None = None) -> None:
+    """Start compiling the closed loop with ``controller`` (or the open loop with
+    ``inputs``) in the background, before the operating point is known: the System
+    does not depend on it (ū, ȳ and constant inputs are runtime slots)."""
+    if controller is not None:
+        system = closed_loop(model, controller)
+    else:
+        given = {u.name: 0.0 for u in model.inputs}
+        given.update(inputs or {})
+        system = open_loop(model, {k: (0.0 if _constant(v) else v) for k, v in given.items()})
+    prefetch_system(system)
+
+
+def _constant(v) -> bool:
+    return isinstance(v, (int, float)) or not getattr(v, "free_symbols", True)
 
 
 def open_loop_plan(model: Model, *, initial: dict | None = None, inputs: dict | None = None,
@@ -109,7 +127,9 @@ def _stats(stats, plan: BatchPlan, prepare_s: float) -> None:
     """Timings for benchmarks and the sweep's elapsed_s: batch_s is the batch alone,
     without code generation and compilation (prepare_s)."""
     if stats is not None:
-        stats.update(prepare_s=prepare_s, compiled=getattr(plan._engine, "compiled", False))
+        engine = plan._engine
+        stats.update(prepare_s=prepare_s + getattr(engine, "seconds", 0.0),
+                     compiled=getattr(engine, "compiled", False))
 
 
 def simulate(model: Model, *, t_final: float, initial: dict | None = None,

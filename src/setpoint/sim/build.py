@@ -69,41 +69,90 @@ def load_library(path: str) -> ctypes.CDLL:
     return lib
 
 
+def _key(source: str, cc: str) -> str:
+    return hashlib.sha256(("\0".join([source, os.path.basename(cc)] + CFLAGS)).encode()
+                          ).hexdigest()[:24]
+
+
+def _folder() -> Path:
+    folder = cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder
+    except OSError:
+        probe = Path(tempfile.gettempdir()) / f"setpoint-{os.getuid()}"
+        probe.mkdir(exist_ok=True)
+        return probe
+
+
+def library_path(source: str) -> str:
+    """Where the library for ``source`` is (or will be once compiled)."""
+    cc = compiler()
+    if cc is None:
+        raise SolverError("no C compiler found", hint="install gcc (or set CC)")
+    return str(_folder() / f"sim-{_key(source, cc)}.so")
+
+
+class _Compile:
+    """One compiler process writing a library to a temporary name."""
+
+    def __init__(self, cc: str, source: str, key: str, folder: Path):
+        self.lib_path = folder / f"sim-{key}.so"
+        self.src_path = folder / f"sim-{key}.c"
+        fd, self.tmp = tempfile.mkstemp(prefix=f".sim-{key}.", suffix=".so", dir=folder)
+        os.close(fd)
+        self.src_path.write_text(source, encoding="utf-8")
+        self.proc = subprocess.Popen([cc, *CFLAGS, "-o", self.tmp, str(self.src_path), "-lm"],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def finish(self) -> None:
+        try:
+            _, err = self.proc.communicate()
+            if self.proc.returncode != 0:
+                raise SolverError("compiling the generated simulation code failed:\n"
+                                  + err[-2000:], values={"source": str(self.src_path)},
+                                  hint="report this with the model file")
+            os.replace(self.tmp, self.lib_path)   # atomic: concurrent runs never load half a file
+        finally:
+            if os.path.exists(self.tmp):
+                os.unlink(self.tmp)
+
+
+_pending: dict[str, _Compile] = {}
+
+
+def start(source: str) -> None:
+    """Start compiling ``source`` in the background (if it is not cached yet), so the
+    caller can go on with other work; ``load`` then waits for it."""
+    cc = compiler()
+    if cc is None:
+        return
+    key = _key(source, cc)
+    if key in _by_key or key in _pending:
+        return
+    folder = _folder()
+    if not (folder / f"sim-{key}.so").exists():
+        _pending[key] = _Compile(cc, source, key, folder)
+
+
 def load(source: str) -> tuple[ctypes.CDLL, bool, str]:
     """The library for ``source``, whether this call compiled it, and its path."""
     cc = compiler()
     if cc is None:
         raise SolverError("no C compiler found", hint="install gcc (or set CC)")
-    key = hashlib.sha256(("\0".join([source, os.path.basename(cc)] + CFLAGS)).encode()).hexdigest()[:24]
+    key = _key(source, cc)
     if key in _by_key:
         lib, path = _by_key[key]
         return lib, False, path
-    folder = cache_dir()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder
-    except OSError:
-        probe = Path(tempfile.gettempdir()) / f"setpoint-{os.getuid()}"
-        probe.mkdir(exist_ok=True)
-    lib_path = probe / f"sim-{key}.so"
+    job = _pending.pop(key, None)
+    folder = _folder()
+    lib_path = folder / f"sim-{key}.so"
     compiled = False
-    if not lib_path.exists():
-        src_path = probe / f"sim-{key}.c"
-        fd, tmp = tempfile.mkstemp(prefix=f".sim-{key}.", suffix=".so", dir=probe)
-        os.close(fd)
-        try:
-            src_path.write_text(source, encoding="utf-8")
-            res = subprocess.run([cc, *CFLAGS, "-o", tmp, str(src_path), "-lm"],
-                                 capture_output=True, text=True)
-            if res.returncode != 0:
-                raise SolverError("compiling the generated simulation code failed:\n"
-                                  + res.stderr[-2000:], values={"source": str(src_path)},
-                                  hint="report this with the model file")
-            os.replace(tmp, lib_path)       # atomic: concurrent runs never load half a file
-            compiled = True
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+    if job is None and not lib_path.exists():
+        job = _Compile(cc, source, key, folder)
+    if job is not None:
+        job.finish()
+        lib_path, compiled = job.lib_path, True
     lib = load_library(str(lib_path))
     _by_key[key] = (lib, str(lib_path))
     return lib, compiled, str(lib_path)

@@ -283,10 +283,13 @@ class BatchPlan:
             references=None, disturbance: dict | None = None, threads: int | None = None,
             progress=None, stats: dict | None = None) -> list[Trajectory]:
         """One trajectory per override set (references: one per set, closed loop)."""
-        start = time.perf_counter()
         sets = [dict(s or {}) for s in sets]
         P, K, X0 = self.arrays(sets, references, disturbance)
-        raw = self._runner().run(P, K, X0, t, options, threads=threads, progress=progress)
+        runner = self._runner()
+        if hasattr(runner, "wait"):
+            runner.wait()                 # a compiler still running is no part of the batch
+        start = time.perf_counter()
+        raw = runner.run(P, K, X0, t, options, threads=threads, progress=progress)
         out = [from_raw(self.layout, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r],
                         raw.nout[r], options, parameters=sets[r],
                         reference=(float(np.ravel(references[r])[0])

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
@@ -25,15 +24,30 @@ from .system import System
 _prepared: dict = {}
 
 
-@dataclass
 class Prepared:
-    system: System
-    lib: object               # ctypes library, or a fallback.PythonCore
-    compiled: bool            # this process compiled it (not from cache)
-    seconds: float            # code generation + compilation (or loading)
-    backend: str              # "c" or "scipy"
-    path: str = ""            # the compiled library ("" for the SciPy core)
-    index: dict[str, int] = field(default_factory=dict)
+    """A System's runnable form.  On the C backend the library is loaded (and, if
+    need be, compiled: perhaps already running since ``prefetch``) on first use,
+    so a caller can build its plan while the compiler works."""
+
+    def __init__(self, system: System, backend: str, *, core_=None, source: str = ""):
+        self.system, self.backend, self.index = system, backend, system.slot_index()
+        self._lib = core_                 # a fallback.PythonCore, or the library once loaded
+        self._source = source
+        self.compiled = False             # this process compiled it (not from the cache)
+        self.seconds = 0.0                # waiting for the compiler (or loading)
+        self.path = build.library_path(source) if backend == "c" else ""
+
+    @property
+    def lib(self):
+        if self._lib is None:
+            start = time.perf_counter()
+            self._lib, self.compiled, self.path = build.load(self._source)
+            self.seconds = time.perf_counter() - start
+        return self._lib
+
+    def wait(self) -> None:
+        """Have the library ready (compile or load it now)."""
+        self.lib
 
     def run(self, P, K, X0, t, options, *, threads=None, progress=None) -> core.RawBatch:
         if self.backend == "c":
@@ -48,22 +62,36 @@ def backend() -> str:
     return "c" if build.backend_is_compiled() else "scipy"
 
 
+_sources: dict[System, str] = {}
+
+
+def _source(system: System) -> str:
+    src = _sources.get(system)
+    if src is None:
+        src = _sources[system] = c_source(system)
+    return src
+
+
+def prefetch(system: System) -> None:
+    """Start compiling ``system`` in the background; a later ``prepare`` waits for it.
+    A sweep overlaps the compiler with the operating point's computation this way."""
+    if backend() == "c" and (system, "c") not in _prepared:
+        build.start(_source(system))
+
+
 def prepare(system: System) -> Prepared:
+    """The System's Prepared form, kept per System (code generated once)."""
     backend_name = backend()
     key = (system, backend_name)
     hit = _prepared.get(key)
-    if hit is not None:
-        return hit
-    start = time.perf_counter()
-    if backend_name == "scipy":
-        from .fallback import PythonCore
-        prep = Prepared(system, PythonCore(system), False, time.perf_counter() - start, "scipy")
-    else:
-        lib, compiled, path = build.load(c_source(system))
-        prep = Prepared(system, lib, compiled, time.perf_counter() - start, "c", path)
-    prep.index = system.slot_index()
-    _prepared[key] = prep
-    return prep
+    if hit is None:
+        if backend_name == "scipy":
+            from .fallback import PythonCore
+            hit = Prepared(system, "scipy", core_=PythonCore(system))
+        else:
+            hit = Prepared(system, "c", source=_source(system))
+        _prepared[key] = hit
+    return hit
 
 
 def expression_tree(e: sp.Expr) -> tuple[list, tuple[str, ...]]:
