@@ -104,7 +104,8 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
     guesses.update(guess or {})
     param_syms = {p.name: p for p in model.parameter_values}
     dist_names = set(model.disturbance_names)
-    overrides = {k: float(sp.N(v.subs(model.parameters))) for k, v in fixed_exprs.items()
+    # reverse file order: a parameter of parameters resolves to numbers (subs is sequential)
+    overrides = {k: float(sp.N(v.subs(model.parameters[::-1]))) for k, v in fixed_exprs.items()
                  if k in param_syms and k not in dist_names}
     pvals = model.numeric_parameters(overrides)
     psubs = dict(pvals)

@@ -335,7 +335,9 @@ class _Loader:
                                 allowed, list(table))
             expr = self.parse(value, f"parameter {name!r}", resolve,
                               section="parameters", key=name)
-            numeric = sp.N(expr.subs(self.params))
+            # subs with a list is sequential: in reverse file order, a parameter of
+            # parameters (c = "b + 1", b = "2*a") is resolved down to numbers
+            numeric = sp.N(expr.subs(self.params[::-1]))
             if not numeric.is_number or not numeric.is_real or not math.isfinite(float(numeric)):
                 raise self.fail(f"parameter {name!r} = {value!r} is not a finite real number",
                                 section="parameters", key=name, symbol=name)
@@ -609,7 +611,7 @@ class _Loader:
                                 key="guess", symbol=k)
             val = self.parse(v, f"guess for {k}", self.resolver(param_syms, what="a guess"),
                              section="operating_point", key="guess")
-            guesses.append((k, float(sp.N(val.subs(self.params)))))
+            guesses.append((k, float(sp.N(val.subs(self.params[::-1])))))   # see load_parameters
         operating = specs.OperatingSpec(tuple(fixed), tuple(solve), tuple(guesses))
 
         # requirements
