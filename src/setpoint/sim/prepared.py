@@ -115,7 +115,8 @@ def expression_tree(e: sp.Expr) -> tuple[list, tuple[str, ...]]:
         if x.is_Pow:
             return ["^", walk(x.base), walk(x.exp)]
         name = type(x).__name__
-        if isinstance(x, sp.Function) and name in FUNCTIONS:
+        # Min and Max are SymPy Applications but no sp.Function
+        if isinstance(x, (sp.Function, sp.Min, sp.Max)) and name in FUNCTIONS:
             return ["f", name, *map(walk, x.args)]
         raise ModelError(f"{e}: setpoint cannot evaluate {name} numerically here",
                          hint="write the value with " + ", ".join(sorted(FUNCTIONS)))
