@@ -115,6 +115,9 @@ def _build_setup(model, args) -> _Setup:
                 nominal[u] = float(inputs[u])
             elif u not in inputs:
                 nominal[u] = op.values[u] if op is not None else 0.0
+        for w in model.disturbance_names:     # a number holds the disturbance (open_loop_plan)
+            if w in inputs and not inputs[w].free_symbols:
+                nominal[w] = float(inputs[w])
         initial = dict(sim.initial)
         initial.update(cli.parse_initial(model, args.initial))
         plan = api.open_loop_plan(model, initial=initial, inputs=inputs, op=op)

@@ -78,7 +78,11 @@ def open_loop_plan(model: Model, *, initial: dict | None = None, inputs: dict | 
     system = open_loop(model, given)
     prep = prepare(system)
     _check_names(model, initial or {}, set(model.state_names), "a state")
-    params = parameter_values(model)
+    # a disturbance given as a number holds its parameter slot there (a sweep may
+    # still vary it); open_loop compiles in only expressions
+    held = {d.name: as_float(given[d.name], {}, f"disturbance {d.name}")
+            for d in model.disturbances if d.name in given and _constant(given[d.name])}
+    params = parameter_values(model, held)
     unknown = _unknown_values(model, op)
     fixed = list(unknown.items())
     varied, by_expression = [], []

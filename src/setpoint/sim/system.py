@@ -140,7 +140,9 @@ def open_loop(model: Model, inputs: dict[str, object]) -> System:
         s = sym(name)
         if s in model.disturbances:
             e = check_input_expr(name, value, allowed)
-            if e.has(TIME):
+            if e.free_symbols - {s}:
+                # an expression of t or of the parameters is compiled in; a number
+                # is the disturbance's parameter slot's value (sim.api.open_loop_plan)
                 dist_exprs[s] = e
         elif s not in model.inputs:
             raise ModelError(f"{name!r} is not an input of {model.name}",
