@@ -103,6 +103,8 @@ def _build_setup(model, args) -> _Setup:
     nominal = dict(pv(base))
     if op is not None:
         nominal.update({u.name: op.values[u.name] for u in model.unknowns})
+    if closed:      # a disturbance the operating point fixes holds in the loop (closed_loop_plan)
+        nominal.update({w: op.values[w] for w in model.disturbance_names})
     if closed:
         plan = api.closed_loop_plan(op, K)
         reference = req.reference if req else 1.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -170,6 +171,26 @@ def y_bar(op, lin=None) -> dict[str, float]:
     return {name: float(e.xreplace(subs)) for name, e in zip(model.output_names, model.h)}
 
 
+def _op_overrides(op) -> dict[str, float]:
+    """The parameters and disturbances the operating point fixes: they make the
+    nominal plant, the others derive as usual.  Found in file order, so a parameter
+    derived from an override is no override itself, and up to a rounding error (the
+    op's values come from SymPy, plan.evaluate's do not): a derived parameter taken
+    for an override would be frozen, and not follow a sweep of the one it derives from."""
+    base = parameter_values(op.model)
+    fixed: dict[str, float] = {}
+
+    def differs(name, v):
+        return not math.isclose(base(fixed)[name], v, rel_tol=1e-13, abs_tol=1e-300)
+    for p, v in op.parameter_values.items():
+        if p.name in base.names and differs(p.name, v):
+            fixed[p.name] = v
+    for w in op.model.disturbance_names:      # op.parameter_values holds their nominal
+        if differs(w, op.values[w]):
+            fixed[w] = op.values[w]
+    return fixed
+
+
 def closed_loop_plan(op, controller, *, linear=False) -> BatchPlan:
     """The closed-loop batch around ``op``: the nominal controller (ū, ȳ and its
     matrices) on the plant (nonlinear, or its linearization with ``linear``), from
@@ -179,11 +200,7 @@ def closed_loop_plan(op, controller, *, linear=False) -> BatchPlan:
     system = closed_loop(model, controller, linear=lin)
     prep = prepare(system)
     opv = op.values
-    # the op's fixed parameter overrides make the nominal plant; others derive as usual
-    default = parameter_values(model)()
-    fixed = {p.name: v for p, v in op.parameter_values.items()
-             if p.name in default and default[p.name] != v}
-    params = parameter_values(model, fixed)
+    params = parameter_values(model, _op_overrides(op))
     unknown = {u.name: opv[u.name] for u in model.unknowns}
     ybar = y_bar(op, lin)
     slots = list(unknown.items())
