@@ -99,6 +99,11 @@ class PythonCore:
             blow.terminal = True
             code, fail, filled = 0, math.nan, 0
             self.nonfinite = False
+            if not np.all(np.isfinite(z)):      # as the C core: status 6, nothing run
+                status[r], tfail[r] = 6, t[0]
+                if progress is not None:
+                    progress(r + 1, nrun)
+                continue
             try:
                 for a, b in zip(edges[:-1], edges[1:]):
                     # stages at the right end see the left limit of a step input

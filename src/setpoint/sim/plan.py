@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -248,43 +248,60 @@ class BatchPlan:
             vals[k if k in self.unknowns else f"u:{k}"] = float(v)
         return vals
 
-    def arrays(self, sets: list[dict], references=None, disturbance: dict | None = None):
-        """P (runs × slots), K (1 × controller size) and X0 (runs or 1 × n)."""
+    def arrays(self, sets: list[dict], references=None, disturbance: dict | None = None,
+               failed: dict | None = None):
+        """P (runs × slots), K (1 × controller size) and X0 (runs or 1 × n).
+
+        A run whose values cannot be evaluated (sqrt of a negative in a derived
+        parameter or an initial state) raises, unless ``failed`` is given: then it
+        gets a NaN initial state (the integrator's "initial state is not finite")
+        and ``failed`` its message, so the other runs of a sweep go on."""
         n_runs = len(sets)
         P = np.empty((n_runs, len(self.slots)))
-        X0 = None if self.closed_loop else np.empty((n_runs, self.layout.n))
+        X0 = np.empty((n_runs, self.layout.n))
         for k in disturbance or {}:
             if k not in self.parameters.names:
                 raise ModelError(f"{k}: not a disturbance of {self.model_name}")
         for r, s in enumerate(sets):
-            vals = self.values(s)
-            for k, dv in (disturbance or {}).items():
-                vals[k] = vals[k] + float(dv)
-            if self.references:
-                ref = 1.0 if references is None else references[r]
-                rr = np.broadcast_to(np.asarray(ref, float).ravel(), (self.references,))
-                for i in range(self.references):
-                    vals[f"r:{i}"] = float(rr[i])
-            P[r] = [vals[name] for name in self.slots]
-            if X0 is not None:
-                x0 = self.initial({}, vals)
-                for i, name in enumerate(self.layout.state_names):
-                    v = x0[name]
-                    if not math.isfinite(v):
-                        raise ModelError(f"initial {name} is not finite ({v})")
-                    X0[r, i] = v
-        if X0 is None:
-            X0 = np.asarray(self.x0, float)[None, :]
+            self._check(s)              # a name the plan lacks is no run's failure
+            try:
+                P[r], X0[r] = self._row(s, r, references, disturbance)
+            except ModelError as exc:
+                if failed is None:
+                    raise
+                failed[r] = exc.message
+                P[r] = X0[r] = np.nan
+        if self.closed_loop and not failed:
+            X0 = np.asarray(self.x0, float)[None, :]      # shared by every run
         K = (np.asarray(self.controller, float)[None, :] if self.controller
              else np.zeros((1, 1)))
         return P, K, X0
+
+    def _row(self, s: dict, r: int, references, disturbance) -> tuple[list, np.ndarray]:
+        vals = self.values(s)
+        for k, dv in (disturbance or {}).items():
+            vals[k] = vals[k] + float(dv)
+        if self.references:
+            ref = 1.0 if references is None else references[r]
+            rr = np.broadcast_to(np.asarray(ref, float).ravel(), (self.references,))
+            for i in range(self.references):
+                vals[f"r:{i}"] = float(rr[i])
+        row = [vals[name] for name in self.slots]
+        if self.closed_loop:
+            return row, np.asarray(self.x0, float)
+        x0 = self.initial({}, vals)
+        for name in self.layout.state_names:
+            if not math.isfinite(x0[name]):
+                raise ModelError(f"initial {name} is not finite ({x0[name]})")
+        return row, np.array([x0[name] for name in self.layout.state_names])
 
     def run(self, sets: list[dict], t: np.ndarray, options: core.Options, *,
             references=None, disturbance: dict | None = None, threads: int | None = None,
             progress=None, stats: dict | None = None) -> list[Trajectory]:
         """One trajectory per override set (references: one per set, closed loop)."""
         sets = [dict(s or {}) for s in sets]
-        P, K, X0 = self.arrays(sets, references, disturbance)
+        failed: dict[int, str] | None = {} if len(sets) > 1 else None   # one run: raise
+        P, K, X0 = self.arrays(sets, references, disturbance, failed)
         runner = self._runner()
         if hasattr(runner, "wait"):
             runner.wait()                 # a compiler still running is no part of the batch
@@ -295,6 +312,8 @@ class BatchPlan:
                         reference=(float(np.ravel(references[r])[0])
                                    if references is not None else None))
                for r in range(len(sets))]
+        for r, message in (failed or {}).items():
+            out[r] = replace(out[r], message=message)
         if stats is not None:
             stats.update(batch_s=time.perf_counter() - start, interrupted=raw.interrupted,
                          runs=int(raw.status.size), not_run=int(np.sum(raw.status == -1)),
