@@ -172,7 +172,7 @@ def test_a_library_of_another_model_is_refused():
     rov = setpoint.load_model(EXAMPLES / "rov.toml")
     plan = api.closed_loop_plan(find_operating_point(rov), ctl.from_model(rov))
     cart = setpoint.load_model(EXAMPLES / "cartpole.toml")
-    other = api.open_loop_plan(cart)
+    other = api.open_loop_plan(cart).load()
     swapped = BatchPlan.from_json({**plan.to_json(), "library": other.library})
     with pytest.raises(ValueError, match="does not match the plan"):
         swapped.load()

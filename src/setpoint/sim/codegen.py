@@ -51,6 +51,73 @@ def _block(exprs, mapping, targets, prefix) -> list[str]:
     return lines
 
 
+class _RunConstants:
+    """Subexpressions of the runtime parameters alone (sin(alpha)^2, 1/M, W*d*cos(alpha)),
+    computed once per run into p[n_slots + j] instead of at every right-hand-side
+    call.  Measured on the ROV closed loop: together with the shared
+    subexpressions of h and f below, the batch ran ~1.5x faster."""
+
+    def __init__(self, params: set[sp.Symbol], first: int):
+        self.params, self.first = params, first
+        self.table: dict[sp.Expr, sp.Symbol] = {}
+
+    def _only_params(self, e) -> bool:
+        # values only: a relation or a (expression, condition) pair keeps its place
+        fs = e.free_symbols
+        return isinstance(e, sp.Expr) and bool(fs) and fs <= self.params
+
+    def _name(self, e: sp.Expr) -> sp.Symbol:
+        q = self.table.get(e)
+        if q is None:
+            q = self.table[e] = sp.Symbol(f"p[{self.first + len(self.table)}]")
+        return q
+
+    def hoist(self, e: sp.Expr) -> sp.Expr:
+        if e.is_Atom or not e.free_symbols:
+            return e
+        if self._only_params(e):
+            return self._name(e)
+        if e.is_Add or e.is_Mul:
+            const = [a for a in e.args if self._only_params(a)]
+            if len(const) > 1 or (const and not const[0].is_Atom):
+                rest = [self.hoist(a) for a in e.args if not self._only_params(a)]
+                return e.func(self._name(e.func(*const)), *rest)
+        return e.func(*[self.hoist(a) for a in e.args])
+
+    def setup_lines(self) -> list[str]:
+        if not self.table:
+            return []
+        defs = list(self.table.items())
+        repl, reduced = sp.cse([e for e, _ in defs], symbols=sp.numbered_symbols("sp_q"),
+                               optimizations="basic")
+        pr = _Printer()
+        return ([f"    const double {s} = {pr.doprint(e)};" for s, e in repl]
+                + [f"    {q} = {pr.doprint(e)};" for (_, q), e in zip(defs, reduced)])
+
+
+def _joint(h, f) -> tuple[list[str], list[str]]:
+    """y = h and dx = f with their shared subexpressions computed once (sin θ is in
+    both for the ROV).  The temporaries the outputs need go before the controller;
+    the rest, which may use the controller's u, after it."""
+    repl, reduced = sp.cse(list(h) + list(f), symbols=sp.numbered_symbols("sp_c"),
+                           optimizations="basic")
+    red_h, red_f = reduced[:len(h)], reduced[len(h):]
+    defs = dict(repl)
+    need: set[sp.Symbol] = set()
+    todo = [s for e in red_h for s in e.free_symbols if s in defs]
+    while todo:
+        s = todo.pop()
+        if s not in need:
+            need.add(s)
+            todo += [d for d in defs[s].free_symbols if d in defs]
+    pr = _Printer()
+    pre = [f"    const double {s} = {pr.doprint(e)};" for s, e in repl if s in need]
+    pre += [f"    y[{i}] = {pr.doprint(e)};" for i, e in enumerate(red_h)]
+    post = [f"    const double {s} = {pr.doprint(e)};" for s, e in repl if s not in need]
+    post += [f"    dx[{i}] = {pr.doprint(e)};" for i, e in enumerate(red_f)]
+    return pre, post
+
+
 def c_source(system: System) -> str:
     n, npl = system.n, system.n_plant
     nu, ny = len(system.inputs), len(system.outputs)
@@ -61,11 +128,16 @@ def c_source(system: System) -> str:
         mapping[s] = sp.Symbol(f"u[{j}]")
     for k, s in enumerate(system.slots):
         mapping[s] = sp.Symbol(f"p[{k}]")
+    consts = _RunConstants({mapping[s] for s in system.slots}, len(system.slots))
+
+    def mapped(exprs):
+        return [consts.hoist(as_sympy(e).xreplace(mapping)) for e in exprs]
 
     body = [f"    double u[{max(nu, 1)}], y[{max(ny, 1)}];"]
     given = [(j, e) for j, e in enumerate(system.input_exprs) if e is not None]
-    body += _block([e for _, e in given], mapping, [f"u[{j}]" for j, _ in given], "sp_i")
-    body += _block(system.h, mapping, [f"y[{i}]" for i in range(ny)], "sp_h")
+    body += _block(mapped([e for _, e in given]), {}, [f"u[{j}]" for j, _ in given], "sp_i")
+    pre, post = _joint(mapped(system.h), mapped(system.f))
+    body += pre
     lay = system.controller
     if lay is not None:
         nk, ne, nc = lay.order, lay.n_in, lay.n_out
@@ -86,7 +158,7 @@ def c_source(system: System) -> str:
     body += [f"        out[{ny + j}] = u[{j}];" for j in range(nu)]
     body.append("    }")
     body.append("    if (!dx) return;")
-    body += _block(system.f, mapping, [f"dx[{i}]" for i in range(npl)], "sp_f")
+    body += post
     if lay is not None and lay.order:
         body.append(f"    for (int r = 0; r < {nk}; r++) {{")
         body.append("        double s = 0.0;")
@@ -100,6 +172,12 @@ def c_source(system: System) -> str:
         *_MATH_CONSTANTS,
         f"#define SP_N {n}",
         f"#define SP_NY {ny + nu}",
+        f"#define SP_NP {len(system.slots)}",
+        f"#define SP_NQ {len(consts.table)}",
+        "static void sp_setup(double *p) {",
+        "    (void)p;",
+        *consts.setup_lines(),
+        "}",
         "static inline void sp_eval(double t, const double *x, const double *p, "
         "const double *k, double *out, double *dx) {",
         "    (void)t; (void)k; (void)p;",

@@ -3,6 +3,8 @@
  * This file is appended to generated code that defines
  *   SP_N   number of states (plant + controller)
  *   SP_NY  number of recorded values (outputs, then inputs)
+ *   SP_NP, SP_NQ  runtime parameters, and constants derived from them per run
+ *   static void sp_setup(double *p);   p[SP_NP + j] from p[0 .. SP_NP-1]
  *   static void sp_rhs(double t, const double *x, const double *p,
  *                      const double *k, double *dx);
  *   static void sp_record(double t, const double *x, const double *p,
@@ -220,7 +222,11 @@ int sp_batch(int nrun, const double *P, int pstride, const double *K, int kstrid
     int r;
     for (r = 0; r < nrun; r++) {
         if (stop && *stop) break;
-        const double *p = P + (long)r * pstride, *k = K + (long)r * kstride;
+        const double *k = K + (long)r * kstride;
+        /* the run's parameters, then the constants derived from them (sp_setup) */
+        double p[SP_NP + SP_NQ + 1];
+        memcpy(p, P + (long)r * pstride, sizeof(double) * SP_NP);
+        sp_setup(p);
         double *xo = X + (long)r * npts * SP_N, *yo = Y + (long)r * npts * SP_NY;
         status[r] = sp_integrate(p, k, X0 + (long)r * xstride, npts, tg, brk, nbrk, opt,
                                  xo, nout + r, tfail + r, stop);

@@ -302,8 +302,11 @@ class BatchPlan:
         return out
 
     def load(self) -> "BatchPlan":
-        """Load and check the compiled library now (ValueError if it does not match)."""
-        self._runner()
+        """Load and check the compiled library now (ValueError if it does not match),
+        compiling it first if it is still pending."""
+        runner = self._runner()
+        if hasattr(runner, "wait"):
+            runner.wait()
         return self
 
     def _runner(self):
@@ -318,6 +321,8 @@ class BatchPlan:
     def to_json(self) -> dict:
         if not self.library:
             raise ModelError("only a plan on the compiled core can be stored")
+        if hasattr(self._engine, "wait"):
+            self._engine.wait()           # a stored plan names a library that exists
         lay = self.layout
         return {"model_name": self.model_name,
                 "layout": [lay.label, list(lay.state_names), lay.n_plant, list(lay.outputs),
