@@ -84,8 +84,10 @@ def run_batch(lib, n: int, ny: int, P: np.ndarray, K: np.ndarray, X0: np.ndarray
     bps = np.ascontiguousarray(list(breakpoints) or [np.inf], float)
     nbrk = len(breakpoints)
     opt = options.array()
-    X = np.full((nrun, npts, n), np.nan)
-    Y = np.full((nrun, npts, max(ny, 1)), np.nan)
+    # Rows past a run's nout are never read (trajectory.from_raw slices them off), so
+    # no NaN fill: 72 MB of it cost ~15 ms on a 1000-run Monte Carlo.
+    X = np.empty((nrun, npts, n))
+    Y = np.empty((nrun, npts, max(ny, 1)))
     status = np.full(nrun, -1, dtype=np.intc)
     tfail = np.full(nrun, np.nan)
     nout = np.zeros(nrun, dtype=np.intc)
