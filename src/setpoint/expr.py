@@ -64,7 +64,7 @@ def check_identifier(name: str, what: str = "name") -> str:
         )
     if len(name) > 64:
         raise ExpressionError(f"{what} {name[:20]!r}... is longer than 64 characters",
-                              symbol=name)
+                              symbol=name, hint="use a shorter name (64 characters at most)")
     if keyword.iskeyword(name):
         # Expressions are read with Python's own parser: 'lambda*T' (a thermal
         # conductivity) would be a syntax error far from the cause, with a hint
@@ -101,7 +101,8 @@ def _check_parentheses(text: str) -> None:
 
 def _mangle(text: str) -> str:
     if _PRIME in text:
-        raise ExpressionError("unexpected character U+02B9 in expression")
+        raise ExpressionError("unexpected character U+02B9 in expression",
+                              hint="write derivatives with the ASCII apostrophe: x'")
     # A quote is a derivative mark only right after a name or another quote;
     # anywhere else it would start a Python string, which we refuse below.
     out = re.sub(r"(?<=[A-Za-z0-9_'])'", _PRIME, text).replace("^", "**")
@@ -123,9 +124,11 @@ class _Builder:
     def build(self, node: ast.AST, depth: int) -> sp.Expr:
         self.nodes += 1
         if self.nodes > MAX_NODES:
-            raise ExpressionError(f"expression too large (more than {MAX_NODES} terms)")
+            raise ExpressionError(f"expression too large (more than {MAX_NODES} terms)",
+                                  hint="split it with [model] definitions")
         if depth > MAX_DEPTH:
-            raise ExpressionError(f"expression nested deeper than {MAX_DEPTH} levels")
+            raise ExpressionError(f"expression nested deeper than {MAX_DEPTH} levels",
+                                  hint="split it with [model] definitions")
         col = getattr(node, "col_offset", 0) + 1
         if isinstance(node, ast.Expression):
             return self.build(node.body, depth + 1)
@@ -152,11 +155,14 @@ class _Builder:
                 column=col, hint="strings, bytes and complex numbers are not model data")
         if isinstance(value, float):
             if not math.isfinite(value):
-                raise ExpressionError(f"number out of range at column {col}", column=col)
+                raise ExpressionError(f"number out of range at column {col}", column=col,
+                                      hint="numbers must be finite (below about 1.8e308)")
             # repr is the shortest text that round-trips, so 0.1912 stays 239/1250.
             return sp.Rational(repr(value))
         if abs(value) > 10**MAX_DIGITS:
-            raise ExpressionError(f"integer too large at column {col}", column=col)
+            raise ExpressionError(f"integer too large at column {col}", column=col,
+                                  hint=f"integers are limited to {MAX_DIGITS} digits; "
+                                       "write it as 1e300 if you mean it")
         return sp.Integer(value)
 
     def _name(self, ident: str, col: int) -> sp.Expr:
@@ -164,7 +170,8 @@ class _Builder:
         base = ident[: len(ident) - order]
         if _PRIME in base:
             raise ExpressionError(f"misplaced prime in {base.replace(_PRIME, chr(39))!r}",
-                                  column=col, symbol=base.replace(_PRIME, "'"))
+                                  column=col, symbol=base.replace(_PRIME, "'"),
+                                  hint="primes go at the end of a name: x' or x''")
         if not IDENTIFIER.match(base):
             raise ExpressionError(f"{base!r} is not a valid name (column {col})",
                                   column=col, symbol=base,
@@ -193,7 +200,9 @@ class _Builder:
             return left * right
         if kind == "/":
             if right == 0:
-                raise ExpressionError(f"division by zero at column {col}", column=col)
+                raise ExpressionError(f"division by zero at column {col}", column=col,
+                                      hint="the denominator simplifies to 0; check the "
+                                           "expression after the '/'")
             return left / right
         return self._power(left, right, col)
 
@@ -207,28 +216,36 @@ class _Builder:
                 # Numeric powers evaluate eagerly: bound the size of the result.
                 magnitude = abs(complex(sp.N(base, 15)))
                 if magnitude > 0 and abs(float(exponent)) * abs(math.log10(magnitude)) > MAX_DIGITS:
-                    raise ExpressionError(f"number too large at column {col}", column=col)
+                    raise ExpressionError(f"number too large at column {col}", column=col,
+                                          hint=f"numeric powers are limited to {MAX_DIGITS} "
+                                               "digits")
                 if base == 0 and exponent.is_negative:
-                    raise ExpressionError(f"division by zero at column {col}", column=col)
+                    raise ExpressionError(f"division by zero at column {col}", column=col,
+                                          hint="0 raised to a negative power is 1/0")
         return sp.Pow(base, exponent)
 
     def _call(self, node: ast.Call, depth: int, col: int) -> sp.Expr:
         if not isinstance(node.func, ast.Name):
             raise ExpressionError(f"only plain function names can be called (column {col})",
-                                  column=col)
+                                  column=col, hint="e.g. sin(x); a '*' may be missing before "
+                                                   "a '('")
         name = node.func.id
         if node.keywords:
             raise ExpressionError(f"keyword arguments are not allowed in {name}() (column {col})",
-                                  column=col, symbol=name)
+                                  column=col, symbol=name, hint=f"pass values only: {name}(x)")
         if any(isinstance(a, ast.Starred) for a in node.args):
-            raise ExpressionError(f"'*' arguments are not allowed (column {col})", column=col)
+            raise ExpressionError(f"'*' arguments are not allowed (column {col})", column=col,
+                                  hint="write each argument out")
         if name == STEP_FUNCTION:
             if not self.allow_step:
                 raise ExpressionError(
                     f"step() is only allowed in simulation inputs (column {col})",
-                    column=col, symbol=name)
+                    column=col, symbol=name,
+                    hint="give time-varying inputs in [simulation] input or --input")
             if len(node.args) != 1:
-                raise ExpressionError(f"step() takes one argument (column {col})", column=col)
+                raise ExpressionError(f"step() takes one argument (column {col})", column=col,
+                                      symbol=name, hint="step(t - t0) is 1 from t0 on; "
+                                                        "scale it: 2*step(t - 1)")
             return heaviside(self.build(node.args[0], depth + 1))
         entry = FUNCTIONS.get(name)
         if entry is None:
@@ -242,7 +259,9 @@ class _Builder:
             want = str(lo) if lo == hi else f"{lo} to {hi}"
             raise ExpressionError(
                 f"{name}() takes {want} argument(s), got {len(node.args)} (column {col})",
-                column=col, symbol=name)
+                column=col, symbol=name,
+                hint="separate arguments with ','" if len(node.args) < lo else
+                f"give {name}() {want} argument(s)")
         args = [self.build(a, depth + 1) for a in node.args]
         try:
             return make(*args)
@@ -272,9 +291,11 @@ def parse(text: str, resolve: Resolver, *, allow_step: bool = False) -> sp.Expr:
         raise ExpressionError(f"expected an expression as a string, got {type(text).__name__}",
                               hint='write it in quotes, e.g. "2*x + 1"')
     if len(text) > MAX_LENGTH:
-        raise ExpressionError(f"expression longer than {MAX_LENGTH} characters")
+        raise ExpressionError(f"expression longer than {MAX_LENGTH} characters",
+                              hint="split it with [model] definitions")
     if not text.strip():
-        raise ExpressionError("empty expression")
+        raise ExpressionError("empty expression", hint="write a number or an expression, "
+                                                        "e.g. \"0\"")
     if "=" in text:
         col = text.index("=") + 1
         raise ExpressionError(f"unexpected '=' at column {col} in an expression", column=col,
@@ -290,11 +311,13 @@ def parse(text: str, resolve: Resolver, *, allow_step: bool = False) -> sp.Expr:
                               column=col,
                               hint="check for a missing operator such as '*' between factors") from None
     except (RecursionError, MemoryError, ValueError):
-        raise ExpressionError("expression too deeply nested or too large") from None
+        raise ExpressionError("expression too deeply nested or too large",
+                              hint="split it with [model] definitions") from None
     try:
         return _Builder(resolve, allow_step).build(tree, 0)
     except RecursionError:
-        raise ExpressionError("expression too deeply nested") from None
+        raise ExpressionError("expression too deeply nested",
+                              hint="split it with [model] definitions") from None
 
 
 def derivative_name(base: str, order: int) -> str:

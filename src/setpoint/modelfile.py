@@ -31,6 +31,11 @@ MODEL_KEYS = {"inputs", "unknowns", "disturbances", "definitions", "equations",
               "outputs", "lagrangian"}
 LAGRANGE_KEYS = {"coordinates", "kinetic", "potential", "dissipation", "forces"}
 
+# A value to show in the hint when a number is wrong (what a typical model writes).
+EXAMPLES = {"settling_time": "7", "settling_band": "0.02", "overshoot": "0.05",
+            "reference": "1.0", "max_control": "100", "max_bandwidth": "10", "max_step": "5",
+            "t_final": "20", "rtol": "1e-6", "atol": "1e-9", "points": "1001"}
+
 
 class Source:
     """The text of a model file, to turn a value back into its line and column."""
@@ -53,11 +58,9 @@ class Source:
         if section is not None and section in self._headers:
             start = self._headers[section]
         if key is not None:
-            for i in range(start, len(self.lines)):
-                if re.match(rf"\s*{re.escape(key)}\s*=", self.lines[i]) or \
-                        re.search(rf"[{{,]\s*{re.escape(key)}\s*=", self.lines[i]):
-                    start = i
-                    break
+            line, _ = self.key_position(section, key)
+            if line is not None:
+                start = line - 1
         for quoted in (f'"{needle}"', f"'{needle}'", needle):
             for i in range(start, len(self.lines)):
                 col = self.lines[i].find(quoted)
@@ -66,13 +69,29 @@ class Source:
                     return i + 1, inner + (column_in or 1)
         return None, None
 
+    def key_position(self, section: str | None, key: str) -> tuple[int | None, int | None]:
+        """(line, column) where ``key =`` is written (bare, quoted or in an inline
+        table) at or after the section's header."""
+        start = self._headers.get(section, 0) if section is not None else 0
+        k = rf"""["']?{re.escape(key)}["']?\s*="""
+        for i in range(start, len(self.lines)):
+            m = re.match(rf"(\s*){k}", self.lines[i]) or \
+                re.search(rf"([{{,]\s*){k}", self.lines[i])
+            if m:
+                return i + 1, m.end(1) + 1
+        return None, None
+
     def error(self, exc: SetpointError, needle: str | None = None, section: str | None = None,
               key: str | None = None) -> SetpointError:
         line = col = None
         if needle is not None:
             line, col = self.locate(needle, section, key, exc.column)
         elif key is not None:
-            line, col = self.locate(key, section)
+            # the key's own line: a search for its text would stop at the first
+            # "k" in "k_z = 35", or at a quoted "x" further down
+            line, col = self.key_position(section, key)
+            if line is None:
+                line, col = self.locate(key, section)
         elif section is not None and section in self._headers:
             line = self._headers[section] + 1
         return exc.located(file=self.path, line=line, column=col)
@@ -86,14 +105,20 @@ def load_model(path: str | Path) -> Model:
     except FileNotFoundError:
         raise ModelError(f"model file not found: {p}", file=str(p),
                          hint="check the path; examples live in examples/") from None
+    except IsADirectoryError:
+        raise ModelError("this is a directory, not a model file", file=str(p),
+                         hint="give the .toml file itself, e.g. examples/rov.toml") from None
     except OSError as exc:
-        raise ModelError(f"cannot read {p}: {exc.strerror}", file=str(p)) from None
+        raise ModelError(f"cannot read {p}: {exc.strerror}", file=str(p),
+                         hint="check that the file exists and that you may read it") from None
     if len(raw) > MAX_FILE_BYTES:
-        raise ModelError(f"model file larger than {MAX_FILE_BYTES} bytes", file=str(p))
+        raise ModelError(f"model file larger than {MAX_FILE_BYTES} bytes", file=str(p),
+                         hint="a model file is a short text; is this the right file?")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ModelError(f"model file is not UTF-8 text (byte {exc.start})", file=str(p)) from None
+        raise ModelError(f"model file is not UTF-8 text (byte {exc.start})", file=str(p),
+                         hint="save it as UTF-8 (plain text), or give the .toml file") from None
     return model_from_text(text, str(p))
 
 
@@ -152,9 +177,11 @@ class _Loader:
             raise self.fail(f"{where} must be a list of names", section=section, key=key,
                             hint=f'{key} = ["a", "b"]')
         if required and not obj:
-            raise self.fail(f"{where} needs at least one name", section=section, key=key)
+            raise self.fail(f"{where} needs at least one name", section=section, key=key,
+                            hint=f'{key} = ["u"]')
         if len(obj) > MAX_NAMES:
-            raise self.fail(f"{where} has more than {MAX_NAMES} names", section=section, key=key)
+            raise self.fail(f"{where} has more than {MAX_NAMES} names", section=section, key=key,
+                            hint="split the model, or check that this list is what you meant")
         for name in obj:
             try:
                 ex.check_identifier(name, where[:-1] if where.endswith("s") else where)
@@ -181,14 +208,43 @@ class _Loader:
               key: str | None = None, allow_step: bool = False) -> sp.Expr:
         if isinstance(text, bool):
             raise self.fail(f"{where}: expected a number or an expression, got a boolean",
-                            section=section, key=key)
+                            section=section, key=key,
+                            hint="write a number, or an expression in quotes, e.g. \"2*x\"")
         if isinstance(text, (int, float)):
             text = repr(text)
         try:
-            return ex.parse(text, resolve, allow_step=allow_step)
+            e = ex.parse(text, resolve, allow_step=allow_step)
         except ExpressionError as exc:
             exc.message = f"{exc.message} in {where}"
             raise self.src.error(exc, text if isinstance(text, str) else None, section, key) from None
+        if e.has(sp.I):     # sqrt(-1), log(-2): SymPy evaluates them to complex numbers
+            raise self.fail(f"{where} is complex: {text} = {ex.to_text(e)}", needle=text,
+                            section=section, key=key, hint=_COMPLEX_HINT)
+        return e
+
+    def nominal(self) -> dict[sp.Symbol, sp.Expr]:
+        """The parameters' exact values (each may use earlier ones)."""
+        values: dict[sp.Symbol, sp.Expr] = {}
+        for p, v in self.params:
+            values[p] = v.subs(values)
+        return values
+
+    def real_value(self, e: sp.Expr, text: Any, where: str, section: str, key: str, *,
+                   varying: bool = False) -> None:
+        """A value (fixed, guess, initial, input) at the nominal parameters must be a
+        finite real number: a complex one fails later, deep in a solver or compiler."""
+        v = e.subs(self.nominal())
+        if v.has(sp.I, sp.zoo, sp.nan, sp.oo, -sp.oo):
+            bad = True
+        elif varying and v.free_symbols:
+            return                       # a function of t: checked as it is simulated
+        else:
+            n = sp.N(v)
+            bad = not (n.is_number and n.is_real and math.isfinite(float(n)))
+        if bad:
+            raise self.fail(f"{where} is not a finite real number at the parameters' values: "
+                            f"{text}", needle=text if isinstance(text, str) else None,
+                            section=section, key=key, hint=_COMPLEX_HINT)
 
     def resolver(self, allowed: dict[str, sp.Expr], *, derivatives: set[str] | None = None,
                  what: str = "expression", allow_time: bool = False,
@@ -221,8 +277,9 @@ class _Loader:
                 if allow_time:
                     return ex.TIME
                 raise ExpressionError(
-                    f"time 't' cannot appear in {what}", column=col, symbol="t",
-                    hint="make a time-varying term an input and give it in [simulation] input")
+                    "time 't' cannot appear", column=col, symbol="t",
+                    hint=f"t belongs in [simulation] and [phase] inputs only, not in {what}: "
+                         "make a time-varying term an input and give it there")
             if name in allowed:
                 return allowed[name]
             known = list(allowed) + (["t"] if allow_time else [])
@@ -236,6 +293,56 @@ class _Loader:
 
         return resolve
 
+    def laplace_resolver(self, params: dict[str, sp.Expr]) -> ex.Resolver:
+        """Names in a transfer function: s and the parameters.  A wrong variable
+        (z, p, w, t) is the likely mistake, so the hint says which one to use."""
+        laplace = dict(params)
+        laplace["s"] = sp.Symbol("s")
+        example = 'transfer_function = "2*(1 + s)/s"'
+
+        def resolve(name: str, order: int, col: int) -> sp.Expr:
+            if order:
+                raise ExpressionError(
+                    f"derivative {name}{chr(39) * order} in a transfer function", column=col,
+                    symbol=name, hint=f"a derivative is a factor s in C(s): {example}")
+            if name in laplace:
+                return laplace[name]
+            if name == "t":
+                raise ExpressionError(
+                    "time 't' cannot appear", column=col, symbol="t",
+                    hint=f"C(s) is in the Laplace variable s: {example}")
+            guess = ex.suggest(name, laplace)
+            kind = self.kinds.get(name)
+            raise ExpressionError(
+                f"unknown name {name!r}" + (f" (a {kind} cannot appear in C(s))" if kind else ""),
+                column=col, symbol=name,
+                hint=f"did you mean {guess!r}?" if guess else
+                f"the Laplace variable is s: write C(s) in s ({example}), or declare "
+                f"{name} in [parameters]")
+        return resolve
+
+    def check_proper(self, e: sp.Expr, key: str) -> None:
+        """Improper or zero-denominator C(s) at the nominal parameters, named here
+        rather than when a command realizes it (without a file and line)."""
+        s = sp.Symbol("s")
+        e = e.subs(self.nominal())
+        if e.has(sp.I):
+            raise self.fail(f"controller {key} has complex coefficients at the parameters' "
+                            "values", section="controller", key=key, symbol=key,
+                            hint=_COMPLEX_HINT)
+        num, den = (sp.expand(x) for x in sp.fraction(sp.together(e)))
+        if den == 0:
+            raise self.fail(f"controller {key} has a zero denominator with the parameters' "
+                            "values", section="controller", key=key, symbol=key,
+                            hint="check the parameters in its denominator")
+        dn, dd = (sp.degree(x, s) if x != 0 else 0 for x in (num, den))
+        if dn > dd:
+            raise self.fail(f"controller {key} is improper: numerator of degree {dn} in s over "
+                            f"a denominator of degree {dd}", section="controller", key=key,
+                            symbol=key,
+                            hint="a realizable C(s) has at least as many poles as zeros: add "
+                                 "poles at high frequency, e.g. divide by (1 + s/100)")
+
     # ------------------------------------------------------------ sections
     def load(self) -> Model:
         d = self.data
@@ -247,7 +354,8 @@ class _Loader:
         time_unit = d.get("time_unit", "s")
         for key, val in (("description", description), ("time_unit", time_unit)):
             if not isinstance(val, str):
-                raise self.fail(f"{key} must be a string", key=key)
+                raise self.fail(f"{key} must be a string, got {val!r}", key=key, symbol=key,
+                                hint=f'quote it: {key} = "{val}"')
         self.load_parameters()
         m = self.table(d.get("model"), "model", "model")
         if not m:
@@ -283,7 +391,6 @@ class _Loader:
         outputs, h_exprs = self.load_outputs(m, base, coord_order, definitions)
         model_syms = dict(base)
         model_syms.update({c: sym(c) for c in coord_order})
-        sections = self.load_sections(model_syms, inputs, outputs, coord_order)
         try:
             built = build_state_space(equations, coord_order, [sym(n) for n in inputs],
                                       h_exprs, base_order=coord_order)
@@ -293,10 +400,15 @@ class _Loader:
                 line = (self.src.locate("equations", "model") if has_eq else
                         self.src.locate("coordinates", "model.lagrangian"))[0]
             raise exc.located(file=self.src.path, line=line) from None
+        # after the state space: a phase plane or an initial value must name a state
+        # (x'' of a second-order x is not one), which only the built model knows
+        self.state_names = [s.name for s in built.states]
+        sections = self.load_sections(model_syms, inputs, outputs, coord_order)
         units = tuple(sorted(self.table(d.get("units"), "units", "units").items()))
         for k, v in units:
             if not isinstance(v, str):
-                raise self.fail(f"unit of {k!r} must be a string", section="units", key=k)
+                raise self.fail(f"unit of {k!r} must be a string, got {v!r}", section="units",
+                                key=k, symbol=k, hint=f'quote it: {k} = "m"')
             # a misspelt name would silently lose its unit on every label
             known = set(self.kinds) | set(coord_order) | {"t"}
             if k.rstrip("'") not in known:
@@ -338,7 +450,9 @@ class _Loader:
             numeric = sp.N(expr.subs(self.params))
             if not numeric.is_number or not numeric.is_real or not math.isfinite(float(numeric)):
                 raise self.fail(f"parameter {name!r} = {value!r} is not a finite real number",
-                                section="parameters", key=name, symbol=name)
+                                section="parameters", key=name, symbol=name,
+                                hint="check for a division by zero, sqrt or log of a negative "
+                                     "number, or an overflow in its value")
             self.params.append((sym(name), expr))
 
     def _primed_names(self, texts: Iterable[str]) -> list[str]:
@@ -362,7 +476,8 @@ class _Loader:
 
     def _split_equation(self, text: Any, where: str, section: str, key: str) -> tuple[str, str]:
         if not isinstance(text, str):
-            raise self.fail(f"{where} must be a string", section=section, key=key)
+            raise self.fail(f"{where} must be a string, got {text!r}", section=section, key=key,
+                            hint='write it in quotes as "lhs = rhs"')
         count = text.count("=")
         if count != 1:
             raise self.fail(
@@ -373,7 +488,8 @@ class _Loader:
         lhs, rhs = text.split("=")
         if not lhs.strip() or not rhs.strip():
             raise self.fail(f"{where} has an empty side: {text.strip()!r}", needle=text,
-                            section=section, key=key)
+                            section=section, key=key,
+                            hint="write both sides of '=': lhs = rhs (0 for a zero side)")
         return lhs, rhs
 
     def load_definitions(self, m: dict, base: dict[str, sp.Expr], coords: set[str]
@@ -382,7 +498,8 @@ class _Loader:
         raw = m.get("definitions", [])
         if not isinstance(raw, list):
             raise self.fail("definitions must be a list of 'name = expression'",
-                            section="model", key="definitions")
+                            section="model", key="definitions",
+                            hint='definitions = ["v = z\'"]')
         for i, text in enumerate(raw, 1):
             lhs, rhs = self._split_equation(text, f"definition {i}", "model", "definitions")
             dname = lhs.strip()
@@ -409,7 +526,8 @@ class _Loader:
             raw = [raw]
         if not isinstance(raw, list) or not raw:
             raise self.fail("equations must be a non-empty list of strings",
-                            section="model", key="equations")
+                            section="model", key="equations",
+                            hint='equations = ["m*x\'\' = -k*x + F"]')
         texts = [t for t in raw if isinstance(t, str)]
         defs_raw = [t for t in m.get("definitions", []) if isinstance(t, str)] \
             if isinstance(m.get("definitions", []), list) else []
@@ -462,11 +580,13 @@ class _Loader:
         if len(set(coords)) != len(coords):
             dup = next(c for c in coords if coords.count(c) > 1)
             raise self.fail(f"coordinate {dup!r} is listed twice", needle=dup,
-                            section="model.lagrangian", key="coordinates", symbol=dup)
+                            section="model.lagrangian", key="coordinates", symbol=dup,
+                            hint="list each coordinate once")
         for c in coords:
             if c in self.kinds:
                 raise self.fail(f"name {c!r} is used twice: as a {self.kinds[c]} and as a coordinate",
-                                needle=c, section="model.lagrangian", key="coordinates", symbol=c)
+                                needle=c, section="model.lagrangian", key="coordinates", symbol=c,
+                                hint="every name means one thing; rename one of them")
         if "kinetic" not in lag:
             raise self.fail("[model.lagrangian] needs the kinetic energy", section="model.lagrangian",
                             hint='kinetic = "1/2*m*x\'^2"')
@@ -486,7 +606,9 @@ class _Loader:
                 if order > 1:
                     raise self.fail(f"{s.name} in the {key} term: energies depend on "
                                     "coordinates and velocities only", needle=lag[key],
-                                    section="model.lagrangian", key=key, symbol=s.name)
+                                    section="model.lagrangian", key=key, symbol=s.name,
+                                    hint=f"use at most first derivatives ({base_name}') in "
+                                         "the energies")
             return value
 
         T, V, R = energy("kinetic"), energy("potential"), energy("dissipation")
@@ -537,21 +659,33 @@ class _Loader:
 
     # ------------------------------------------------------------ optional
     def number(self, value: Any, where: str, section: str, key: str, *,
-               positive: bool = False, fraction: bool = False, minimum: float | None = None) -> float:
+               positive: bool = False, fraction: bool = False, minimum: float | None = None,
+               integer: bool = False) -> float:
+        example = f"{key} = {EXAMPLES.get(key, '1')}"
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(f"{where} must be a number, got {value!r}", section=section, key=key,
-                            symbol=key)
+            quoted = isinstance(value, str) and _NUMBER.fullmatch(value.strip())
+            raise self.fail(f"[{section}] {where} must be a number, got {value!r}",
+                            section=section, key=key, symbol=key,
+                            hint=f"remove the quotes: {key} = {value.strip()}" if quoted else
+                            f"write a plain number, without quotes: {example}")
         v = float(value)
         if not math.isfinite(v):
-            raise self.fail(f"{where} must be finite", section=section, key=key)
+            raise self.fail(f"[{section}] {where} must be finite, got {v:g}", section=section,
+                            key=key, symbol=key, hint=f"give a finite number: {example}")
+        if integer and v != int(v):
+            raise self.fail(f"[{section}] {where} must be a whole number, got {v:g}",
+                            section=section, key=key, symbol=key, hint=example)
         if positive and v <= 0:
-            raise self.fail(f"{where} must be positive, got {v:g}", section=section, key=key)
+            raise self.fail(f"[{section}] {where} must be positive, got {v:g}", section=section,
+                            key=key, symbol=key, hint=f"give a number above 0: {example}")
         if fraction and not 0 <= v < 1:
-            raise self.fail(f"{where} is a fraction: 0.05 means 5 %, got {v:g}",
-                            section=section, key=key,
+            raise self.fail(f"[{section}] {where} is a fraction: 0.05 means 5 %, got {v:g}",
+                            section=section, key=key, symbol=key,
                             hint="write percentages as fractions (5 % → 0.05)")
         if minimum is not None and v < minimum:
-            raise self.fail(f"{where} must be at least {minimum:g}", section=section, key=key)
+            why = " (the first and the last time)" if key == "points" else ""
+            raise self.fail(f"[{section}] {where} must be at least {minimum:g}{why}, got {v:g}",
+                            section=section, key=key, symbol=key, hint=example)
         return v
 
     def load_sections(self, model_syms: dict[str, sp.Expr], inputs: list[str],
@@ -580,9 +714,11 @@ class _Loader:
                                 key="fixed", symbol=k,
                                 hint=f"did you mean {guess!r}?" if guess else
                                 "fix coordinates, inputs, unknowns, disturbances or parameters")
-            fixed.append((k, self.parse(v, f"fixed value of {k}",
-                                        self.resolver(param_syms, what="a fixed value"),
-                                        section="operating_point", key="fixed")))
+            value = self.parse(v, f"fixed value of {k}",
+                               self.resolver(param_syms, what="a fixed value"),
+                               section="operating_point", key="fixed")
+            self.real_value(value, v, f"fixed value of {k}", "operating_point", "fixed")
+            fixed.append((k, value))
         solve = self.names(op.get("solve"), "solve", "operating_point", "solve")
         disturbance_names = {n for n, kind in self.kinds.items() if kind == "disturbance"}
         solvable = set(coords) | set(inputs) | disturbance_names | {
@@ -600,15 +736,20 @@ class _Loader:
                                 "solve for coordinates, inputs, unknowns or disturbances")
             if k in dict(fixed):
                 raise self.fail(f"{k!r} is both fixed and solved for", needle=k,
-                                section="operating_point", key="solve", symbol=k)
+                                section="operating_point", key="solve", symbol=k,
+                                hint=f"remove {k} from fixed or from solve")
         guess_tab = self.table(op.get("guess"), "guess", "operating_point", "guess")
         guesses = []
         for k, v in guess_tab.items():
             if k not in fixable:
+                guess = ex.suggest(k, fixable)
                 raise self.fail(f"guess for unknown name {k!r}", needle=k, section="operating_point",
-                                key="guess", symbol=k)
+                                key="guess", symbol=k,
+                                hint=f"did you mean {guess!r}?" if guess else
+                                "guess values of coordinates, inputs or unknowns")
             val = self.parse(v, f"guess for {k}", self.resolver(param_syms, what="a guess"),
                              section="operating_point", key="guess")
+            self.real_value(val, v, f"guess for {k}", "operating_point", "guess")
             guesses.append((k, float(sp.N(val.subs(self.params)))))
         operating = specs.OperatingSpec(tuple(fixed), tuple(solve), tuple(guesses))
 
@@ -628,7 +769,8 @@ class _Loader:
                                                   "requirements", "settling_band", fraction=True)
                 if kw["settling_band"] == 0:
                     raise self.fail("settling_band must be above 0", section="requirements",
-                                    key="settling_band")
+                                    key="settling_band", symbol="settling_band",
+                                    hint="settling_band = 0.02 (within 2 % of the final value)")
             if "overshoot" in r:
                 kw["overshoot"] = self.number(r["overshoot"], "overshoot", "requirements",
                                               "overshoot", minimum=0)
@@ -641,18 +783,24 @@ class _Loader:
                     kw[key] = self.number(r[key], key, "requirements", key,
                                           positive=key != "reference")
             if kw.get("reference", 1.0) == 0:
-                raise self.fail("reference must not be 0", section="requirements", key="reference")
+                raise self.fail("reference must not be 0", section="requirements", key="reference",
+                                symbol="reference",
+                                hint="the step amplitude used to verify, in output units: "
+                                     "reference = 1.0")
             if "tracking" in r:
                 if r["tracking"] not in ("step", "none"):
                     raise self.fail(f"tracking must be \"step\" or \"none\", got {r['tracking']!r}",
-                                    section="requirements", key="tracking")
+                                    section="requirements", key="tracking", symbol="tracking",
+                                    hint='tracking = "step" (zero error to constant references)')
                 kw["tracking"] = r["tracking"]
             for key, pool in (("output", outputs), ("input", inputs)):
                 if key in r:
                     if r[key] not in pool:
+                        guess = ex.suggest(str(r[key]), pool)
                         raise self.fail(f"{key} {r[key]!r} is not one of the model's {key}s",
-                                        section="requirements", key=key,
-                                        hint=f"{key}s: {', '.join(pool)}")
+                                        section="requirements", key=key, symbol=str(r[key]),
+                                        hint=(f"did you mean {guess!r}? " if guess else "")
+                                        + f"{key}s: {', '.join(pool)}")
                     kw[key] = r[key]
             requirements = specs.Requirements(**kw)
 
@@ -665,21 +813,21 @@ class _Loader:
             if "transfer_function" not in c:
                 raise self.fail("[controller] needs transfer_function", section="controller",
                                 hint='transfer_function = "2*(1 + s)/s"')
-            laplace = dict(param_syms)
-            laplace["s"] = sp.Symbol("s")
-            tf = self.parse(c["transfer_function"], "the controller",
-                            self.resolver(laplace, what="a controller"), section="controller",
-                            key="transfer_function")
+            resolve = self.laplace_resolver(param_syms)
+            tf = self.parse(c["transfer_function"], "the controller", resolve,
+                            section="controller", key="transfer_function")
             inner = None
             if "inner_transfer_function" in c:
                 inner = self.parse(c["inner_transfer_function"], "the inner controller",
-                                   self.resolver(laplace, what="a controller"),
-                                   section="controller", key="inner_transfer_function")
+                                   resolve, section="controller", key="inner_transfer_function")
             for name, e in (("transfer_function", tf), ("inner_transfer_function", inner)):
-                if e is not None and not _is_rational_in_s(e):
+                if e is None:
+                    continue
+                if not _is_rational_in_s(e):
                     raise self.fail(f"controller {name} is not a ratio of polynomials in s",
-                                    section="controller", key=name,
+                                    section="controller", key=name, symbol=name,
                                     hint="use products and sums of s, numbers and parameters")
+                self.check_proper(e, name)
             controller = specs.ControllerSpec(tf, inner, str(c["transfer_function"]),
                                               str(c.get("inner_transfer_function", "")))
 
@@ -694,10 +842,14 @@ class _Loader:
         for key in ("rtol", "atol"):
             if key in sim:
                 simkw[key] = self.number(sim[key], key, "simulation", key, positive=True)
+        if simkw.get("rtol", 0) >= 1:
+            raise self.fail(f"[simulation] rtol is a relative tolerance below 1, got "
+                            f"{simkw['rtol']:g}", section="simulation", key="rtol",
+                            symbol="rtol", hint="rtol = 1e-6")
         if "points" in sim:
             simkw["points"] = int(self.number(sim["points"], "points", "simulation", "points",
-                                              minimum=2))
-        simkw["initial"] = self.initial_values(sim.get("initial"), coords, "simulation")
+                                              minimum=2, integer=True))
+        simkw["initial"] = self.initial_values(sim.get("initial"), "simulation")
         simkw["input"] = self.input_values(sim.get("input"), inputs, "simulation")
         simulation = specs.SimulationSpec(**simkw)
 
@@ -709,17 +861,37 @@ class _Loader:
             vary = []
             for k, vals in self.table(st.get("vary"), "vary", "study", "vary").items():
                 if k not in param_syms and k not in inputs:
+                    guess = ex.suggest(k, list(param_syms) + inputs)
                     raise self.fail(f"cannot vary {k!r}: not a parameter or input", needle=k,
-                                    section="study", key="vary", symbol=k)
-                if not isinstance(vals, list) or not vals or not all(
-                        isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
-                    raise self.fail(f"values of {k!r} must be a list of numbers", section="study",
-                                    key="vary", symbol=k)
+                                    section="study", key="vary", symbol=k,
+                                    hint=f"did you mean {guess!r}?" if guess else
+                                    "vary parameters or inputs: "
+                                    + ", ".join(list(param_syms) + inputs))
+                example = f"vary = {{ {k} = [0.5, 1, 2] }}"
+                if not isinstance(vals, list):
+                    raise self.fail(f"[study] vary {k!r} must be a list of numbers, got {vals!r}",
+                                    section="study", key="vary", symbol=k,
+                                    hint=f"put the values in brackets: vary = {{ {k} = [{vals}] }}"
+                                    if isinstance(vals, (int, float)) and not isinstance(vals, bool)
+                                    else example)
+                if not vals:
+                    raise self.fail(f"[study] vary {k!r} is an empty list", section="study",
+                                    key="vary", symbol=k,
+                                    hint=f"give at least one value: {example}")
+                if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+                    bad = next(v for v in vals if isinstance(v, bool)
+                               or not isinstance(v, (int, float)))
+                    raise self.fail(f"[study] vary {k!r}: {bad!r} is not a number",
+                                    section="study", key="vary", symbol=k,
+                                    hint="plain numbers only, without quotes (pi/6 → 0.5236): "
+                                         + example)
                 vary.append((k, tuple(float(v) for v in vals)))
             mode = st.get("mode", "one-at-a-time")
             if mode not in ("one-at-a-time", "grid"):
                 raise self.fail(f"study mode must be \"one-at-a-time\" or \"grid\", got {mode!r}",
-                                section="study", key="mode")
+                                section="study", key="mode", symbol="mode",
+                                hint='mode = "one-at-a-time" (each name alone) or "grid" '
+                                     '(every combination)')
             study = specs.StudySpec(tuple(vary), mode)
 
         # plot
@@ -730,7 +902,8 @@ class _Loader:
         for k, pair in self.table(pl.get("paths"), "paths", "plot", "paths").items():
             if not isinstance(pair, list) or len(pair) != 2:
                 raise self.fail(f"path {k!r} needs [horizontal, vertical]", section="plot",
-                                key="paths", symbol=k)
+                                key="paths", symbol=k,
+                                hint=f'paths = {{ {k} = ["x - l*sin(theta)", "l*cos(theta)"] }}')
             resolve = self.resolver(plot_syms, derivatives=set(coords), what=f"path {k}")
             paths.append((k, tuple(self.parse(p, f"path {k}", resolve, section="plot",
                                               key="paths") for p in pair)))
@@ -743,27 +916,40 @@ class _Loader:
             self.check_keys(ph, {"planes", "initial", "input", "t_final"}, "[phase]", "phase")
             planes = []
             raw_planes = ph.get("planes", [])
+            states = self.state_names
+            example = "planes = [[" + ", ".join(f'"{n}"' for n in states[:2]) + "]]"
             if not isinstance(raw_planes, list):
-                raise self.fail("planes must be a list of [state, state(, state)]", section="phase",
-                                key="planes")
+                raise self.fail("planes must be a list of [state, state(, state)], got "
+                                f"{raw_planes!r}", section="phase", key="planes",
+                                hint=f"a list of lists, even for one plane: {example}")
             for plane in raw_planes:
-                if not isinstance(plane, list) or len(plane) not in (2, 3) or not all(
-                        isinstance(n, str) for n in plane):
-                    raise self.fail("each plane is a list of 2 or 3 state names", section="phase",
-                                    key="planes")
+                if not isinstance(plane, list) or not all(isinstance(n, str) for n in plane):
+                    raise self.fail(f"each plane is a list of 2 or 3 state names, got {plane!r}",
+                                    section="phase", key="planes",
+                                    hint=f"quote the names, in brackets: {example}")
+                if len(plane) not in (2, 3):
+                    raise self.fail(f"plane {plane!r} has {len(plane)} name"
+                                    f"{'' if len(plane) == 1 else 's'}: a plane needs 2 "
+                                    "states (3 for a phase space)", needle=plane[0] if plane
+                                    else None, section="phase", key="planes",
+                                    hint=f"{example}; states: {', '.join(states)}")
                 for n in plane:
-                    b, order = ex.split_derivative(n)
-                    if b not in coords:
+                    if n not in states:
+                        guess = ex.suggest(n, states)
                         raise self.fail(f"{n!r} in a phase plane is not a state", needle=n,
-                                        section="phase", key="planes", symbol=n)
+                                        section="phase", key="planes", symbol=n,
+                                        hint=(f"did you mean {guess!r}? " if guess else "")
+                                        + f"states: {', '.join(states)}")
                 planes.append(tuple(plane))
             inits = ph.get("initial", [])
             if isinstance(inits, dict):
                 inits = [inits]
             if not isinstance(inits, list):
-                raise self.fail("phase initial must be a list of tables", section="phase",
-                                key="initial")
-            init_specs = tuple(self.initial_values(i, coords, "phase") for i in inits)
+                raise self.fail(f"phase initial must be a list of tables, got {inits!r}",
+                                section="phase", key="initial",
+                                hint=f'initial = [{{ {self.state_names[0]} = 0.5 }}, '
+                                     f'{{ {self.state_names[0]} = -0.5 }}]')
+            init_specs = tuple(self.initial_values(i, "phase") for i in inits)
             phkw: dict[str, Any] = {}
             if "t_final" in ph:
                 phkw["t_final"] = self.number(ph["t_final"], "t_final", "phase", "t_final",
@@ -772,20 +958,22 @@ class _Loader:
                                     self.input_values(ph.get("input"), inputs, "phase"), **phkw)
         return specs.Sections(operating, requirements, controller, simulation, study, plot, phase)
 
-    def initial_values(self, table: Any, coords: list[str], section: str):
+    def initial_values(self, table: Any, section: str):
         out = []
         param_syms = {p.name: p for p, _ in self.params}
         for k, v in self.table(table, "initial", section, "initial").items():
-            b, order = ex.split_derivative(k)
-            if b not in coords:
-                guess = ex.suggest(k, coords)
+            if k not in self.state_names:
+                guess = ex.suggest(k, self.state_names)
                 raise self.fail(f"initial value for {k!r}, which is not a state", needle=k,
                                 section=section, key="initial", symbol=k,
-                                hint=f"did you mean {guess!r}?" if guess else
-                                "quote primed names: initial = { \"x'\" = 1 }")
-            out.append((k, self.parse(v, f"initial value of {k}",
-                                      self.resolver(param_syms, what="an initial value"),
-                                      section=section, key="initial")))
+                                hint=(f"did you mean {guess!r}? " if guess else "")
+                                + f"states: {', '.join(self.state_names)} (quote primed "
+                                  "names: initial = { \"x'\" = 1 })")
+            value = self.parse(v, f"initial value of {k}",
+                               self.resolver(param_syms, what="an initial value"),
+                               section=section, key="initial")
+            self.real_value(value, v, f"initial value of {k}", section, "initial")
+            out.append((k, value))
         return tuple(out)
 
     def input_values(self, table: Any, inputs: list[str], section: str):
@@ -795,10 +983,13 @@ class _Loader:
             if k not in inputs and self.kinds.get(k) != "disturbance":
                 guess = ex.suggest(k, inputs)
                 raise self.fail(f"{k!r} is not an input", needle=k, section=section, key="input",
-                                symbol=k, hint=f"did you mean {guess!r}?" if guess else None)
-            out.append((k, self.parse(v, f"input {k}",
-                                      self.resolver(param_syms, what="an input", allow_time=True),
-                                      section=section, key="input", allow_step=True)))
+                                symbol=k, hint=f"did you mean {guess!r}?" if guess else
+                                "inputs: " + ", ".join(inputs))
+            value = self.parse(v, f"input {k}",
+                               self.resolver(param_syms, what="an input", allow_time=True),
+                               section=section, key="input", allow_step=True)
+            self.real_value(value, v, f"input {k}", section, "input", varying=True)
+            out.append((k, value))
         return tuple(out)
 
 
@@ -851,6 +1042,11 @@ def _time_derivative(e: sp.Expr, order: int, coords: set[str], varying: set[str]
                 out += sp.diff(e, s) * sym(ex.derivative_name(base, k + 1))
         e = out
     return e
+
+
+_COMPLEX_HINT = ("values are real numbers: check for the square root or log of a negative "
+                 "number, or a division by zero, at the parameters' values")
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 
 
 def _is_rational_in_s(e: sp.Expr) -> bool:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
@@ -13,9 +14,38 @@ from ..errors import ModelError
 # whose plan is cached never needs it.
 
 
+# Option types: argparse rejects a bad number before any model is read, names the
+# option and exits 2.  ``--points 0`` or ``--t-final 0`` would otherwise be read
+# as "not given" (falsy) and silently replaced by the default.
+def number_type(name: str, check, rule: str, example: str, *, integer: bool = False):
+    def convert(text: str):
+        try:
+            v = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected {'a whole number' if integer else 'a number'}, got {text!r}"
+                f"\n  hint: e.g. {example}") from None
+        if not math.isfinite(v) or not check(v):
+            raise argparse.ArgumentTypeError(f"must be {rule}, got {text}\n  hint: e.g. {example}")
+        return v
+    convert.__name__ = name
+    return convert
+
+
+POINTS = number_type("points", lambda v: v >= 2, "at least 2 (the first and the last time)",
+                      "--points 1001", integer=True)
+TIME = number_type("time", lambda v: v > 0, "a time after 0", "--t-final 20")
+RTOL = number_type("rtol", lambda v: 0 < v < 1, "between 0 and 1", "--rtol 1e-6")
+ATOL = number_type("atol", lambda v: v > 0, "above 0", "--atol 1e-9")
+REFERENCE = number_type("reference", lambda v: v != 0, "a step other than 0, in output units",
+                         "--reference 1")
+POSITIVE = number_type("positive", lambda v: v > 0, "above 0", "--max-bandwidth 10")
+COUNT = number_type("count", lambda v: v >= 1, "at least 1", "--samples 100", integer=True)
+
+
 def add_common(p, *, closed_loop: bool = True) -> None:
     p.add_argument("model", metavar="MODEL", help="the model file (TOML)")
-    p.add_argument("--t-final", type=float, metavar="T", help="end time (default: the model's)")
+    p.add_argument("--t-final", type=TIME, metavar="T", help="end time (default: the model's)")
     p.add_argument("--input", action="append", default=[], metavar="F=EXPR",
                    help="an input as a constant or an expression of t, e.g. F=1 or "
                         "'F=2*step(t - 1)' (repeatable)")
@@ -23,29 +53,83 @@ def add_common(p, *, closed_loop: bool = True) -> None:
                    help="an initial state, e.g. theta=pi/5 (repeatable)")
     p.add_argument("--parameter", action="append", default=[], metavar="NAME=VALUE",
                    help="override a parameter (repeatable)")
-    p.add_argument("--rtol", type=float, help="relative tolerance (default 1e-6)")
-    p.add_argument("--atol", type=float, help="absolute tolerance (default 1e-9)")
-    p.add_argument("--points", type=int, help="output points (default: the model's, or 1001)")
+    p.add_argument("--rtol", type=RTOL, help="relative tolerance (default 1e-6)")
+    p.add_argument("--atol", type=ATOL, help="absolute tolerance (default 1e-9)")
+    p.add_argument("--points", type=POINTS, help="output points (default: the model's, or 1001)")
     if closed_loop:
         p.add_argument("--closed-loop", action="store_true",
                        help="close the loop with the controller ([controller] or --controller)")
         p.add_argument("--controller", metavar="FILE",
                        help="a `setpoint design --json` document (or its 'controller' object)")
-        p.add_argument("--reference", type=float, metavar="R",
+        p.add_argument("--reference", type=REFERENCE, metavar="R",
                        help="reference step for --closed-loop (default: requirements.reference)")
         p.add_argument("--linear", action="store_true",
                        help="with --closed-loop: the linearized plant instead of the nonlinear one")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
 
 
+EXAMPLES = {"--initial": "--initial theta=0.1", "--input": "--input F=2*step(t - 1)",
+            "--parameter": "--parameter M=1200", "--vary": "--vary M=800,1000,1200",
+            "--perturb": "--perturb M=0.1", "--start": "--start \"theta=pi/5,x'=0\""}
+
+
 def split_assignment(text: str, what: str) -> tuple[str, str]:
+    example = EXAMPLES.get(what, f"{what} theta=0.1")
     if "=" not in text:
-        raise ModelError(f"{what} {text!r} is not NAME=VALUE", hint=f"e.g. {what} theta=0.1")
+        raise ModelError(f"{what} {text!r} is not NAME=VALUE", hint=f"e.g. {example}")
     name, value = text.split("=", 1)
     name, value = name.strip(), value.strip()
     if not name or not value:
-        raise ModelError(f"{what} {text!r} is not NAME=VALUE")
+        raise ModelError(f"{what} {text!r} has no {'value' if name else 'name'}"
+                         f" {'after' if name else 'before'} '='", hint=f"e.g. {example}")
     return name, value
+
+
+def assignment_type(option: str):
+    """An argparse type that checks NAME=VALUE (the value is parsed later, with
+    the model): a typo fails before a sweep compiles anything."""
+    def convert(text: str) -> str:
+        try:
+            split_assignment(text, option)
+        except ModelError as exc:
+            raise argparse.ArgumentTypeError(str(exc).replace(f"{option} ", "", 1)) from None
+        return text
+    convert.__name__ = option.lstrip("-")
+    return convert
+
+
+def fraction_type(option: str):
+    """NAME=FRACTION with a finite FRACTION >= 0 (a relative spread)."""
+    example = EXAMPLES.get(option, f"{option} M=0.1")
+
+    def convert(text: str) -> str:
+        name, value = split_assignment(assignment_type(option)(text), option)
+        try:
+            v = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: {value!r} is not a number\n  hint: a fraction of the nominal "
+                f"value, e.g. {example} (±10 %)") from None
+        if not math.isfinite(v) or v < 0:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: the fraction must be finite and at least 0, got {value}"
+                f"\n  hint: e.g. {example} (±10 %)")
+        return text
+    convert.__name__ = option.lstrip("-")
+    return convert
+
+
+def values_type(option: str):
+    """NAME=v1,v2,... with at least one value (numbers, or expressions parsed later)."""
+    example = EXAMPLES.get(option, f"{option} M=1,2")
+
+    def convert(text: str) -> str:
+        name, value = split_assignment(assignment_type(option)(text), option)
+        if not any(v.strip() for v in value.split(",")):
+            raise argparse.ArgumentTypeError(f"{text!r} has no values\n  hint: e.g. {example}")
+        return text
+    convert.__name__ = option.lstrip("-")
+    return convert
 
 
 def resolver(model, *, allow_time: bool):
@@ -54,30 +138,66 @@ def resolver(model, *, allow_time: bool):
 
     def resolve(name: str, order: int, col: int):
         if order:
-            raise ExpressionErrorAt(f"derivative {name}{chr(39) * order} is not allowed here", col)
+            raise ExpressionErrorAt(f"derivative {name}{chr(39) * order} is not allowed here",
+                                    col, "give a number or an expression of the parameters")
         if name == "t" and allow_time:
             return ex.TIME
+        if name == "t":
+            raise ExpressionErrorAt("time 't' cannot appear here", col,
+                                    "only --input values may depend on t; give a constant")
         if name in params:
             return params[name]
         known = list(params) + (["t"] if allow_time else [])
         guess = ex.suggest(name, known)
-        raise ExpressionErrorAt(f"unknown name {name!r}"
-                                + (f"; did you mean {guess!r}?" if guess else ""), col)
+        raise ExpressionErrorAt(
+            f"unknown name {name!r}", col,
+            f"did you mean {guess!r}?" if guess else
+            "use numbers, pi and the parameters: " + ", ".join(params) if params else
+            "use numbers and pi")
     return resolve
 
 
-def ExpressionErrorAt(message: str, col: int):
+def ExpressionErrorAt(message: str, col: int, hint: str):
     from .. import expr as ex
-    return ex.ExpressionError(f"{message} (column {col})", column=col)
+    return ex.ExpressionError(f"{message} (column {col})", column=col, hint=hint)
 
 
-def parse_value(model, name: str, text: str, *, allow_time: bool = False):
-    """A command-line expression, through the model-file whitelist parser."""
+def parse_value(model, name: str, text: str, *, allow_time: bool = False,
+                option: str | None = None):
+    """A command-line expression, through the model-file whitelist parser; errors
+    name the option it came from."""
     from .. import expr as ex
     try:
         return ex.parse(text, resolver(model, allow_time=allow_time), allow_step=allow_time)
     except ex.ExpressionError as exc:
-        raise ModelError(f"{name}={text}: {exc.message}", hint=exc.hint) from None
+        where = f"{option} " if option else ""
+        raise ModelError(f"{where}{name}={text}: {exc.message}", symbol=exc.symbol,
+                         hint=exc.hint) from None
+
+
+_COMPLEX_HINT = ("give a real number: check for the square root or log of a negative number, "
+                 "or a division by zero")
+
+
+def parse_number(model, name: str, text: str, option: str) -> float:
+    """A constant from the command line (an expression of the parameters), as a
+    finite real number at their nominal values."""
+    import sympy as sp
+    v = sp.N(parse_value(model, name, text, option=option).subs(model.numeric_parameters()))
+    if not (v.is_number and v.is_real and math.isfinite(float(v))):
+        raise ModelError(f"{option} {name}={text} is not a finite real number (it is {v})",
+                         symbol=name, hint=_COMPLEX_HINT)
+    return float(v)
+
+
+def _check_real(model, name: str, text: str, e, option: str) -> None:
+    """A value that may depend on t: no imaginary unit, and a constant one finite."""
+    import sympy as sp
+    v = e.subs(model.numeric_parameters())
+    if v.has(sp.I, sp.zoo, sp.nan, sp.oo, -sp.oo) or (not v.free_symbols and not (
+            sp.N(v).is_real and math.isfinite(float(sp.N(v))))):
+        raise ModelError(f"{option} {name}={text} is not a finite real number",
+                         symbol=name, hint=_COMPLEX_HINT)
 
 
 def parse_inputs(model, items) -> dict:
@@ -91,21 +211,23 @@ def parse_inputs(model, items) -> dict:
             raise ModelError(f"--input {name}: not an input of {model.name}",
                              hint=f"did you mean {guess!r}?" if guess else
                              "inputs: " + ", ".join(sorted(known)))
-        out[name] = parse_value(model, name, text, allow_time=True)
+        out[name] = parse_value(model, name, text, allow_time=True, option="--input")
+        _check_real(model, name, text, out[name], "--input")
     return out
 
 
-def parse_initial(model, items) -> dict:
+def parse_initial(model, items, option: str = "--initial") -> dict:
     from .. import expr as ex
     out = {}
     for item in items:
-        name, text = split_assignment(item, "--initial")
+        name, text = split_assignment(item, option)
         if name not in model.state_names:
             guess = ex.suggest(name, model.state_names)
-            raise ModelError(f"--initial {name}: not a state of {model.name}",
+            raise ModelError(f"{option} {name}: not a state of {model.name}",
                              hint=f"did you mean {guess!r}?" if guess else
                              "states: " + ", ".join(model.state_names))
-        out[name] = parse_value(model, name, text)
+        out[name] = parse_value(model, name, text, option=option)
+        _check_real(model, name, text, out[name], option)
     return out
 
 
@@ -118,11 +240,9 @@ def parse_parameters(model, items) -> dict[str, float]:
         if name not in known:
             guess = ex.suggest(name, known)
             raise ModelError(f"--parameter {name}: not a parameter of {model.name}",
-                             hint=f"did you mean {guess!r}?" if guess else None)
-        v = float(parse_value(model, name, text).subs(model.numeric_parameters()))
-        if not math.isfinite(v):
-            raise ModelError(f"--parameter {name}={text} is not finite")
-        out[name] = v
+                             hint=f"did you mean {guess!r}?" if guess else
+                             "parameters: " + ", ".join(sorted(known)))
+        out[name] = parse_number(model, name, text, "--parameter")
     return out
 
 
@@ -130,14 +250,78 @@ def load_controller(model, path: str | None):
     from .. import controller as ctl
     if path is None:
         return ctl.from_model(model)
+    K = read_controller(path)
+    check_controller(model, K, path)
+    return K
+
+
+def check_controller(model, K, path: str) -> None:
+    """A controller from another model (or renamed signals) is refused by name:
+    a measured signal the model lacks would otherwise be taken for a reference."""
+    ins, outs = model.input_names, model.output_names
+    for name in K.outputs:
+        if name not in ins:
+            raise ModelError(f"the controller drives {name!r}, which is not an input of "
+                             f"{model.name}", file=path, symbol=name,
+                             hint=f"inputs: {', '.join(ins)}; was it designed for another "
+                                  "model?")
+    for name in K.inputs[1:]:
+        if name not in outs:
+            raise ModelError(f"the controller measures {name!r}, which is not an output of "
+                             f"{model.name}", file=path, symbol=name,
+                             hint=f"outputs: {', '.join(outs)}; was it designed for another "
+                                  "model?")
+
+
+CONTROLLER_KEYS = ("A", "B", "C", "D", "inputs", "outputs")
+_CONTROLLER_HINT = ("give the JSON of `setpoint design MODEL --json > K.json` (or its "
+                    "'controller' object: A, B, C, D, inputs, outputs)")
+
+
+def read_controller(path: str):
+    """A controller from a `setpoint design --json` document (or its 'controller'
+    object); every failure names the file and says what it should hold."""
+    from .. import controller as ctl
     try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise ModelError(f"cannot read the controller document {path}: {exc}",
-                         hint="give the output of `setpoint design MODEL --json`") from None
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelError("controller file not found", file=path,
+                         hint="write one with `setpoint design MODEL --json > K.json`, or "
+                              "leave out --controller to use the model's [controller]") from None
+    except IsADirectoryError:
+        raise ModelError("this is a directory, not a controller file", file=path,
+                         hint=_CONTROLLER_HINT) from None
+    except OSError as exc:
+        raise ModelError(f"cannot read the controller file: {exc.strerror}", file=path,
+                         hint=_CONTROLLER_HINT) from None
+    except UnicodeDecodeError:
+        raise ModelError("the controller file is not UTF-8 text", file=path,
+                         hint=_CONTROLLER_HINT) from None
+    try:
+        doc = json.loads(text)
+    except ValueError as exc:
+        raise ModelError(f"the controller file is not JSON: {getattr(exc, 'msg', exc)}",
+                         file=path, line=getattr(exc, "lineno", None),
+                         column=getattr(exc, "colno", None), hint=_CONTROLLER_HINT) from None
     if isinstance(doc, dict) and "controller" in doc:
         doc = doc["controller"]
-    return ctl.LinearController.from_json(doc)
+        if doc is None:
+            raise ModelError("the design document has no controller (the design found none)",
+                             file=path, hint="design one that meets the requirements first, "
+                                             "or relax the requirements")
+    if not isinstance(doc, dict):
+        raise ModelError(f"not a controller document: the JSON is a {type(doc).__name__}",
+                         file=path, hint=_CONTROLLER_HINT)
+    missing = [k for k in CONTROLLER_KEYS if k not in doc]
+    if missing:
+        raise ModelError("not a controller document: no " + ", ".join(map(repr, missing)),
+                         file=path, hint=_CONTROLLER_HINT)
+    try:
+        return ctl.LinearController.from_json(doc)
+    except ModelError as exc:
+        raise exc.located(file=path) from None
+    except ValueError as exc:            # the record's own checks (non-finite entries, ...)
+        raise ModelError(f"bad controller: {exc}", file=path, hint=_CONTROLLER_HINT) from None
 
 
 def operating_point(model, *, required: bool):
@@ -158,7 +342,8 @@ def tolerances(args, model=None, *, defaults: tuple | None = None) -> tuple[floa
     rtol = args.rtol if args.rtol is not None else (defaults[0] or 1e-6)
     atol = args.atol if args.atol is not None else (defaults[1] or 1e-9)
     if not (0 < rtol < 1 and atol > 0):
-        raise ModelError(f"tolerances must be 0 < rtol < 1 and atol > 0 (got {rtol}, {atol})")
+        raise ModelError(f"tolerances must be 0 < rtol < 1 and atol > 0 (got {rtol}, {atol})",
+                         hint="e.g. --rtol 1e-6 --atol 1e-9, or fix [simulation] rtol/atol")
     return rtol, atol
 
 

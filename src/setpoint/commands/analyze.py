@@ -29,8 +29,25 @@ def _pairs(items: list[str]) -> dict[str, float]:
         try:
             out[k.strip()] = float(v)
         except ValueError:
-            raise ModelError(f"--fix {k}: {v!r} is not a number") from None
+            raise ModelError(f"--fix {k}: {v!r} is not a number",
+                             hint=f"give a plain number, e.g. --fix {k.strip()}=0.785") from None
     return out
+
+
+def _check_fixable(model, fixed: dict[str, float]) -> None:
+    """A misspelt --fix name would be ignored and the analysis run without it."""
+    from ..errors import ModelError
+    from ..expr import suggest
+
+    known = ([q.name for q, _ in model.coordinates] + model.input_names
+             + [u.name for u in model.unknowns] + [p.name for p, _ in model.parameters])
+    for k in fixed:
+        if k not in known:
+            guess = suggest(k, known)
+            raise ModelError(f"--fix {k}: not a coordinate, input, unknown or parameter of "
+                             f"{model.name}", symbol=k,
+                             hint=f"did you mean {guess!r}?" if guess else
+                             "names: " + ", ".join(known))
 
 
 def run(args) -> int:
@@ -42,8 +59,10 @@ def run(args) -> int:
     from ..analysis import analyze
     from ..modelfile import load_model
 
+    fixed = _pairs(args.fix)
     model = load_model(args.model)
-    result = analyze(model, fixed=_pairs(args.fix) or None)
+    _check_fixable(model, fixed)
+    result = analyze(model, fixed=fixed or None)
     if args.json:
         import json
 

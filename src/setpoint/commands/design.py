@@ -18,10 +18,17 @@ def add_arguments(p) -> None:
                         "`setpoint design --json`, or its 'controller' object)")
     p.add_argument("--design", action="store_true",
                    help="design a controller even when the model has a [controller] section")
-    p.add_argument("--max-bandwidth", type=float, help="upper bound on the crossover [rad/s]")
-    p.add_argument("--max-control", type=float, help="bound on |δu| for the reference step")
-    p.add_argument("--max-step", type=float, help="bound of the nonlinear step search")
-    p.add_argument("--disturbance-step", type=float,
+    from ._simcli import number_type
+    p.add_argument("--max-bandwidth", help="upper bound on the crossover [rad/s]",
+                   type=number_type("bandwidth", lambda v: v > 0, "above 0",
+                                    "--max-bandwidth 10"))
+    p.add_argument("--max-control", help="bound on |δu| for the reference step",
+                   type=number_type("bound", lambda v: v > 0, "above 0", "--max-control 100"))
+    p.add_argument("--max-step", help="bound of the nonlinear step search",
+                   type=number_type("bound", lambda v: v > 0, "above 0", "--max-step 5"))
+    p.add_argument("--disturbance-step",
+                   type=number_type("step", lambda v: v != 0, "a step other than 0",
+                                    "--disturbance-step 20"),
                    help="disturbance step amplitude (default: 10 %% of its nominal value; if that "
                         "is 0, the step moving the output by 10 %% of the reference open loop)")
     p.add_argument("--json", action="store_true", help="print the setpoint.design/1 document")
@@ -35,29 +42,31 @@ def run(args) -> int:
     import json
 
     from .. import load_model
-    from .._files import write_atomic
-    from ..controller import LinearController, from_model
+    from .._files import check_writable, write_atomic
+    from ..controller import from_model
     from ..design.designer import analysis_for_design, design
     from ..design.render import latex, text, to_json
     from ..design.specs import Limits
     from ..errors import ModelError
+    from ._simcli import check_controller, read_controller
 
+    # bad output paths are found before the design runs, not after it
+    if args.plots and os.path.exists(args.plots) and not os.path.isdir(args.plots):
+        raise ModelError("--plots needs a directory, and this is a file", file=args.plots,
+                         hint="give a new or an existing directory, e.g. --plots figures/")
+    if args.latex:
+        check_writable(args.latex, args.force)
     model = load_model(args.model)
+    K = None
+    if args.controller:
+        K = read_controller(args.controller)
+        check_controller(model, K, args.controller)
     analysis = analysis_for_design(model)
     req = model.sections.requirements
     limits = Limits(args.max_bandwidth if args.max_bandwidth is not None else (req and req.max_bandwidth),
                     args.max_control if args.max_control is not None else (req and req.max_control),
                     args.max_step if args.max_step is not None else (req and req.max_step))
-    K = None
-    if args.controller:
-        try:
-            with open(args.controller, encoding="utf-8") as fh:
-                doc = json.load(fh)
-        except (OSError, ValueError) as exc:
-            raise ModelError(f"cannot read controller file {args.controller}: {exc}",
-                             hint="give the JSON written by `setpoint design --json`") from None
-        K = LinearController.from_json(doc.get("controller", doc))
-    elif model.sections.controller is not None and not args.design:
+    if K is None and model.sections.controller is not None and not args.design:
         K = from_model(model, analysis.op.parameter_values)
     d = design(analysis, limits=limits, controller=K, disturbance_step=args.disturbance_step)
     if args.latex:

@@ -42,10 +42,21 @@ def run(args) -> int:
     if not planes:
         raise cli.ModelError(f"{model.name} has no [phase] planes",
                              hint="give --plane \"theta,theta'\"")
+    states = model.state_names
     for pl in planes:
-        if len(pl) not in (2, 3) or any(a not in model.state_names for a in pl):
-            raise cli.ModelError(f"plane {','.join(pl)}: two or three states of {model.name}",
-                                 hint="states: " + ", ".join(model.state_names))
+        if len(pl) not in (2, 3):
+            raise cli.ModelError(f"--plane {','.join(pl)}: {len(pl)} name"
+                                 f"{'' if len(pl) == 1 else 's'}; a plane needs two states "
+                                 "(three for a phase space)",
+                                 hint=f"e.g. --plane \"{','.join(states[:2])}\"; states: "
+                                      + ", ".join(states))
+        bad = next((a for a in pl if a not in states), None)
+        if bad is not None:
+            guess = setpoint.expr.suggest(bad, states)
+            raise cli.ModelError(f"--plane {','.join(pl)}: {bad!r} is not a state of "
+                                 f"{model.name}", symbol=bad,
+                                 hint=(f"did you mean {guess!r}? " if guess else "")
+                                 + "states: " + ", ".join(states))
     rtol, atol = cli.tolerances(args, model)
     parameters = cli.parse_parameters(model, args.parameter)
     values = api.parameter_values(model)(parameters)
@@ -60,7 +71,8 @@ def run(args) -> int:
     common = cli.parse_initial(model, args.initial)
     starts = [dict(s) for s in (spec.initial if spec else ())]
     for item in args.start:
-        starts.append(cli.parse_initial(model, [s for s in item.split(",") if s.strip()]))
+        starts.append(cli.parse_initial(model, [s for s in item.split(",") if s.strip()],
+                                        option="--start"))
     if not starts:
         starts = [dict(sim.initial)] if sim.initial else [{model.state_names[0]: 0.1}]
     starts = [{**s, **common} for s in starts]

@@ -58,6 +58,9 @@ def run(args) -> int:
     from ..sim.api import y_bar
     from ..sim.prepared import backend as sim_backend
 
+    if args.csv:            # an existing file is refused before the run, not after it
+        from .._files import check_writable
+        check_writable(args.csv, args.force)
     model = setpoint.load_model(args.model)
     sim = model.sections.simulation
     rtol, atol = cli.tolerances(args, model)

@@ -17,17 +17,22 @@ from . import _simcli as cli
 def add_arguments(p) -> None:
     cli.add_common(p)
     p.add_argument("--vary", action="append", default=[], metavar="NAME=v1,v2,...",
+                   type=cli.values_type("--vary"),
                    help="values of a parameter or constant input (repeatable; "
                         "default: the model's [study])")
     p.add_argument("--mode", choices=["one-at-a-time", "grid"],
                    help="vary one name at a time, the others nominal, or every combination")
-    p.add_argument("--samples", type=int, metavar="N", help="Monte Carlo: number of samples")
+    p.add_argument("--samples", type=cli.COUNT, metavar="N",
+                   help="Monte Carlo: number of samples")
     p.add_argument("--perturb", action="append", default=[], metavar="NAME=FRACTION",
+                   type=cli.fraction_type("--perturb"),
                    help="Monte Carlo: perturb NAME by ±FRACTION of its nominal value")
     p.add_argument("--seed", type=int, default=0, help="Monte Carlo random seed (default 0)")
     p.add_argument("--distribution", choices=["uniform", "normal"], default="uniform",
                    help="uniform in ±FRACTION (default) or normal with σ = FRACTION")
-    p.add_argument("--threads", type=int, metavar="N", help="threads (default: every core)")
+    p.add_argument("--threads", type=cli.number_type("threads", lambda v: v >= 1, "at least 1",
+                                                      "--threads 2", integer=True),
+                   metavar="N", help="threads (default: every core)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on an existing Dask cluster")
     p.add_argument("--json", action="store_true",
                    help="print the runs as JSON (schema setpoint.sweep/1)")
@@ -164,11 +169,10 @@ def _vary(setup: _Setup, model: _Model, args) -> tuple[dict[str, list[float]], s
         for item in args.vary:
             name, text = cli.split_assignment(item, "--vary")
             vals = [float(v) if _NUMBER.fullmatch(v.strip()) else
-                    float(cli.parse_value(model(), name, v.strip())
-                          .subs(model().numeric_parameters()))
+                    cli.parse_number(model(), name, v.strip(), "--vary")
                     for v in text.split(",") if v.strip()]
             if not vals:
-                raise cli.ModelError(f"--vary {name}: no values")
+                raise cli.ModelError(f"--vary {name}: no values", hint="e.g. --vary M=800,1000")
             vary[name] = vals
         return vary, args.mode or "one-at-a-time"
     if not setup.study:
@@ -194,7 +198,8 @@ def run(args) -> int:
 
     if args.samples is not None or args.perturb:
         if not args.samples or not args.perturb:
-            raise cli.ModelError("Monte Carlo needs both --samples N and --perturb NAME=FRACTION")
+            raise cli.ModelError("Monte Carlo needs both --samples N and --perturb NAME=FRACTION",
+                                 hint="e.g. --samples 100 --perturb M=0.1 (±10 % of M)")
         perturb = {}
         for item in args.perturb:
             name, text = cli.split_assignment(item, "--perturb")
@@ -211,7 +216,8 @@ def run(args) -> int:
             if name not in nominal:
                 raise cli.ModelError(f"--vary {name}: not a parameter"
                                      + ("" if closed else " or constant input")
-                                     + f" of {plan.model_name}")
+                                     + f" of {plan.model_name}",
+                                     hint="names you can vary: " + ", ".join(sorted(nominal)))
         runs = study.one_at_a_time(vary) if mode == "one-at-a-time" else study.grid(vary)
     sets = [{**setup.base, **r.parameters} for r in runs]
 
