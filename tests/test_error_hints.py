@@ -125,6 +125,8 @@ CASES = [
           "improper", "divide by (1 + s/100)"),
     model("controller-zero-denominator", "simulate", '"2*(1 + s)/s"', '"1/(s - s)"',
           "division by zero", "denominator", args=("--closed-loop",)),
+    model("controller-divides-by-zero-at-nominal", "simulate", '"2*(1 + s)/s"',
+          '"1/(s*(k - 2))"', "divides by zero", "parameters", args=("--closed-loop",)),
     model("controller-complex", "simulate", '"2*(1 + s)/s"', '"sqrt(-1)*(1 + s)/s"',
           "complex", "square root", args=("--closed-loop",)),
     model("controller-boolean", "analyze", '"2*(1 + s)/s"', "true", "boolean", "in quotes"),
@@ -176,6 +178,9 @@ CASES = [
     option("rtol-zero", "simulate", "--rtol", "--rtol", "0", needles=("between 0 and 1",)),
     option("reference-zero", "simulate", "--reference", "--closed-loop", "--reference", "0",
            needles=("other than 0",)),
+    option("linear-without-closed-loop", "simulate", "--linear", "--linear",
+           needles=("closed loop only", "--closed-loop")),
+    option("seed-not-a-number", "sweep", "--seed", "--seed", "x", needles=("whole number",)),
     option("threads-zero", "sweep", "--threads", "--threads", "0", needles=("at least 1",)),
     option("max-bandwidth-negative", "design", "--max-bandwidth", "--max-bandwidth", "-1",
            needles=("above 0",)),
@@ -228,11 +233,15 @@ def _run(case: Case, root):
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory):
+def results(request, tmp_path_factory):
+    # only the cases selected (-k), all of them in parallel, before the first check
+    wanted = {item.callspec.params["case"].id for item in request.session.items
+              if isinstance(getattr(getattr(item, "callspec", None), "params", {}).get("case"),
+                            Case)}
+    cases = [c for c in CASES if c.id in wanted]
     root = tmp_path_factory.mktemp("hints")
     with ThreadPoolExecutor(max_workers=2) as pool:
-        done = dict(zip((c.id for c in CASES), pool.map(lambda c: _run(c, root), CASES)))
-    return done
+        return dict(zip((c.id for c in cases), pool.map(lambda c: _run(c, root), cases)))
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])

@@ -326,6 +326,10 @@ class _Loader:
         rather than when a command realizes it (without a file and line)."""
         s = sp.Symbol("s")
         e = e.subs(self.nominal())
+        if e.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+            raise self.fail(f"controller {key} divides by zero with the parameters' values",
+                            section="controller", key=key, symbol=key,
+                            hint="check the parameters in its denominator")
         if e.has(sp.I):
             raise self.fail(f"controller {key} has complex coefficients at the parameters' "
                             "values", section="controller", key=key, symbol=key,

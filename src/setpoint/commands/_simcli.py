@@ -39,7 +39,6 @@ RTOL = number_type("rtol", lambda v: 0 < v < 1, "between 0 and 1", "--rtol 1e-6"
 ATOL = number_type("atol", lambda v: v > 0, "above 0", "--atol 1e-9")
 REFERENCE = number_type("reference", lambda v: v != 0, "a step other than 0, in output units",
                          "--reference 1")
-POSITIVE = number_type("positive", lambda v: v > 0, "above 0", "--max-bandwidth 10")
 COUNT = number_type("count", lambda v: v >= 1, "at least 1", "--samples 100", integer=True)
 
 
@@ -71,6 +70,18 @@ def add_common(p, *, closed_loop: bool = True) -> None:
 EXAMPLES = {"--initial": "--initial theta=0.1", "--input": "--input F=2*step(t - 1)",
             "--parameter": "--parameter M=1200", "--vary": "--vary M=800,1000,1200",
             "--perturb": "--perturb M=0.1", "--start": "--start \"theta=pi/5,x'=0\""}
+
+
+def check_loop_options(args) -> None:
+    """Closed-loop options without --closed-loop would be ignored without a word."""
+    if args.closed_loop:
+        return
+    given = [o for o, v in (("--controller", args.controller), ("--reference", args.reference),
+                            ("--linear", args.linear or None)) if v is not None]
+    if given:
+        raise ModelError(f"{', '.join(given)} appl{'ies' if len(given) == 1 else 'y'} to the "
+                         "closed loop only", hint="add --closed-loop (open loop: drop "
+                                                  f"{', '.join(given)})")
 
 
 def split_assignment(text: str, what: str) -> tuple[str, str]:

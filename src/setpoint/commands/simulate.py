@@ -58,6 +58,7 @@ def run(args) -> int:
     from ..sim.api import y_bar
     from ..sim.prepared import backend as sim_backend
 
+    cli.check_loop_options(args)
     if args.csv:            # an existing file is refused before the run, not after it
         from .._files import check_writable
         check_writable(args.csv, args.force)

@@ -27,7 +27,9 @@ def add_arguments(p) -> None:
     p.add_argument("--perturb", action="append", default=[], metavar="NAME=FRACTION",
                    type=cli.fraction_type("--perturb"),
                    help="Monte Carlo: perturb NAME by ±FRACTION of its nominal value")
-    p.add_argument("--seed", type=int, default=0, help="Monte Carlo random seed (default 0)")
+    p.add_argument("--seed", type=cli.number_type("seed", lambda v: True, "", "--seed 1",
+                                                   integer=True),
+                   default=0, help="Monte Carlo random seed (default 0)")
     p.add_argument("--distribution", choices=["uniform", "normal"], default="uniform",
                    help="uniform in ±FRACTION (default) or normal with σ = FRACTION")
     p.add_argument("--threads", type=cli.number_type("threads", lambda v: v >= 1, "at least 1",
@@ -188,6 +190,7 @@ def run(args) -> int:
     from ..sim.plan import grid
 
     t_start = time.perf_counter()
+    cli.check_loop_options(args)
     setup, model, store_as = _setup(args)
     t_ready = time.perf_counter()
     plan = setup.plan
