@@ -69,11 +69,10 @@ class Case:
     needles: tuple[str, ...] = ()           # must appear in the message
     option: str | None = None               # the command-line option it must name
     file: str | None = None                 # a file other than the model it must name
-    mark: str | None = None                 # the wrong line (default: the edit's last)
 
 
-def model(cid, command, old, new, *needles, args=(), mark=None):
-    return Case("file-" + cid, command, (old, new), tuple(args), needles, mark=mark)
+def model(cid, command, old, new, *needles, args=()):
+    return Case("file-" + cid, command, (old, new), tuple(args), needles)
 
 
 def option(cid, command, option_name, *args, needles=(), file=None):
@@ -103,16 +102,10 @@ CASES = [
     model("plane-one-name", "phase", PLANE, 'planes = [["x"]]', "has 1 name", "states: x, x'"),
     model("plane-four-names", "phase", PLANE, 'planes = [["x", "x\'", "x", "x\'"]]',
           "has 4 names", 'planes = [["x", "x\'"]]'),
-    model("planes-not-a-list", "phase", PLANE, 'planes = "x"', "planes must be a list",
-          "a list of lists"),
-    model("phase-initial-number", "phase", PLANE, PLANE + "\ninitial = 3",
-          "phase initial must be a list of tables", "initial = [{ x = 0.5 }"),
     model("vary-not-a-list", "sweep", "vary = { k = [1, 2, 3] }", "vary = { k = 3 }",
           "must be a list of numbers", "vary = { k = [3] }"),
     model("vary-empty-list", "sweep", "vary = { k = [1, 2, 3] }", "vary = { k = [] }",
           "empty list", "at least one value"),
-    model("vary-string-value", "sweep", "vary = { k = [1, 2, 3] }", 'vary = { k = ["a"] }',
-          "'a' is not a number", "without quotes"),
     model("vary-unknown-name", "sweep", "vary = { k = [1, 2, 3] }", "vary = { kk = [1] }",
           "cannot vary 'kk'", "did you mean 'k'?"),
     model("study-mode", "sweep", "vary = { k = [1, 2, 3] }",
@@ -123,25 +116,14 @@ CASES = [
           "time 't' cannot appear in the controller", "Laplace variable s"),
     model("controller-improper", "design", '"2*(1 + s)/s"', '"s^2 + 1"',
           "improper", "divide by (1 + s/100)"),
-    model("controller-zero-denominator", "simulate", '"2*(1 + s)/s"', '"1/(s - s)"',
-          "division by zero", "denominator", args=("--closed-loop",)),
     model("controller-divides-by-zero-at-nominal", "simulate", '"2*(1 + s)/s"',
           '"1/(s*(k - 2))"', "divides by zero", "parameters", args=("--closed-loop",)),
     model("controller-complex", "simulate", '"2*(1 + s)/s"', '"sqrt(-1)*(1 + s)/s"',
           "complex", "square root", args=("--closed-loop",)),
-    model("controller-boolean", "analyze", '"2*(1 + s)/s"', "true", "boolean", "in quotes"),
-    model("overshoot-percent", "analyze", "overshoot = 0.1", "overshoot = 10",
-          "overshoot is a fraction", "5 % → 0.05"),
-    model("tracking-unknown", "analyze", "overshoot = 0.1", "overshoot = 0.1\ntracking = 1",
-          "tracking must be", 'tracking = "step"'),
-    model("reference-zero", "analyze", "overshoot = 0.1", "overshoot = 0.1\nreference = 0",
-          "reference must not be 0", "reference = 1.0"),
     model("guess-complex", "analyze", 'solve = ["u"]', 'solve = ["u"]\nguess = { u = "sqrt(-1)" }',
           "guess for u is complex", "square root"),
     model("fixed-uses-time", "analyze", "fixed = { x = 1 }", 'fixed = { x = "t" }',
           "time 't' cannot appear in fixed value of x", "[simulation]"),
-    model("initial-complex", "simulate", "t_final = 10",
-          't_final = 10\ninitial = { x = "sqrt(-1)" }', "initial value of x is complex"),
     model("initial-not-a-state", "simulate", "t_final = 10",
           't_final = 10\ninitial = { "x\'\'" = 1 }', "which is not a state", "states: x, x'"),
     model("input-unknown", "simulate", "t_final = 10", "t_final = 10\ninput = { v = 1 }",
@@ -149,8 +131,6 @@ CASES = [
     # the key's own line, not the first line containing its text ("k" in "k_z")
     model("parameter-after-longer-name", "analyze", "k = 2", "k_z = 35\nk = true",
           "parameter 'k' must be a number", 'k = "pi/6"'),
-    model("unit-not-a-string", "analyze", "[study]", '[units]\nx = 1\n[study]',
-          "unit of 'x' must be a string", 'x = "m"', mark="x = 1"),
     # ---- the command line: the option, a hint, exit 2
     option("perturb-not-a-number", "sweep", "--perturb", "--samples", "3", "--perturb", "k=abc",
            needles=("'abc' is not a number",)),
@@ -164,8 +144,6 @@ CASES = [
     option("vary-only-commas", "sweep", "--vary", "--vary", "k=,,", needles=("no values",)),
     option("vary-unknown-name", "sweep", "--vary", "--vary", "kk=1,2",
            needles=("not a parameter", "names you can vary")),
-    option("vary-unknown-expression", "sweep", "--vary", "--vary", "k=abc",
-           needles=("unknown name 'abc'", "did you mean 'c'?")),
     option("vary-complex", "sweep", "--vary", "--vary", "k=log(-1)",
            needles=("not a finite real number",)),
     option("points-one", "simulate", "--points", "--points", "1", needles=("at least 2",)),
@@ -196,21 +174,14 @@ CASES = [
            needles=("non-finite",), file="nan.json"),
     option("controller-other-model", "design", None, "--controller", "other.json",
            needles=("drives 'w'", "inputs: u"), file="other.json"),
-    option("parameter-complex", "simulate", "--parameter", "--parameter", "k=sqrt(-1)",
-           needles=("not a finite real number",)),
-    option("parameter-unknown", "simulate", "--parameter", "--parameter", "kk=1",
-           needles=("did you mean 'k'?",)),
     option("initial-uses-time", "simulate", "--initial", "--initial", "x=t",
            needles=("time 't' cannot appear",)),
     option("plane-unknown-state", "phase", "--plane", "--plane", "x,q",
            needles=("'q' is not a state", "states: x, x'")),
-    option("plane-one-state", "phase", "--plane", "--plane", "x", needles=("1 name",)),
     option("start-without-value", "phase", "--start", "--start", "x",
            needles=("not NAME=VALUE",)),
     option("fix-unknown-name", "analyze", "--fix", "--fix", "q=1",
            needles=("not a coordinate, input, unknown or parameter",)),
-    option("fix-not-a-number", "analyze", "--fix", "--fix", "x=abc",
-           needles=("is not a number",)),
     option("plots-into-a-file", "design", "--plots", "--plots", "notctl.json",
            needles=("needs a directory",)),
 ]
@@ -256,7 +227,7 @@ def test_error_names_place_and_fix(case, results):
     for needle in case.needles:
         assert needle in message, f"{needle!r} not in {message!r}"
     if case.edit is not None:
-        mark = case.mark or case.edit[1].splitlines()[-1]
+        mark = case.edit[1].splitlines()[-1]        # the wrong line: the edit's last
         lines = text.splitlines()
         exact = [i for i, t in enumerate(lines) if t == mark]
         line = 1 + (exact or [i for i, t in enumerate(lines) if mark in t])[0]

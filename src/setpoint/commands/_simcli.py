@@ -114,7 +114,7 @@ def fraction_type(option: str):
     example = EXAMPLES.get(option, f"{option} M=0.1")
 
     def convert(text: str) -> str:
-        name, value = split_assignment(assignment_type(option)(text), option)
+        _, value = split_assignment(assignment_type(option)(text), option)
         try:
             v = float(value)
         except ValueError:
@@ -135,7 +135,7 @@ def values_type(option: str):
     example = EXAMPLES.get(option, f"{option} M=1,2")
 
     def convert(text: str) -> str:
-        name, value = split_assignment(assignment_type(option)(text), option)
+        _, value = split_assignment(assignment_type(option)(text), option)
         if not any(v.strip() for v in value.split(",")):
             raise argparse.ArgumentTypeError(f"{text!r} has no values\n  hint: e.g. {example}")
         return text
