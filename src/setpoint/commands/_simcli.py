@@ -37,8 +37,10 @@ POINTS = number_type("points", lambda v: v >= 2, "at least 2 (the first and the 
 TIME = number_type("time", lambda v: v > 0, "a time after 0", "--t-final 20")
 RTOL = number_type("rtol", lambda v: 0 < v < 1, "between 0 and 1", "--rtol 1e-6")
 ATOL = number_type("atol", lambda v: v > 0, "above 0", "--atol 1e-9")
-REFERENCE = number_type("reference", lambda v: v != 0, "a step other than 0, in output units",
-                         "--reference 1")
+# 0 is allowed: the loop then holds the operating point (a disturbance test, a check
+# that x̄ is an equilibrium of the closed loop); the step figures are then undefined.
+REFERENCE = number_type("reference", lambda v: True, "a finite number, in output units",
+                        "--reference 1")
 COUNT = number_type("count", lambda v: v >= 1, "at least 1", "--samples 100", integer=True)
 
 
