@@ -443,3 +443,18 @@ def test_closed_loop_holds_a_disturbance_the_operating_point_fixes(cache, tmp_pa
     mc, _ = cli(cache, "sweep", model, "--closed-loop", "--reference", "0", "--t-final", "5",
                 "--samples", "2", "--perturb", "w=0.1", "--json")
     assert all(0.45 <= r["parameters"]["w"] <= 0.55 for r in mc["runs"]) and mc["failed"] == 0
+
+
+def test_open_loop_from_the_operating_point_uses_its_parameter_overrides(tmp_path):
+    # [operating_point] fixes the orifice a = 0.2 (the file says 0.1): q̄ = a sqrt(2 g h̄)
+    # is an equilibrium of that plant only, so the open-loop run from (h̄, q̄) must
+    # stay at h̄ = 1 (with the file's a it would rise towards 4 m: q̄ = 0.1 sqrt(2 g h)).
+    text = (PLANTS.parent / "tank.toml").read_text().replace(
+        "fixed = { h = 1 }", "fixed = { h = 1, a = 0.2 }")
+    model = tmp_path / "tank.toml"
+    model.write_text(text)
+    doc, _ = cli(tmp_path / "cache", "simulate", model, "--t-final", "20", "--points", "5",
+                 "--json")
+    assert doc["ok"]
+    assert doc["inputs"]["q"][0] == pytest.approx(0.2 * math.sqrt(2 * 9.81), rel=1e-12)
+    assert max(abs(h - 1.0) for h in doc["states"]["h"]) < 1e-9

@@ -107,11 +107,6 @@ def _build_setup(model, args) -> _Setup:
         inputs.update(cli.parse_inputs(model, args.input))
         api.prefetch(model, inputs=inputs)
     op = cli.operating_point(model, required=closed)
-    nominal = dict(pv(base))
-    if op is not None:
-        nominal.update({u.name: op.values[u.name] for u in model.unknowns})
-    if closed:      # a disturbance the operating point fixes holds in the loop (closed_loop_plan)
-        nominal.update({w: op.values[w] for w in model.disturbance_names})
     if closed:
         plan = api.closed_loop_plan(op, K)
         reference = req.reference if req else 1.0
@@ -119,18 +114,16 @@ def _build_setup(model, args) -> _Setup:
         ybar = api.y_bar(op)[output]
         horizon = cli.closed_loop_horizon(model)
     else:
-        for u in model.input_names:
-            if u in inputs and not inputs[u].free_symbols:
-                nominal[u] = float(inputs[u])
-            elif u not in inputs:
-                nominal[u] = op.values[u] if op is not None else 0.0
-        for w in model.disturbance_names:     # a number holds the disturbance (open_loop_plan)
-            if w in inputs and not inputs[w].free_symbols:
-                nominal[w] = float(inputs[w])
         initial = dict(sim.initial)
         initial.update(cli.parse_initial(model, args.initial))
         plan = api.open_loop_plan(model, initial=initial, inputs=inputs, op=op)
         horizon = sim.t_final or 10.0
+    # what a sweep varies and a Monte Carlo perturbs around: the plan's own values (the
+    # parameters with the operating point's overrides and held disturbances, the
+    # unknowns, the constant inputs), --parameter values first
+    values = plan.values(base)
+    nominal = {k: values[k] for k in plan.parameters.names | set(plan.unknowns)}
+    nominal.update({u: values[f"u:{u}"] for u in plan.varied_inputs})
     study = model.sections.study
     return _Setup(plan, tuple(sorted(pv.names)), base, nominal, (sim.rtol, sim.atol),
                   sim.points, horizon, reference, output, ybar,

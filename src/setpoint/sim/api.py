@@ -83,6 +83,10 @@ def open_loop_plan(model: Model, *, initial: dict | None = None, inputs: dict | 
     # still vary it); open_loop compiles in only expressions
     held = {d.name: as_float(given[d.name], {}, f"disturbance {d.name}")
             for d in model.disturbances if d.name in given and _constant(given[d.name])}
+    if op is not None:
+        # the plant starts at x̄: it is the plant x̄ is an equilibrium of (the
+        # parameters and disturbances the operating point fixes), as in closed loop
+        held = {**_op_overrides(op), **held}
     params = parameter_values(model, held)
     unknown = _unknown_values(model, op)
     fixed = list(unknown.items())
