@@ -176,3 +176,16 @@ def test_a_library_of_another_model_is_refused():
     swapped = BatchPlan.from_json({**plan.to_json(), "library": other.library})
     with pytest.raises(ValueError, match="does not match the plan"):
         swapped.load()
+
+
+def test_a_misspelt_name_fails_before_anything_is_derived_or_compiled(tmp_path):
+    cache = tmp_path / "cache"
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), SETPOINT_CACHE=str(cache))
+    for bad in (["--samples", "5", "--perturb", "MM=0.2"], ["--vary", "DD=1,2"]):
+        res = subprocess.run([sys.executable, "-m", "setpoint", "sweep",
+                              str(EXAMPLES / "rov.toml"), "--closed-loop", *bad],
+                             env=env, capture_output=True, text=True, timeout=300)
+        assert res.returncode == 2, res.stderr
+        assert "not a parameter of ROV submarine" in res.stderr
+        assert "hint:" in res.stderr
+    assert not list(cache.glob("sim-*")) and not (cache / "plans").exists()

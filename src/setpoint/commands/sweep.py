@@ -160,7 +160,29 @@ def _setup(args) -> tuple[_Setup, _Model, str | None]:
         except (KeyError, TypeError, ValueError, AttributeError, OSError):
             pass                        # a damaged entry: rebuild it
     model = _Model(args.model)
-    return _build_setup(model(), args), model, key
+    m = model()
+    # a misspelt name fails before the derivation and the compiler run
+    _check_names(args, {p.name for p, _ in m.parameters} | {u.name for u in m.unknowns}
+                 | (set() if args.closed_loop else set(m.input_names)), m.name,
+                 tuple(sorted(p.name for p, _ in m.parameters)))
+    return _build_setup(m, args), model, key
+
+
+def _check_names(args, allowed: set[str], model_name: str, parameters, vary=None) -> None:
+    """Every --perturb and --vary name (or the [study]'s) is one a run can set."""
+    for item in args.perturb:
+        name = cli.split_assignment(item, "--perturb")[0]
+        if name not in allowed:
+            raise cli.ModelError(f"--perturb {name}: not a parameter of {model_name}",
+                                 hint="parameters: " + ", ".join(parameters))
+    names = list(vary) if vary is not None else [
+        cli.split_assignment(item, "--vary")[0] for item in args.vary]
+    for name in names:
+        if name not in allowed:
+            raise cli.ModelError(f"--vary {name}: not a parameter"
+                                 + ("" if args.closed_loop else " or constant input")
+                                 + f" of {model_name}",
+                                 hint="names you can vary: " + ", ".join(sorted(allowed)))
 
 
 def _vary(setup: _Setup, model: _Model, args) -> tuple[dict[str, list[float]], str]:
@@ -201,24 +223,17 @@ def run(args) -> int:
         if not args.samples or not args.perturb:
             raise cli.ModelError("Monte Carlo needs both --samples N and --perturb NAME=FRACTION",
                                  hint="e.g. --samples 100 --perturb M=0.1 (±10 % of M)")
+        _check_names(args, set(nominal), plan.model_name, setup.parameter_names)
         perturb = {}
         for item in args.perturb:
             name, text = cli.split_assignment(item, "--perturb")
-            if name not in nominal:
-                raise cli.ModelError(f"--perturb {name}: not a parameter of {plan.model_name}",
-                                     hint="parameters: " + ", ".join(setup.parameter_names))
             perturb[name] = float(text)
         runs = study.monte_carlo(nominal, perturb, args.samples, args.seed, args.distribution)
         mode = "monte-carlo"
         vary = {}
     else:
         vary, mode = _vary(setup, model, args)
-        for name in vary:
-            if name not in nominal:
-                raise cli.ModelError(f"--vary {name}: not a parameter"
-                                     + ("" if closed else " or constant input")
-                                     + f" of {plan.model_name}",
-                                     hint="names you can vary: " + ", ".join(sorted(nominal)))
+        _check_names(args, set(nominal), plan.model_name, setup.parameter_names, vary)
         runs = study.one_at_a_time(vary) if mode == "one-at-a-time" else study.grid(vary)
     sets = [{**setup.base, **r.parameters} for r in runs]
 
