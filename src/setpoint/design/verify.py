@@ -52,6 +52,16 @@ class MaxStep:
     runs: int
 
 
+def _over(value: float, bound: float, digits: int = 3) -> str:
+    """value printed with enough digits to differ from the bound it exceeds: a
+    settling time of 3.0004 against 3 reads "3.0004 > 3", not "3 > 3"."""
+    for d in range(digits, 10):
+        text = f"{value:.{d}g}"
+        if text != f"{bound:.{d}g}":
+            return text
+    return f"{value:.10g}"
+
+
 def judge(fig: dict, sp_: Specifications, *, tracking: bool, ok: bool = True,
           message: str = "") -> tuple[bool, tuple[str, ...]]:
     fails = []
@@ -59,14 +69,15 @@ def judge(fig: dict, sp_: Specifications, *, tracking: bool, ok: bool = True,
         fails.append(f"the simulation failed: {message}")
     ts = fig.get("settling_time", math.nan)
     if sp_.settling_time is not None and not (ts <= sp_.settling_time):
-        fails.append(f"settling time {ts:.3g} > {sp_.settling_time:g}" if math.isfinite(ts)
+        fails.append(f"settling time {_over(ts, sp_.settling_time)} > {sp_.settling_time:g}"
+                     if math.isfinite(ts)
                      else "it does not settle")
     if not fig.get("settled", True) and not any("settle" in f for f in fails):
         fails.append("it has not settled at the end of the horizon")
     if tracking:
         os_ = fig.get("overshoot", math.nan)
         if sp_.overshoot is not None and not (os_ <= sp_.overshoot + 1e-9):
-            fails.append(f"overshoot {100 * os_:.3g} % > {100 * sp_.overshoot:g} %")
+            fails.append(f"overshoot {_over(100 * os_, 100 * sp_.overshoot)} % > {100 * sp_.overshoot:g} %")
         e = fig.get("steady_state_error", math.nan)
         if not (e <= 0.1 * sp_.band):
             fails.append(f"steady-state error {100 * e:.3g} %")
@@ -76,7 +87,7 @@ def judge(fig: dict, sp_: Specifications, *, tracking: bool, ok: bool = True,
             fails.append(f"residual deviation {100 * e:.3g} % of the peak")
     mc = sp_.limits.max_control
     if mc is not None and fig.get("peak_control", 0.0) > mc:
-        fails.append(f"peak |δu| {fig['peak_control']:.4g} > max_control {mc:g}")
+        fails.append(f"peak |δu| {_over(fig['peak_control'], mc, 4)} > max_control {mc:g}")
     return not fails, tuple(fails)
 
 
