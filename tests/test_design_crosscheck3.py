@@ -118,7 +118,9 @@ def figures(t, dy, a, band, yf=None):
         e0, e1 = abs(dy[k] - yf) - band * abs(yf), abs(dy[k + 1] - yf) - band * abs(yf)
         ts = float(t[k] + (t[k + 1] - t[k]) * e0 / (e0 - e1))
     os_ = max(0.0, float(np.max(np.sign(yf) * (dy - yf)))) / abs(yf)
-    return {"settling_time": ts, "overshoot": os_, "steady_state_error": abs(a - yf) / abs(a)}
+    us_ = max(0.0, float(np.max(-np.sign(yf) * dy))) / abs(yf)
+    return {"settling_time": ts, "overshoot": os_, "undershoot": us_,
+            "steady_state_error": abs(a - yf) / abs(a)}
 
 
 def meets(fig, p, peak_u, slack=0.0):
@@ -252,6 +254,7 @@ def test_linear_figures_and_margins(name):
     assert lin["amplitude"] == pytest.approx(p.reference)
     assert lin["settling_time"] == pytest.approx(fig["settling_time"], rel=0.01), (lin, fig)
     assert abs(lin["overshoot"] - fig["overshoot"]) <= 0.005, (lin, fig)
+    assert abs(lin["undershoot"] - fig["undershoot"]) <= 0.005, (lin, fig)
     assert abs(lin["steady_state_error"] - fig["steady_state_error"]) <= 1e-6
     assert lin["peak_control"] == pytest.approx(peak_u, rel=0.01)
     assert lin["meets"] == meets(fig, p, peak_u)
@@ -277,6 +280,8 @@ def test_nonlinear_figures_and_largest_step(name):
     fig = figures(t, dy, p.reference, p.band)
     assert nl["settling_time"] == pytest.approx(fig["settling_time"], rel=0.01), (nl, fig)
     assert abs(nl["overshoot"] - fig["overshoot"]) <= 0.005, (nl, fig)
+    assert abs(nl["undershoot"] - fig["undershoot"]) <= 0.005, (nl, fig)
+    assert abs(nl["steady_state_error"] - fig["steady_state_error"]) <= 1e-4, (nl, fig)
     assert nl["meets"] == meets(fig, p, pu) and doc["meets"] == (doc["linear"]["meets"] and nl["meets"]
                                                                   and doc.get("disturbance", {}).get("meets", True))
     amax, afail = nl["max_amplitude_meeting"], nl["min_amplitude_failing"]
