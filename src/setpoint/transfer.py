@@ -109,7 +109,16 @@ def _numeric_pair(lin: LinearModel, Bcol: np.ndarray, Crow: np.ndarray, d: float
     """Fallback without symbols: c·adj(sI−A)·b = det(sI−A+bc) − det(sI−A)."""
     A = np.asarray(lin.A)
     den = np.real(np.poly(A)) if A.size else np.array([1.0])
-    num = np.real(np.poly(A - np.outer(Bcol, Crow))) - den if A.size else np.array([0.0])
+    if A.size:
+        moved = np.real(np.poly(A - np.outer(Bcol, Crow)))
+        num = moved - den
+        # Each coefficient is a difference of two rounded ones: below their rounding
+        # level it is 0.  An exact s³ factor came back as 1e-12 trailing terms, i.e.
+        # three zeros at ~1e-4 (one in the RHP: "non-minimum phase") and a Bode
+        # gain of 1e-15 instead of 0 with the wrong power of s.
+        num = np.where(np.abs(num) <= 1e-10 * np.maximum(np.abs(moved), np.abs(den)), 0.0, num)
+    else:
+        num = np.array([0.0])
     num = num + d * den
     return num, den
 
@@ -262,6 +271,10 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
         k0 = num[0] / den[0]
         num = k0 * np.real(np.poly(zs)) if zs else np.array([k0])
         den = np.real(np.poly(ps)) if ps else np.array([1.0])
+        if num_sym is not None:
+            # say why the closed form is dropped (the JSON had symbolic: null, no note)
+            why_not = ("a pole–zero cancellation found numerically at the operating "
+                       "point, which the closed form in the parameters does not show")
         num_sym = den_sym = None
     zeros = _sort(zs)
     poles = _sort(ps)
