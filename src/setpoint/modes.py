@@ -55,12 +55,12 @@ class Mode:
         lam = self.eigenvalue
         pre = "" if self.power == 0 else ("t·" if self.power == 1 else f"t^{self.power}·")
         if self.kind == "exp":
-            core = "1" if lam.real == 0 else f"e^({_fmt(lam.real)} t)"
+            core = "1" if lam.real == 0 else f"e^({_times_t(lam.real)})"
             if pre and core == "1":
                 return pre[:-1]
             return pre + core
-        ex = "" if lam.real == 0 else f"e^({_fmt(lam.real)} t)·"
-        return f"{pre}{ex}{self.kind}({_fmt(abs(lam.imag))} t)"
+        ex = "" if lam.real == 0 else f"e^({_times_t(lam.real)})·"
+        return f"{pre}{ex}{self.kind}({_times_t(abs(lam.imag))})"
 
     def behaviour(self) -> str:
         re = self.eigenvalue.real
@@ -115,6 +115,12 @@ class FreeEvolution:
 
 def _fmt(v: float) -> str:
     return f"{_clean(v):.6g}"
+
+
+def _times_t(v: float) -> str:
+    """v·t as a reader writes it: t, -t, 0.5 t."""
+    text = _fmt(v)
+    return {"1": "t", "-1": "-t"}.get(text, f"{text} t")
 
 
 def _clean(v: float) -> float:
