@@ -624,10 +624,14 @@ def test_library_free_evolution_and_reports(name, documents):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_cli_json_matches_reference(name, documents):
-    p = CASES[name]()
     res = documents[name].result()
     assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
-    doc = json.loads(res.stdout)
+    check_document(name, CASES[name](), json.loads(res.stdout))
+
+
+def check_document(name: str, p: Plant, doc: dict) -> None:
+    """`setpoint analyze --json` against the plant's independent reference (also used by
+    the later batches of plants, test_analysis_crosscheck3.py)."""
     assert doc["schema"] == "setpoint.analysis/1"
     assert doc["states"] == p.states
     assert doc["inputs"] == p.inputs and doc["outputs"] == p.outputs
@@ -639,6 +643,7 @@ def test_cli_json_matches_reference(name, documents):
         assert doc["equilibrium"][k] == pytest.approx(v, rel=RTOL, abs=1e-9), k
     allowed = p.equilibria if isinstance(p.equilibria, tuple) else (p.equilibria,)
     assert doc["equilibria_found"] in allowed, doc["equilibria_found"]
+    assert len(doc["equilibria"]) == doc["equilibria_found"]
     # model-format.md: a coordinate absent at rest is free, "reported as arbitrary and set
     # to its fixed value or 0" — so a fixed one the physics at rest ignores is free too.
     assert sorted(doc["free"]) == sorted(set(p.free) | _fixed_but_free(p, v0))
@@ -670,7 +675,10 @@ def test_cli_json_matches_reference(name, documents):
             x += m * (np.array(md["coefficient"]) @ x0)
         want = scipy.linalg.expm(A * t) @ x0
         assert np.allclose(x, want, rtol=1e-6, atol=1e-6 * max(1.0, np.max(np.abs(want)))), (t, x, want)
+    # json-output.md: exactly these three words
+    assert doc["stability"] in ("asymptotically stable", "marginally stable", "unstable")
     assert doc["stability"] == expected_stability(A) == p.stability
+    assert doc["attractive"] is (p.stability == "asymptotically stable")
 
     pairs = [(j, u, B, D) for j, u in enumerate(p.inputs)]
     pairs += [(j, w, E, F) for j, w in enumerate(p.disturbances)]
@@ -717,6 +725,13 @@ def test_cli_json_matches_reference(name, documents):
                     assert g["bode_gain"] == 0.0, where
             else:
                 assert g["bode_gain"] == 0.0 and g["den"] == [1.0], where
+            assert sum(1 for z in g["zeros"] if z == [0.0, 0.0]) == z0, where
+            # minimum phase: no zero and no pole in the right half-plane (the reference's
+            # roots come from finite differences: a zero on the imaginary axis, the double
+            # pendulum's ±2.43j, has a real part of their accuracy)
+            mp = all(z.real <= 1e-6 * max(1.0, abs(z)) for z in zeros) and \
+                all(q.real <= 1e-6 * max(1.0, abs(q)) for q in poles)
+            assert g["minimum_phase"] is mp, where
             # the closed form carries no floating-point residue of an exact cancellation
             # (a numeric T̄ substituted into the CSTR's Jacobian left 1e-19·E_R·UA)
             if g["symbolic"] is not None:

@@ -26,7 +26,7 @@ from setpoint.modelfile import load_model
 
 from .conftest import run_cli
 from .test_analysis_crosscheck import (
-    PLANTS, RTOL, Plant, _allclose, _fixed_but_free, _second_order, close_roots, close_sets,
+    PLANTS, RTOL, Plant, check_document, _allclose, _fixed_but_free, _second_order, close_roots, close_sets,
     expected_stability, jacobians, origin_count, reference_equilibrium, reference_tf)
 
 
@@ -166,84 +166,7 @@ def _c(z):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_cli_json_matches_reference(name, documents):
-    p = CASES[name]()
-    doc = _doc(documents, name)
-    assert doc["schema"] == "setpoint.analysis/1"
-    assert doc["states"] == p.states
-    assert doc["inputs"] == p.inputs and doc["outputs"] == p.outputs
-    assert doc["disturbances"] == list(p.disturbances)
-
-    v0 = reference_equilibrium(p)
-    for k, v in v0.items():
-        assert k in doc["equilibrium"], k
-        assert doc["equilibrium"][k] == pytest.approx(v, rel=RTOL, abs=1e-9), k
-    allowed = p.equilibria if isinstance(p.equilibria, tuple) else (p.equilibria,)
-    assert doc["equilibria_found"] in allowed, doc["equilibria_found"]
-    assert len(doc["equilibria"]) == doc["equilibria_found"]
-    assert sorted(doc["free"]) == sorted(set(p.free) | _fixed_but_free(p, v0))
-
-    A, B, C, D, E, F = jacobians(p, v0)
-    for key, M in (("A", A), ("B", B), ("C", C), ("D", D)):
-        _allclose(doc[key], M, key)
-    if p.disturbances:
-        _allclose(doc["E"], E, "E")
-        _allclose(doc["F"], F, "F")
-
-    lam = np.linalg.eigvals(A)
-    got = [_c(z) for z in doc["eigenvalues"]]
-    assert got == sorted(got, key=lambda z: (z.real, z.imag))       # json-output.md
-    close_sets(got, lam, 1e-4)
-    if p.exact is not None:
-        close_sets(got, p.exact, 1e-9)
-    # json-output.md: exactly these three words
-    assert doc["stability"] in ("asymptotically stable", "marginally stable", "unstable")
-    assert doc["stability"] == expected_stability(A) == p.stability
-    assert doc["attractive"] is (p.stability == "asymptotically stable")
-
-    pairs = [(j, u, B, D) for j, u in enumerate(p.inputs)]
-    pairs += [(j, w, E, F) for j, w in enumerate(p.disturbances)]
-    tfs = {(g["input"], g["output"]): g
-           for g in doc["transfer_functions"] + doc["disturbance_transfer_functions"]}
-    assert len(doc["transfer_functions"]) == len(p.inputs) * len(p.outputs)
-    assert len(tfs) == len(pairs) * len(p.outputs)
-    n = A.shape[0]
-    for j, u, Bm, Dm in pairs:
-        for i, y in enumerate(p.outputs):
-            g = tfs[(u, y)]
-            where = f"{name} {y}/{u}"
-            num, den = reference_tf(A, Bm[:, j], C[i], Dm[i, j])
-            assert g["den"][0] == 1.0, where                        # monic
-            _allclose(g["den"], den, where + " den")                # lowest terms
-            _allclose(g["num"], num, where + " num")
-            poles = np.roots(den) if den.size > 1 else []
-            zeros = np.roots(num) if num.size > 1 else []
-            for key, ref in (("poles", poles), ("zeros", zeros)):
-                vals = [_c(z) for z in g[key]]
-                assert vals == sorted(vals, key=lambda z: (z.real, z.imag)), (where, key)
-                close_roots(vals, ref, num if key == "zeros" else den)
-            close_sets([_c(z) for z in g["poles"]] + [_c(z) for z in g["hidden_modes"]], got, 1e-9)
-            assert g["gain"] == pytest.approx(num[0], rel=RTOL), where
-            p0, dl = origin_count(den)
-            z0, nl = origin_count(num)
-            assert g["type"] == p0, where
-            # the Bode form's s^(−h), h = poles − zeros at the origin, and its gain
-            assert g["bode_form"]["h"] == p0 - z0, where
-            if np.any(num):
-                assert g["bode_form"]["gain"] == pytest.approx(nl / dl, rel=RTOL), where
-                # json-output.md: bode_gain = lim s→0 s^type G(s), 0 with zeros at 0
-                want = nl / dl if z0 == 0 else 0.0
-                assert g["bode_gain"] == pytest.approx(want, rel=RTOL, abs=1e-12), where
-            assert sum(1 for z in g["zeros"] if z == [0.0, 0.0]) == z0, where
-            # minimum phase: no zero and no pole in the right half-plane
-            mp = all(z.real <= 1e-9 for z in zeros) and all(q.real <= 1e-9 for q in poles)
-            assert g["minimum_phase"] is mp, where
-            for s in (0.3 + 1.7j, -0.45 + 0.2j, 3.0j):
-                ref = C[i] @ np.linalg.solve(s * np.eye(n) - A, Bm[:, j]) + Dm[i, j]
-                val = np.polyval(g["num"], s) / np.polyval(g["den"], s)
-                assert abs(val - ref) <= 1e-6 * max(1.0, abs(ref)), (where, s, val, ref)
-            if g["symbolic"] is not None:
-                text = g["symbolic"]["num"] + " " + g["symbolic"]["den"]
-                assert not re.search(r"\de-(1\d|[2-9]\d|\d{3})", text), (where, text)
+    check_document(name, CASES[name](), _doc(documents, name))
 
 
 # --- plant-specific claims ----------------------------------------------------------
