@@ -38,9 +38,9 @@ class _Printer(C99CodePrinter):
         return f"((double)(({a}) > 0) - (double)(({a}) < 0))"
 
 
-def _block(exprs, mapping, targets, prefix) -> list[str]:
-    """Assignments targets[i] = exprs[i], with shared subexpressions hoisted."""
-    exprs = [as_sympy(e).xreplace(mapping) for e in exprs]
+def _block(exprs, targets, prefix) -> list[str]:
+    """Assignments targets[i] = exprs[i] (already in C names), with shared
+    subexpressions hoisted."""
     if not exprs:
         return []
     temps = sp.numbered_symbols(prefix)
@@ -85,14 +85,7 @@ class _RunConstants:
         return e.func(*[self.hoist(a) for a in e.args])
 
     def setup_lines(self) -> list[str]:
-        if not self.table:
-            return []
-        defs = list(self.table.items())
-        repl, reduced = sp.cse([e for e, _ in defs], symbols=sp.numbered_symbols("sp_q"),
-                               optimizations="basic")
-        pr = _Printer()
-        return ([f"    const double {s} = {pr.doprint(e)};" for s, e in repl]
-                + [f"    {q} = {pr.doprint(e)};" for (_, q), e in zip(defs, reduced)])
+        return _block(list(self.table), [str(q) for q in self.table.values()], "sp_q")
 
 
 def _joint(h, f) -> tuple[list[str], list[str]]:
@@ -135,7 +128,7 @@ def c_source(system: System) -> str:
 
     body = [f"    double u[{max(nu, 1)}], y[{max(ny, 1)}];"]
     given = [(j, e) for j, e in enumerate(system.input_exprs) if e is not None]
-    body += _block(mapped([e for _, e in given]), {}, [f"u[{j}]" for j, _ in given], "sp_i")
+    body += _block(mapped([e for _, e in given]), [f"u[{j}]" for j, _ in given], "sp_i")
     pre, post = _joint(mapped(system.h), mapped(system.f))
     body += pre
     lay = system.controller

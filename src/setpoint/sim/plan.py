@@ -239,6 +239,9 @@ class BatchPlan:
         """Every slot's value (and the parameters') for one run's overrides."""
         s = s or {}
         self._check(s)
+        return self._values(s)
+
+    def _values(self, s: dict) -> dict[str, float]:
         names = self.parameters.names
         vals = self.parameters({k: v for k, v in s.items() if k in names})
         vals.update(self.fixed)
@@ -278,7 +281,7 @@ class BatchPlan:
         return P, K, X0
 
     def _row(self, s: dict, r: int, references, disturbance) -> tuple[list, np.ndarray]:
-        vals = self.values(s)
+        vals = self._values(s)                  # names checked by arrays()
         for k, dv in (disturbance or {}).items():
             vals[k] = vals[k] + float(dv)
         if self.references:
