@@ -9,10 +9,12 @@ way click does it: 2 for bad input, 1 for a failed computation, 130 for Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import atexit
 import importlib
 import importlib.util
 import os
 import sys
+import threading
 
 COMMANDS = {
     "analyze": "equilibrium, linearization, modes, stability and transfer functions",
@@ -81,3 +83,30 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def entry() -> None:
+    """The console script (and ``python -m setpoint``): main(), then a quick exit."""
+    _leave(main())
+
+
+def _leave(code: int) -> None:
+    # Once SymPy is imported, the interpreter's own teardown (freeing every module
+    # and object one by one) takes 0.1-0.13 s: measured, `python -c "import sympy"`
+    # ran 0.53-0.61 s against 0.40-0.50 s ending in os._exit.  Everything a command
+    # writes is complete by now (files are written atomically and closed), so do
+    # what a normal exit does that matters (wait for threads, run the exit handlers,
+    # flush the streams) and skip freeing memory the OS takes back anyway.
+    run_handlers = getattr(atexit, "_run_exitfuncs", None)
+    if run_handlers is None:            # not CPython: exit the ordinary way
+        sys.exit(code)
+    for th in threading.enumerate():
+        if th is not threading.main_thread() and not th.daemon:
+            th.join()
+    run_handlers()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):    # a closed pipe (setpoint ... | head)
+            pass
+    os._exit(code)

@@ -337,6 +337,13 @@ def read_controller(path: str):
         raise ModelError(f"bad controller: {exc}", file=path, hint=_CONTROLLER_HINT) from None
 
 
+def compile_ahead() -> None:
+    """Start compiling the integrator (if it is not cached) before the model loads:
+    on a first run the compiler then works while SymPy imports."""
+    from ..sim.build import start_runtime
+    start_runtime()
+
+
 def operating_point(model, *, required: bool):
     """The model's operating point; for open loop only if the model asks for one."""
     from ..equilibrium import find_operating_point

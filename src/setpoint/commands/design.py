@@ -39,6 +39,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    from ._simcli import compile_ahead
     import json
 
     from .. import load_model
@@ -56,6 +57,7 @@ def run(args) -> int:
                          hint="give a new or an existing directory, e.g. --plots figures/")
     if args.latex:
         check_writable(args.latex, args.force)
+    compile_ahead()
     model = load_model(args.model)
     K = None
     if args.controller:

@@ -34,6 +34,7 @@ def run(args) -> int:
     from ..sim import api, simulate_batch
     from ..sim.phase import equilibria, field_function
 
+    cli.compile_ahead()
     model = setpoint.load_model(args.model)
     spec = model.sections.phase
     sim = model.sections.simulation

@@ -18,6 +18,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from ._simcli import compile_ahead
     from ..modelfile import load_model
     from ..report import build
 
@@ -33,6 +34,7 @@ def run(args) -> int:
                                         hint="pass --force to overwrite the report, or choose "
                                              "another directory")
     t0 = time.perf_counter()
+    compile_ahead()
     model = load_model(args.model)
     t_load = time.perf_counter() - t0
     built = build.build(model)

@@ -62,6 +62,7 @@ def run(args) -> int:
     if args.csv:            # an existing file is refused before the run, not after it
         from .._files import check_writable
         check_writable(args.csv, args.force)
+    cli.compile_ahead()
     model = setpoint.load_model(args.model)
     sim = model.sections.simulation
     rtol, atol = cli.tolerances(args, model)

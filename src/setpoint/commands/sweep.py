@@ -159,6 +159,7 @@ def _setup(args) -> tuple[_Setup, _Model, str | None]:
                 return setup, _Model(args.model), None
         except (KeyError, TypeError, ValueError, AttributeError, OSError):
             pass                        # a damaged entry: rebuild it
+    cli.compile_ahead()
     model = _Model(args.model)
     m = model()
     # a misspelt name fails before the derivation and the compiler run

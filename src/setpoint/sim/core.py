@@ -100,7 +100,7 @@ def run_batch(lib, n: int, ny: int, P: np.ndarray, K: np.ndarray, X0: np.ndarray
         a, b = bounds[j], bounds[j + 1]
         if b <= a:
             return
-        lib.sp_batch(int(b - a), _ptr(P, a * P.shape[1]), P.shape[1],
+        lib.batch(int(b - a), _ptr(P, a * P.shape[1]), P.shape[1],
                      _ptr(K, a * kstride), kstride, _ptr(X0, a * xstride), xstride,
                      npts, _ptr(t), _ptr(bps), nbrk, _ptr(opt),
                      _ptr(X, a * npts * n), _ptr(Y, a * npts * Y.shape[2]),

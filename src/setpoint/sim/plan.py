@@ -377,7 +377,7 @@ class _Compiled:
 
     def __init__(self, lib, plan: BatchPlan):
         lay = plan.layout
-        sizes = (lib.sp_nstates(), lib.sp_nrecord(), lib.sp_nslots(), lib.sp_ncontroller())
+        sizes = lib.sizes
         if sizes != (lay.n, lay.n_record, len(plan.slots), len(plan.controller)):
             # a library that does not belong to the plan would read past its arrays
             raise ValueError(f"the library {plan.library} does not match the plan "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,12 +55,18 @@ class Trajectory:
         raise KeyError(name)
 
 
+def _all_finite(a: np.ndarray) -> bool:
+    # A finite sum proves every term finite (NaN and ±Inf propagate), at a third of
+    # the cost of isfinite; a sum that overflowed is settled by the exact test.
+    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
+
+
 def from_raw(system, t, X, Y, status, tfail, nout, options, *, parameters, reference=None
              ) -> Trajectory:
     npts = int(nout)
     code = int(status)
-    X, Y = X[:npts], Y[:npts]
-    finite = bool(np.all(np.isfinite(X)) and np.all(np.isfinite(Y)))
+    X, Y = _ro(X[:npts]), _ro(Y[:npts])      # the views taken below are read-only too
+    finite = _all_finite(X) and _all_finite(Y)
     ok = code == 0 and npts == len(t) and finite
     if code == 0 and not finite:
         # Belt and braces: the integrator checks every step, the recorded
@@ -76,9 +83,9 @@ def from_raw(system, t, X, Y, status, tfail, nout, options, *, parameters, refer
         failed = float(tfail) if np.isfinite(tfail) else None
     names = system.state_names
     npl = system.n_plant
-    states = {nm: _ro(X[:, i]) for i, nm in enumerate(names[:npl])}
+    states = {nm: X[:, i] for i, nm in enumerate(names[:npl])}
     ny = len(system.outputs)
-    outputs = {nm: _ro(Y[:, i]) for i, nm in enumerate(system.outputs)}
-    inputs = {u: _ro(Y[:, ny + j]) for j, u in enumerate(system.input_names)}
-    return Trajectory(_ro(t[:npts]), states, inputs, outputs, _ro(X[:, npl:].T), ok, message,
+    outputs = {nm: Y[:, i] for i, nm in enumerate(system.outputs)}
+    inputs = {u: Y[:, ny + j] for j, u in enumerate(system.input_names)}
+    return Trajectory(_ro(t[:npts]), states, inputs, outputs, X[:, npl:].T, ok, message,
                       failed, dict(parameters), reference, system.label)
