@@ -76,23 +76,16 @@ def summaries(finished, *, closed_loop: bool, output: str | None = None, ybar: f
                 docs[i][k] = bool(v) if k == "settled" else (
                     None if not math.isfinite(v) else float(v))
             docs[i]["meets"] = bool(passed[j])
-    # final and max |x| per state: the successful runs share one grid, so a state's
-    # column of all of them is one array (1000 runs: ~5 ms instead of ~30 ms)
-    last: dict[int, dict] = {i: {} for i in ok}
-    peak: dict[int, dict] = {i: {} for i in ok}
-    if ok:
-        for k in finished[ok[0]][1].states:
-            S = np.stack([finished[i][1].states[k] for i in ok])
-            for i, a, b in zip(ok, S[:, -1].tolist(), np.max(np.abs(S), axis=1).tolist()):
-                last[i][k], peak[i][k] = a, b
-    for i, (d, (_, tr)) in enumerate(zip(docs, finished)):
+    # final and max |x|: one array of a run's states at a time (its samples lie
+    # together in memory; one state across all runs would read every run's block once
+    # per state: 1000 runs, 13 ms against 34 ms)
+    for d, (_, tr) in zip(docs, finished):
         if len(tr.t):
             d["t_end"] = float(tr.t[-1])
-            if i in last:
-                d["final"], d["max_abs"] = last[i], peak[i]
-            else:
-                d["final"] = {k: float(v[-1]) for k, v in tr.states.items()}
-                d["max_abs"] = {k: float(np.max(np.abs(v))) for k, v in tr.states.items()}
+            names = list(tr.states)
+            S = np.array([tr.states[k] for k in names]).reshape(len(names), len(tr.t))
+            d["final"] = dict(zip(names, S[:, -1].tolist()))
+            d["max_abs"] = dict(zip(names, np.abs(S).max(axis=1).tolist()))
     return docs
 
 
