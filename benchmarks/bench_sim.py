@@ -276,27 +276,33 @@ def main() -> None:
     sc_stacked = best(lambda: solve_ivp(rhs_vec, (0, T_FINAL), np.tile(x0, SAMPLES), t_eval=t,
                                         rtol=RTOL, atol=ATOL), 1)
 
-    # ---- python-control
+    # ---- python-control: the loop a user would write, one sample at a time with its
+    # own M and D (passed as the plant's parameters)
     import control
     def updfcn(tt, x, u, params):
         s, c = math.sin(x[1]), math.cos(x[1])
+        M, Dd = params.get("M", pv["M"]), params.get("D", pv["D"])
         F = ov["F"] + u[0]                      # u = δF, in deviation variables
         return [x[2], x[3],
-                (F * c - pv["k_z"] * x[2] * c - ov["F_L"] * s * s - pv["B"] - pv["D"] * x[2]
-                 - pv["W"] * sa2) / pv["M"],
-                (-pv["k_r"] * x[3] - pv["k_theta"] * s - F * pv["b"] - pv["D"] * x[3] - wdc)
+                (F * c - pv["k_z"] * x[2] * c - ov["F_L"] * s * s - pv["B"] - Dd * x[2]
+                 - pv["W"] * sa2) / M,
+                (-pv["k_r"] * x[3] - pv["k_theta"] * s - F * pv["b"] - Dd * x[3] - wdc)
                 / pv["J"]]
     plant = control.nlsys(updfcn, lambda tt, x, u, params: [x[0] - pv["b"] * math.sin(x[1]) - ybar],
                           inputs=["dF"], outputs=["dy"], states=4, name="plant")
     kss = control.ss(A, B, C, D, inputs=["r", "dy"], outputs=["dF"], name="K")
     loop = control.interconnect([plant, kss], inputs=["r"], outputs=["dy"])
     X0 = np.concatenate([x0[:4], np.zeros(3)])
+    PC_RUNS = 20
+    pc_y = np.empty(PC_RUNS)
     t0 = time.perf_counter()
-    for _ in range(20):
+    for i in range(PC_RUNS):
         res = control.input_output_response(loop, t, np.ones_like(t), X0,
+                                            params={"M": MD[i, 0], "D": MD[i, 1]},
                                             solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL})
-    pc_single = (time.perf_counter() - t0) / 20
-    pc_y = float(res.outputs[-1])
+        pc_y[i] = res.outputs[-1]
+    pc_single = (time.perf_counter() - t0) / PC_RUNS
+    pc_agree = float(np.max(np.abs(pc_y - (sp_y[:PC_RUNS] - ybar))))
 
     ms = 1e3
     print(f"{'one run':<44}{'per run':>12}")
@@ -330,11 +336,9 @@ def main() -> None:
         raise SystemExit("the cold and the warm CLI runs differ")
     print(f"  CLI: {warm['finished']} runs, {warm['failed']} failed, {warm['meets']} meet R1 "
           f"(cold and warm identical)")
-    nominal = simulate_closed_loop(op, K, reference=1.0, t_final=T_FINAL, points=POINTS,
-                                   rtol=RTOL, atol=ATOL)
     print(f"\nagreement: max |y(30) setpoint - plain C| over the samples = {agree:.2e}; "
-          f"nominal δy(30): python-control {pc_y:.6f}, setpoint "
-          f"{nominal.outputs['y'][-1] - ybar:.6f}")
+          f"max |δy(30) setpoint - python-control| over its {PC_RUNS} samples = "
+          f"{pc_agree:.2e} (python-control's RK45 at the same tolerances)")
 
 
 if __name__ == "__main__":
