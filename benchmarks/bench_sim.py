@@ -6,7 +6,13 @@ solve_ivp (a math right-hand side per run, and all samples stacked into one
 vectorized system), and python-control input_output_response (extrapolated
 from 20 runs); then times the CLI command end to end, cold and warm cache.
 
-    PYTHONPATH=src python benchmarks/bench_sim.py
+    PYTHONPATH=src python benchmarks/bench_sim.py [--python PATH]
+
+The command is timed under --python (default: this interpreter) with this
+checkout's sources.  An interpreter whose site-packages run start-up hooks
+(.pth files) pays them on every command: the bare start of each interpreter
+is printed beside the command's time.  A clean virtualenv, as `pip install .`
+into one leaves it, is what a user runs.
 
 ROV closed loop with the exam's controller: 7 states, 30 s, 1000 output
 points, rtol 1e-6, atol 1e-9; Monte Carlo with M and D uniform within ±20 %.
@@ -14,6 +20,7 @@ points, rtol 1e-6, atol 1e-9; Monte Carlo with M and D uniform within ±20 %.
 
 from __future__ import annotations
 
+import argparse
 import compileall
 import ctypes
 import json
@@ -153,7 +160,22 @@ def best(fn, repeat=5):
     return min(times)
 
 
+def bare_start(python: str) -> float:
+    """The interpreter's own start-up and exit (`python -c pass`), best of 5."""
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        subprocess.run([python, "-c", "pass"], check=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--python", default=sys.executable,
+                    help="the interpreter that runs the CLI command (e.g. a virtualenv's); "
+                         "it needs setpoint's dependencies")
+    python = ap.parse_args().python
     model = setpoint.load_model(ROOT / "examples" / "rov.toml")
     op = find_operating_point(model)
     K = ctl.from_model(model)
@@ -174,20 +196,22 @@ def main() -> None:
     # python-control and threaded batch runs below, this process's BLAS and worker
     # threads keep spinning for a while and took CPU from the command on 2 cores
     # (2.3 s measured instead of 1.3 s).
-    cmd = [sys.executable, "-m", "setpoint", "sweep", str(ROOT / "examples" / "rov.toml"),
+    cmd = [python, "-m", "setpoint", "sweep", str(ROOT / "examples" / "rov.toml"),
            "--closed-loop", "--samples", str(SAMPLES), "--perturb", "M=0.2", "--perturb",
            "D=0.2", "--json"]
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     walls = {}
+    start_s = bare_start(python)
     # What `pip install .` leaves behind: byte-compiled modules (with
     # PYTHONDONTWRITEBYTECODE set, each run would otherwise recompile the sources).
     compileall.compile_dir(str(ROOT / "src" / "setpoint"), quiet=1)
     # Cold: an empty cache (the C compiler runs, SymPy derives the model); warm: the
     # same command again (the compiled library and the stored plan are reused, as on
-    # any second sweep of a model).  Best of 2 fresh caches and of 3 warm runs.
-    cli_docs = {}
-    for label, caches, repeats in (("cold cache", 2, 1), ("warm cache", 1, 3)):
+    # any second sweep of a model).  Best of 3 fresh caches and of 3 warm runs.
+    cli_docs, all_walls = {}, {}
+    for label, caches, repeats in (("cold cache", 3, 1), ("warm cache", 1, 3)):
         best_wall = math.inf
+        all_walls[label] = []
         for _ in range(caches):
             with tempfile.TemporaryDirectory() as cache:
                 env["SETPOINT_CACHE"] = cache
@@ -198,6 +222,7 @@ def main() -> None:
                     res = subprocess.run(cmd, env=env, check=True, capture_output=True,
                                          text=True)
                     wall = time.perf_counter() - t0
+                    all_walls[label].append(wall)
                     if wall < best_wall:
                         best_wall, cli_docs[label] = wall, json.loads(res.stdout)
         walls[label] = best_wall
@@ -313,6 +338,8 @@ def main() -> None:
         print(f"  {name:<42}{v * ms:>9.3f} ms")
         rows.append((name, v))
     print(f"\n{f'{SAMPLES}-sample Monte Carlo':<44}{'total':>12}{'per run':>12}")
+    print(f"  (the command runs under {python}: bare start-up {start_s * ms:.0f} ms; "
+          f"{sys.executable}: {bare_start(sys.executable) * ms:.0f} ms)")
     for name, v in [("plain C loop, 1 thread", c_batch),
                     ("setpoint batch, 1 thread", sp_batch1),
                     ("setpoint batch, all cores", sp_batchN),
@@ -325,7 +352,9 @@ def main() -> None:
     print(f"  setpoint batch / plain C, per run, 1 thread:   {sp_batch1 / c_batch:6.2f}  (goal <= 2)")
     print(f"  setpoint batch (all cores) / plain C (1 thread): {sp_batchN / c_batch:6.2f}")
     print(f"  setpoint single run (Python API) / plain C:     {sp_single / c_single:6.2f}")
-    print(f"  python-control / CLI command, cold cache:   {pc_single * SAMPLES / walls['cold cache']:8.0f}x  (goal >= 200)")
+    print(f"  python-control / CLI command, cold cache:   {pc_single * SAMPLES / walls['cold cache']:8.0f}x  (goal >= 200)"
+          f"; each cold run: " + ", ".join(f"{w:.3f} s ({pc_single * SAMPLES / w:.0f}x)"
+                                           for w in all_walls["cold cache"]))
     print(f"  python-control / CLI command, warm cache:   {pc_single * SAMPLES / walls['warm cache']:8.0f}x")
     print(f"  SciPy stacked / setpoint batch (all cores): {sc_stacked / sp_batchN:8.1f}x")
     warm = cli_docs["warm cache"]

@@ -103,7 +103,8 @@ def tf_to_ss(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 def rational_coefficients(expr: sp.Expr, values: dict[sp.Symbol, float]) -> tuple[np.ndarray, np.ndarray]:
     """num, den coefficients (descending) of a rational function of s."""
-    e = sp.together(expr.subs(values))
+    # numbers for symbols: xreplace is the same substitution as subs, ~6x faster
+    e = sp.together(expr.xreplace(values))
     num, den = sp.fraction(e)
     free = (num.free_symbols | den.free_symbols) - {S}
     if free:

@@ -224,16 +224,22 @@ class _Loader:
 
     def nominal(self) -> dict[sp.Symbol, sp.Expr]:
         """The parameters' exact values (each may use earlier ones)."""
+        memo = getattr(self, "_nominal", None)
+        if memo is not None and memo[0] == len(self.params):
+            return memo[1]
         values: dict[sp.Symbol, sp.Expr] = {}
         for p, v in self.params:
-            values[p] = v.subs(values)
+            # xreplace, not subs: the values hold no parameters, so replacing all at
+            # once is the same substitution, ~6x faster (subs rebuilds per symbol)
+            values[p] = v.xreplace(values)
+        self._nominal = (len(self.params), values)
         return values
 
     def real_value(self, e: sp.Expr, text: Any, where: str, section: str, key: str, *,
                    varying: bool = False) -> None:
         """A value (fixed, guess, initial, input) at the nominal parameters must be a
         finite real number: a complex one fails later, deep in a solver or compiler."""
-        v = e.subs(self.nominal())
+        v = e.xreplace(self.nominal())
         if v.has(sp.I, sp.zoo, sp.nan, sp.oo, -sp.oo):
             bad = True
         elif varying and v.free_symbols:
@@ -325,7 +331,7 @@ class _Loader:
         """Improper or zero-denominator C(s) at the nominal parameters, named here
         rather than when a command realizes it (without a file and line)."""
         s = sp.Symbol("s")
-        e = e.subs(self.nominal())
+        e = e.xreplace(self.nominal())
         if e.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
             raise self.fail(f"controller {key} divides by zero with the parameters' values",
                             section="controller", key=key, symbol=key,
