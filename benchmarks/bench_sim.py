@@ -32,7 +32,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+# As the CLI does: OpenBLAS worker threads spinning after this process's matrix work
+# would take CPU from the commands timed below (2 cores).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
@@ -43,6 +47,7 @@ from setpoint.equilibrium import find_operating_point  # noqa: E402
 from setpoint.sim import closed_loop_batch, simulate_closed_loop  # noqa: E402
 
 T_FINAL, POINTS, RTOL, ATOL, SAMPLES = 30.0, 1000, 1e-6, 1e-9, 1000
+COLD_PAIRS, PAIR_PC_RUNS = 5, 5
 
 PLAIN_C = r"""
 #include <math.h>
@@ -170,6 +175,37 @@ def bare_start(python: str) -> float:
     return best
 
 
+def python_control_loop(pv, ov, K, ybar, t, x0, MD):
+    """The loop a user would write with python-control: one input_output_response
+    per sample, with the sample's own M and D (passed as the plant's parameters).
+    Returns run(i) -> δy(30) of sample i."""
+    import control
+    A, B, C, D = (np.asarray(m) for m in (K.A, K.B, K.C, K.D))
+    sa2, wdc = math.sin(pv["alpha"]) ** 2, pv["W"] * pv["d"] * math.cos(pv["alpha"])
+
+    def updfcn(tt, x, u, params):
+        s, c = math.sin(x[1]), math.cos(x[1])
+        M, Dd = params.get("M", pv["M"]), params.get("D", pv["D"])
+        F = ov["F"] + u[0]                      # u = δF, in deviation variables
+        return [x[2], x[3],
+                (F * c - pv["k_z"] * x[2] * c - ov["F_L"] * s * s - pv["B"] - Dd * x[2]
+                 - pv["W"] * sa2) / M,
+                (-pv["k_r"] * x[3] - pv["k_theta"] * s - F * pv["b"] - Dd * x[3] - wdc)
+                / pv["J"]]
+    plant = control.nlsys(updfcn, lambda tt, x, u, params: [x[0] - pv["b"] * math.sin(x[1]) - ybar],
+                          inputs=["dF"], outputs=["dy"], states=4, name="plant")
+    kss = control.ss(A, B, C, D, inputs=["r", "dy"], outputs=["dF"], name="K")
+    loop = control.interconnect([plant, kss], inputs=["r"], outputs=["dy"])
+    X0 = np.concatenate([x0[:4], np.zeros(3)])
+
+    def run(i: int) -> float:
+        res = control.input_output_response(loop, t, np.ones_like(t), X0,
+                                            params={"M": MD[i, 0], "D": MD[i, 1]},
+                                            solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL})
+        return float(res.outputs[-1])
+    return run
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--python", default=sys.executable,
@@ -192,10 +228,12 @@ def main() -> None:
           f"rtol {RTOL:g}, atol {ATOL:g}; Monte Carlo {SAMPLES} samples, M and D ±20 %\n")
     rows = []
 
-    # ---- the CLI command, end to end.  First, while this process is idle: after the
-    # python-control and threaded batch runs below, this process's BLAS and worker
-    # threads keep spinning for a while and took CPU from the command on 2 cores
-    # (2.3 s measured instead of 1.3 s).
+    # ---- the CLI command, end to end, against python-control.  The machine's speed
+    # drifts by up to 2x within minutes here, so each cold run is paired with
+    # python-control runs right after it, and the goal is judged on the pairs'
+    # median ratio (the separate figures below are each the best of their repeats).
+    pc_run = python_control_loop(pv, ov, K, ybar, t, x0, MD)
+    pc_run(0)                                     # python-control's own first-call costs
     cmd = [python, "-m", "setpoint", "sweep", str(ROOT / "examples" / "rov.toml"),
            "--closed-loop", "--samples", str(SAMPLES), "--perturb", "M=0.2", "--perturb",
            "D=0.2", "--json"]
@@ -205,27 +243,33 @@ def main() -> None:
     # What `pip install .` leaves behind: byte-compiled modules (with
     # PYTHONDONTWRITEBYTECODE set, each run would otherwise recompile the sources).
     compileall.compile_dir(str(ROOT / "src" / "setpoint"), quiet=1)
+
+    def command() -> tuple[float, dict]:
+        t0 = time.perf_counter()
+        res = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+        return time.perf_counter() - t0, json.loads(res.stdout)
+
     # Cold: an empty cache (the C compiler runs, SymPy derives the model); warm: the
     # same command again (the compiled library and the stored plan are reused, as on
-    # any second sweep of a model).  Best of 3 fresh caches and of 3 warm runs.
-    cli_docs, all_walls = {}, {}
-    for label, caches, repeats in (("cold cache", 3, 1), ("warm cache", 1, 3)):
-        best_wall = math.inf
-        all_walls[label] = []
-        for _ in range(caches):
-            with tempfile.TemporaryDirectory() as cache:
-                env["SETPOINT_CACHE"] = cache
-                if label == "warm cache":
-                    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
-                for _ in range(repeats):
-                    t0 = time.perf_counter()
-                    res = subprocess.run(cmd, env=env, check=True, capture_output=True,
-                                         text=True)
-                    wall = time.perf_counter() - t0
-                    all_walls[label].append(wall)
-                    if wall < best_wall:
-                        best_wall, cli_docs[label] = wall, json.loads(res.stdout)
-        walls[label] = best_wall
+    # any second sweep of a model).
+    cli_docs, pairs = {}, []
+    for i in range(COLD_PAIRS):
+        with tempfile.TemporaryDirectory() as cache:
+            env["SETPOINT_CACHE"] = cache
+            wall, doc = command()
+        t0 = time.perf_counter()
+        for j in range(PAIR_PC_RUNS):
+            pc_run(1 + i * PAIR_PC_RUNS + j)
+        pairs.append((wall, (time.perf_counter() - t0) / PAIR_PC_RUNS))
+        if wall <= min(w for w, _ in pairs):
+            cli_docs["cold cache"] = doc
+    walls["cold cache"] = min(w for w, _ in pairs)
+    with tempfile.TemporaryDirectory() as cache:
+        env["SETPOINT_CACHE"] = cache
+        command()
+        warm = [command() for _ in range(3)]
+    walls["warm cache"], cli_docs["warm cache"] = min(warm, key=lambda r: r[0])
+    pair_ratios = sorted(pc * SAMPLES / w for w, pc in pairs)
 
     # ---- plain C
     with tempfile.TemporaryDirectory() as tmp:
@@ -301,31 +345,11 @@ def main() -> None:
     sc_stacked = best(lambda: solve_ivp(rhs_vec, (0, T_FINAL), np.tile(x0, SAMPLES), t_eval=t,
                                         rtol=RTOL, atol=ATOL), 1)
 
-    # ---- python-control: the loop a user would write, one sample at a time with its
-    # own M and D (passed as the plant's parameters)
-    import control
-    def updfcn(tt, x, u, params):
-        s, c = math.sin(x[1]), math.cos(x[1])
-        M, Dd = params.get("M", pv["M"]), params.get("D", pv["D"])
-        F = ov["F"] + u[0]                      # u = δF, in deviation variables
-        return [x[2], x[3],
-                (F * c - pv["k_z"] * x[2] * c - ov["F_L"] * s * s - pv["B"] - Dd * x[2]
-                 - pv["W"] * sa2) / M,
-                (-pv["k_r"] * x[3] - pv["k_theta"] * s - F * pv["b"] - Dd * x[3] - wdc)
-                / pv["J"]]
-    plant = control.nlsys(updfcn, lambda tt, x, u, params: [x[0] - pv["b"] * math.sin(x[1]) - ybar],
-                          inputs=["dF"], outputs=["dy"], states=4, name="plant")
-    kss = control.ss(A, B, C, D, inputs=["r", "dy"], outputs=["dF"], name="K")
-    loop = control.interconnect([plant, kss], inputs=["r"], outputs=["dy"])
-    X0 = np.concatenate([x0[:4], np.zeros(3)])
     PC_RUNS = 20
     pc_y = np.empty(PC_RUNS)
     t0 = time.perf_counter()
     for i in range(PC_RUNS):
-        res = control.input_output_response(loop, t, np.ones_like(t), X0,
-                                            params={"M": MD[i, 0], "D": MD[i, 1]},
-                                            solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL})
-        pc_y[i] = res.outputs[-1]
+        pc_y[i] = pc_run(i)
     pc_single = (time.perf_counter() - t0) / PC_RUNS
     pc_agree = float(np.max(np.abs(pc_y - (sp_y[:PC_RUNS] - ybar))))
 
@@ -352,9 +376,12 @@ def main() -> None:
     print(f"  setpoint batch / plain C, per run, 1 thread:   {sp_batch1 / c_batch:6.2f}  (goal <= 2)")
     print(f"  setpoint batch (all cores) / plain C (1 thread): {sp_batchN / c_batch:6.2f}")
     print(f"  setpoint single run (Python API) / plain C:     {sp_single / c_single:6.2f}")
-    print(f"  python-control / CLI command, cold cache:   {pc_single * SAMPLES / walls['cold cache']:8.0f}x  (goal >= 200)"
-          f"; each cold run: " + ", ".join(f"{w:.3f} s ({pc_single * SAMPLES / w:.0f}x)"
-                                           for w in all_walls["cold cache"]))
+    print(f"  python-control / CLI command, cold cache, paired: median "
+          f"{pair_ratios[len(pair_ratios) // 2]:.0f}x (goal >= 200); each pair: "
+          + ", ".join(f"{w:.3f} s against {pc * 1e3:.0f} ms/run ({pc * SAMPLES / w:.0f}x)"
+                      for w, pc in pairs))
+    print(f"  python-control / CLI command, cold cache, best of each: "
+          f"{pc_single * SAMPLES / walls['cold cache']:5.0f}x")
     print(f"  python-control / CLI command, warm cache:   {pc_single * SAMPLES / walls['warm cache']:8.0f}x")
     print(f"  SciPy stacked / setpoint batch (all cores): {sc_stacked / sp_batchN:8.1f}x")
     warm = cli_docs["warm cache"]
