@@ -86,3 +86,71 @@ def test_the_quick_exit_keeps_the_exit_code_and_everything_written(tmp_path):
     res = _setpoint(tmp_path / "cache", "simulate", EXAMPLES / "cartpole.toml", "--t-final",
                     "-1")
     assert res.returncode == 2
+
+
+def _tiny_model(variant: int) -> str:
+    # a model library written by hand: x' = -p0·x, recorded y = x (what codegen emits,
+    # reduced to its interface with the integrator)
+    return f"""/* tiny model, variant {variant} */
+void sp_setup(double *p) {{ (void)p; }}
+void sp_rhs(double t, const double *x, const double *p, const double *k, double *dx) {{
+    (void)t; (void)k; dx[0] = -p[0] * x[0]; }}
+void sp_record(double t, const double *x, const double *p, const double *k, double *y) {{
+    (void)t; (void)p; (void)k; y[0] = x[0]; }}
+int sp_nstates(void) {{ return 1; }}
+int sp_nrecord(void) {{ return 1; }}
+int sp_nslots(void) {{ return 1; }}
+int sp_nconstants(void) {{ return 0; }}
+int sp_ncontroller(void) {{ return 0; }}
+"""
+
+
+def test_a_hand_written_model_library_runs_on_the_integrator(tmp_path, monkeypatch):
+    import numpy as np
+
+    from setpoint.sim.core import Options, run_batch
+    monkeypatch.setenv("SETPOINT_CACHE", str(tmp_path))
+    lib, compiled, _ = build.load(_tiny_model(0))
+    assert compiled and lib.sizes == (1, 1, 1, 0)
+    t = np.linspace(0.0, 1.0, 11)
+    raw = run_batch(lib, 1, 1, np.array([[1.0], [2.0]]), np.zeros((1, 1)), np.array([[1.0]]),
+                    t, (), Options(rtol=1e-10, atol=1e-12))
+    assert list(raw.status) == [0, 0]
+    # x(t) = exp(-p t), exactly solvable
+    assert np.allclose(raw.X[0, :, 0], np.exp(-t), rtol=1e-8)
+    assert np.allclose(raw.Y[1, :, 0], np.exp(-2 * t), rtol=1e-8)
+
+
+def test_the_cache_keeps_the_most_recently_used_model_libraries(tmp_path, monkeypatch):
+    monkeypatch.setenv("SETPOINT_CACHE", str(tmp_path))
+    monkeypatch.setattr(build, "CACHE_ENTRIES", 2)
+    integrator = tmp_path / "dopri5-0123.so"     # older than every model library
+    integrator.write_bytes(b"")
+    os.utime(integrator, ns=(1, 1))
+    paths = []
+    for variant in (1, 2):
+        paths.append(build.load(_tiny_model(variant))[2])
+    old = os.stat(paths[0]).st_mtime_ns - 10**9
+    os.utime(paths[0], ns=(old, old))
+    os.utime(paths[1], ns=(old + 1, old + 1))
+    build.touch(Path(paths[0]))             # used again: now the most recent
+    paths.append(build.load(_tiny_model(3))[2])
+    left = sorted(p.name for p in tmp_path.glob("sim-*.so"))
+    assert left == sorted(Path(p).name for p in (paths[0], paths[2]))
+    assert not Path(paths[1]).with_suffix(".c").exists()     # its source went with it
+    # the integrator is no model library: never pruned with them
+    assert integrator.exists()
+
+
+def test_the_cache_keeps_the_most_recently_used_plans(tmp_path, monkeypatch):
+    from setpoint.commands import _plancache as plancache
+    monkeypatch.setenv("SETPOINT_CACHE", str(tmp_path))
+    monkeypatch.setattr(build, "CACHE_ENTRIES", 2)
+    for i in range(3):
+        plancache.save(f"sweep-{i}", {"i": i})
+        entry = tmp_path / "plans" / f"sweep-{i}.json"
+        os.utime(entry, ns=(10**9 * (i + 1),) * 2)
+        if i == 1:
+            assert plancache.load("sweep-0") == {"i": 0, "format": plancache.FORMAT}
+    assert sorted(p.stem for p in (tmp_path / "plans").glob("*.json")) == ["sweep-0",
+                                                                          "sweep-2"]

@@ -79,6 +79,8 @@ def load(name: str | None) -> dict | None:
         return None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         return None
+    from ..sim.build import touch
+    touch(_folder() / f"{name}.json")
     return doc
 
 
@@ -93,6 +95,8 @@ def save(name: str | None, doc: dict) -> None:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             json.dump({**doc, "format": FORMAT}, fh, allow_nan=False)
         os.replace(tmp, folder / f"{name}.json")    # atomic: readers never see half
+        from ..sim.build import prune
+        prune(folder, "*.json")
     except (OSError, ValueError):
         try:
             os.unlink(tmp)

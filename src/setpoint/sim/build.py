@@ -29,6 +29,9 @@ CFLAGS = ["-O1", "-fno-math-errno", "-shared", "-fPIC", "-std=c99"]
 _loaded: dict[str, "Library"] = {}            # by library path
 _by_key: dict[str, tuple["Library", str]] = {}   # by source hash
 _runtime: list[ctypes.CDLL] = []              # the integrator, once loaded
+# Model libraries kept on disk (and as many stored plans, commands/_plancache): the
+# least recently used go first, so a cache serving years of models stays ~10 MB.
+CACHE_ENTRIES = 400
 
 
 def cache_dir() -> Path:
@@ -96,7 +99,33 @@ def load_library(path: str) -> Library:
     if lib is None:
         lib = Library(ctypes.CDLL(path), runtime(), path)
         _loaded[path] = lib
+        touch(Path(path))
     return lib
+
+
+def touch(path: Path) -> None:
+    """Mark a cache entry used (prune removes the least recently used first)."""
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
+def prune(folder: Path, pattern: str, keep: int | None = None) -> None:
+    """Best effort: remove the least recently used entries matching ``pattern``
+    (and their C sources) beyond ``keep`` (CACHE_ENTRIES)."""
+    keep = CACHE_ENTRIES if keep is None else keep
+    try:
+        entries = sorted(((p.stat().st_mtime_ns, p) for p in folder.glob(pattern)),
+                         key=lambda e: e[0])
+    except OSError:                     # an entry removed meanwhile: prune next time
+        return
+    for _, p in entries[:max(0, len(entries) - keep)]:
+        for q in (p, p.with_suffix(".c")):
+            try:
+                q.unlink()
+            except OSError:
+                pass
 
 
 def _key(source: str, cc: str) -> str:
@@ -203,6 +232,8 @@ def _library(source: str, prefix: str) -> tuple[Path, bool]:
     if job is None:
         return folder / f"{name}.so", False
     job.finish()
+    if prefix == "sim":
+        prune(folder, "sim-*.so")
     return job.lib_path, True
 
 
