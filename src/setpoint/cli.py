@@ -107,6 +107,6 @@ def _leave(code: int) -> None:
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except (OSError, ValueError):    # a closed pipe (setpoint ... | head)
+        except (OSError, ValueError, AttributeError):   # a closed pipe (| head), no stream
             pass
     os._exit(code)

@@ -202,7 +202,7 @@ def text_report(a) -> str:
         w(f"    Bode form: {bode_form(g)}")
         for f in g.factors:
             if f.kind == "real":
-                w(f"      {f.role} {pp.number(f.root.real)}: τ = {pp.number(f.tau)}"
+                w(f"      {f.role} {pp.number(f.root.real)}: τ = {pp.number(f.tau)} {m.time_unit}"
                   + (f" (×{f.multiplicity})" if f.multiplicity > 1 else ""))
             elif f.kind == "complex":
                 w(f"      {f.role}s {pp.complex_number(f.root)} and conjugate: "

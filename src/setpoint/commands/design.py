@@ -19,7 +19,8 @@ def add_arguments(p) -> None:
     p.add_argument("--design", action="store_true",
                    help="design a controller even when the model has a [controller] section")
     from ._simcli import number_type
-    p.add_argument("--max-bandwidth", help="upper bound on the crossover [rad/s]",
+    p.add_argument("--max-bandwidth",
+                   help="upper bound on the crossover [rad per the model's time unit]",
                    type=number_type("bandwidth", lambda v: v > 0, "above 0",
                                     "--max-bandwidth 10"))
     p.add_argument("--max-control", help="bound on |δu| for the reference step",

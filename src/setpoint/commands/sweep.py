@@ -63,6 +63,7 @@ class _Setup:
     requirements: dict | None
     study: list | None                  # [[name, [values]], ...] from [study]
     study_mode: str | None
+    time_unit: str = "s"
 
     def to_json(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "plan"}
@@ -129,7 +130,7 @@ def _build_setup(model, args) -> _Setup:
                   sim.points, horizon, reference, output, ybar,
                   None if req is None else dataclasses.asdict(req),
                   [[k, list(v)] for k, v in study.vary] if study and study.vary else None,
-                  study.mode if study else None)
+                  study.mode if study else None, model.time_unit or "s")
 
 
 class _Model:
@@ -292,7 +293,7 @@ def run(args) -> int:
     if args.json:
         sys.stdout.write(json.dumps(doc, allow_nan=False) + "\n")
     else:
-        _summary(doc, docs)
+        _summary(doc, docs, setup.time_unit)
     if args.plot and finished:
         _plots(model(), args, mode, vary, finished, nominal, closed, out_name, ybar, reference,
                req, doc)
@@ -304,7 +305,7 @@ def run(args) -> int:
     return 0
 
 
-def _summary(doc, docs) -> None:
+def _summary(doc, docs, unit: str) -> None:
     w = sys.stdout.write
     w(f"{doc['model']}: {doc['mode']}, {doc['finished']} runs, {doc['failed']} failed, "
       f"batch {doc['elapsed_s']:.3f} s ({doc['backend']})\n")
@@ -314,7 +315,7 @@ def _summary(doc, docs) -> None:
             w(f"  {pars}: FAILED at t = {d['failed_at']:.4g}: {d['message']}\n")
         elif "settling_time" in d:
             ts = d["settling_time"]
-            w(f"  {pars}: settling {ts if ts is None else round(ts, 3)} s, overshoot "
+            w(f"  {pars}: settling {ts if ts is None else round(ts, 3)} {unit}, overshoot "
               f"{d['overshoot'] if d['overshoot'] is None else round(100 * d['overshoot'], 2)} %"
               f", {'meets' if d['meets'] else 'fails'}\n")
         else:

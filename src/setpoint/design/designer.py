@@ -64,6 +64,7 @@ class Design:
     steps: tuple[Step, ...] = ()
     seconds: float = 0.0
     linear_disturbance: Check | None = None   # regulation: the linear loop on the disturbance step
+    time_unit: str = "s"                      # the model's, for labels
 
 
 def analysis_for_design(model):
@@ -192,8 +193,10 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         kept = lti.zeros_kept(full, [z for z in G.zeros if z.real > 1e-9])
     dist_names = tuple(lin.disturbances)
     dtype = _disturbance_type(analysis, dist_names[0], output) if dist_names else None
+    unit = model.time_unit or "s"
     sp_ = specifications(req, Gt, limits, loop_zeros=kept, plant=single,
-                         disturbance=None if dtype is None else (dist_names[0], dtype))
+                         disturbance=None if dtype is None else (dist_names[0], dtype),
+                         time_unit=unit)
     steps: list[Step] = list(sp_.steps)
     explanation: list[str] = list(sp_.conflicts)
     tracking = sp_.tracking
@@ -249,7 +252,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                 try:
                     Ci, Gi, st_i = inner_loop(G)
                     wrap_i = (lambda C, Ci=Ci: inner_outer(C.num, C.den, Ci.num, Ci.den, output, input_))
-                    sp_i = specifications(req, _as_tf(Gi, Gt), limits)
+                    sp_i = specifications(req, _as_tf(Gi, Gt), limits, time_unit=unit)
                     sp_i = _with(sp_i, sp_)
                     for sh, C, s, st in _loopshape_candidates(Gi, single, sp_i, eval_amp, wrap_i,
                                                               "C(s) on G_i", dist_idx, escale,
@@ -348,7 +351,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         else:   # regulation: how large a disturbance step the nonlinear loop rejects
             mstep = max_step(nl, dist_amp, None, model, disturbance=dist_names[0])
     bw = limits.max_bandwidth
-    bw_fail = (f"crossover {margins.highest_crossover:.4g} rad/s > max_bandwidth {bw:g}"
+    bw_fail = (f"crossover {margins.highest_crossover:.4g} rad/{unit} > max_bandwidth {bw:g}"
                if bw is not None and margins.highest_crossover > bw else None)
     meets = bool(stable and nl_check.meets and (lin_check is None or lin_check.meets)
                  and (dist_check is None or dist_check.meets) and bw_fail is None)
@@ -364,7 +367,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             explanation.append(
                 "the conflict above rests on rules of thumb (ω_c ≈ ln(1/b)/T_s, ω_c ≲ z/2, "
                 "ω_c ≳ 2p), and this controller meets the requirements nonetheless: crossover "
-                f"{margins.crossover:.4g} rad/s, phase margin {margins.phase_margin:.3g}°, "
+                f"{margins.crossover:.4g} rad/{unit}, phase margin {margins.phase_margin:.3g}°, "
                 f"sensitivity peak {margins.sensitivity_peak:.3g}"
                 + (f", undershoot {100 * f['undershoot']:.3g} %" if f.get("undershoot") else "")
                 + "; judge its robustness from these figures")
@@ -384,7 +387,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     return Design(model.name, input_, output, G, sp_, structure, K, C, Ci, Gi, margins, poles,
                   lin_check, nl_check, mstep, dist_check, meets, verdict, tuple(explanation),
                   tuple((c.label, c.score, c.worst <= 1.0) for c in candidates), checked_only,
-                  plant, tuple(steps), time.perf_counter() - t0, linear_disturbance=lin_dist)
+                  plant, tuple(steps), time.perf_counter() - t0, linear_disturbance=lin_dist,
+                  time_unit=unit)
 
 
 def _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude, dist_names,

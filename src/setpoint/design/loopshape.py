@@ -99,7 +99,8 @@ def first_cut(G: Tf, sp_: Specifications, *, cancel_zeros: bool, cancel_poles: b
     # beyond what the high-frequency poles can fix (they are always fixable) — keep all.
     text = (f"K_c {'> 0' if sign > 0 else '< 0'}: the plant's Bode gain is {G.bode_gain:.4g}, "
             f"so sgn K_c = {'+' if sign > 0 else '−'} keeps the loop's low-frequency gain positive "
-            f"(negative feedback). Controller type t = {t}. Target crossover ω_c = {wt:.4g} rad/s.")
+            f"(negative feedback). Controller type t = {t}. Target crossover ω_c = {wt:.4g} "
+            f"rad/{sp_.time_unit}.")
     if cp:
         text += (" Controller zeros cancel the slow stable plant poles "
                  + ", ".join(f"{p:.4g}" for p in cp) + " (damping ≥ 0.3, below 2ω_c).")
@@ -141,7 +142,8 @@ def first_cut(G: Tf, sp_: Specifications, *, cancel_zeros: bool, cancel_poles: b
     x[0] = -math.log(mag) if mag > 0 else 0.0
     shape = shape.with_x(x)
     if n_hf:
-        text += f" {n_hf} pole(s) at {phf:.4g} rad/s (10·ω_c) make C(s) proper."
+        text += (f" {n_hf} pole(s) at {phf:.4g} rad/{sp_.time_unit} (10·ω_c) make C(s) "
+                 "proper.")
     text += f" |C(jω_c)G(jω_c)| = 1 gives |K_c| = {math.exp(x[0]):.4g} (Bode gain of C)."
     steps.append(Step.of(f"First cut of C(s) ({label})", text))
     return shape, steps

@@ -88,6 +88,7 @@ def _fmt(v, pct=False):
 
 def text(d: Design) -> str:
     L = []
+    u = d.time_unit
     sp_ = d.specs
     L.append(f"setpoint design — {d.model_name}: {d.input} → {d.output}")
     L.append("")
@@ -117,15 +118,15 @@ def text(d: Design) -> str:
     L.append("")
     L.append("Margins (loop broken at the plant input)")
     L.append(f"  gain margin   {_fmt(m.gain_margin)} ({_fmt(m.gain_margin_db)} dB) at "
-             f"{_fmt(m.phase_crossover)} rad/s")
-    L.append(f"  phase margin  {_fmt(m.phase_margin)}° at {_fmt(m.crossover)} rad/s")
-    L.append(f"  sensitivity peak {_fmt(m.sensitivity_peak)} at {_fmt(m.sensitivity_peak_at)} rad/s;"
-             f" delay margin {_fmt(m.delay_margin)} s")
+             f"{_fmt(m.phase_crossover)} rad/{u}")
+    L.append(f"  phase margin  {_fmt(m.phase_margin)}° at {_fmt(m.crossover)} rad/{u}")
+    L.append(f"  sensitivity peak {_fmt(m.sensitivity_peak)} at {_fmt(m.sensitivity_peak_at)} "
+             f"rad/{u}; delay margin {_fmt(m.delay_margin)} {u}")
     L.append("  closed-loop poles (all, cancelled ones included): "
              + ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" if p.imag else f"{p.real:.4g}"
                          for p in d.poles))
     L.append("")
-    rows = [("settling time", "settling_time", False), ("overshoot", "overshoot", True),
+    rows = [(f"settling time [{u}]", "settling_time", False), ("overshoot", "overshoot", True),
             ("undershoot", "undershoot", True), ("steady-state error", "steady_state_error", True),
             ("peak |δu|", "peak_control", False), ("meets", None, False)]
     cols = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None]
@@ -179,13 +180,14 @@ def latex(d: Design) -> str:
     m = d.margins
     out.append(r"\subsection*{Margins}")
     out.append(f"Gain margin {m.gain_margin:.4g} ({m.gain_margin_db:.3g} dB) at "
-               f"{m.phase_crossover:.4g} rad/s; phase margin {m.phase_margin:.4g}$^\\circ$ at "
-               f"{m.crossover:.4g} rad/s; sensitivity peak {m.sensitivity_peak:.3g}.")
+               f"{m.phase_crossover:.4g} rad/{d.time_unit}; phase margin "
+               f"{m.phase_margin:.4g}$^\\circ$ at {m.crossover:.4g} rad/{d.time_unit}; "
+               f"sensitivity peak {m.sensitivity_peak:.3g}.")
     out.append(r"\subsection*{Verification}")
     out.append(r"\begin{tabular}{lrrr}\hline")
     cols = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None]
     out.append(" & ".join(["figure"] + [f"{c.kind} ({c.amplitude:g})" for c in cols]) + r"\\\hline")
-    for name, key, pct in (("settling time [s]", "settling_time", False),
+    for name, key, pct in ((f"settling time [{d.time_unit}]", "settling_time", False),
                            ("overshoot", "overshoot", True), ("undershoot", "undershoot", True),
                            ("steady-state error", "steady_state_error", True),
                            ("peak $|\\delta u|$", "peak_control", False)):

@@ -53,6 +53,7 @@ class Specifications:
     conflicts: tuple[str, ...]
     limits: Limits
     steps: tuple[Step, ...] = field(default_factory=tuple)
+    time_unit: str = "s"            # the model's: frequencies are rad per this unit
 
     @property
     def wc_low(self) -> float:
@@ -95,7 +96,8 @@ def reachable(plant, T: float, points: int = 2001) -> tuple[np.ndarray, np.ndarr
 
 
 def specifications(req, G, limits: Limits | None = None, *,
-                   loop_zeros=None, plant=None, disturbance=None) -> Specifications:
+                   loop_zeros=None, plant=None, disturbance=None,
+                   time_unit: str = "s") -> Specifications:
     """``req``: the model's Requirements; ``G``: the plant TransferFunction (u → y).
     ``loop_zeros``: the right-half-plane zeros that remain when the controller reads every
     measured output (the zeros of G common to all of them); None: G's own.  An unstable
@@ -103,7 +105,9 @@ def specifications(req, G, limits: Limits | None = None, *,
     it against a zero use these; the tracked output's bandwidth is still bounded by G's.
     ``plant``: the linear plant (lti.Plant), to bound what max_control allows.
     ``disturbance``: (name, type) of the disturbance channel to the output that is
-    verified with a step: a constant disturbance must die out too."""
+    verified with a step: a constant disturbance must die out too.
+    ``time_unit``: the model's, for the texts (rad per unit)."""
+    rad = f"rad/{time_unit}"
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
     steps: list[Step] = []
     conflicts: list[str] = []
@@ -166,7 +170,7 @@ def specifications(req, G, limits: Limits | None = None, *,
             "Settling time → crossover frequency and dominant-pole region",
             f"With a dominant pole the error decays as e^(−ω_c t): it stays within "
             f"{100 * band:g} % after T_s = ln(1/b)/ω_c, so T_s ≤ {req.settling_time:g} needs "
-            f"ω_c ≥ ln(1/{band:g})/{req.settling_time:g} = {wc_min:.4g} rad/s (the exam's "
+            f"ω_c ≥ ln(1/{band:g})/{req.settling_time:g} = {wc_min:.4g} {rad} (the exam's "
             f"ω_T > 3/T_a for 5 %). A dominant pair needs ζω_n ≥ {sigma:.4g}: closed-loop poles "
             f"left of Re s = −{sigma:.4g}.",
             Relation(wc, sp.log(1 / b) / Ts, "≥"),
@@ -183,7 +187,7 @@ def specifications(req, G, limits: Limits | None = None, *,
             "Right-half-plane zero bounds the bandwidth",
             f"The zero at s = {zmin:.4g} adds the lag of the all-pass (z − s)/(z + s), "
             f"2·atan(ω/z): 53° at ω = z/2. A usable phase margin keeps ω_c ≲ z/2 = "
-            f"{zmin / 2:.4g} rad/s, and the step response must undershoot.",
+            f"{zmin / 2:.4g} {rad}, and the step response must undershoot.",
             Relation(wc, z_ / 2, "≲")))
     if limits.max_bandwidth is not None and limits.max_bandwidth < wc_max:
         wc_max, why = limits.max_bandwidth, "the user's max_bandwidth"
@@ -199,7 +203,7 @@ def specifications(req, G, limits: Limits | None = None, *,
         steps.append(Step.of(
             "Unstable pole needs bandwidth",
             f"The unstable pole at {pmax:.4g} must be overtaken by the loop: ω_c ≳ 2p = "
-            f"{wcu:.4g} rad/s (and the inner loop or the state feedback must move it).",
+            f"{wcu:.4g} {rad} (and the inner loop or the state feedback must move it).",
             Relation(wc, 2 * p_, "≳")))
         if zl and min(abs(z) for z in zl) < 2 * pmax:
             conflicts.append(
@@ -258,14 +262,14 @@ def specifications(req, G, limits: Limits | None = None, *,
     if over:
         need, what, cap, because = max(over, key=lambda c: c[0])
         conflicts.append(
-            f"the requirements need a crossover of at least {need:.4g} rad/s "
-            f"({what}), but {because} limits it to about {cap:.4g} rad/s")
+            f"the requirements need a crossover of at least {need:.4g} {rad} "
+            f"({what}), but {because} limits it to about {cap:.4g} {rad}")
     if np.isfinite(wc_max) and low > 0:
         steps.append(Step.of(
             "How close to the limit",
-            f"Required crossover {low:.4g} rad/s against a limit of {wc_max:.4g} rad/s ({why}): "
+            f"Required crossover {low:.4g} {rad} against a limit of {wc_max:.4g} {rad} ({why}): "
             f"the design sits at {100 * low / wc_max:.0f} % of the limit."))
     return Specifications(
         tracking, band, req.settling_time, req.overshoot, ptype, ctype, zeta, pm, wc_min,
         sigma, wc_max, why, wcu, rhp_z, unst, under, not conflicts, tuple(conflicts), limits,
-        tuple(steps))
+        tuple(steps), time_unit)
