@@ -91,7 +91,9 @@ def simulate(cache, plant, *extra, code=0):
 
 
 def stored_plans(cache) -> dict:
-    return {p: (p.stat().st_ino, p.stat().st_mtime_ns)
+    # inode and bytes: a hit marks its entry used (the modification time moves, so the
+    # cache's pruning keeps it), but never rewrites it
+    return {p: (p.stat().st_ino, p.read_bytes())
             for p in (Path(cache) / "plans").glob("sweep-*.json")}
 
 
