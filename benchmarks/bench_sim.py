@@ -47,7 +47,7 @@ from setpoint.equilibrium import find_operating_point  # noqa: E402
 from setpoint.sim import closed_loop_batch, simulate_closed_loop  # noqa: E402
 
 T_FINAL, POINTS, RTOL, ATOL, SAMPLES = 30.0, 1000, 1e-6, 1e-9, 1000
-COLD_PAIRS, PAIR_PC_RUNS = 5, 5
+COLD_PAIRS, PAIR_PC_RUNS = 7, 3
 
 PLAIN_C = r"""
 #include <math.h>
@@ -230,8 +230,9 @@ def main() -> None:
 
     # ---- the CLI command, end to end, against python-control.  The machine's speed
     # drifts by up to 2x within minutes here, so each cold run is paired with
-    # python-control runs right after it, and the goal is judged on the pairs'
-    # median ratio (the separate figures below are each the best of their repeats).
+    # python-control runs right before and right after it, and the goal is judged on
+    # the pairs' median ratio (the separate figures below are each the best of their
+    # repeats).
     pc_run = python_control_loop(pv, ov, K, ybar, t, x0, MD)
     pc_run(0)                                     # python-control's own first-call costs
     cmd = [python, "-m", "setpoint", "sweep", str(ROOT / "examples" / "rov.toml"),
@@ -253,14 +254,20 @@ def main() -> None:
     # same command again (the compiled library and the stored plan are reused, as on
     # any second sweep of a model).
     cli_docs, pairs = {}, []
+    sample = iter(range(1, SAMPLES))
+
+    def pc_per_run(n: int) -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            pc_run(next(sample))
+        return (time.perf_counter() - t0) / n
+
     for i in range(COLD_PAIRS):
+        before = pc_per_run(PAIR_PC_RUNS)
         with tempfile.TemporaryDirectory() as cache:
             env["SETPOINT_CACHE"] = cache
             wall, doc = command()
-        t0 = time.perf_counter()
-        for j in range(PAIR_PC_RUNS):
-            pc_run(1 + i * PAIR_PC_RUNS + j)
-        pairs.append((wall, (time.perf_counter() - t0) / PAIR_PC_RUNS))
+        pairs.append((wall, (before + pc_per_run(PAIR_PC_RUNS)) / 2))
         if wall <= min(w for w, _ in pairs):
             cli_docs["cold cache"] = doc
     walls["cold cache"] = min(w for w, _ in pairs)
