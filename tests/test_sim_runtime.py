@@ -154,3 +154,21 @@ def test_the_cache_keeps_the_most_recently_used_plans(tmp_path, monkeypatch):
             assert plancache.load("sweep-0") == {"i": 0, "format": plancache.FORMAT}
     assert sorted(p.stem for p in (tmp_path / "plans").glob("*.json")) == ["sweep-0",
                                                                           "sweep-2"]
+
+
+def test_the_quick_exit_is_taken_by_the_program_and_not_under_a_profiler(tmp_path):
+    # a console script as pip writes one, reporting whether the quick exit ran
+    script = tmp_path / "setpoint"
+    script.write_text("import sys\nimport setpoint.cli as c\nleave = c._leave\n"
+                      "def spy(code):\n    sys.stderr.write('QUICK EXIT\\n')\n    leave(code)\n"
+                      "c._leave = spy\nsys.exit(c.entry())\n")
+    env = _env(tmp_path / "cache")
+    res = subprocess.run([sys.executable, str(script), "analyze", EXAMPLES / "tanks.toml"],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and "QUICK EXIT" in res.stderr, res.stderr
+    # under cProfile the process ends the ordinary way, so the profile gets printed
+    res = subprocess.run([sys.executable, "-m", "cProfile", "-m", "setpoint", "analyze",
+                          EXAMPLES / "tanks.toml"], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert "function calls" in res.stdout and "Coupled tanks" in res.stdout

@@ -86,8 +86,30 @@ if __name__ == "__main__":
 
 
 def entry() -> None:
-    """The console script (and ``python -m setpoint``): main(), then a quick exit."""
-    _leave(main())
+    """The console script (and ``python -m setpoint``): main(), then a quick exit
+    when setpoint is the program itself."""
+    code = main()
+    if _driven_by_another_program():
+        sys.exit(code)
+    _leave(code)
+
+
+def _driven_by_another_program() -> bool:
+    """Whether a tool runs setpoint and acts after it returns (a profiler, coverage,
+    a debugger: `python -m cProfile -m setpoint ...`), so the process must end the
+    ordinary way for it to write its results."""
+    if sys.gettrace() is not None or sys.getprofile() is not None:
+        return True
+    own = {os.path.abspath(os.path.join(os.path.dirname(__file__), "__main__.py"))}
+    if sys.argv and sys.argv[0]:
+        own.add(os.path.abspath(sys.argv[0]))        # the console script
+    frame = sys._getframe(2)                         # entry's caller, and up
+    while frame is not None:
+        name = frame.f_code.co_filename
+        if "runpy" not in name and os.path.abspath(name) not in own:
+            return True
+        frame = frame.f_back
+    return False
 
 
 def _leave(code: int) -> None:
