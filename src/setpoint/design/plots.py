@@ -44,8 +44,9 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
     a2.set_ylabel("phase [deg]")
     a2.set_xlabel(f"ω [rad/{d.time_unit}]")
     a1.legend()
+    gm = (f"{d.margins.gain_margin_db:.3g} dB" if np.isfinite(d.margins.gain_margin_db) else "∞")
     a1.set_title(f"{d.model_name}: loop before and after design "
-                 f"(GM {d.margins.gain_margin_db:.3g} dB, PM {d.margins.phase_margin:.3g}°)")
+                 f"(GM {gm}, PM {d.margins.phase_margin:.3g}°)")
     save(fig, "bode_loop")
     # 2. closed-loop Bode (r → δy), from the closed-loop state space
     cl = lti.close(plant, K)

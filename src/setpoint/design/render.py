@@ -117,8 +117,13 @@ def text(d: Design) -> str:
     m = d.margins
     L.append("")
     L.append("Margins (loop broken at the plant input)")
-    L.append(f"  gain margin   {_fmt(m.gain_margin)} ({_fmt(m.gain_margin_db)} dB) at "
-             f"{_fmt(m.phase_crossover)} rad/{u}")
+    if math.isfinite(m.gain_margin):
+        L.append(f"  gain margin   {_fmt(m.gain_margin)} ({_fmt(m.gain_margin_db)} dB) at "
+                 f"{_fmt(m.phase_crossover)} rad/{u}"
+                 + ("  (below 1: how far the gain may fall before the loop goes unstable)"
+                    if m.gain_margin < 1 else ""))
+    else:
+        L.append("  gain margin   ∞ (the loop's phase never crosses −180°)")
     L.append(f"  phase margin  {_fmt(m.phase_margin)}° at {_fmt(m.crossover)} rad/{u}")
     L.append(f"  sensitivity peak {_fmt(m.sensitivity_peak)} at {_fmt(m.sensitivity_peak_at)} "
              f"rad/{u}; delay margin {_fmt(m.delay_margin)} {u}")
@@ -179,8 +184,10 @@ def latex(d: Design) -> str:
         out.append(r"\[C_i(s) = " + d.Ci.latex("zpk") + r",\quad G_i(s) = " + d.Gi.latex("zpk") + r"\]")
     m = d.margins
     out.append(r"\subsection*{Margins}")
-    out.append(f"Gain margin {m.gain_margin:.4g} ({m.gain_margin_db:.3g} dB) at "
-               f"{m.phase_crossover:.4g} rad/{d.time_unit}; phase margin "
+    gm = (f"Gain margin {m.gain_margin:.4g} ({m.gain_margin_db:.3g} dB) at "
+          f"{m.phase_crossover:.4g} rad/{d.time_unit}" if math.isfinite(m.gain_margin)
+          else r"Gain margin $\infty$ (the phase never crosses $-180^\circ$)")
+    out.append(f"{gm}; phase margin "
                f"{m.phase_margin:.4g}$^\\circ$ at {m.crossover:.4g} rad/{d.time_unit}; "
                f"sensitivity peak {m.sensitivity_peak:.3g}.")
     out.append(r"\subsection*{Verification}")
