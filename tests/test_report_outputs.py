@@ -42,6 +42,34 @@ def setpoint(*args, timeout=300):
                           capture_output=True, text=True, timeout=timeout)
 
 
+def on_terminal(*args, timeout=300) -> tuple[int, str]:
+    """Run the CLI with a pseudo-terminal as its stdout and stderr; its exit code and
+    everything it wrote there."""
+    import pty
+    import select
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "setpoint", *args], env=ENV, cwd=ROOT,
+                            stdin=subprocess.DEVNULL, stdout=slave, stderr=slave)
+    os.close(slave)
+    chunks = []
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], timeout)
+            if not ready:
+                proc.kill()
+                pytest.fail(f"setpoint {' '.join(args)} ran past {timeout} s")
+            try:
+                data = os.read(master, 65536)
+            except OSError:          # the child closed its side (Linux: EIO)
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        os.close(master)
+    return proc.wait(timeout=timeout), b"".join(chunks).decode("utf-8", "replace")
+
+
 @pytest.fixture(scope="module")
 def rov(tmp_path_factory):
     out = tmp_path_factory.mktemp("rov")
@@ -309,8 +337,13 @@ def test_tanks_report_two_inputs_and_a_loop_without_phase_crossover(tmp_path):
     """Two tanks: two inputs, two outputs, a disturbance, and a designed loop whose
     phase never reaches −180° (no gain margin, no phase crossover): the Bode figure
     and the script must cope with the missing crossover."""
-    r = setpoint("report", "examples/tanks.toml", "-o", str(tmp_path))
-    assert r.returncode == 0, r.stderr
+    # Run on a terminal, as a user does: the report's stages show on one line as they go.
+    code, out = on_terminal("report", "examples/tanks.toml", "-o", str(tmp_path))
+    assert code == 0, out
+    stages = re.findall(r"setpoint report: ([a-zA-Z/ ]+) \((\d)/6\)", out)
+    assert [k for _, k in stages] == sorted(k for _, k in stages) and ("writing the files", "6") in stages
+    # the progress line is blanked before the summary, which stands alone on its line
+    assert re.search(r"\r *\rsetpoint report: wrote \d+ files to ", out)
     md = (tmp_path / "report.md").read_text()
     assert "| gain margin | ∞ |" in md
     assert (tmp_path / "figures" / "bode_loop.svg").exists()

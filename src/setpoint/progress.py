@@ -51,3 +51,38 @@ class Progress:
         elif self.shown:
             self.stream.write("\n")
             self.stream.flush()
+
+
+class Stages:
+    """Which stage of a long command is running, on one terminal line of stderr
+    (shown once the command has run for ``delay`` seconds): ``label: design (3/6)``."""
+
+    def __init__(self, label: str, total: int, *, delay: float = 1.0, stream=None,
+                 force: bool = False):
+        self.label, self.total = label, total
+        self.stream = stream or sys.stderr
+        self.enabled = force or bool(getattr(self.stream, "isatty", lambda: False)())
+        self.start = time.monotonic()
+        self.delay = delay
+        self.done = 0
+        self.width = 0            # of the last line written, to blank its tail
+        self.pending = ""
+
+    def __call__(self, name: str) -> None:
+        """Stage ``name`` begins."""
+        self.done += 1
+        self.pending = f"{self.label}: {name} ({self.done}/{self.total})"
+        if self.enabled and time.monotonic() - self.start >= self.delay:
+            self._show()
+
+    def _show(self) -> None:
+        line = self.pending
+        self.stream.write("\r" + line + " " * max(0, self.width - len(line)))
+        self.stream.flush()
+        self.width = len(line)
+
+    def close(self) -> None:
+        if self.width:
+            self.stream.write("\r" + " " * self.width + "\r")
+            self.stream.flush()
+            self.width = 0

@@ -37,8 +37,14 @@ def run(args) -> int:
     compile_ahead()
     model = load_model(args.model)
     t_load = time.perf_counter() - t0
-    built = build.build(model)
-    paths = build.write(built, args.output, force=args.force)
+    from ..progress import Stages
+    stages = Stages("setpoint report", build.STAGES + 1)
+    try:
+        built = build.build(model, stage=stages)
+        stages("writing the files")
+        paths = build.write(built, args.output, force=args.force)
+    finally:
+        stages.close()
     total = time.perf_counter() - t0
     print(f"setpoint report: wrote {len(paths)} files to {args.output} "
           f"(report.html, report.tex, report.md, {built.script_name}.m, "

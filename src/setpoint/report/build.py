@@ -31,9 +31,18 @@ def _available(module: str) -> bool:
         return False
 
 
-def build(model, analysis=None) -> Built:
+def _quiet(stage: str) -> None:
+    pass
+
+
+STAGES = 5          # the calls of ``stage`` in build
+
+
+def build(model, analysis=None, stage=_quiet) -> Built:
+    """``stage(name)`` is called as each of the STAGES parts begins (a progress line)."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
+    stage("analysis")
     if analysis is None:
         from ..analysis import analyze
         analysis = analyze(model)
@@ -41,6 +50,7 @@ def build(model, analysis=None) -> Built:
     a = analysis
 
     t0 = time.perf_counter()
+    stage("analysis figures")
     sections: list[Section] = analysis_sections.analysis_sections(a)
     timings["analysis sections and figures"] = time.perf_counter() - t0
 
@@ -49,7 +59,10 @@ def build(model, analysis=None) -> Built:
     d, why = (None, "setpoint.design is not available in this build")
     if _available("setpoint.design"):
         from . import design_sections as ds
+        stage("controller design and verification")
         d, why = ds.run_design(a)
+    else:
+        stage("controller")
     timings["design"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     controller = None
@@ -83,6 +96,7 @@ def build(model, analysis=None) -> Built:
     timings["loop sections and figures"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    stage("simulations")
     if _available("setpoint.sim"):
         from . import design_sections as ds
         for make in (ds.time_section, ds.parametric_section, ds.phase_section):
@@ -98,6 +112,7 @@ def build(model, analysis=None) -> Built:
     timings["simulation sections"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    stage("MATLAB/Octave script")
     req = model.sections.requirements
     t_final = float(step_figs["t"][-1]) if step_figs else 35.0
     disturbance = None
