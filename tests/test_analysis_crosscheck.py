@@ -757,8 +757,12 @@ HOSTILE = {
                      "no real equilibrium"),
     "undetermined": ('["u1", "u2"]', "x' = -x + u1 + u2", "y = x",
                      "fixed = { x = 1 }\nsolve = [\"u1\", \"u2\"]", "infinitely many"),
+    # SymPy's solve without its own check returns x = 1 (squaring): the residual
+    # √1 + 1 = 2 ≠ 0 must drop it
+    "spurious_root": ('["u"]', "x' = sqrt(x) + u", "y = x",
+                      "fixed = { u = 1 }\nsolve = [\"x\"]", "no equilibrium"),
     "no_root": ('["u"]', "x' = exp(x) + 1 + u^2", "y = x",
-                "fixed = { u = 0 }\nsolve = [\"x\"]\nguess = { x = 0 }", "no equilibrium"),
+                "fixed = { u = 0 }\nsolve = [\"x\"]\nguess = { x = 0 }", "no real equilibrium"),
 }
 
 

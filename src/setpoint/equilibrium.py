@@ -179,18 +179,17 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
 
     method = "symbolic"
     solutions: list[dict[sp.Symbol, sp.Expr]] = []
+    complex_only = None
     if unknown_syms:
         try:
             budget = (MIXED_SOLVE_SECONDS if _exponential_and_algebraic(eqs_to_solve, unknown_set)
                       else SOLVE_SECONDS)
             with time_limit(budget, "solving for the equilibrium"):
-                raw = _solve(eqs_to_solve, unknown_syms)
+                raw = _solve(eqs_to_solve, unknown_syms, psubs)
+            # no real solution (none at all, or only complex ones): the numeric solver
+            # below confirms before the command says there is no equilibrium
             solutions = [s for s in raw if _is_real(s, psubs)]
-            if raw and not solutions:
-                raise EquilibriumError(
-                    "no real equilibrium: every solution is complex",
-                    file=model.source, values={"solutions": raw},
-                    hint="check the fixed values; a force or angle may be out of reach")
+            complex_only = raw if not solutions else None
             for s in solutions:
                 missing = [u for u in unknown_syms if u not in s]
                 depends = [u for u in unknown_syms if u in s and s[u].free_symbols & unknown_set]
@@ -212,6 +211,14 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
             try:
                 solutions = [_numeric_solve(eqs_to_solve, unknown_syms, psubs, guesses)]
             except SolverError as exc:
+                if complex_only:
+                    raise EquilibriumError(
+                        "no real equilibrium: every solution SymPy finds is complex ("
+                        + "; ".join(", ".join(f"{u.name} = {ex.to_text(v)}" for u, v in s.items())
+                                    for s in complex_only)
+                        + "), and " + exc.message,
+                        file=model.source, values={"solutions": complex_only},
+                        hint="check the fixed values; a force or angle may be out of reach") from None
                 raise EquilibriumError(
                     ("no equilibrium: SymPy finds no real solution of "
                      + ", ".join(f"{ex.to_text(e)} = 0" for e in eqs_to_solve)
@@ -308,7 +315,7 @@ def _exponential_and_algebraic(eqs, unknowns: set) -> bool:
     return False
 
 
-def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol]) -> list[dict]:
+def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs) -> list[dict]:
     """All solutions.  Equations linear in the unknowns (the common case: the
     inputs and constant forces that hold a fixed posture) go through Gaussian
     elimination, which is much cheaper than SymPy's general ``solve``."""
@@ -319,7 +326,29 @@ def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol]) -> list[dict]:
         if A.shape[0] == A.shape[1] and A.shape[0] and not _identically_zero(A.det()):
             x = A.LUsolve(b)
             return [{u: sp.factor_terms(sp.cancel(v)) for u, v in zip(unknowns, x)}]
-    return sp.solve(eqs, unknowns, dict=True)
+    # check=False: SymPy's own check of each solution (checksol, simplifying every
+    # residual symbolically) took two thirds of the solve, 1.6 of 2.3 s on the PVTOL
+    # hover (measured), for the same solutions; the check below, at the nominal
+    # values, drops what it would have (spurious roots, zero denominators).
+    return [s for s in sp.solve(eqs, unknowns, dict=True, check=False)
+            if _holds(eqs, s, psubs)]
+
+
+def _holds(eqs: list[sp.Expr], sol: dict, psubs) -> bool:
+    """Whether ``sol`` satisfies every equation at the nominal values (a solution
+    still in terms of other unknowns is left to the caller's checks)."""
+    if any(v.free_symbols - set(psubs) for v in sol.values()):
+        return True
+    for e in eqs:
+        r = e.xreplace(sol)
+        try:
+            v = _n(r, psubs)
+            scale = max([1.0] + [abs(_n(t, psubs)) for t in sp.Add.make_args(r)])
+        except SolverError:             # a zero denominator, a log of 0: no solution
+            return False
+        if abs(v) > 1e-9 * scale:
+            return False
+    return True
 
 
 def _identically_zero(e: sp.Expr) -> bool:
@@ -357,11 +386,20 @@ def _numeric_solve(eqs, unknowns, psubs, guesses) -> dict[sp.Symbol, sp.Expr]:
     j_num = sp.lambdify([unknowns], J.tolist(), modules="math")
     x0 = np.array([guesses.get(u.name, 0.1) for u in unknowns], dtype=float)
 
+    def values(g, x):
+        # complex, so that a residual like u − log(−1) = u − iπ is never cast to u (real
+        # arithmetic cannot reach it: no equilibrium); math's ValueError (log of a
+        # negative met on the way) is a point with no value, not a crash
+        try:
+            return np.asarray(g(list(x)), dtype=complex)
+        except (ValueError, OverflowError, ZeroDivisionError):
+            return np.full((len(F),) if g is f_num else (len(F), len(unknowns)), np.nan)
+
     def fun(x):
-        return np.asarray(f_num(list(x)), dtype=float)
+        return values(f_num, x).real
 
     def jac(x):
-        return np.asarray(j_num(list(x)), dtype=float)
+        return values(j_num, x).real
 
     if len(F) == len(unknowns):
         res = root(fun, x0, jac=jac, method="hybr")
@@ -369,7 +407,8 @@ def _numeric_solve(eqs, unknowns, psubs, guesses) -> dict[sp.Symbol, sp.Expr]:
     else:
         res = least_squares(fun, x0, jac=jac)
         x = res.x
-    r = fun(x)
+    rc = values(f_num, x)
+    r = np.where(np.abs(rc.imag) > 0, np.abs(rc), rc.real)
     try:
         # A regular root: one more Newton step must be negligible (exp(x) = 0 "converges"
         # to x = −20 with a tiny residual, but the step there is still of order 1).
