@@ -103,3 +103,35 @@ def test_phase_writes_svg(tmp_path):
     first = doc["runs"][0]
     assert first["initial"] == {"theta": pytest.approx(0.6283185307179586)}
     assert first["range"]["theta"][0] >= 0.628318 and first["range"]["theta"][1] <= 5.654868
+
+
+VDP = ('name = "vdp"\n[parameters]\nmu = 1.5\n[model]\ninputs = ["u"]\n'
+       'equations = ["x\'\' - mu*(1 - x^2)*x\' + x = u"]\noutputs = ["y = x"]\n'
+       '[operating_point]\nfixed = { u = 0.4 }\nsolve = ["x"]\n')
+
+
+def test_phase_of_a_two_state_model_needs_no_planes(tmp_path):
+    """Two states and no [phase]: the state plane is the portrait.  The input not given
+    is held at ū (its value is in the title and the JSON), the equilibrium x̄ = ū = 0.4
+    (x = u at rest, by hand) is marked, and no solver warning reaches the user."""
+    m = tmp_path / "vdp.toml"
+    m.write_text(VDP)
+    res = run("phase", m, "--plot", tmp_path / "vdp.svg", "--json")
+    assert res.returncode == 0, res.stderr
+    assert "Warning" not in res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["inputs"] == "u = 0.4 (ū)"
+    (plane,) = doc["planes"]
+    assert plane["axes"] == ["x", "x'"]
+    assert plane["equilibria"] == [[pytest.approx(0.4, abs=1e-9), pytest.approx(0.0, abs=1e-9)]]
+    assert "u = 0.4 (ū)" in Path(plane["file"]).read_text()
+
+
+def test_phase_of_a_larger_model_names_its_states_in_the_hint(tmp_path):
+    m = tmp_path / "four.toml"
+    m.write_text('name = "four"\n[model]\ninputs = ["u"]\n'
+                 'equations = ["p\'\' = -p + u", "q\'\' = -q"]\noutputs = ["y = p"]\n')
+    res = run("phase", m, check=False)
+    assert res.returncode == 2
+    assert "4 states and no [phase] planes" in res.stderr
+    assert "--plane \"p,q\"" in res.stderr and "p, q, p', q'" in res.stderr

@@ -40,10 +40,13 @@ def run(args) -> int:
     sim = model.sections.simulation
     planes = [tuple(s.strip() for s in p.split(",")) for p in args.plane] or \
         [tuple(p) for p in (spec.planes if spec else ())]
-    if not planes:
-        raise cli.ModelError(f"{model.name} has no [phase] planes",
-                             hint="give --plane \"theta,theta'\"")
     states = model.state_names
+    if not planes and len(states) in (2, 3):
+        planes = [tuple(states)]        # the whole state space is the one portrait
+    if not planes:
+        raise cli.ModelError(f"{model.name} has {len(states)} states and no [phase] planes",
+                             hint=f"give --plane \"{','.join(states[:2])}\" (two or three of "
+                                  + ", ".join(states) + "), or add [phase] planes to the model")
     for pl in planes:
         if len(pl) not in (2, 3):
             raise cli.ModelError(f"--plane {','.join(pl)}: {len(pl)} name"
@@ -106,7 +109,11 @@ def run(args) -> int:
         return 1
     truns, tlabels = [g[0] for g in good], [g[1] for g in good]
     base = args.plot or f"{Path(args.model).stem}-phase.svg"
-    in_text = ", ".join(f"{k} = {setpoint.expr.to_text(v)}" for k, v in inputs.items())
+    # an input not given holds its operating-point value (ū), as the runs and the field do
+    in_text = ", ".join([f"{k} = {setpoint.expr.to_text(v)}" for k, v in inputs.items()]
+                        + [f"{u.name} = {reference.get(u.name, 0.0):.4g}"
+                           + (" (ū)" if u.name in reference else "")
+                           for u in model.inputs if u.name not in inputs])
     summary = {"schema": "setpoint.phase/1", "model": model.name, "inputs": in_text,
                "t_final": t_final, "planes": [],
                "runs": [{"initial": s, "ok": r.ok, "failed_at": r.failed_at,
@@ -118,7 +125,8 @@ def run(args) -> int:
         box = [(lo - 1e-9, hi + 1e-9) for lo, hi in _box(truns, pl)]   # the drawn area
         eq, singular = equilibria(model, pl, F, box)
         title = f"{model.name}: phase {'plane' if len(pl) == 2 else 'space'} " \
-                f"({', '.join(pl)}), {in_text}, {t_final:g} {model.time_unit}"
+                f"({', '.join(pl)}), " + (f"{in_text}, " if in_text else "") + \
+                f"{t_final:g} {model.time_unit}"
         if len(pl) == 2:
             others = [s for s in model.state_names if s not in pl]
             if others:

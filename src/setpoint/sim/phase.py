@@ -8,6 +8,8 @@ right-hand side vanishes, found by Newton from a grid of starts.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import sympy as sp
 from ..expr import as_sympy
@@ -57,8 +59,10 @@ def equilibria(model, axes, F, box, *, starts: int | None = None
 
     grids = np.meshgrid(*[np.linspace(a, b, starts) for a, b in box], indexing="ij")
     for z0 in np.stack([g.ravel() for g in grids], axis=1):
-        with np.errstate(all="ignore"):
-            # MINPACK Levenberg–Marquardt on the whole ẋ (more equations than unknowns)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            # MINPACK Levenberg–Marquardt on the whole ẋ (more equations than unknowns);
+            # a start that does not converge warns, and its residual below drops it
+            warnings.simplefilter("ignore", RuntimeWarning)
             z = leastsq(full, z0, xtol=1e-13, ftol=1e-13, maxfev=400)[0]
             r = full(z)
         if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-9:
