@@ -87,16 +87,19 @@ class _RunConstants:
         return _block(list(self.table), [str(q) for q in self.table.values()], "sp_q")
 
 
-def _joint(h, f) -> tuple[list[str], list[str]]:
+def _joint(h, f, late=()) -> tuple[list[str], list[str], list[str]]:
     """y = h and dx = f with their shared subexpressions computed once (sin θ is in
     both for the ROV).  The temporaries the outputs need go before the controller;
-    the rest, which may use the controller's u, after it."""
+    the rest, which may use the controller's u, after it, and so do the ``late``
+    outputs (those that depend on a controlled input): (pre, mid, post) with mid
+    the late outputs and their temporaries, post the derivatives."""
     repl, reduced = sp.cse(list(h) + list(f), symbols=sp.numbered_symbols("sp_c"),
                            optimizations="basic")
     red_h, red_f = reduced[:len(h)], reduced[len(h):]
     defs = dict(repl)
+    early = [e for i, e in enumerate(red_h) if i not in late]
     need: set[sp.Symbol] = set()
-    todo = [s for e in red_h for s in e.free_symbols if s in defs]
+    todo = [s for e in early for s in e.free_symbols if s in defs]
     while todo:
         s = todo.pop()
         if s not in need:
@@ -104,10 +107,13 @@ def _joint(h, f) -> tuple[list[str], list[str]]:
             todo += [d for d in defs[s].free_symbols if d in defs]
     pr = _Printer()
     pre = [f"    const double {s} = {pr.doprint(e)};" for s, e in repl if s in need]
-    pre += [f"    y[{i}] = {pr.doprint(e)};" for i, e in enumerate(red_h)]
-    post = [f"    const double {s} = {pr.doprint(e)};" for s, e in repl if s not in need]
-    post += [f"    dx[{i}] = {pr.doprint(e)};" for i, e in enumerate(red_f)]
-    return pre, post
+    pre += [f"    y[{i}] = {pr.doprint(e)};" for i, e in enumerate(red_h) if i not in late]
+    rest = [f"    const double {s} = {pr.doprint(e)};" for s, e in repl if s not in need]
+    mid = [f"    y[{i}] = {pr.doprint(e)};" for i, e in enumerate(red_h) if i in late]
+    post = [f"    dx[{i}] = {pr.doprint(e)};" for i, e in enumerate(red_f)]
+    if mid:      # the late outputs may need any temporary: all of them before `out`
+        return pre, rest + mid, post
+    return pre, [], rest + post
 
 
 def c_source(system: System) -> str:
@@ -128,7 +134,7 @@ def c_source(system: System) -> str:
     body = [f"    double u[{max(nu, 1)}], y[{max(ny, 1)}];"]
     given = [(j, e) for j, e in enumerate(system.input_exprs) if e is not None]
     body += _block(mapped([e for _, e in given]), [f"u[{j}]" for j, _ in given], "sp_i")
-    pre, post = _joint(mapped(system.h), mapped(system.f))
+    pre, mid, post = _joint(mapped(system.h), mapped(system.f), system.late_outputs)
     body += pre
     lay = system.controller
     if lay is not None:
@@ -145,6 +151,7 @@ def c_source(system: System) -> str:
                 body.append(f"      for (int c = 0; c < {nk}; c++) du += k[{oc} + {i * nk} + c] * xk[c];")
             body.append(f"      for (int c = 0; c < {ne}; c++) du += k[{od} + {i * ne} + c] * e[c];")
             body.append(f"      u[{j}] = p[{ubar}] + du; }}")
+    body += mid
     body.append("    if (out) {")
     body += [f"        out[{i}] = y[{i}];" for i in range(ny)]
     body += [f"        out[{ny + j}] = u[{j}];" for j in range(nu)]

@@ -59,6 +59,8 @@ class PythonCore:
         du = C @ xk + D @ e
         for i, (j, ubar) in enumerate(lay.targets):
             u[j] = p[ubar] + du[i]
+        if s.late_outputs:      # outputs with feedthrough of a controlled input
+            y = self.h(t, x, u, p)
         return u, y, A @ xk + B @ e, e
 
     def rhs(self, t, z, p, k):

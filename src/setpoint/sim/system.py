@@ -88,6 +88,16 @@ class System:
     def record_names(self) -> tuple[str, ...]:
         return tuple(self.outputs) + self.input_names
 
+    @property
+    def late_outputs(self) -> tuple[int, ...]:
+        """Outputs that depend on an input the controller drives (feedthrough, e.g. an
+        electric power V*i): no controller input measures them, so they are computed
+        after the controller has set u."""
+        if self.controller is None:
+            return ()
+        driven = {self.inputs[j] for j, _ in self.controller.targets}
+        return tuple(i for i, e in enumerate(self.h) if e.free_symbols & driven)
+
     def layout(self) -> Layout:
         return Layout(self.label, self.state_names, self.n_plant, tuple(self.outputs),
                       self.input_names)
@@ -190,11 +200,14 @@ def _layout(model: Model, controller, inputs, slots: list[sp.Symbol], h) -> Cont
         slots.append(s)
         targets.append((names.index(name), len(slots) - 1))
     driven = {inputs[i] for i, _ in targets}
-    for e in h:
-        if e.free_symbols & driven:
-            raise ModelError("the output depends directly on a controlled input "
-                             "(an algebraic loop through the controller)",
-                             hint="the closed loop needs an output without feedthrough")
+    # only a measured output closes an algebraic loop; another output may depend on
+    # the controlled input (it is computed after the controller, System.late_outputs)
+    for kind, a, _ in sources:
+        if kind == "y" and h[a].free_symbols & driven:
+            raise ModelError(f"the output {outs[a]!r} depends directly on a controlled "
+                             "input (an algebraic loop through the controller)",
+                             hint="the closed loop needs a measured output without "
+                                  "feedthrough")
     return ControllerLayout(controller.order, tuple(sources), tuple(targets))
 
 
