@@ -153,3 +153,24 @@ def test_terminal_g_of_s_clears_a_common_monomial_denominator():
     kept = pp.ratio_symbolic(1 / (J - M), s + 1 / (J - M), s)
     assert "/(J − M)" in kept.replace(" / ", "|")
     assert pp.ratio_symbolic(sp.Integer(1), s**2 + k, s) == "1 / (s² + k)"
+
+
+def test_quadratic_eigenvalues_past_the_simplifier_budget_keep_a_closed_form(monkeypatch):
+    """SymPy's roots_quadratic simplifies the discriminant, which ran 4 s on a servo
+    with tanh friction and then gave no closed form at all; past 1 s of CPU the plain
+    formula is used.  Here the simplifier never returns (a busy loop): the roots must
+    still come, and solve the quadratic."""
+    import sympy as sp
+    from setpoint import modes
+
+    def stuck(pf):
+        while True:
+            pass
+    monkeypatch.setattr(modes, "roots_quadratic", stuck)
+    s, k, w = sp.symbols("s k w", positive=True)
+    pf = sp.Poly(s**2 + (1 + sp.tanh(w) ** 2) * s + k, s)
+    roots = modes._quadratic_roots(pf)
+    assert len(roots) == 2
+    for r in roots:
+        val = pf.as_expr().xreplace({s: r}).xreplace({k: sp.Rational(3, 7), w: sp.Rational(1, 3)})
+        assert abs(complex(val.evalf(30))) < 1e-20

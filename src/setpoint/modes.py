@@ -295,6 +295,20 @@ def _sym_c(z: complex) -> sp.Expr:
     return re + sp.Float(z.imag, 10) * sp.I
 
 
+def _quadratic_roots(pf: sp.Poly) -> list[sp.Expr]:
+    """SymPy's closed forms, whose simplification of the discriminant can run for
+    seconds when the coefficients hold functions of the operating point (tanh of a
+    numeric speed: 4 s, then no closed form at all, measured on a servo with
+    friction); past a second, the same formula unsimplified."""
+    try:
+        with time_limit(1.0, "simplifying a quadratic's roots"):
+            return roots_quadratic(pf)
+    except SymbolicTimeout:
+        a, b, c = pf.all_coeffs()
+        mid, half = -b / (2 * a), sp.sqrt(b ** 2 - 4 * a * c) / (2 * a)
+        return [mid - half, mid + half]
+
+
 def _symbolic_eigenvalues(lin: LinearModel):
     """Eigenvalues in the parameters, when the characteristic polynomial factors
     into pieces of degree ≤ 2 in reasonable time."""
@@ -317,7 +331,7 @@ def _symbolic_eigenvalues(lin: LinearModel):
                 # without roots()'s own factoring and decomposition pass (a third of
                 # the eigenvalue time for the ROV).
                 pf = sp.Poly(factor, s)
-                for r in (roots_linear(pf) if deg == 1 else roots_quadratic(pf)):
+                for r in (roots_linear(pf) if deg == 1 else _quadratic_roots(pf)):
                     roots.extend([r] * mult)
             # Same order as the numeric list (by real, then imaginary part), so λ1 is λ1 in both.
             fl = {k: sp.Float(v, 20) for k, v in lin.numeric_subs().items()}
