@@ -174,3 +174,20 @@ def test_quadratic_eigenvalues_past_the_simplifier_budget_keep_a_closed_form(mon
     for r in roots:
         val = pf.as_expr().xreplace({s: r}).xreplace({k: sp.Rational(3, 7), w: sp.Rational(1, 3)})
         assert abs(complex(val.evalf(30))) < 1e-20
+
+
+def test_equilibrium_through_abs_has_no_nan_branch(write_model):
+    """kT·w·|w| = g: SymPy's solve without its own check offered
+    "√(g/kT) if √(g/kT) ≥ 0, else nan" and, for the complex candidates, raised a
+    TypeError out of |·| (a traceback).  The closed form is dropped, the numeric
+    search finds w̄ = √(g/kT) = 198.0908882 (by hand)."""
+    path = write_model('name = "hover"\n[parameters]\ng = 9.81\nkT = 2.5e-4\n[model]\n'
+                       'inputs = ["w"]\nequations = ["z\'\' = kT*w*abs(w) - g"]\n'
+                       'outputs = ["y = z"]\n[operating_point]\nfixed = { z = 0 }\n'
+                       'solve = ["w"]\nguess = { w = 150 }\n')
+    res = run_cli("analyze", path, "--json")
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
+    doc = json.loads(res.stdout)
+    assert abs(doc["equilibrium"]["w"] - (9.81 / 2.5e-4) ** 0.5) < 1e-9
+    text = run_cli("analyze", path).stdout
+    assert "nan" not in text and "Piecewise" not in text

@@ -337,6 +337,11 @@ def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs) -> list[dict]:
 def _holds(eqs: list[sp.Expr], sol: dict, psubs) -> bool:
     """Whether ``sol`` satisfies every equation at the nominal values (a solution
     still in terms of other unknowns is left to the caller's checks)."""
+    if any(v.has(sp.Piecewise, sp.nan) for v in sol.values()):
+        # sign conditions SymPy could not settle (|w|·w = g/k: "√(g/k) if √(g/k) ≥ 0,
+        # else nan"), which its own check rejected too: no closed form, the numeric
+        # search takes over
+        return False
     if any(v.free_symbols - set(psubs) for v in sol.values()):
         return True
     for e in eqs:
@@ -344,7 +349,9 @@ def _holds(eqs: list[sp.Expr], sol: dict, psubs) -> bool:
         try:
             v = _n(r, psubs)
             scale = max([1.0] + [abs(_n(t, psubs)) for t in sp.Add.make_args(r)])
-        except SolverError:             # a zero denominator, a log of 0: no solution
+        except (SolverError, TypeError):
+            # a zero denominator, a log of 0, or a complex candidate inside abs/sign's
+            # comparison (SymPy raises TypeError there): no solution
             return False
         if abs(v) > 1e-9 * scale:
             return False

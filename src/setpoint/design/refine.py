@@ -36,6 +36,13 @@ W_ROBUST = 0.1           # weight of the sensitivity peak / MS_BOUND below the t
 W_EFFORT = 0.05          # weight of ln(peak |δu| / effort scale) when above the scale
 EFFORT_CAP = math.log(1e6)
 MISS = 1.0               # jump at a worst ratio of 1: above W_ROBUST + W_EFFORT·EFFORT_CAP
+# The settling time is scored on a band this much narrower than the required one.  The
+# settling time jumps where an overshoot (or a slow tail) touches the band's edge, and the
+# search, rewarded by the jump, parks the design right on it: 1.99 % of overshoot for a 2 %
+# band settles in 14 s where 2.01 % takes 22 s, so the first deviation from the linear
+# model (a 1 % step on the nonlinear plant) breaks the settling time.  Scored on 80 % of
+# the band, the design keeps that margin.
+ROBUST_BAND = 0.8
 
 
 def objective(ratios: dict, ms: float, effort: float) -> tuple[float, dict]:
@@ -118,7 +125,9 @@ class Evaluator:
             f = lti.step_figures(t, y, u, self.amplitude, sp_.band, False, yf * self.amplitude)
         r = {}
         if sp_.settling_time:
-            r["settling_time"] = f.settling_time / sp_.settling_time
+            fr = lti.step_figures(t, y, u, self.amplitude, ROBUST_BAND * sp_.band,
+                                  self.disturbance is None, f.final_value)
+            r["settling_time"] = max(f.settling_time, fr.settling_time) / sp_.settling_time
         peak = f.peak_control
         if self.reject is not None and sp_.settling_time:
             # relative figures: the linear loop's recovery does not depend on the size

@@ -261,9 +261,13 @@ def specifications(req, G, limits: Limits | None = None, *,
                         (wcu, "unstable pole", wc_loop, why_loop)) if c[0] > c[2]]
     if over:
         need, what, cap, because = max(over, key=lambda c: c[0])
+        # the next step, in the user's terms: the settling time that bound allows
+        nxt = (f"; relax settling_time to about {math.log(1.0 / band) / cap:.3g} {time_unit} "
+               f"or more (ln(1/b)/ω_c at that limit)" if what == "settling time"
+               and cap > 0 and math.isfinite(cap) else "")
         conflicts.append(
             f"the requirements need a crossover of at least {need:.4g} {rad} "
-            f"({what}), but {because} limits it to about {cap:.4g} {rad}")
+            f"({what}), but {because} limits it to about {cap:.4g} {rad}" + nxt)
     if np.isfinite(wc_max) and low > 0:
         steps.append(Step.of(
             "How close to the limit",
