@@ -25,6 +25,36 @@ def run_cli(*args, cwd=None, input=None, timeout=300):
                           input=input, timeout=timeout)
 
 
+def on_terminal(*args, timeout=300) -> tuple[int, str]:
+    """Run the CLI with a pseudo-terminal as its stdout and stderr; its exit code and
+    everything it wrote there."""
+    import pty
+    import select
+    master, slave = pty.openpty()
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.Popen([sys.executable, "-m", "setpoint", *map(str, args)], env=env, cwd=ROOT,
+                            stdin=subprocess.DEVNULL, stdout=slave, stderr=slave)
+    os.close(slave)
+    chunks = []
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], timeout)
+            if not ready:
+                proc.kill()
+                pytest.fail(f"setpoint {' '.join(map(str, args))} ran past {timeout} s")
+            try:
+                data = os.read(master, 65536)
+            except OSError:          # the child closed its side (Linux: EIO)
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        os.close(master)
+    return proc.wait(timeout=timeout), b"".join(chunks).decode("utf-8", "replace")
+
+
 @pytest.fixture
 def cli():
     return run_cli

@@ -39,3 +39,19 @@ def test_json_document_checks_the_exam_controller(tmp_path):
     r2 = _run(str(ROOT / "examples" / "rov.toml"), "--controller", str(f))
     assert r2.returncode == 0, r2.stderr
     assert "Verdict: MEETS" in r2.stdout
+
+
+def test_on_a_terminal_the_stages_show_then_clear(tmp_path):
+    """A design with figures takes seconds: on a terminal, the running stage shows on one
+    line (after the first second), which is blanked before the result is printed."""
+    import re
+    from .conftest import on_terminal
+    code, out = on_terminal("design", ROOT / "examples" / "rov.toml", "--plots", tmp_path / "f")
+    assert code == 0, out
+    shown = re.findall(r"setpoint design: ([a-z ]+) \((\d)/5\)", out)
+    assert ("figures", "5") in shown, out[:500]
+    # checking the model's controller: model and analysis, specifications, verification,
+    # largest step, figures; no controller search
+    assert all(name != "controller search" for name, _ in shown)
+    assert re.search(r"\r *\rsetpoint design — ROV submarine", out)
+    assert "Verdict: MEETS" in out

@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from .conftest import on_terminal
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 ENV = {**os.environ, "PYTHONPATH": str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -40,34 +42,6 @@ def need(tool: str) -> str:
 def setpoint(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "setpoint", *args], env=ENV, cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout)
-
-
-def on_terminal(*args, timeout=300) -> tuple[int, str]:
-    """Run the CLI with a pseudo-terminal as its stdout and stderr; its exit code and
-    everything it wrote there."""
-    import pty
-    import select
-    master, slave = pty.openpty()
-    proc = subprocess.Popen([sys.executable, "-m", "setpoint", *args], env=ENV, cwd=ROOT,
-                            stdin=subprocess.DEVNULL, stdout=slave, stderr=slave)
-    os.close(slave)
-    chunks = []
-    try:
-        while True:
-            ready, _, _ = select.select([master], [], [], timeout)
-            if not ready:
-                proc.kill()
-                pytest.fail(f"setpoint {' '.join(args)} ran past {timeout} s")
-            try:
-                data = os.read(master, 65536)
-            except OSError:          # the child closed its side (Linux: EIO)
-                break
-            if not data:
-                break
-            chunks.append(data)
-    finally:
-        os.close(master)
-    return proc.wait(timeout=timeout), b"".join(chunks).decode("utf-8", "replace")
 
 
 @pytest.fixture(scope="module")

@@ -59,24 +59,35 @@ def run(args) -> int:
     if args.latex:
         check_writable(args.latex, args.force)
     compile_ahead()
-    model = load_model(args.model)
-    K = None
-    if args.controller:
-        K = read_controller(args.controller)
-        check_controller(model, K, args.controller)
-    analysis = analysis_for_design(model)
-    req = model.sections.requirements
-    limits = Limits(args.max_bandwidth if args.max_bandwidth is not None else (req and req.max_bandwidth),
-                    args.max_control if args.max_control is not None else (req and req.max_control),
-                    args.max_step if args.max_step is not None else (req and req.max_step))
-    if K is None and model.sections.controller is not None and not args.design:
-        K = from_model(model, analysis.op.parameter_values)
-    d = design(analysis, limits=limits, controller=K, disturbance_step=args.disturbance_step)
-    if args.latex:
-        write_atomic(args.latex, latex(d), force=args.force)
-    if args.plots:
-        from ..design.plots import write_plots
-        write_plots(d, args.plots, fmt=args.format, force=args.force)
+    from ..progress import Stages
+    # the model and analysis, the design's own stages (counted once the controller is
+    # known) and the figures
+    stages = Stages("setpoint design", 1 + bool(args.plots))
+    try:
+        stages("model and analysis")
+        model = load_model(args.model)
+        K = None
+        if args.controller:
+            K = read_controller(args.controller)
+            check_controller(model, K, args.controller)
+        analysis = analysis_for_design(model)
+        req = model.sections.requirements
+        limits = Limits(args.max_bandwidth if args.max_bandwidth is not None else (req and req.max_bandwidth),
+                        args.max_control if args.max_control is not None else (req and req.max_control),
+                        args.max_step if args.max_step is not None else (req and req.max_step))
+        if K is None and model.sections.controller is not None and not args.design:
+            K = from_model(model, analysis.op.parameter_values)
+        stages.total += 3 if K is not None else 4
+        d = design(analysis, limits=limits, controller=K, disturbance_step=args.disturbance_step,
+                   stage=stages)
+        if args.latex:
+            write_atomic(args.latex, latex(d), force=args.force)
+        if args.plots:
+            from ..design.plots import write_plots
+            stages("figures")
+            write_plots(d, args.plots, fmt=args.format, force=args.force)
+    finally:
+        stages.close()
     if args.json:
         print(json.dumps(to_json(d), indent=2))
     else:

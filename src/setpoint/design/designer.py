@@ -172,8 +172,13 @@ def _describe(s) -> str:
 
 def design(analysis, *, requirements: Requirements | None = None, limits: Limits | None = None,
            controller: LinearController | None = None, disturbance_step: float | None = None,
-           verify_nonlinear: bool = True) -> Design:
+           verify_nonlinear: bool = True, stage=None) -> Design:
+    """``stage(name)``, when given, is called as each part begins (a progress line):
+    the specifications, the controller search (not when a controller is checked),
+    the verification and the largest-step search."""
     t0 = time.perf_counter()
+    stage = stage or (lambda name: None)
+    stage("specifications")
     model = analysis.model
     req = requirements or model.sections.requirements
     if req is None:
@@ -234,6 +239,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         raise DesignError(sp_.conflicts[0], values={"conflicts": sp_.conflicts},
                           hint="change the requirements: no controller can meet them")
     else:
+        stage("controller search")
         if hidden_bad:
             steps.append(Step.of(
                 "Hidden modes", f"The {output}/{input_} transfer function hides the mode(s) "
@@ -324,6 +330,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         K, C, Ci, Gi, structure = chosen.controller, chosen.C, chosen.Ci, chosen.Gi, chosen.structure
         plant = full if tuple(K.inputs[1:]) == full.outputs else single
     # ---------------------------------------------------------------- verification
+    stage("verification on the linear and the nonlinear model")
     lin_check, cl = (linear_check(plant, K, sp_, amplitude) if tracking else (None, lti.close(plant, K)))
     poles = tuple(sorted((complex(p) for p in cl.poles), key=lambda z: (round(z.real, 9), z.imag)))
     stable = all(p.real < -1e-9 for p in poles)
@@ -346,6 +353,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         dist_check = nl.check(dist_amp, disturbance=dist_names[0], kind="disturbance")
     mstep = None
     if verify_nonlinear and nl_check.meets:
+        stage("largest step on the nonlinear model")
         if tracking:
             mstep = max_step(nl, amplitude, limits.max_step, model)
         else:   # regulation: how large a disturbance step the nonlinear loop rejects
