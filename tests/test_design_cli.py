@@ -41,17 +41,30 @@ def test_json_document_checks_the_exam_controller(tmp_path):
     assert "Verdict: MEETS" in r2.stdout
 
 
-def test_on_a_terminal_the_stages_show_then_clear(tmp_path):
-    """A design with figures takes seconds: on a terminal, the running stage shows on one
-    line (after the first second), which is blanked before the result is printed."""
+def test_the_stages_show_on_one_line_then_clear(tmp_path, monkeypatch, capsys):
+    """On a terminal, the running stage shows on one line (after the first second), and
+    the line is blanked before the result is printed.  In-process, with the delay at 0
+    and the terminal forced: how long each stage takes depends on the machine."""
     import re
-    from .conftest import on_terminal
-    code, out = on_terminal("design", ROOT / "examples" / "rov.toml", "--plots", tmp_path / "f")
-    assert code == 0, out
-    shown = re.findall(r"setpoint design: ([a-z ]+) \((\d)/5\)", out)
-    assert ("figures", "5") in shown, out[:500]
-    # checking the model's controller: model and analysis, specifications, verification,
-    # largest step, figures; no controller search
-    assert all(name != "controller search" for name, _ in shown)
-    assert re.search(r"\r *\rsetpoint design — ROV submarine", out)
-    assert "Verdict: MEETS" in out
+    from setpoint import progress
+    from setpoint.cli import main
+
+    class Shown(progress.Stages):
+        def __init__(self, label, total, **kw):
+            super().__init__(label, total, delay=0.0, force=True)
+    monkeypatch.setattr(progress, "Stages", Shown)
+    code = main(["design", str(ROOT / "examples" / "rov.toml"), "--plots", str(tmp_path / "f")])
+    out, err = capsys.readouterr()
+    assert code == 0
+    shown = re.findall(r"\rsetpoint design: ([a-z ]+) \((\d)/(\d)\)", err)
+    # checking the model's controller: no controller search
+    assert [name for name, _, _ in shown] == [
+        "model and analysis", "specifications",
+        "verification on the linear and the nonlinear model",
+        "largest step on the nonlinear model", "figures"]
+    assert [int(k) for _, k, _ in shown] == [1, 2, 3, 4, 5]
+    # the count is known once the model says whether it brings a controller; the first
+    # stage starts at once, so with the real one-second delay it is never the one shown
+    assert {n for _, _, n in shown[1:]} == {"5"}
+    assert re.search(r"\r *\r$", err)                       # blanked at the end
+    assert out.startswith("setpoint design — ROV submarine") and "Verdict: MEETS" in out

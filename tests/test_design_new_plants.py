@@ -185,3 +185,37 @@ def test_a_disturbance_that_misses_the_output_does_not_blind_the_search():
     assert any(ok for _, _, ok in d.candidates), d.candidates
     assert min(score for _, score, _ in d.candidates) < 2
     _step(a, d)
+
+
+def test_a_resonance_near_the_crossover_gets_a_notch():
+    # x_resonance.toml: a load speed through a flexible shaft, resonance at
+    # −0.65 ± 20.17j (ζ = 0.032, from the file's comment and eig(A)), ten times the
+    # crossover the 2 s settling time needs.  The plain loop-shaping family cannot reach
+    # it (worst ratio 3: the resonance's peak limits the gain); a notch (zeros on the
+    # resonance, poles at the same ω_n with ζ = 0.7) gives a classical C(s) that meets,
+    # where before only observer-based state feedback did.
+    a = _prep("x_resonance")
+    d = design(a)
+    assert d.meets and d.structure == "unity", d.verdict
+    zeros = sorted(d.C.zeros, key=lambda z: z.imag)
+    res = [z for z in zeros if abs(z.imag) > 1]
+    assert len(res) == 2 and abs(abs(res[1]) - abs(complex(-0.65, 20.17))) < 0.05
+    assert abs(-res[1].real / abs(res[1]) - 0.032) < 0.003
+    notch_poles = [p for p in d.C.poles if abs(p.imag) > 1]
+    assert len(notch_poles) == 2
+    assert all(abs(abs(p) - abs(res[1])) < 1e-6 * abs(res[1]) for p in notch_poles)
+    assert all(abs(-p.real / abs(p) - 0.7) < 1e-9 for p in notch_poles)
+    _step(a, d)                                  # the nonlinear plant, simulated here
+    assert any("notch" in s.text for s in d.steps)
+
+
+def test_a_notch_that_fails_on_the_nonlinear_plant_falls_back_to_state_feedback():
+    # x4_galvo_flexure.toml: ζ = 0.052 at 9.586 rad/s; the notched C(s) meets on the
+    # linear model but the softening flexure shifts the resonance under a step
+    # (nonlinear settling past 1 s), so the designer tries state feedback, which meets.
+    a = _prep("x4_galvo_flexure")
+    d = design(a)
+    assert d.meets and d.structure == "state-feedback", d.verdict
+    choice = next(s.text for s in d.steps if s.title == "Choice")
+    assert "notch" in choice and "nonlinear fails" in choice
+    _step(a, d)

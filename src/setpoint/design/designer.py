@@ -15,7 +15,7 @@ from ..specs import Requirements
 from ..steps import Step
 from . import lti
 from .inner import StateFeedback, inner_loop
-from .loopshape import first_cut, target_crossover
+from .loopshape import NOTCH_REACH, first_cut, resonances, target_crossover
 from .refine import TARGET, Evaluator, refine
 from .specs import Limits, Specifications, specifications
 from .tf import Tf
@@ -136,10 +136,15 @@ def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escal
     # A controller zero on a slow plant pole leaves that pole in the response to a
     # disturbance entering before it (a load torque, a leak): when one is to be
     # rejected, the family that keeps its zeros free is tried as well.
-    variants = [(True, False), (True, True)] + ([(False, False)] if reject is not None else [])
-    for cp, cz in variants:
-        lab = label + (", zeros cancelled" if cz else "") + ("" if cp else ", no cancellation")
-        shape, st = first_cut(G, sp_, cancel_zeros=cz, cancel_poles=cp, label=lab)
+    variants = [(True, False, False), (True, True, False)] + (
+        [(False, False, False)] if reject is not None else [])
+    # lightly damped poles up to past the crossover (a flexible mode): a notch on them
+    if resonances(G.poles, NOTCH_REACH * target_crossover(sp_, G)):
+        variants.append((True, False, True))
+    for cp, cz, nt in variants:
+        lab = (label + (", zeros cancelled" if cz else "") + ("" if cp else ", no cancellation")
+               + (", notch" if nt else ""))
+        shape, st = first_cut(G, sp_, cancel_zeros=cz, cancel_poles=cp, notch=nt, label=lab)
         key = (shape.cancel_poles_of_plant, shape.cancel_zeros_of_plant, shape.leads)
         if any(k == key for k, *_ in cuts):
             continue
@@ -268,8 +273,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                                                     s.worst, s.soft or {}))
                 except DesignError as exc:
                     steps.append(Step.of("Inner loop", f"No inner loop: {exc.message}"))
-        best = min((c.worst for c in candidates), default=math.inf)
-        if best > 0.9 or _needs_inner(G) or hidden_bad:
+        def state_feedback() -> Candidate | None:
             try:
                 speed = max(target_crossover(sp_, G), 1e-3)
                 # the observer reads every measured output: the others may see the unstable
@@ -284,29 +288,39 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                 x, s = refine(ev, (lr0, math.log(100.0)), maxiter=120, step=1.0)
                 K = sf(x)
                 gains = sf.gains(x)
-                text = (f"LQR on the plant{' augmented with ξ̇ = r − δy' if tracking else ''}: "
-                        f"K = {np.array2string(gains[0], precision=4)}; observer gain L = "
-                        f"{np.array2string(gains[1].ravel(), precision=4)} from the measured "
-                        f"outputs {', '.join(sf.plant.outputs)}. Weights searched: objective "
-                        f"{s.value:.3g}, worst requirement ratio {s.worst:.3g} (" + _describe(s)
-                        + ").")
-                candidates.append(Candidate("observer-based state feedback", "state-feedback", K,
-                                            s.value, s.ratios, None, None, None,
-                                            (Step.of("State feedback with integral action and an "
-                                                     "observer" if tracking else
-                                                     "State feedback with an observer", text),),
-                                            s.worst, s.soft or {}))
             except DesignError as exc:
                 explanation.append(exc.message + (f" ({exc.hint})" if exc.hint else ""))
+                return None
+            text = (f"LQR on the plant{' augmented with ξ̇ = r − δy' if tracking else ''}: "
+                    f"K = {np.array2string(gains[0], precision=4)}; observer gain L = "
+                    f"{np.array2string(gains[1].ravel(), precision=4)} from the measured "
+                    f"outputs {', '.join(sf.plant.outputs)}. Weights searched: objective "
+                    f"{s.value:.3g}, worst requirement ratio {s.worst:.3g} (" + _describe(s)
+                    + ").")
+            return Candidate("observer-based state feedback", "state-feedback", K,
+                             s.value, s.ratios, None, None, None,
+                             (Step.of("State feedback with integral action and an "
+                                      "observer" if tracking else
+                                      "State feedback with an observer", text),),
+                             s.worst, s.soft or {})
+
+        best = min((c.worst for c in candidates), default=math.inf)
+        sf_tried = best > 0.9 or _needs_inner(G) or hidden_bad
+        if sf_tried:
+            c = state_feedback()
+            if c is not None:
+                candidates.append(c)
         if not candidates:
             raise DesignError("no controller structure applies: " + "; ".join(explanation),
                               hint="see the explanation above")
         # The refinement's objective ranks the candidates; the nonlinear check (one
         # simulation each) then vetoes: the best-ranked candidate that meets the
-        # requirements on the nonlinear model wins, the others are not simulated.
+        # requirements on the nonlinear model wins, the others are not simulated.  When
+        # none meets and state feedback was not tried (the loop-shaping candidates looked
+        # good on the linear model), it is tried then.
         ranked = sorted(candidates, key=lambda c: c.score)
         chosen, pre_checked, verdicts = ranked[0], None, []
-        if len(ranked) > 1:
+        if len(ranked) > 1 or not sf_tried:
             for c in ranked:
                 chk = _nonlinear_check(analysis, c.controller, sp_, output, input_, tracking,
                                        amplitude, dist_names, dist_amp)
@@ -314,6 +328,16 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                 if chk.meets:
                     chosen, pre_checked = c, chk
                     break
+            if pre_checked is None and not sf_tried:
+                c = state_feedback()
+                if c is not None:
+                    chk = _nonlinear_check(analysis, c.controller, sp_, output, input_,
+                                           tracking, amplitude, dist_names, dist_amp)
+                    candidates.append(c)
+                    ranked.append(c)
+                    verdicts.append((c, chk.meets))
+                    if chk.meets:
+                        chosen, pre_checked = c, chk
             if pre_checked is None:
                 chosen = ranked[0]
         steps.extend(chosen.steps)

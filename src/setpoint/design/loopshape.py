@@ -22,6 +22,8 @@ from .specs import Specifications
 from .tf import Tf
 
 ZETA_CANCEL = 0.3        # below this damping a root is "lightly damped": never cancelled
+NOTCH_ZETA = 0.7         # a notch's poles: the resonance's frequency, this damping
+NOTCH_REACH = 10.0       # resonances below NOTCH_REACH·ω_c get a notch in that variant
 HF_FACTOR = 10.0         # high-frequency poles at 10·ω_c
 
 
@@ -72,6 +74,12 @@ def _slow_stable(roots, wmax: float) -> list[complex]:
     return out
 
 
+def resonances(poles, wmax: float) -> list[complex]:
+    """Lightly damped stable plant poles below ``wmax``, upper half-plane only."""
+    return [r for r in poles if r.real < -1e-9 and r.imag > 0
+            and -r.real / abs(r) < ZETA_CANCEL and abs(r) < wmax]
+
+
 def target_crossover(sp_: Specifications, G: Tf) -> float:
     low = sp_.wc_low
     if low <= 0:   # no settling requirement: the plant's own speed
@@ -88,27 +96,45 @@ def _phase_at(L: Tf, w: float) -> float:
 
 
 def first_cut(G: Tf, sp_: Specifications, *, cancel_zeros: bool, cancel_poles: bool = True,
-              leads: int | None = None, label: str = "") -> tuple[Shape, list[Step]]:
+              notch: bool = False, leads: int | None = None,
+              label: str = "") -> tuple[Shape, list[Step]]:
     steps: list[Step] = []
     wt = target_crossover(sp_, G)
     sign = 1.0 if G.bode_gain > 0 else -1.0
     t = sp_.controller_type
     cp = _slow_stable(G.poles, 2.0 * wt) if cancel_poles else []
     cz = _slow_stable(G.zeros, 4.0 * wt) if cancel_zeros else []
+    notched = resonances(G.poles, NOTCH_REACH * wt) if notch else []
+    n_cp, n_cz = len(cp), len(cz)
+    for r in notched:
+        # the notch (s² + 2ζ_r ω_n s + ω_n²)/(s² + 2·0.7·ω_n s + ω_n²): its zeros on the
+        # resonance, its poles well damped at the same frequency
+        wn = abs(r)
+        p = complex(-NOTCH_ZETA * wn, wn * math.sqrt(1 - NOTCH_ZETA ** 2))
+        cp += [r, r.conjugate()]
+        cz += [p, p.conjugate()]
     # Cancelling a zero puts a controller pole on it; skip those that would make C improper
     # beyond what the high-frequency poles can fix (they are always fixable) — keep all.
     text = (f"K_c {'> 0' if sign > 0 else '< 0'}: the plant's Bode gain is {G.bode_gain:.4g}, "
             f"so sgn K_c = {'+' if sign > 0 else '−'} keeps the loop's low-frequency gain positive "
             f"(negative feedback). Controller type t = {t}. Target crossover ω_c = {wt:.4g} "
             f"rad/{sp_.time_unit}.")
-    if cp:
+    if n_cp:
         text += (" Controller zeros cancel the slow stable plant poles "
-                 + ", ".join(f"{p:.4g}" for p in cp) + " (damping ≥ 0.3, below 2ω_c).")
-    if cz:
+                 + ", ".join(f"{p:.4g}" for p in cp[:n_cp]) + " (damping ≥ 0.3, below 2ω_c).")
+    if n_cz:
         text += (" Controller poles cancel the slow stable plant zeros "
-                 + ", ".join(f"{z:.4g}" for z in cz) + ".")
+                 + ", ".join(f"{z:.4g}" for z in cz[:n_cz]) + ".")
+    for r in notched:
+        wn = abs(r)
+        text += (f" A notch on the resonance at ω_n = {wn:.4g} rad/{sp_.time_unit} "
+                 f"(ζ = {-r.real / wn:.3g}): controller zeros {r:.4g} and its conjugate, poles "
+                 f"at the same ω_n with ζ = {NOTCH_ZETA:g}; the resonance stays in the loop, "
+                 "unexcited by the reference, so the nonlinear check and a sweep judge it.")
     skipped = [r for r in list(G.poles) + list(G.zeros)
-               if r.real < 0 and -r.real / abs(r) < ZETA_CANCEL]
+               if r.real < 0 and -r.real / abs(r) < ZETA_CANCEL
+               and not any(abs(r - q) <= 1e-12 * abs(q) or abs(r - q.conjugate()) <= 1e-12 * abs(q)
+                           for q in notched)]
     if skipped:
         text += (" Lightly damped roots " + ", ".join(f"{r:.4g}" for r in skipped)
                  + " are not cancelled (a nearly undamped hidden mode is not robust).")
