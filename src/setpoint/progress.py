@@ -66,17 +66,14 @@ class Stages:
         self.delay = delay
         self.done = 0
         self.width = 0            # of the last line written, to blank its tail
-        self.pending = ""
 
     def __call__(self, name: str) -> None:
         """Stage ``name`` begins."""
         self.done += 1
-        self.pending = f"{self.label}: {name} ({self.done}/{self.total})"
         if self.enabled and time.monotonic() - self.start >= self.delay:
-            self._show()
+            self._show(f"{self.label}: {name} ({self.done}/{self.total})")
 
-    def _show(self) -> None:
-        line = self.pending
+    def _show(self, line: str) -> None:
         self.stream.write("\r" + line + " " * max(0, self.width - len(line)))
         self.stream.flush()
         self.width = len(line)
