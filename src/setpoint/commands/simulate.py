@@ -88,7 +88,7 @@ def run(args) -> int:
         if result.ok:
             figures = step_metrics(result.t, result.outputs[out_name] - ybar, reference, band)
             figures["meets"] = meets(figures, req)
-        target = (ybar, reference, band)
+        target = (out_name, ybar, reference, band)
         kind = "linearized" if args.linear else "nonlinear"
         title = f"{model.name}: {kind} closed loop, reference step {reference:g}"
     else:

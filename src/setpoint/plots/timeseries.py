@@ -33,9 +33,9 @@ def path_points(model, run, values: dict[str, float]):
 
 
 def plot_run(model, run, *, title: str, values: dict[str, float] | None = None,
-             target: tuple[float, float, float] | None = None):
-    """Every state, then outputs and inputs, against time.  ``target`` = (ȳ, r, band)
-    draws the reference and the settling band on the output."""
+             target: tuple[str, float, float, float] | None = None):
+    """Every state, then outputs and inputs, against time.  ``target`` = (output, ȳ, r,
+    band) draws the reference and the settling band on the output the loop controls."""
     plt = pyplot()
     names = [("state", s) for s in run.states] + [("output", y) for y in run.outputs] + \
         [("input", u) for u in run.inputs]
@@ -50,8 +50,8 @@ def plot_run(model, run, *, title: str, values: dict[str, float] | None = None,
         ax.set_xlabel(time_label(model))
         ax.set_ylabel(label(model, name))
         ax.set_title(f"{kind} {name}")
-        if kind == "output" and target is not None:
-            ybar, r, band = target
+        if kind == "output" and target is not None and name == target[0]:
+            _, ybar, r, band = target
             ax.axhline(ybar + r, color="k", lw=0.8, ls="--", label="reference ȳ + r")
             ax.axhspan(ybar + r - band * abs(r), ybar + r + band * abs(r), color="k",
                        alpha=0.08, label=f"±{band:.0%} band")
