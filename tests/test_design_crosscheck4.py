@@ -161,29 +161,8 @@ CASES = [("reactor_minutes", ()), ("reactor_minutes", ("--design",)), ("galvo_fl
 IDS = [n + "".join(f) for n, f in CASES]
 
 
-# ------------------------------------------------------- figures, from the spec's text
-def figures(t, dy, a, band, yf=None):
-    """Settling time, overshoot, undershoot, steady-state error of a step of amplitude a."""
-    yf = float(dy[-1]) if yf is None else yf
-    out = np.flatnonzero(np.abs(dy - yf) > band * abs(yf))
-    if out.size == 0:
-        ts = 0.0
-    elif out[-1] == t.size - 1:
-        ts = math.inf
-    else:   # the band is crossed between two samples: interpolate the crossing
-        k = out[-1]
-        e0, e1 = abs(dy[k] - yf) - band * abs(yf), abs(dy[k + 1] - yf) - band * abs(yf)
-        ts = float(t[k] + (t[k + 1] - t[k]) * e0 / (e0 - e1))
-    os_ = max(0.0, float(np.max(np.sign(yf) * (dy - yf)))) / abs(yf)
-    us_ = max(0.0, float(np.max(-np.sign(yf) * dy))) / abs(yf)
-    return {"settling_time": ts, "overshoot": os_, "undershoot": us_,
-            "steady_state_error": abs(a - yf) / abs(a)}
-
-
-def meets(fig, p, peak_u, slack=0.0):
-    ok = (fig["settling_time"] <= p.ts * (1 + slack) and fig["overshoot"] <= p.overshoot + slack
-          and fig["steady_state_error"] <= 0.1 * p.band)
-    return ok and (p.max_control is None or peak_u <= p.max_control * (1 + slack))
+# the step figures and the verdict, re-coded from the spec's text (shared with batch 3)
+from .test_design_crosscheck3 import figures, meets  # noqa: E402
 
 
 # ---------------------------------------------------------------- the claim
