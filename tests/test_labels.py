@@ -94,3 +94,28 @@ def test_gain_margin_below_one_is_called_a_gain_reduction():
     assert "0.5 (-6.021 dB)" in line and "how far the gain may fall" in line
     ok = render.text(dataclasses.replace(d, margins=dataclasses.replace(m, gain_margin=2.0)))
     assert "how far the gain may fall" not in ok
+
+
+def test_every_json_document_says_its_time_unit(cli, write_model, tmp_path):
+    """The spec's keys end in _s and _rad_s; a model in minutes gives minutes there, so
+    each document says which unit its times are in."""
+    import json
+    path = write_model(TANK_MIN)
+    # a second state for the phase plane: the tank with an inflow lag
+    lagged = write_model(TANK_MIN.replace('equations = ["h\' = (q - k*h)/A"]',
+                                          'equations = ["h\' = (f - k*h)/A", "f\' = q - f"]'),
+                         "lagged.toml")
+    runs = {
+        "analyze": cli("analyze", path, "--json"),
+        "design": cli("design", path, "--json"),
+        "simulate": cli("simulate", path, "--json", "--t-final", "5"),
+        "sweep": cli("sweep", path, "--closed-loop", "--samples", "2", "--perturb", "A=0.1",
+                     "--json"),
+        "phase": cli("phase", lagged, "--json", "--plot", tmp_path / "p.svg"),
+    }
+    for name, res in runs.items():
+        assert res.returncode == 0, (name, res.stderr)
+        assert json.loads(res.stdout)["time_unit"] == "min", name
+    # the default is the second
+    plain = write_model(TANK_MIN.replace('time_unit = "min"\n', ""), "plain.toml")
+    assert json.loads(cli("analyze", plain, "--json").stdout)["time_unit"] == "s"

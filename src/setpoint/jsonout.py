@@ -32,6 +32,7 @@ def analysis_document(a: Analysis) -> dict:
     doc = {
         "schema": "setpoint.analysis/1",
         "model": a.model.name,
+        "time_unit": a.model.time_unit or "s",     # of every time, and of the "_s" keys
         "states": list(lin.states),
         "inputs": list(lin.inputs),
         "outputs": list(lin.outputs),

@@ -114,7 +114,8 @@ def run(args) -> int:
                         + [f"{u.name} = {reference.get(u.name, 0.0):.4g}"
                            + (" (ū)" if u.name in reference else "")
                            for u in model.inputs if u.name not in inputs])
-    summary = {"schema": "setpoint.phase/1", "model": model.name, "inputs": in_text,
+    summary = {"schema": "setpoint.phase/1", "model": model.name,
+               "time_unit": model.time_unit or "s", "inputs": in_text,
                "t_final": t_final, "planes": [],
                "runs": [{"initial": s, "ok": r.ok, "failed_at": r.failed_at,
                          "range": {k: [float(np.min(v)), float(np.max(v))]

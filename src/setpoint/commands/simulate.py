@@ -22,6 +22,7 @@ def _document(model, run, *, closed_loop, figures, reference, backend) -> dict:
     doc = {
         "schema": "setpoint.simulation/1",
         "model": model.name,
+        "time_unit": model.time_unit or "s",
         "closed_loop": closed_loop,
         "ok": run.ok,
         "message": run.message,

@@ -282,7 +282,8 @@ def run(args) -> int:
     docs = study.summaries(finished, closed_loop=closed, output=out_name, ybar=ybar,
                            reference=reference, requirements=req)
     failed = sum(not d["ok"] for d in docs)
-    doc = {"schema": "setpoint.sweep/1", "model": plan.model_name, "mode": mode,
+    doc = {"schema": "setpoint.sweep/1", "model": plan.model_name,
+           "time_unit": setup.time_unit, "mode": mode,
            "closed_loop": closed, "runs": docs, "failed": failed,
            "finished": len(docs), "requested": len(sets), "interrupted": bool(interrupted),
            "elapsed_s": stats.get("batch_s"), "prepare_s": t_ready - t_start,

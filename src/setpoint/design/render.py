@@ -27,6 +27,7 @@ def to_json(d: Design) -> dict:
     doc = {
         "schema": "setpoint.design/1",
         "model": d.model_name,
+        "time_unit": d.time_unit,       # the "_s" and "_rad_s" keys are in this unit
         "input": d.input,
         "output": d.output,
         "structure": d.structure,
