@@ -144,3 +144,32 @@ def test_closed_loop_plot_draws_the_reference_on_the_controlled_output_only(tmp_
               "--closed-loop", "--plot", tmp_path / "cl.svg")
     svg = (tmp_path / "cl.svg").read_text()
     assert svg.count("reference ȳ + r") == 1 and svg.count("±2% band") == 1, res.stderr
+
+
+def test_a_step_time_moved_by_a_parameter_moves_the_integrator_stop(tmp_path):
+    """A 0.01 s pulse at t0 into x' = −0.01·x + u, from rest, 100 s.  The step times
+    are the integrator's stops; taken at the nominal t0 = 5 only, a run with t0 = 50
+    stepped over the pulse and ended at x = 0.  By hand: x(100) =
+    (1 − e^(−0.01·0.01))/0.01 · e^(−0.01·(100 − t0 − 0.01))."""
+    import math
+    m = tmp_path / "pulse.toml"
+    m.write_text('name = "pulse"\n[parameters]\nt0 = 5\n[model]\ninputs = ["u"]\n'
+                 'equations = ["x\' = -0.01*x + u"]\noutputs = ["y = x"]\n'
+                 '[simulation]\nt_final = 100\npoints = 11\n'
+                 'input = { u = "step(t - t0) - step(t - t0 - 0.01)" }\n')
+
+    def exact(t0):
+        return (1 - math.exp(-1e-4)) / 0.01 * math.exp(-0.01 * (100 - t0 - 0.01))
+    tight = ("--rtol", "1e-10", "--atol", "1e-14")
+    doc = json.loads(run("simulate", m, "--parameter", "t0=50", "--json", *tight).stdout)
+    assert doc["states"]["x"][-1] == pytest.approx(exact(50), rel=1e-6)
+    env_cache = {"SETPOINT_CACHE": str(tmp_path / "cache")}
+    for backend in ("c", "c", "scipy"):      # the second run reads the stored plan
+        env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), SETPOINT_SIM_BACKEND=backend,
+                   **env_cache)
+        res = subprocess.run([sys.executable, "-m", "setpoint", "sweep", str(m), "--vary",
+                              "t0=5,50,73.3", "--json", *tight], env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
+        finals = [r["final"]["x"] for r in json.loads(res.stdout)["runs"]]
+        assert finals == pytest.approx([exact(5), exact(50), exact(73.3)], rel=1e-6), backend

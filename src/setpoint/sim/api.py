@@ -109,7 +109,9 @@ def open_loop_plan(model: Model, *, initial: dict | None = None, inputs: dict | 
         steps.append(step)
     return BatchPlan(model.name, system.layout(), tuple(sl.name for sl in system.slots),
                      params, tuple(fixed), tuple(unknown), tuple(varied), tuple(by_expression),
-                     0, Program(tuple(steps)), None, (), system.breakpoints,
+                     0, Program(tuple(steps)), None, (),
+                     Program(tuple(value_step(f"t{i}", e)
+                                   for i, e in enumerate(system.breakpoints))),
                      prep.path).with_engine(prep)
 
 
@@ -215,7 +217,7 @@ def closed_loop_plan(op, controller, *, linear=False) -> BatchPlan:
     x0 = tuple(float(opv[nm]) for nm in model.state_names) + (0.0,) * controller.order
     return BatchPlan(model.name, system.layout(), tuple(sl.name for sl in system.slots),
                      params, tuple(slots), tuple(unknown), (), (), nref, None, x0,
-                     tuple(map(float, controller_array(controller))), (),
+                     tuple(map(float, controller_array(controller))), Program(()),
                      prep.path).with_engine(prep)
 
 

@@ -63,7 +63,7 @@ class _Model(ctypes.Structure):
                 ("record", ctypes.c_void_p)]
 
 
-RUNTIME_ABI = 1                                   # dopri5.c's sp_abi()
+RUNTIME_ABI = 2                                   # dopri5.c's sp_abi()
 
 
 class Library:
@@ -261,7 +261,7 @@ def runtime() -> ctypes.CDLL:
         d, i = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         lib.sp_batch.argtypes = [ctypes.POINTER(_Model), ctypes.c_int, d, ctypes.c_int, d,
                                  ctypes.c_int, d, ctypes.c_int, ctypes.c_int, d, d,
-                                 ctypes.c_int, d, d, d, i, d, i, i, i]
+                                 ctypes.c_int, ctypes.c_int, d, d, d, i, d, i, i, i]
         lib.sp_batch.restype = ctypes.c_int
         _runtime.append(lib)
     return _runtime[0]

@@ -81,8 +81,13 @@ def run_batch(lib, n: int, ny: int, P: np.ndarray, K: np.ndarray, X0: np.ndarray
     xstride = X0.shape[1] if X0.shape[0] == nrun and nrun > 1 else 0
     t = np.ascontiguousarray(t, float)
     npts = t.size
-    bps = np.ascontiguousarray(list(breakpoints) or [np.inf], float)
-    nbrk = len(breakpoints)
+    # one ascending row of breakpoint times per run, or one row for all (padded with
+    # inf: the integrator stops at the first time past the horizon)
+    bps = np.atleast_2d(np.asarray(breakpoints, float)) if np.size(breakpoints) else \
+        np.full((1, 1), np.inf)
+    nbrk = bps.shape[1] if np.size(breakpoints) else 0
+    bstride = nbrk if bps.shape[0] == nrun and nrun > 1 else 0
+    bps = np.ascontiguousarray(bps)
     opt = options.array()
     # Rows past a run's nout are never read (trajectory.from_raw slices them off), so
     # no NaN fill: 72 MB of it cost ~15 ms on a 1000-run Monte Carlo.
@@ -102,7 +107,7 @@ def run_batch(lib, n: int, ny: int, P: np.ndarray, K: np.ndarray, X0: np.ndarray
             return
         lib.batch(int(b - a), _ptr(P, a * P.shape[1]), P.shape[1],
                      _ptr(K, a * kstride), kstride, _ptr(X0, a * xstride), xstride,
-                     npts, _ptr(t), _ptr(bps), nbrk, _ptr(opt),
+                     npts, _ptr(t), _ptr(bps, a * bstride), nbrk, bstride, _ptr(opt),
                      _ptr(X, a * npts * n), _ptr(Y, a * npts * Y.shape[2]),
                      _ptr(status, a, ctypes.c_int), _ptr(tfail, a), _ptr(nout, a, ctypes.c_int),
                      _ptr(stop, 0, ctypes.c_int), _ptr(done, j, ctypes.c_int))

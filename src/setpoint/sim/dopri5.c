@@ -33,7 +33,7 @@ typedef struct {
 } sp_model;
 
 /* the layout of sp_model this library reads (checked by setpoint.sim.build) */
-int sp_abi(void) { return 1; }
+int sp_abi(void) { return 2; }
 
 enum {
     SP_OK = 0, SP_NONFINITE = 1, SP_BLOWUP = 2, SP_UNDERFLOW = 3,
@@ -227,13 +227,14 @@ static int sp_integrate(const sp_model *m, const double *p, const double *k, con
 }
 
 /* nrun runs of model m: parameters P (nrun x pstride), controller arrays K
- * (stride kstride, 0 = shared), initial states X0 (stride xstride, 0 = shared).
- * Outputs: X (nrun x npts x n), Y (nrun x npts x ny), status, tfail, nout
+ * (stride kstride, 0 = shared), initial states X0 (stride xstride, 0 = shared),
+ * breakpoints brk (nbrk ascending times per run, stride bstride, 0 = shared: a
+ * run's step(t - t0) moves with its parameters).  Outputs: X (nrun x npts x n), Y (nrun x npts x ny), status, tfail, nout
  * per run.  *done counts finished runs (read by a progress bar); a nonzero
  * *stop ends the batch early (Ctrl-C). */
 int sp_batch(const sp_model *m, int nrun, const double *P, int pstride, const double *K,
              int kstride, const double *X0, int xstride, int npts, const double *tg,
-             const double *brk, int nbrk, const double *opt,
+             const double *brk, int nbrk, int bstride, const double *opt,
              double *X, double *Y, int *status, double *tfail, int *nout,
              volatile int *stop, volatile int *done) {
     const int n = m->n, ny = m->ny;
@@ -246,8 +247,9 @@ int sp_batch(const sp_model *m, int nrun, const double *P, int pstride, const do
         memcpy(p, P + (long)r * pstride, sizeof(double) * (size_t)m->np);
         m->setup(p);
         double *xo = X + (long)r * npts * n, *yo = Y + (long)r * npts * ny;
-        status[r] = sp_integrate(m, p, k, X0 + (long)r * xstride, npts, tg, brk, nbrk, opt,
-                                 xo, nout + r, tfail + r, stop);
+        status[r] = sp_integrate(m, p, k, X0 + (long)r * xstride, npts, tg,
+                                 brk + (long)r * bstride, nbrk, opt, xo, nout + r, tfail + r,
+                                 stop);
         for (int i = 0; i < nout[r]; i++)
             m->record(tg[i], xo + (long)i * n, p, k, yo + (long)i * ny);
         if (done) (*done)++;

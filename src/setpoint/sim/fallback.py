@@ -75,7 +75,7 @@ class PythonCore:
             self.nonfinite = True     # SciPy then only sees its step size collapse
         return out
 
-    def run(self, P, K, X0, t, options, *, progress=None) -> RawBatch:
+    def run(self, P, K, X0, B, t, options, *, progress=None) -> RawBatch:
         from scipy.integrate import solve_ivp
 
         s = self.system
@@ -88,10 +88,12 @@ class PythonCore:
         status = np.full(nrun, -1, dtype=np.intc)
         tfail = np.full(nrun, np.nan)
         nout = np.zeros(nrun, dtype=np.intc)
-        cuts = [b for b in s.breakpoints if t[0] < b < t[-1]]
-        edges = [t[0], *cuts, t[-1]]
+        B = np.atleast_2d(B) if np.size(B) else np.zeros((1, 0))
         interrupted = False
         for r in range(nrun):
+            # this run's step times (each run's parameters may move them)
+            cuts = [b for b in B[r if B.shape[0] == nrun else 0] if t[0] < b < t[-1]]
+            edges = [t[0], *cuts, t[-1]]
             p = P[r]
             k = K[r if K.shape[0] == nrun else 0]
             z = np.array(X0[r if X0.shape[0] == nrun else 0], float)

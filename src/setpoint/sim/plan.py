@@ -194,7 +194,8 @@ class BatchPlan:
     initial: Program | None                     # open loop: x0 by state name
     x0: tuple[float, ...] | None                # closed loop: x̄ and zeros
     controller: tuple[float, ...]               # Ak, Bk, Ck, Dk (empty open loop)
-    breakpoints: tuple[float, ...] = ()
+    # the time of each step(t − t0) of an input, per run (it may move with a parameter)
+    breakpoints: Program = field(default_factory=lambda: Program(()))
     library: str = ""                           # compiled library; "" for the SciPy core
     _engine: object = field(default=None, compare=False, repr=False)
 
@@ -253,7 +254,8 @@ class BatchPlan:
 
     def arrays(self, sets: list[dict], references=None, disturbance: dict | None = None,
                failed: dict | None = None):
-        """P (runs × slots), K (1 × controller size) and X0 (runs or 1 × n).
+        """P (runs × slots), K (1 × controller size), X0 (runs or 1 × n) and the
+        breakpoints B (runs × most breakpoints of a run, ascending, inf-padded).
 
         A run whose values cannot be evaluated (sqrt of a negative in a derived
         parameter or an initial state) raises, unless ``failed`` is given: then it
@@ -262,13 +264,15 @@ class BatchPlan:
         n_runs = len(sets)
         P = np.empty((n_runs, len(self.slots)))
         X0 = np.empty((n_runs, self.layout.n))
+        B = np.full((n_runs, len(self.breakpoints.steps)), np.inf)
         for k in disturbance or {}:
             if k not in self.parameters.names:
                 raise ModelError(f"{k}: not a disturbance of {self.model_name}")
         for r, s in enumerate(sets):
             self._check(s)              # a name the plan lacks is no run's failure
             try:
-                P[r], X0[r] = self._row(s, r, references, disturbance)
+                P[r], X0[r], bp = self._row(s, r, references, disturbance)
+                B[r, :len(bp)] = bp
             except ModelError as exc:
                 if failed is None:
                     raise
@@ -278,7 +282,7 @@ class BatchPlan:
             X0 = np.asarray(self.x0, float)[None, :]      # shared by every run
         K = (np.asarray(self.controller, float)[None, :] if self.controller
              else np.zeros((1, 1)))
-        return P, K, X0
+        return P, K, X0, B
 
     def _row(self, s: dict, r: int, references, disturbance) -> tuple[list, np.ndarray]:
         vals = self._values(s)                  # names checked by arrays()
@@ -290,13 +294,27 @@ class BatchPlan:
             for i in range(self.references):
                 vals[f"r:{i}"] = float(rr[i])
         row = [vals[name] for name in self.slots]
+        breaks = self._breaks(vals)
         if self.closed_loop:
-            return row, np.asarray(self.x0, float)
+            return row, np.asarray(self.x0, float), breaks
         x0 = self.initial({}, vals)
         for name in self.layout.state_names:
             if not math.isfinite(x0[name]):
                 raise ModelError(f"initial {name} is not finite ({x0[name]})")
-        return row, np.array([x0[name] for name in self.layout.state_names])
+        return row, np.array([x0[name] for name in self.layout.state_names]), breaks
+
+    def _breaks(self, vals: dict[str, float]) -> list[float]:
+        """This run's step times, ascending; one that cannot be evaluated with its
+        values (step(k·t − 1) with k = 0: no step at all) is left out."""
+        out = []
+        for _, const, tree, args in self.breakpoints.steps:
+            try:
+                v = const if tree is None else evaluate(tree, [vals[a] for a in args])
+            except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+                continue
+            if math.isfinite(v):
+                out.append(v)
+        return sorted(out)
 
     def run(self, sets: list[dict], t: np.ndarray, options: core.Options, *,
             references=None, disturbance: dict | None = None, threads: int | None = None,
@@ -304,12 +322,12 @@ class BatchPlan:
         """One trajectory per override set (references: one per set, closed loop)."""
         sets = [dict(s or {}) for s in sets]
         failed: dict[int, str] | None = {} if len(sets) > 1 else None   # one run: raise
-        P, K, X0 = self.arrays(sets, references, disturbance, failed)
+        P, K, X0, B = self.arrays(sets, references, disturbance, failed)
         runner = self._runner()
         if hasattr(runner, "wait"):
             runner.wait()                 # a compiler still running is no part of the batch
         start = time.perf_counter()
-        raw = runner.run(P, K, X0, t, options, threads=threads, progress=progress)
+        raw = runner.run(P, K, X0, B, t, options, threads=threads, progress=progress)
         out = [from_raw(self.layout, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r],
                         raw.nout[r], options, parameters=sets[r],
                         reference=(float(np.ravel(references[r])[0])
@@ -355,7 +373,7 @@ class BatchPlan:
                 "fixed_inputs": list(self.fixed_inputs), "references": self.references,
                 "initial": None if self.initial is None else self.initial.to_json(),
                 "x0": None if self.x0 is None else list(self.x0),
-                "controller": list(self.controller), "breakpoints": list(self.breakpoints),
+                "controller": list(self.controller), "breakpoints": self.breakpoints.to_json(),
                 "library": self.library}
 
     @classmethod
@@ -368,7 +386,7 @@ class BatchPlan:
                    tuple(d["varied_inputs"]), tuple(d["fixed_inputs"]), int(d["references"]),
                    None if d["initial"] is None else Program.from_json(d["initial"]),
                    None if d["x0"] is None else tuple(map(float, d["x0"])),
-                   tuple(map(float, d["controller"])), tuple(map(float, d["breakpoints"])),
+                   tuple(map(float, d["controller"])), Program.from_json(d["breakpoints"]),
                    str(d["library"]))
 
 
@@ -384,8 +402,7 @@ class _Compiled:
                              f"(states, records, slots, controller: {sizes})")
         self.lib, self.plan = lib, plan
 
-    def run(self, P, K, X0, t, options, *, threads=None, progress=None) -> core.RawBatch:
+    def run(self, P, K, X0, B, t, options, *, threads=None, progress=None) -> core.RawBatch:
         lay = self.plan.layout
-        return core.run_batch(self.lib, lay.n, lay.n_record, P, K, X0, t,
-                              self.plan.breakpoints, options, threads=threads,
-                              progress=progress)
+        return core.run_batch(self.lib, lay.n, lay.n_record, P, K, X0, t, B, options,
+                              threads=threads, progress=progress)

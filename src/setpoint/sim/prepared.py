@@ -49,12 +49,12 @@ class Prepared:
         """Have the library ready (compile or load it now)."""
         self.lib
 
-    def run(self, P, K, X0, t, options, *, threads=None, progress=None) -> core.RawBatch:
+    def run(self, P, K, X0, B, t, options, *, threads=None, progress=None) -> core.RawBatch:
+        """B: each run's step times (BatchPlan.arrays)."""
         if self.backend == "c":
             return core.run_batch(self.lib, self.system.n, len(self.system.record_names), P, K,
-                                  X0, t, self.system.breakpoints, options, threads=threads,
-                                  progress=progress)
-        return self.lib.run(P, K, X0, t, options, progress=progress)
+                                  X0, t, B, options, threads=threads, progress=progress)
+        return self.lib.run(P, K, X0, B, t, options, progress=progress)
 
 
 def backend() -> str:

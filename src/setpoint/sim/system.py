@@ -63,7 +63,7 @@ class System:
     input_exprs: tuple[sp.Expr | None, ...]  # None: set by the controller
     slots: tuple[sp.Symbol, ...]
     controller: ControllerLayout | None = None
-    breakpoints: tuple[float, ...] = ()
+    breakpoints: tuple[sp.Expr, ...] = ()   # t0 of each step(t − t0), in the slots
 
     @property
     def n_plant(self) -> int:
@@ -112,20 +112,26 @@ def model_slots(model: Model) -> list[sp.Symbol]:
     return [p for p, _ in model.parameters] + list(model.unknowns)
 
 
-def breakpoints_of(exprs, values: dict[sp.Symbol, float]) -> tuple[float, ...]:
-    """Times t0 of every step(t - t0) (Heaviside with an argument linear in t)."""
-    out = set()
+def breakpoint_times(exprs) -> tuple[sp.Expr, ...]:
+    """The time t0 of every step(t - t0) (Heaviside with an argument linear in t), as
+    an expression of the parameters: each run evaluates it with its own values, so a
+    sweep over t0, or --parameter t0=50, moves the integrator's stop with the step
+    (at the nominal t0 only, a step of 0.01 s elsewhere was stepped over unseen)."""
+    out: list[sp.Expr] = []
     for e in exprs:
         if e is None:
             continue
         for hv in e.atoms(sp.Heaviside):
-            arg = sp.expand(hv.args[0].subs(values))
-            if arg.free_symbols != {TIME}:
+            arg = sp.expand(hv.args[0])
+            if TIME not in arg.free_symbols:
                 continue
             a, b = arg.coeff(TIME, 1), arg.coeff(TIME, 0)
-            if sp.expand(a * TIME + b - arg) == 0 and a.is_number and b.is_number and a != 0:
-                out.add(float(-b / a))
-    return tuple(sorted(out))
+            if a == 0 or a.has(TIME) or b.has(TIME) or sp.expand(a * TIME + b - arg) != 0:
+                continue
+            t0 = -b / a
+            if t0 not in out:
+                out.append(t0)
+    return tuple(out)
 
 
 def check_input_expr(name: str, e: sp.Expr, allowed: set[sp.Symbol]) -> sp.Expr:
@@ -169,8 +175,7 @@ def open_loop(model: Model, inputs: dict[str, object]) -> System:
             s = slot("u", u.name)
             slots.append(s)
             exprs.append(s)
-    nominal = model.numeric_parameters()
-    bps = breakpoints_of(exprs + list(dist_exprs.values()), nominal)
+    bps = breakpoint_times(exprs + list(dist_exprs.values()))
     return System(f"{model.name} (open loop)", tuple(model.states), tuple(model.inputs),
                   tuple(model.output_names), tuple(f), tuple(h), tuple(exprs), tuple(slots),
                   None, bps)
