@@ -30,6 +30,18 @@ TOP_KEYS = {"name", "description", "time_unit", "format", "parameters", "model",
 MODEL_KEYS = {"inputs", "unknowns", "disturbances", "definitions", "equations",
               "outputs", "lagrangian"}
 LAGRANGE_KEYS = {"coordinates", "kinetic", "potential", "dissipation", "forces"}
+OPERATING_KEYS = {"fixed", "solve", "guess"}
+REQUIREMENT_KEYS = {"settling_time", "settling_band", "overshoot", "tracking", "reference",
+                    "output", "input", "max_control", "max_bandwidth", "max_step"}
+CONTROLLER_KEYS = {"transfer_function", "inner_transfer_function"}
+SIMULATION_KEYS = {"t_final", "initial", "input", "rtol", "atol", "points"}
+PHASE_KEYS = {"planes", "initial", "input", "t_final"}
+# where each key of a section belongs, for a key written in the wrong one
+SECTIONS = {"the model file": TOP_KEYS - {"parameters", "units"}, "[model]": MODEL_KEYS,
+            "[model.lagrangian]": LAGRANGE_KEYS, "[operating_point]": OPERATING_KEYS,
+            "[requirements]": REQUIREMENT_KEYS, "[controller]": CONTROLLER_KEYS,
+            "[simulation]": SIMULATION_KEYS, "[study]": {"vary", "mode"}, "[plot]": {"paths"},
+            "[phase]": PHASE_KEYS}
 
 # A value to show in the hint when a number is wrong (what a typical model writes).
 EXAMPLES = {"settling_time": "7", "settling_band": "0.02", "overshoot": "0.05",
@@ -154,10 +166,18 @@ class _Loader:
         for key in table:
             if key not in allowed:
                 guess = ex.suggest(key, allowed)
+                homes = [name for name, keys in SECTIONS.items()
+                         if key in keys and name != where]
+                near = guess is not None and guess.lower().rstrip("s") == key.lower().rstrip("s")
+                if homes and not near:      # a key of another section: say where it goes
+                    hint = f"{key!r} belongs in {' or '.join(homes)}"
+                elif guess:
+                    hint = f"did you mean {guess!r}?" + (
+                        f" ({key!r} itself belongs in {' or '.join(homes)})" if homes else "")
+                else:
+                    hint = f"allowed keys: {', '.join(sorted(allowed))}"
                 raise self.fail(f"unknown key {key!r} in {where}", key=key, section=section,
-                                symbol=key,
-                                hint=f"did you mean {guess!r}?" if guess else
-                                f"allowed keys: {', '.join(sorted(allowed))}")
+                                symbol=key, hint=hint)
 
     def table(self, obj: Any, where: str, section: str | None, key: str | None = None) -> dict:
         if obj is None:
@@ -707,7 +727,7 @@ class _Loader:
 
         # operating point
         op = self.table(d.get("operating_point"), "operating_point", "operating_point")
-        self.check_keys(op, {"fixed", "solve", "guess"}, "[operating_point]", "operating_point")
+        self.check_keys(op, OPERATING_KEYS, "[operating_point]", "operating_point")
         fixable = set(model_syms)
         fixed = []
         for k, v in self.table(op.get("fixed"), "fixed", "operating_point", "fixed").items():
@@ -769,9 +789,7 @@ class _Loader:
         requirements = None
         if "requirements" in d:
             r = self.table(d["requirements"], "requirements", "requirements")
-            keys = {"settling_time", "settling_band", "overshoot", "tracking", "reference",
-                    "output", "input", "max_control", "max_bandwidth", "max_step"}
-            self.check_keys(r, keys, "[requirements]", "requirements")
+            self.check_keys(r, REQUIREMENT_KEYS, "[requirements]", "requirements")
             kw: dict[str, Any] = {}
             if "settling_time" in r:
                 kw["settling_time"] = self.number(r["settling_time"], "settling_time",
@@ -820,7 +838,7 @@ class _Loader:
         controller = None
         if "controller" in d:
             c = self.table(d["controller"], "controller", "controller")
-            self.check_keys(c, {"transfer_function", "inner_transfer_function"},
+            self.check_keys(c, CONTROLLER_KEYS,
                             "[controller]", "controller")
             if "transfer_function" not in c:
                 raise self.fail("[controller] needs transfer_function", section="controller",
@@ -845,7 +863,7 @@ class _Loader:
 
         # simulation
         sim = self.table(d.get("simulation"), "simulation", "simulation")
-        self.check_keys(sim, {"t_final", "initial", "input", "rtol", "atol", "points"},
+        self.check_keys(sim, SIMULATION_KEYS,
                         "[simulation]", "simulation")
         simkw: dict[str, Any] = {}
         if "t_final" in sim:
@@ -925,7 +943,7 @@ class _Loader:
         phase = None
         if "phase" in d:
             ph = self.table(d["phase"], "phase", "phase")
-            self.check_keys(ph, {"planes", "initial", "input", "t_final"}, "[phase]", "phase")
+            self.check_keys(ph, PHASE_KEYS, "[phase]", "phase")
             planes = []
             raw_planes = ph.get("planes", [])
             states = self.state_names
