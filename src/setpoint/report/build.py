@@ -75,7 +75,10 @@ def build(model, analysis=None, stage=_quiet) -> Built:
         sections.append(sec)
         sections.extend(ds.verification_sections(a, d))
         numbers.update(margins=d.margins, closed_poles=d.poles,
-                       settling_time=d.linear.figures["settling_time"] if d.linear else None)
+                       settling_time=d.linear.figures["settling_time"] if d.linear else None,
+                       overshoot=d.linear.figures.get("overshoot") if d.linear else None)
+        if d.nonlinear is not None:
+            numbers.update(nonlinear=dict(d.nonlinear.figures), nonlinear_kind=d.nonlinear.kind)
         if d.linear is not None and d.linear.t is not None:
             step_figs = {"t": d.linear.t}
     else:
@@ -116,6 +119,11 @@ def build(model, analysis=None, stage=_quiet) -> Built:
     req = model.sections.requirements
     t_final = float(step_figs["t"][-1]) if step_figs else 35.0
     disturbance = None
+    t_final_nl = None
+    if d is not None and d.nonlinear is not None and d.nonlinear.t is not None \
+            and len(d.nonlinear.t):
+        # the script's ode45 runs over the horizon of setpoint's own nonlinear check
+        t_final_nl = float(d.nonlinear.t[-1])
     if d is not None and d.nonlinear is not None and d.nonlinear.kind == "disturbance":
         # Regulation: the design was verified on a disturbance step; so is the script.
         disturbance = (a.linear.disturbances[0], float(d.nonlinear.amplitude))
@@ -123,7 +131,7 @@ def build(model, analysis=None, stage=_quiet) -> Built:
             t_final = float(d.nonlinear.t[-1])
     script = matlab.generate(a, controller, reference=req.reference if req else 1.0,
                              band=req.settling_band if req else 0.02, t_final=t_final,
-                             disturbance=disturbance)
+                             disturbance=disturbance, t_final_nonlinear=t_final_nl)
     name = matlab.script_name(model)
     sections.append(Section("Reproducing the numbers", (
         Para(f"The script {name}.m (beside this report) rebuilds A, B, C, D and G(s), the "

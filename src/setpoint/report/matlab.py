@@ -31,6 +31,16 @@ def script_name(model) -> str:
     return f"setpoint_{stem}"[:60]
 
 
+# MATLAB's reserved words (iskeyword): not allowed as struct fields in MATLAB
+_KEYWORDS = frozenset("break case catch classdef continue else elseif end for function global "
+                      "if otherwise parfor persistent return spmd switch try while".split())
+
+
+def _field(name: str) -> str:
+    """The field of the struct p holding a parameter or an unknown."""
+    return name + "_" if name in _KEYWORDS else name
+
+
 def _num(v: float) -> str:
     return repr(float(v)) if np.isfinite(v) else ("Inf" if v > 0 else "-Inf")
 
@@ -52,9 +62,12 @@ def _octave(expr, subs) -> str:
 
 def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
              t_final: float = 35.0, samples: int = 20001, source: str = "",
-             disturbance: tuple[str, float] | None = None) -> str:
+             disturbance: tuple[str, float] | None = None,
+             t_final_nonlinear: float | None = None) -> str:
     """``disturbance`` = (name, step): the closed loop is checked on a step of that
-    disturbance (regulation, tracking = "none") instead of a reference step."""
+    disturbance (regulation, tracking = "none") instead of a reference step.
+    ``t_final_nonlinear``: the horizon of setpoint's nonlinear check, when it differs
+    from the linear one (the nonlinear settling time and final value depend on it)."""
     model, lin, op = a.model, a.linear, a.op
     name = script_name(model)
     n = lin.n
@@ -73,11 +86,11 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
     w("%% Parameters (model values; unknowns at their equilibrium values)")
     subs: dict = {}
     for p, _ in model.parameters:
-        w(f"p.{p.name} = {_num(pv.get(p, model.numeric_parameters()[p]))};")
-        subs[p] = sp.Symbol(f"p.{p.name}")
+        w(f"p.{_field(p.name)} = {_num(pv.get(p, model.numeric_parameters()[p]))};")
+        subs[p] = sp.Symbol(f"p.{_field(p.name)}")
     for u in model.unknowns:
-        w(f"p.{u.name} = {_num(vals[u.name])};   % {u.name}_bar, from the equilibrium")
-        subs[u] = sp.Symbol(f"p.{u.name}")
+        w(f"p.{_field(u.name)} = {_num(vals[u.name])};   % {u.name}_bar, from the equilibrium")
+        subs[u] = sp.Symbol(f"p.{_field(u.name)}")
     for i, s in enumerate(model.states, 1):
         subs[s] = sp.Symbol(f"x({i})")
     for j, u in enumerate(model.inputs, 1):
@@ -129,7 +142,7 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
     w("[Gz, Gp, Gk] = zpkdata(G, 'v');")
     if controller is not None:
         _closed_loop(w, lin, controller, iu, measured, reference, band, t_final, samples,
-                     disturbance)
+                     disturbance, t_final if t_final_nonlinear is None else t_final_nonlinear)
     w("")
     w("%% Key numbers")
     w(f"disp('{BEGIN}');")
@@ -142,6 +155,10 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
         w("fprintf('gain_crossover %.17g\\n', wcg);")
         w("fprintf('phase_margin %.17g\\n', pm);")
         w("fprintf('phase_crossover %.17g\\n', wcp);")
+        w("for k = 1:numel(gms), fprintf('phase_crossing %.17g %.17g\\n', wps(k), gms(k)); end")
+        w("for k = 1:numel(pms), fprintf('gain_crossing %.17g %.17g\\n', wcs(k), pms(k)); end")
+        w("fprintf('gain_margin_toolbox %.17g\\n', gm_toolbox);")
+        w("fprintf('phase_margin_toolbox %.17g\\n', pm_toolbox);")
         w("for k = 1:numel(closed_poles), fprintf('closed_pole %.17g %.17g\\n', "
           "real(closed_poles(k)), imag(closed_poles(k))); end")
         w("fprintf('settling_time %.17g\\n', ts_lin);")
@@ -168,7 +185,8 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
 
 
 def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band: float,
-                 t_final: float, samples: int, disturbance: tuple[str, float] | None) -> None:
+                 t_final: float, samples: int, disturbance: tuple[str, float] | None,
+                 t_final_nonlinear: float) -> None:
     """Controller, margins, the linear and the nonlinear closed loop: the same
     interconnection as setpoint.design.lti.close, for any number of measured outputs."""
     iy = measured[0]
@@ -193,7 +211,27 @@ def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band
     w("%% Margins of the loop broken at the plant input: L = -K_y(s) G_m(s)")
     w("if nk > 0, Ky = ss(Ak, Bky, Ck, Dky); else, Ky = ss(Dky); end")
     w("Lo = -Ky * ss(A, b, Cm, dm);")
-    w("[gm, pm, wcg, wcp] = margin(Lo);")
+    w("[gm_toolbox, pm_toolbox, wcg_toolbox, wcp_toolbox] = margin(Lo);")
+    w("% Every crossover, from the polynomials of L(s) = nL(s)/dL(s) on s = jw.  Of several,")
+    w("% the one nearest instability (least |log gm|, least |pm|), as setpoint and MATLAB's")
+    w("% margin report it (Octave's margin prefers a gain margin above 1).")
+    w("[nL, dL] = tfdata(tf(Lo), 'v'); nL = nL(:).'; dL = dL(:).';")
+    w("nj = nL .* 1i .^ (numel(nL) - 1:-1:0); dj = dL .* 1i .^ (numel(dL) - 1:-1:0);")
+    w("Lat = @(x) polyval(nL, 1i * x) ./ polyval(dL, 1i * x);")
+    w("wr = roots(imag(conv(nj, conj(dj))));   % Im L(jw) = 0")
+    w("wr = real(wr(abs(imag(wr)) <= 1e-6 * abs(wr) & real(wr) > 0)); Lr = Lat(wr);")
+    w("keep = isfinite(Lr) & real(Lr) < 0 & abs(imag(Lr)) <= 1e-6 * abs(Lr);")
+    w("gms = 1 ./ abs(Lr(keep)); wps = wr(keep);")
+    w("if isempty(gms), gm = Inf; wcg = NaN; else, [~, k] = min(abs(log(gms))); "
+      "gm = gms(k); wcg = wps(k); end")
+    w("pn = conv(nj, conj(nj)); pd = conv(dj, conj(dj)); np_ = max(numel(pn), numel(pd));")
+    w("pn = [zeros(1, np_ - numel(pn)), pn]; pd = [zeros(1, np_ - numel(pd)), pd];")
+    w("wr = roots(real(pn - pd));   % |L(jw)| = 1")
+    w("wr = real(wr(abs(imag(wr)) <= 1e-6 * abs(wr) & real(wr) > 0)); Lr = Lat(wr);")
+    w("keep = isfinite(Lr) & abs(abs(Lr) - 1) <= 1e-6;")
+    w("pms = mod(180 + angle(Lr(keep)) * 180 / pi + 180, 360) - 180; wcs = wr(keep);")
+    w("if isempty(pms), pm = Inf; wcp = NaN; else, [~, k] = min(abs(pms)); "
+      "pm = pms(k); wcp = wcs(k); end")
     w("")
     w("%% Linear closed loop: du = K(s)[r; dy_m], z = [dx; xk]")
     w("q = 1 / (1 - Dky * dm);   % the algebraic loop through the plant's D")
@@ -242,7 +280,8 @@ def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band
     w("uvec = @(du) ubar + du * ((1:numel(ubar))' == iu);")
     w("rhs = @(tt, X) [f(X(1:n), uvec(du_of(X)), wrun); Ak * X(n + 1:end) + Bk * [rr; ym_of(X)]];")
     w("opts = odeset('RelTol', 1e-9, 'AbsTol', 1e-11);")
-    w("[tn, Xn] = ode45(rhs, t, [xbar; zeros(nk, 1)], opts);")
+    w(f"tnl = linspace(0, {_num(t_final_nonlinear)}, {samples})';   % setpoint's nonlinear horizon")
+    w("[tn, Xn] = ode45(rhs, tnl, [xbar; zeros(nk, 1)], opts);")
     w("ynl = zeros(numel(tn), 1); unl = zeros(numel(tn), 1);")
     w("for k = 1:numel(tn), yk = h(Xn(k, 1:n)', ubar, wrun); ynl(k) = yk(iy) - ybar(iy); "
       "unl(k) = du_of(Xn(k, :)'); end")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html
+import re
 
 import sympy as sp
 
@@ -108,6 +109,10 @@ PREAMBLE = r"""\documentclass[11pt,a4paper]{article}
 \setlength{\parindent}{0pt}
 \setlength{\parskip}{0.5em}
 \newcommand{\note}[1]{\par\noindent\fcolorbox{orange}{yellow!10}{\parbox{0.96\linewidth}{#1}}\par}
+\newsavebox{\spfit}
+% A display shrunk to the line only when it is wider (long symbolic results)
+\newcommand{\fitdisplay}[1]{\sbox{\spfit}{$\displaystyle\begin{aligned}#1\end{aligned}$}%
+\[\ifdim\wd\spfit>\linewidth\resizebox{\linewidth}{!}{\usebox{\spfit}}\else\usebox{\spfit}\fi\]}
 """
 
 
@@ -148,16 +153,34 @@ def _col_specs(t: Table) -> str:
     return "".join(specs)
 
 
+FIT_ROWS = 12     # longer displays stay align* (they may need a page break)
+_ALIGN = re.compile(r"\\begin\{align\*\}\n(.*?)\n\\end\{align\*\}", re.S)
+
+
+def _fit(m: re.Match) -> str:
+    """An align* of at most FIT_ROWS rows as one box, scaled down only when wider than
+    the line (a long symbolic eigenvalue or transfer function would otherwise run off
+    the page); longer ones stay align*, which may break across pages."""
+    body = m.group(1)
+    if body.count("\\\\") > FIT_ROWS:
+        return m.group(0)
+    return "\\fitdisplay{\n" + body + "\n}"
+
+
+def _fit_displays(tex: str) -> str:
+    return _ALIGN.sub(_fit, tex)
+
+
 def _block_tex(b) -> str:
     if isinstance(b, Step):
-        return rl.step_to_latex(b)
+        return _fit_displays(rl.step_to_latex(b))
     if isinstance(b, Para):
         return rl.text_to_latex(b.text) + "\n"
     if isinstance(b, Note):
         return r"\note{" + rl.text_to_latex(b.text) + "}\n"
     if isinstance(b, Math):
         body = " \\\\[4pt]\n".join(rl.math_to_latex(m) for m in b.items)
-        return "\\begin{align*}\n" + body + "\n\\end{align*}\n"
+        return _fit_displays("\\begin{align*}\n" + body + "\n\\end{align*}\n")
     if isinstance(b, Table):
         cols = _col_specs(b)
         head = " & ".join(_cell_tex(h) for h in b.header) + r" \\"
