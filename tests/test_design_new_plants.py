@@ -219,3 +219,17 @@ def test_a_notch_that_fails_on_the_nonlinear_plant_falls_back_to_state_feedback(
     choice = next(s.text for s in d.steps if s.title == "Choice")
     assert "notch" in choice and "nonlinear fails" in choice
     _step(a, d)
+
+
+def test_when_every_candidate_fails_on_the_nonlinear_plant_the_weights_are_retuned_on_it():
+    # x5_ball_beam_lagrange.toml: every candidate of the linear objective met on the
+    # linear model and failed on the nonlinear one (the best throws the ball off the
+    # beam: a blow-up); the coarse scan of state-feedback weights, checked on the
+    # nonlinear model in the objective's order, finds one that meets on both
+    a = _prep("x5_ball_beam_lagrange")
+    d = design(a)
+    assert d.meets and d.structure == "state-feedback", d.verdict
+    choice = next(s.text for s in d.steps if s.title == "Choice")
+    assert "observer-based state feedback: " in choice and "nonlinear fails" in choice
+    assert "Chosen: observer-based state feedback, retuned on the nonlinear model" in choice
+    _step(a, d)                                  # the nonlinear plant, simulated here

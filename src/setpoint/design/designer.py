@@ -273,15 +273,19 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                                                     s.worst, s.soft or {}))
                 except DesignError as exc:
                     steps.append(Step.of("Inner loop", f"No inner loop: {exc.message}"))
+        def feedback_family():
+            speed = max(target_crossover(sp_, G), 1e-3)
+            # the observer reads every measured output: the others may see the unstable
+            # mode without the controlled output's right-half-plane zero (a cart-pole
+            # moving its cart, the angle measured)
+            sf = StateFeedback(full, tracking or sp_.controller_type > 0, speed)
+            ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
+                           speed=speed, effort_scale=escale, reject=reject)
+            return sf, ev
+
         def state_feedback() -> Candidate | None:
             try:
-                speed = max(target_crossover(sp_, G), 1e-3)
-                # the observer reads every measured output: the others may see the unstable
-                # mode without the controlled output's right-half-plane zero (a cart-pole
-                # moving its cart, the angle measured)
-                sf = StateFeedback(full, tracking or sp_.controller_type > 0, speed)
-                ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
-                               speed=speed, effort_scale=escale, reject=reject)
+                sf, ev = feedback_family()
                 # coarse scan of the control weight, then the 2-D search
                 scan = [(ev.score((lr, math.log(100.0))), lr) for lr in np.arange(-8, 16, 2.0)]
                 s0, lr0 = min(scan, key=lambda z: z[0].value)
@@ -303,6 +307,45 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                                       "observer" if tracking else
                                       "State feedback with an observer", text),),
                              s.worst, s.soft or {})
+
+        def retuned_on_the_nonlinear_plant():
+            """The state-feedback weights of the coarse scan, best linear objective first,
+            each checked on the nonlinear model (and the linear one): the first that meets.
+            The objective's own terms (sensitivity peak, pole region) are rules of thumb; on
+            the ball and beam its best weights met on the linear model only, the angle
+            swinging so far that the ball left, while gentler ones met on both."""
+            try:
+                sf, ev = feedback_family()
+            except DesignError:
+                return None, None
+            scan = sorted(((ev.score((lr, lo)), (lr, lo)) for lr in np.arange(-8, 16, 2.0)
+                           for lo in (0.0, math.log(100.0), math.log(1e4))),
+                          key=lambda z: z[0].value)
+            plant_sf = full if tuple(sf(scan[0][1]).inputs[1:]) == full.outputs else single
+            tried = 0
+            for s, x in scan:
+                K = sf(x)
+                if tracking and not linear_check(plant_sf, K, sp_, amplitude)[0].meets:
+                    continue
+                tried += 1
+                chk = _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude,
+                                       dist_names, dist_amp)
+                if not chk.meets:
+                    continue
+                gains = sf.gains(x)
+                text = (f"No candidate met on the nonlinear model, so the coarse scan of the "
+                        f"state-feedback weights ({len(scan)} pairs) was ranked by the linear "
+                        f"objective and checked on the nonlinear model in that order; "
+                        f"{'the first' if tried == 1 else f'number {tried}'} of those meeting "
+                        f"on the linear model meets: ρ_c = e^{x[0]:g}, ρ_o = e^{x[1]:.3g}. "
+                        f"K = {np.array2string(gains[0], precision=4)}; observer gain L = "
+                        f"{np.array2string(gains[1].ravel(), precision=4)}. Objective "
+                        f"{s.value:.3g}, worst ratio {s.worst:.3g} (" + _describe(s) + ").")
+                return Candidate("observer-based state feedback, retuned on the nonlinear model",
+                                 "state-feedback", K, s.value, s.ratios, None, None, None,
+                                 (Step.of("State feedback retuned on the nonlinear model",
+                                          text),), s.worst, s.soft or {}), chk
+            return None, None
 
         best = min((c.worst for c in candidates), default=math.inf)
         sf_tried = best > 0.9 or _needs_inner(G) or hidden_bad
@@ -338,6 +381,13 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                     verdicts.append((c, chk.meets))
                     if chk.meets:
                         chosen, pre_checked = c, chk
+            if pre_checked is None:
+                c, chk = retuned_on_the_nonlinear_plant()
+                if c is not None:
+                    candidates.append(c)
+                    ranked.append(c)
+                    verdicts.append((c, True))
+                    chosen, pre_checked = c, chk
             if pre_checked is None:
                 chosen = ranked[0]
         steps.extend(chosen.steps)
