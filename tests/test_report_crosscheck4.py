@@ -27,15 +27,15 @@ Octave and pdflatex skip when absent locally and FAIL when absent in CI (CI=true
 from __future__ import annotations
 
 import math
-import os
 import re
-import shutil
 import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pytest
+
+from .test_report_outputs import need   # skip locally, fail in CI without the tool
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
@@ -48,14 +48,6 @@ CASES = {
     "diode": PLANTS / "analysis4" / "tunnel_diode.toml",
 }
 
-
-def need(tool: str) -> str:
-    path = shutil.which(tool)
-    if path:
-        return path
-    if os.environ.get("CI") == "true":
-        pytest.fail(f"{tool} is required in CI (install it with .ci/report-checks.sh)")
-    pytest.skip(f"{tool} is not installed")
 
 
 def _report(args):
