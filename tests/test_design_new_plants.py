@@ -233,3 +233,6 @@ def test_when_every_candidate_fails_on_the_nonlinear_plant_the_weights_are_retun
     assert "observer-based state feedback: " in choice and "nonlinear fails" in choice
     assert "Chosen: observer-based state feedback, retuned on the nonlinear model" in choice
     _step(a, d)                                  # the nonlinear plant, simulated here
+    # it meets, with little to spare: the explanation says so (no other plant here has it)
+    assert d.margins.sensitivity_peak > 2 and any(e.startswith("thin margins (sensitivity peak")
+                                                  for e in d.explanation)

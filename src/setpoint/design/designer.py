@@ -16,7 +16,7 @@ from ..steps import Step
 from . import lti
 from .inner import StateFeedback, inner_loop
 from .loopshape import NOTCH_REACH, first_cut, resonances, target_crossover
-from .refine import TARGET, Evaluator, refine
+from .refine import MS_BOUND, TARGET, Evaluator, refine
 from .specs import Limits, Specifications, specifications
 from .tf import Tf
 from .verify import Check, MaxStep, Nonlinear, linear_check, linear_disturbance_check, max_step
@@ -441,6 +441,18 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         verdict = ("MEETS the requirements on the linear and on the nonlinear model"
                    if tracking else "MEETS the requirements (disturbance rejection) on the "
                    "nonlinear model; the linear model was the design target")
+        thin = ([f"sensitivity peak {margins.sensitivity_peak:.3g} > {MS_BOUND:g}"]
+                if margins.sensitivity_peak > MS_BOUND else []) + (
+            [f"phase margin {margins.phase_margin:.3g}°"]
+            if np.isfinite(margins.phase_margin) and margins.phase_margin < 30 else [])
+        if thin:
+            # meeting the figures on the two models says nothing of the plant one has not
+            # written down: say so when the loop is fragile
+            explanation.append(
+                "thin margins (" + ", ".join(thin) + f", delay margin {margins.delay_margin:.3g} "
+                f"{unit}): the loop meets on the models given, but a modest change of the "
+                "plant's gain, a delay or an unmodelled lag could upset it; check it over the "
+                "parameter spread (setpoint sweep --closed-loop --samples N --perturb NAME=0.1)")
         if sp_.conflicts:
             # the bounds behind the conflicts are estimates (ω_c ≈ ln(1/b)/T_s, ω_c ≲ z/2,
             # ω_c ≳ 2p): simulation shows this loop beats them, at a price worth stating
