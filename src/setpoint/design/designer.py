@@ -363,33 +363,33 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         # good on the linear model), it is tried then.
         ranked = sorted(candidates, key=lambda c: c.score)
         chosen, pre_checked, verdicts = ranked[0], None, []
-        if len(ranked) > 1 or not sf_tried:
-            for c in ranked:
-                chk = _nonlinear_check(analysis, c.controller, sp_, output, input_, tracking,
-                                       amplitude, dist_names, dist_amp)
+        # a single candidate is checked too: its check is the verification's (pre_checked)
+        for c in ranked:
+            chk = _nonlinear_check(analysis, c.controller, sp_, output, input_, tracking,
+                                   amplitude, dist_names, dist_amp)
+            verdicts.append((c, chk.meets))
+            if chk.meets:
+                chosen, pre_checked = c, chk
+                break
+        if pre_checked is None and not sf_tried:
+            c = state_feedback()
+            if c is not None:
+                chk = _nonlinear_check(analysis, c.controller, sp_, output, input_,
+                                       tracking, amplitude, dist_names, dist_amp)
+                candidates.append(c)
+                ranked.append(c)
                 verdicts.append((c, chk.meets))
                 if chk.meets:
                     chosen, pre_checked = c, chk
-                    break
-            if pre_checked is None and not sf_tried:
-                c = state_feedback()
-                if c is not None:
-                    chk = _nonlinear_check(analysis, c.controller, sp_, output, input_,
-                                           tracking, amplitude, dist_names, dist_amp)
-                    candidates.append(c)
-                    ranked.append(c)
-                    verdicts.append((c, chk.meets))
-                    if chk.meets:
-                        chosen, pre_checked = c, chk
-            if pre_checked is None:
-                c, chk = retuned_on_the_nonlinear_plant()
-                if c is not None:
-                    candidates.append(c)
-                    ranked.append(c)
-                    verdicts.append((c, True))
-                    chosen, pre_checked = c, chk
-            if pre_checked is None:
-                chosen = ranked[0]
+        if pre_checked is None:
+            c, chk = retuned_on_the_nonlinear_plant()
+            if c is not None:
+                candidates.append(c)
+                ranked.append(c)
+                verdicts.append((c, True))
+                chosen, pre_checked = c, chk
+        if pre_checked is None:
+            chosen = ranked[0]
         steps.extend(chosen.steps)
         if len(candidates) > 1:
             seen = {id(c): ok for c, ok in verdicts}
