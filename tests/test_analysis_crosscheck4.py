@@ -41,10 +41,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from .test_sim_crosscheck import reference as _dop853  # noqa: E402
 import scipy.linalg
 import scipy.optimize
 import sympy as sp
-from scipy.integrate import solve_ivp
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANTS = ROOT / "tests" / "plants" / "analysis4"
@@ -534,19 +535,9 @@ def test_servo_numeric_equilibrium(runs):
 # --- simulate --json against solve_ivp ----------------------------------------------------
 
 def reference(rhs, x0, t, breaks=()):
-    t = np.asarray(t, float)
-    edges = [t[0], *sorted(b for b in breaks if t[0] < b < t[-1]), t[-1]]
-    out = np.empty((t.size, len(x0)))
-    x = np.asarray(x0, float)
-    for a, b in zip(edges[:-1], edges[1:]):
-        bl = np.nextafter(b, a)
-        sol = solve_ivp(lambda tt, xx: rhs(min(tt, bl), xx), (a, b), x, method="DOP853",
-                        rtol=1e-12, atol=1e-13, dense_output=True)
-        assert sol.status == 0, sol.message
-        sel = (t >= a) & (t <= b)
-        out[sel] = sol.sol(t[sel]).T
-        x = sol.y[:, -1]
-    return out
+    """The simulation cross-check's DOP853 reference (segments between input steps, left
+    limits inside them), at tighter tolerances."""
+    return _dop853(rhs, x0, t, breaks, rtol=1e-12, atol=1e-13)
 
 
 def assert_close(actual, expected, what):

@@ -36,7 +36,7 @@ def H(x):
 
 
 # ------------------------------------------------------------------ reference
-def reference(rhs, x0, t, breaks=()):
+def reference(rhs, x0, t, breaks=(), rtol=1e-10, atol=1e-12):
     """DOP853 on the grid t, one segment between consecutive input steps; inside a
     segment the right-hand side sees times below its right end (the left limit)."""
     t = np.asarray(t, float)
@@ -46,7 +46,7 @@ def reference(rhs, x0, t, breaks=()):
     for a, b in zip(edges[:-1], edges[1:]):
         bl = np.nextafter(b, a)
         sol = solve_ivp(lambda tt, xx: rhs(min(tt, bl), xx), (a, b), x, method="DOP853",
-                        rtol=1e-10, atol=1e-12, dense_output=True)
+                        rtol=rtol, atol=atol, dense_output=True)
         assert sol.status == 0, sol.message
         sel = (t >= a) & (t <= b)
         out[sel] = sol.sol(t[sel]).T

@@ -83,11 +83,10 @@ def run_batch(lib, n: int, ny: int, P: np.ndarray, K: np.ndarray, X0: np.ndarray
     npts = t.size
     # one ascending row of breakpoint times per run, or one row for all (padded with
     # inf: the integrator stops at the first time past the horizon)
-    bps = np.atleast_2d(np.asarray(breakpoints, float)) if np.size(breakpoints) else \
-        np.full((1, 1), np.inf)
-    nbrk = bps.shape[1] if np.size(breakpoints) else 0
+    bps = np.atleast_2d(np.asarray(breakpoints, float))
+    nbrk = bps.shape[1] if bps.size else 0
     bstride = nbrk if bps.shape[0] == nrun and nrun > 1 else 0
-    bps = np.ascontiguousarray(bps)
+    bps = np.ascontiguousarray(bps if nbrk else np.full((1, 1), np.inf))
     opt = options.array()
     # Rows past a run's nout are never read (trajectory.from_raw slices them off), so
     # no NaN fill: 72 MB of it cost ~15 ms on a 1000-run Monte Carlo.
