@@ -26,4 +26,7 @@ if [ -n "$need" ]; then
 fi
 
 [ "${1:-}" = "--install" ] && exit 0
-CI=true PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}" python -m pytest -q tests/test_report_*.py
+# the interpreter of scripts/setup.sh's environment when there is one, else $PYTHON or python3
+py=${PYTHON:-python3}
+[ -x "${SETPOINT_VENV:-.venv}/bin/python" ] && py="${SETPOINT_VENV:-.venv}/bin/python"
+CI=true PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}" "$py" -m pytest -q tests/test_report_*.py
