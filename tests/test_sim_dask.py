@@ -1,37 +1,76 @@
-"""--dask: a sweep on a real dask.distributed LocalCluster equals the local run."""
+"""--dask: a sweep on a real dask.distributed LocalCluster (loopback only) equals the
+local run, chunk by chunk, even when a worker dies in the middle."""
 
 import pytest
 
 distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed "
                                   "(pip install 'setpoint[dask]')")
 
+import os  # noqa: E402
+import signal  # noqa: E402
 from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
 
 import setpoint  # noqa: E402
 from setpoint import controller as ctl  # noqa: E402
 from setpoint.equilibrium import find_operating_point  # noqa: E402
-from setpoint.sim import closed_loop_batch  # noqa: E402
-from setpoint.sim.distributed import run_on_dask  # noqa: E402
+from setpoint.sim import api, study  # noqa: E402
+from setpoint.sim.core import Options  # noqa: E402
+from setpoint.sim.distributed import DaskStream  # noqa: E402
+from setpoint.sim.pipeline import LocalStream  # noqa: E402
+from setpoint.sim.plan import grid  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def test_dask_sweep_equals_local():
+@pytest.fixture(scope="module")
+def rov():
     model = setpoint.load_model(EXAMPLES / "rov.toml")
     op = find_operating_point(model)
-    K = ctl.from_model(model)
-    rng = np.random.default_rng(1)
-    sets = [{"M": 1000 * (1 + d1), "D": 100 * (1 + d2)}
-            for d1, d2 in rng.uniform(-0.2, 0.2, (24, 2))]
-    kwargs = dict(t_final=30, reference=1.0, points=301)
-    local = closed_loop_batch(op, K, parameter_sets=sets, **kwargs)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
-                                  dashboard_address=None, processes=True) as cluster:
-        remote, interrupted = run_on_dask(cluster.scheduler_address, "closed", model, op, K,
-                                          sets, kwargs)
-    assert not interrupted and len(remote) == len(local)
-    for a, b in zip(local, remote):
-        assert a.ok and b.ok and a.parameters == b.parameters
-        np.testing.assert_allclose(b.outputs["y"], a.outputs["y"], rtol=0, atol=1e-12)
+    plan = api.closed_loop_plan(op, ctl.from_model(model))
+    report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
+    runs = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, 120, 1)
+    return plan, report, runs, grid(30.0, None, 301)
+
+
+def _docs(stream):
+    return [d for res in stream for d in res.docs()]
+
+
+def _cluster():
+    return distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                                    dashboard_address=None, processes=True)
+
+
+def test_dask_sweep_equals_local(rov):
+    plan, report, runs, t = rov
+    local = _docs(LocalStream(plan, runs, {}, t, Options(), report, threads=2))
+    with _cluster() as cluster:
+        stream = DaskStream(cluster.scheduler_address, plan, runs, {}, t, Options(), report,
+                            chunk=10)
+        remote = _docs(stream)
+    assert remote == local and stream.stats["retried"] == 0
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_sweep_loses_only_its_chunk(rov):
+    """One of two worker processes is killed (SIGKILL) once the first chunks are in:
+    the scheduler gives its chunks to the other, every run comes back once, equal to
+    the local run's, and the stream says a chunk was run again."""
+    plan, report, runs, t = rov
+    local = _docs(LocalStream(plan, runs, {}, t, Options(), report, threads=2))
+    with _cluster() as cluster, distributed.Client(cluster.scheduler_address) as client:
+        pids = client.run(os.getpid)
+        victim = [pid for pid in pids.values() if pid != os.getpid()][0]
+        killed = []
+
+        def progress(done, total):
+            if done and not killed:
+                os.kill(victim, signal.SIGKILL)
+                killed.append(done)
+        stream = DaskStream(cluster.scheduler_address, plan, runs, {}, t, Options(), report,
+                            chunk=4, progress=progress)
+        remote = _docs(stream)
+    assert killed and killed[0] < len(runs)
+    assert [d["parameters"] for d in remote] == [r.parameters for r in runs]
+    assert remote == local
+    assert stream.stats["retried"] >= 1

@@ -85,3 +85,4 @@ def analysis_document(a: Analysis) -> dict:
                else {}),
         })
     return doc
+

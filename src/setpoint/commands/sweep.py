@@ -205,6 +205,43 @@ def _vary(setup: _Setup, model: _Model, args) -> tuple[dict[str, list[float]], s
     return {k: list(v) for k, v in setup.study}, args.mode or setup.study_mode
 
 
+# A figure draws at most this many runs of a study (spread evenly over it) and this
+# many of its failing runs, over envelope and percentile bands of all of them.
+OVERLAY, FAILURES = 300, 100
+
+
+def _runs(setup: _Setup, model: _Model, args):
+    """The study's runs (a Monte Carlo's drawn as they are run), its mode and the
+    values varied."""
+    from ..sim import study
+    nominal, plan = setup.nominal, setup.plan
+    if args.samples is not None or args.perturb:
+        if not args.samples or not args.perturb:
+            raise cli.ModelError("Monte Carlo needs both --samples N and --perturb NAME=FRACTION",
+                                 hint="e.g. --samples 100 --perturb M=0.1 (±10 % of M)")
+        _check_names(args, set(nominal), plan.model_name, setup.parameter_names)
+        runs = study.monte_carlo(nominal, _perturbations(args), args.samples, args.seed,
+                                 args.distribution)
+        return runs, "monte-carlo", {}
+    vary, mode = _vary(setup, model, args)
+    _check_names(args, set(nominal), plan.model_name, setup.parameter_names, vary)
+    runs = study.one_at_a_time(vary) if mode == "one-at-a-time" else study.grid(vary)
+    return runs, mode, vary
+
+
+def _keep(args, setup: _Setup, mode: str, total: int):
+    """What the chunks keep for --plot (nothing without it)."""
+    from ..sim.study import Keep
+    if not args.plot:
+        return Keep()
+    lay = setup.plan.layout
+    channels = (tuple(lay.state_names[:lay.n_plant]) + (setup.output,) + lay.input_names
+                if args.closed_loop else
+                tuple(lay.state_names[:lay.n_plant]) + lay.outputs)
+    bands = channels if mode != "one-at-a-time" and total > OVERLAY else ()
+    return Keep(total, OVERLAY, FAILURES, bands)
+
+
 def run(args) -> int:
     from ..progress import Progress
     from ..sim import study
@@ -218,92 +255,92 @@ def run(args) -> int:
     plan = setup.plan
     rtol, atol = cli.tolerances(args, defaults=setup.tolerances)
     points = args.points or setup.points or 1001
-    nominal = setup.nominal
     closed = args.closed_loop
-
-    if args.samples is not None or args.perturb:
-        if not args.samples or not args.perturb:
-            raise cli.ModelError("Monte Carlo needs both --samples N and --perturb NAME=FRACTION",
-                                 hint="e.g. --samples 100 --perturb M=0.1 (±10 % of M)")
-        _check_names(args, set(nominal), plan.model_name, setup.parameter_names)
-        perturb = {}
-        for item in args.perturb:
-            name, text = cli.split_assignment(item, "--perturb")
-            perturb[name] = float(text)
-        runs = study.monte_carlo(nominal, perturb, args.samples, args.seed, args.distribution)
-        mode = "monte-carlo"
-        vary = {}
-    else:
-        vary, mode = _vary(setup, model, args)
-        _check_names(args, set(nominal), plan.model_name, setup.parameter_names, vary)
-        runs = study.one_at_a_time(vary) if mode == "one-at-a-time" else study.grid(vary)
-    sets = [{**setup.base, **r.parameters} for r in runs]
-
-    req = setup.requirements_record()
-    out_name, ybar = setup.output, setup.ybar
+    runs, mode, vary = _runs(setup, model, args)
     reference = None
     if closed:
         reference = args.reference if args.reference is not None else setup.reference
     t = grid(args.t_final or setup.t_final, None, points)
-
-    bar = Progress(f"sweep {len(sets)} runs")
-    stats: dict = {}
+    report = study.Report(closed, setup.output, setup.ybar, reference,
+                          setup.requirements_record())
+    keep = _keep(args, setup, mode, len(runs))
+    options = Options(rtol=rtol, atol=atol)
+    bar = Progress(f"sweep {len(runs)} runs")
     if args.dask:
-        from ..sim.distributed import run_on_dask
-        kwargs = dict(rtol=rtol, atol=atol, points=points, t_final=float(t[-1]))
-        m = model()
-        op = cli.operating_point(m, required=closed)
-        K = None
-        if closed:
-            K = cli.load_controller(m, args.controller)
-            kwargs.update(reference=reference)
-        else:
-            sim = m.sections.simulation
-            inputs = dict(sim.input)
-            inputs.update(cli.parse_inputs(m, args.input))
-            initial = dict(sim.initial)
-            initial.update(cli.parse_initial(m, args.initial))
-            kwargs.update(initial=initial, inputs=inputs)
-        t0 = time.perf_counter()
-        trajs, interrupted = run_on_dask(args.dask, "closed" if closed else "open", m, op,
-                                         K, sets, kwargs, progress=bar)
-        stats = {"batch_s": time.perf_counter() - t0, "backend": "dask"}
+        from ..sim.distributed import DaskStream
+        stream = DaskStream(args.dask, plan, runs, setup.base, t, options, report, keep,
+                            progress=bar)
     else:
-        refs = [reference] * len(sets) if closed else None
-        trajs = plan.run(sets, t, Options(rtol=rtol, atol=atol), references=refs,
-                         threads=args.threads, progress=bar, stats=stats)
-        interrupted = stats.get("interrupted", False)
-        if store_as is not None and plan.library and Path(plan.library).exists():
-            plancache.save(store_as, setup.to_json())
-    bar.close()
-    finished = [(r, tr) for r, tr in zip(runs, trajs)
-                if tr is not None and tr.message not in ("interrupted",
-                                                         "not run (interrupted before it started)")]
-    docs = study.summaries(finished, closed_loop=closed, output=out_name, ybar=ybar,
-                           reference=reference, requirements=req)
-    failed = sum(not d["ok"] for d in docs)
-    doc = {"schema": "setpoint.sweep/1", "model": plan.model_name,
-           "time_unit": setup.time_unit, "mode": mode,
-           "closed_loop": closed, "runs": docs, "failed": failed,
-           "finished": len(docs), "requested": len(sets), "interrupted": bool(interrupted),
-           "elapsed_s": stats.get("batch_s"), "prepare_s": t_ready - t_start,
-           "total_s": time.perf_counter() - t_start, "backend": stats.get("backend")}
-    if closed:
-        doc["reference"] = reference
-        doc["meets"] = sum(bool(d.get("meets")) for d in docs)
+        from ..sim.pipeline import LocalStream
+        stream = LocalStream(plan, runs, setup.base, t, options, report, keep,
+                             threads=args.threads, progress=bar)
+    head = {"schema": "setpoint.sweep/1", "model": plan.model_name,
+            "time_unit": setup.time_unit, "mode": mode, "closed_loop": closed}
+    collected = _stream(stream, study.Collector(keep, t), head, args.json, bar)
+    if not args.dask and store_as is not None and plan.library and Path(plan.library).exists():
+        plancache.save(store_as, setup.to_json())
+    doc = _tail(stream, collected, len(runs), t_start, t_ready, closed, reference)
     if args.json:
-        sys.stdout.write(json.dumps(doc, allow_nan=False) + "\n")
+        collected.document.close(doc)
     else:
-        _summary(doc, docs, setup.time_unit)
-    if args.plot and finished:
-        _plots(model(), args, mode, vary, finished, nominal, closed, out_name, ybar, reference,
-               req, doc)
-    if failed:
-        cli.note(f"setpoint sweep: {failed} of {len(docs)} runs failed")
-    if interrupted:
-        cli.note(f"setpoint sweep: interrupted; kept the {len(docs)} finished runs")
+        _summary({**head, **doc}, collected.first, setup.time_unit)
+    if args.plot and collected.kept:
+        _plots(model(), args, mode, vary, collected, setup.nominal, closed, setup.output,
+               setup.ybar, reference, report.requirements, len(runs))
+    if collected.failed:
+        cli.note(f"setpoint sweep: {collected.failed} of {collected.finished} runs failed")
+    if collected.retried:
+        cli.note(f"setpoint sweep: {collected.retried} chunk(s) resubmitted after a worker "
+                 "was lost")
+    if stream.interrupted:
+        cli.note(f"setpoint sweep: interrupted; kept the {collected.finished} finished runs")
         return 130
     return 0
+
+
+def _stream(stream, collected, head: dict, as_json: bool, bar):
+    """Take the chunks in run order: count and keep them, and with --json write
+    each run's entry as its chunk arrives (the document is never whole in memory).
+    Ctrl-C stops the runs in flight; the chunks finished by then are still written."""
+    from ..jsonstream import StreamedDocument
+    collected.document = StreamedDocument(sys.stdout, head, "runs") if as_json else None
+    chunks = iter(stream)
+    try:
+        while True:
+            try:
+                res = next(chunks)
+                entries = list(res.docs()) if as_json else ()
+                collected.add(res)
+                if collected.document is not None:
+                    collected.document.entries(entries)
+            except StopIteration:
+                break
+            except KeyboardInterrupt:
+                stream.interrupt()
+    except BaseException as exc:
+        if collected.document is not None:
+            # the document stays valid JSON: what ran, and why the rest did not
+            collected.document.close({"finished": collected.finished, "interrupted": True,
+                                      "error": str(exc)})
+        raise
+    finally:
+        bar.close()
+    return collected
+
+
+def _tail(stream, collected, requested: int, t_start, t_ready, closed, reference) -> dict:
+    """The sweep document's keys known once every run is in."""
+    stats = stream.stats
+    doc = {"failed": collected.failed, "finished": collected.finished, "requested": requested,
+           "interrupted": bool(stream.interrupted), "elapsed_s": stats.get("batch_s"),
+           "prepare_s": t_ready - t_start, "total_s": time.perf_counter() - t_start,
+           "backend": stats.get("backend")}
+    if stats.get("retried") is not None:
+        doc["retried"] = stats["retried"]
+    if closed:
+        doc["reference"] = reference
+        doc["meets"] = collected.meets
+    return doc
 
 
 def _summary(doc, docs, unit: str) -> None:
@@ -328,8 +365,8 @@ def _summary(doc, docs, unit: str) -> None:
         w(f"meet the requirements: {doc['meets']} of {doc['finished']}\n")
 
 
-def _plots(model, args, mode, vary, finished, nominal, closed, out_name, ybar, reference, req,
-           doc) -> None:
+def _plots(model, args, mode, vary, collected, nominal, closed, out_name, ybar, reference, req,
+           total: int) -> None:
     from ..plots.style import numbered, save
     from ..plots.timeseries import plot_overlay
     from ..sim import api
@@ -343,6 +380,7 @@ def _plots(model, args, mode, vary, finished, nominal, closed, out_name, ybar, r
     def values_of(r):
         return {**pv({k: v for k, v in r.parameters.items() if k in pv.names})}
 
+    finished = collected.kept
     loop = "closed loop" if closed else "open loop"
     if mode == "one-at-a-time":
         for name in vary:
@@ -358,9 +396,11 @@ def _plots(model, args, mode, vary, finished, nominal, closed, out_name, ybar, r
         title = (f"{model.name} ({loop}): Monte Carlo, " + ", ".join(
             f"{k} ±{v:g}" for k, v in _perturbations(args).items())) if mode == "monte-carlo" \
             else f"{model.name} ({loop}): grid over " + ", ".join(vary)
+        bands = collected.bands.summary() if collected.bands is not None else None
         fig = plot_overlay(model, [tr for _, tr in finished], [r.label for r, _ in finished],
                            title=title, values=[values_of(r) for r, _ in finished],
-                           show=show, target=target)
+                           show=show, target=target, bands=bands,
+                           runs_in_study=(collected.finished, collected.failed))
         cli.note(f"wrote {save(fig, args.plot, force=args.force)}")
 
 

@@ -78,9 +78,13 @@ def plot_run(model, run, *, title: str, values: dict[str, float] | None = None,
 
 def plot_overlay(model, runs, labels, *, title: str, values: list[dict[str, float]] | None,
                  legend_title: str = "", show: tuple[str, ...] | None = None,
-                 target: tuple[float, float, float] | None = None, max_legend: int = 12):
+                 target: tuple[float, float, float] | None = None, max_legend: int = 12,
+                 bands=None, runs_in_study: tuple[int, int] | None = None):
     """Runs overlaid on one panel per state (and output), one colour per run;
-    the [plot] paths in their own panel.  Many runs (Monte Carlo) are thin grey lines."""
+    the [plot] paths in their own panel.  Many runs (Monte Carlo) are thin grey lines,
+    drawn over ``bands`` (a bands.BandSummary of the whole study: envelope, 5–95 %
+    and median) when the runs drawn are a sample of it; ``runs_in_study``: its
+    (finished, failed) counts for the title."""
     plt = pyplot()
     first = next((r for r in runs if len(r.t)), runs[0])
     names = list(show) if show else list(first.states) + list(first.outputs)
@@ -99,6 +103,8 @@ def plot_overlay(model, runs, labels, *, title: str, values: list[dict[str, floa
         if has_paths:
             for j, (pname, px, py) in enumerate(path_points(model, run, values[i])):
                 axes[len(names) + j].plot(px, py, label=lab, **kw)
+    if bands is not None:
+        _draw_bands(axes, names, bands)
     for ax, name in zip(axes, names):
         ax.set_xlabel(time_label(model))
         ax.set_ylabel(label(model, name))
@@ -126,6 +132,27 @@ def plot_overlay(model, runs, labels, *, title: str, values: list[dict[str, floa
                    bbox_to_anchor=(0.9, 0.5), frameon=True)
     else:
         failed = sum(not r.ok for r in runs)
-        fig.suptitle(f"{title}\n{len(runs)} runs" + (f", {failed} failed" if failed else ""))
+        count = f"{len(runs)} runs"
+        if runs_in_study is not None and runs_in_study[0] > len(runs):
+            count = f"{runs_in_study[0]} runs ({len(runs)} drawn)"
+            failed = runs_in_study[1]
+        fig.suptitle(f"{title}\n{count}" + (f", {failed} failed" if failed else ""))
         fig.tight_layout()
     return fig
+
+
+def _draw_bands(axes, names, bands) -> None:
+    """The study's envelope, 5–95 % band and median under the runs drawn."""
+    lo, hi = min(bands.percentiles), max(bands.percentiles)
+    mid = sorted(bands.percentiles)[len(bands.percentiles) // 2]
+    for ax, name in zip(axes, names):
+        if name not in bands.lower:
+            continue
+        ax.fill_between(bands.t, bands.lower[name], bands.upper[name], color="C0", alpha=0.12,
+                        lw=0, label=f"all {bands.count} runs: min–max")
+        # over the runs drawn (thin grey lines, zorder 2): the band most runs are in
+        ax.fill_between(bands.t, bands.percentiles[lo][name], bands.percentiles[hi][name],
+                        color="C0", alpha=0.35, lw=0, label=f"{lo:g}–{hi:g} %", zorder=3)
+        ax.plot(bands.t, bands.percentiles[mid][name], color="C0", lw=1.0, label="median",
+                zorder=4)
+    axes[0].legend(loc="best", fontsize="small")

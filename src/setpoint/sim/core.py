@@ -70,7 +70,11 @@ def default_threads() -> int:
 
 def run_batch(lib, n: int, ny: int, P: np.ndarray, K: np.ndarray, X0: np.ndarray,
               t: np.ndarray, breakpoints, options: Options, *, threads: int | None = None,
-              progress=None) -> RawBatch:
+              progress=None, stop: np.ndarray | None = None,
+              done: np.ndarray | None = None) -> RawBatch:
+    """``stop``: a caller's flag (np.intc, one element) that ends the batch when set,
+    shared by the batches of a chunked study; ``done``: a counter per thread (np.intc)
+    the runs increment as they finish."""
     P = np.ascontiguousarray(P, float)
     nrun = P.shape[0]
     K = np.ascontiguousarray(np.atleast_2d(K), float)
@@ -95,9 +99,11 @@ def run_batch(lib, n: int, ny: int, P: np.ndarray, K: np.ndarray, X0: np.ndarray
     status = np.full(nrun, -1, dtype=np.intc)
     tfail = np.full(nrun, np.nan)
     nout = np.zeros(nrun, dtype=np.intc)
-    stop = np.zeros(1, dtype=np.intc)
+    if stop is None:
+        stop = np.zeros(1, dtype=np.intc)
     threads = max(1, min(threads or default_threads(), nrun))
-    done = np.zeros(threads, dtype=np.intc)
+    if done is None or done.size < threads:
+        done = np.zeros(threads, dtype=np.intc)
     bounds = np.linspace(0, nrun, threads + 1).astype(int)
 
     def work(j: int) -> None:

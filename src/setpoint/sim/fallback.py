@@ -75,7 +75,10 @@ class PythonCore:
             self.nonfinite = True     # SciPy then only sees its step size collapse
         return out
 
-    def run(self, P, K, X0, B, t, options, *, progress=None) -> RawBatch:
+    def run(self, P, K, X0, B, t, options, *, progress=None, stop=None, done=None
+            ) -> RawBatch:
+        """As core.run_batch: ``stop`` (a nonzero stop[0]) ends the batch between runs,
+        ``done[0]`` counts the finished ones."""
         from scipy.integrate import solve_ivp
 
         s = self.system
@@ -91,6 +94,8 @@ class PythonCore:
         B = np.atleast_2d(B) if np.size(B) else np.zeros((1, 0))
         interrupted = False
         for r in range(nrun):
+            if stop is not None and stop[0]:
+                break
             # this run's step times (each run's parameters may move them)
             cuts = [b for b in B[r if B.shape[0] == nrun else 0] if t[0] < b < t[-1]]
             edges = [t[0], *cuts, t[-1]]
@@ -144,6 +149,8 @@ class PythonCore:
                 Y[r, i] = list(y) + list(u)
             if progress is not None:
                 progress(r + 1, nrun)
+            if done is not None:
+                done[0] += 1
             if interrupted:
                 break
         return RawBatch(X, Y, status, tfail, nout, interrupted)

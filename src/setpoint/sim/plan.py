@@ -322,12 +322,9 @@ class BatchPlan:
         """One trajectory per override set (references: one per set, closed loop)."""
         sets = [dict(s or {}) for s in sets]
         failed: dict[int, str] | None = {} if len(sets) > 1 else None   # one run: raise
-        P, K, X0, B = self.arrays(sets, references, disturbance, failed)
-        runner = self._runner()
-        if hasattr(runner, "wait"):
-            runner.wait()                 # a compiler still running is no part of the batch
         start = time.perf_counter()
-        raw = runner.run(P, K, X0, B, t, options, threads=threads, progress=progress)
+        raw = self.run_raw(sets, t, options, references=references, disturbance=disturbance,
+                           threads=threads, progress=progress, failed=failed)
         out = [from_raw(self.layout, t, raw.X[r], raw.Y[r], raw.status[r], raw.tfail[r],
                         raw.nout[r], options, parameters=sets[r],
                         reference=(float(np.ravel(references[r])[0])
@@ -340,6 +337,29 @@ class BatchPlan:
                          runs=int(raw.status.size), not_run=int(np.sum(raw.status == -1)),
                          backend="c" if self.library else "scipy")
         return out
+
+    def run_raw(self, sets: list[dict], t: np.ndarray, options: core.Options, *,
+                references=None, disturbance: dict | None = None, threads: int | None = None,
+                progress=None, failed: dict | None = None, stop=None, done=None
+                ) -> core.RawBatch:
+        """The integrator's arrays for ``sets`` (a study's chunk keeps only what it
+        reports of them).  ``stop`` and ``done``: core.run_batch's flag and counter,
+        shared by the threads of a chunked study."""
+        P, K, X0, B = self.arrays(sets, references, disturbance, failed)
+        runner = self._runner()
+        if hasattr(runner, "wait"):
+            runner.wait()                 # a compiler still running is no part of the batch
+        return runner.run(P, K, X0, B, t, options, threads=threads, progress=progress,
+                          stop=stop, done=done)
+
+    def c_source(self) -> str:
+        """The model's generated C, for a machine that compiles its own library
+        (sim.distributed); only a plan built in this process has it."""
+        source = getattr(self._runner(), "source", "")
+        if not source:
+            raise ModelError("this plan holds no C source to send to other machines",
+                             hint="build the plan from the model (not from a stored plan)")
+        return source
 
     def load(self) -> "BatchPlan":
         """Load and check the compiled library now (ValueError if it does not match),
@@ -402,7 +422,8 @@ class _Compiled:
                              f"(states, records, slots, controller: {sizes})")
         self.lib, self.plan = lib, plan
 
-    def run(self, P, K, X0, B, t, options, *, threads=None, progress=None) -> core.RawBatch:
+    def run(self, P, K, X0, B, t, options, *, threads=None, progress=None, stop=None,
+            done=None) -> core.RawBatch:
         lay = self.plan.layout
         return core.run_batch(self.lib, lay.n, lay.n_record, P, K, X0, t, B, options,
-                              threads=threads, progress=progress)
+                              threads=threads, progress=progress, stop=stop, done=done)

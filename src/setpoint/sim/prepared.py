@@ -45,16 +45,23 @@ class Prepared:
             self.seconds = time.perf_counter() - start
         return self._lib
 
+    @property
+    def source(self) -> str:
+        """The generated C (what a Dask worker compiles for itself); "" on SciPy."""
+        return self._source
+
     def wait(self) -> None:
         """Have the library ready (compile or load it now)."""
         self.lib
 
-    def run(self, P, K, X0, B, t, options, *, threads=None, progress=None) -> core.RawBatch:
-        """B: each run's step times (BatchPlan.arrays)."""
+    def run(self, P, K, X0, B, t, options, *, threads=None, progress=None, stop=None,
+            done=None) -> core.RawBatch:
+        """B: each run's step times (BatchPlan.arrays); stop, done: core.run_batch's."""
         if self.backend == "c":
             return core.run_batch(self.lib, self.system.n, len(self.system.record_names), P, K,
-                                  X0, t, B, options, threads=threads, progress=progress)
-        return self.lib.run(P, K, X0, B, t, options, progress=progress)
+                                  X0, t, B, options, threads=threads, progress=progress,
+                                  stop=stop, done=done)
+        return self.lib.run(P, K, X0, B, t, options, progress=progress, stop=stop, done=done)
 
 
 def backend() -> str:

@@ -1,15 +1,25 @@
-"""Parametric studies and Monte Carlo: which runs to make, and what each run reports."""
+"""Parametric studies and Monte Carlo: which runs to make, and what each run reports.
+
+A study runs in chunks (``run_chunk``): the integrator fills one chunk's
+trajectories, the chunk keeps of them only what the sweep reports per run (a
+``ChunkResult``: parameters, ok, failure, step figures, final and max |x|),
+the few trajectories a figure draws (``Keep``) and the values its bands are
+made of, and the arrays go.  So a study's memory is one chunk's per thread,
+whatever the number of runs.
+"""
 
 from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..errors import ModelError
 from .metrics import meets_batch, step_metrics_batch
+from .trajectory import Trajectory, from_raw
 
 
 @dataclass(frozen=True)
@@ -33,61 +43,280 @@ def grid(vary: dict[str, list[float]]) -> list[Run]:
     return runs
 
 
+class MonteCarlo(Sequence):
+    """The samples of a Monte Carlo, drawn block by block as they are run (10⁶ Run
+    objects would take half a gigabyte).  Each named value times (1 + δ): δ uniform
+    in [−f, f], or normal with σ = f.  The draws are those of one call for every
+    sample (NumPy's generators fill an array in order), so a run's values do not
+    depend on how the study is cut."""
+
+    BLOCK = 4096
+
+    def __init__(self, nominal: dict[str, float], perturb: dict[str, float], samples: int,
+                 seed: int, distribution: str = "uniform"):
+        if samples < 1:
+            raise ModelError("--samples must be at least 1")
+        if distribution not in ("uniform", "normal"):
+            raise ModelError(f"unknown distribution {distribution!r}", hint="uniform or normal")
+        self.names = list(perturb)
+        self.nominal = {n: float(nominal[n]) for n in self.names}
+        self.scale = np.array([perturb[n] for n in self.names], float)
+        self.samples, self.seed, self.distribution = int(samples), seed, distribution
+
+    def __len__(self) -> int:
+        return self.samples
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return list(itertools.islice(iter(self), *i.indices(self.samples)))
+        if not -self.samples <= i < self.samples:
+            raise IndexError(i)
+        return next(itertools.islice(iter(self), i % self.samples, None))
+
+    def __iter__(self) -> Iterator[Run]:
+        rng = np.random.default_rng(self.seed)
+        k = len(self.names)
+        for start in range(0, self.samples, self.BLOCK):
+            n = min(self.BLOCK, self.samples - start)
+            raw = (rng.uniform(-1.0, 1.0, (n, k)) if self.distribution == "uniform"
+                   else rng.standard_normal((n, k)))
+            delta = raw * self.scale
+            for i in range(n):
+                d = {nm: self.nominal[nm] * (1.0 + float(delta[i, j]))
+                     for j, nm in enumerate(self.names)}
+                yield Run(d, "sample", f"sample {start + i + 1}")
+
+
 def monte_carlo(nominal: dict[str, float], perturb: dict[str, float], samples: int, seed: int,
-                distribution: str = "uniform") -> list[Run]:
+                distribution: str = "uniform") -> MonteCarlo:
     """Each named value times (1 + δ): δ uniform in [−f, f], or normal with σ = f."""
-    if samples < 1:
-        raise ModelError("--samples must be at least 1")
-    rng = np.random.default_rng(seed)
-    names = list(perturb)
-    if distribution == "uniform":
-        delta = rng.uniform(-1.0, 1.0, (samples, len(names))) * np.array([perturb[n] for n in names])
-    elif distribution == "normal":
-        delta = rng.standard_normal((samples, len(names))) * np.array([perturb[n] for n in names])
-    else:
-        raise ModelError(f"unknown distribution {distribution!r}", hint="uniform or normal")
-    runs = []
-    for i in range(samples):
-        d = {n: nominal[n] * (1.0 + float(delta[i, j])) for j, n in enumerate(names)}
-        runs.append(Run(d, "sample", f"sample {i + 1}"))
-    return runs
+    return MonteCarlo(nominal, perturb, samples, seed, distribution)
 
 
-def summaries(finished, *, closed_loop: bool, output: str | None = None, ybar: float = 0.0,
-              reference: float | None = None, requirements=None) -> list[dict]:
-    """One entry of the sweep's "runs" list per (Run, Trajectory) pair: parameters,
-    ok (else message and failed_at), closed loop the step figures of json-output.md
-    (computed for all successful runs at once) and meets, final and max |x|."""
-    docs = [{"parameters": r.parameters, "ok": bool(tr.ok)} for r, tr in finished]
-    for d, (_, tr) in zip(docs, finished):
-        if not tr.ok:
-            d["message"] = tr.message
-            d["failed_at"] = tr.failed_at
-    ok = [i for i, (_, tr) in enumerate(finished) if tr.ok]
-    if closed_loop and ok:
-        band = requirements.settling_band if requirements else 0.02
-        t = finished[ok[0]][1].t
-        DY = np.stack([finished[i][1].outputs[output] for i in ok]) - ybar
-        f = step_metrics_batch(t, DY, reference, band)
-        passed = meets_batch(f, requirements)
-        for j, i in enumerate(ok):
-            for k in _FIGURES:
-                v = f[k][j]
-                docs[i][k] = bool(v) if k == "settled" else (
-                    None if not math.isfinite(v) else float(v))
-            docs[i]["meets"] = bool(passed[j])
-    # final and max |x|: one array of a run's states at a time (its samples lie
-    # together in memory; one state across all runs would read every run's block once
-    # per state: 1000 runs, 13 ms against 34 ms)
-    for d, (_, tr) in zip(docs, finished):
+def chunks(runs, size: int) -> Iterator[tuple[int, list[Run]]]:
+    """(index of the first run, the runs) in blocks of ``size``."""
+    it = iter(runs)
+    start = 0
+    while True:
+        block = list(itertools.islice(it, size))
+        if not block:
+            return
+        yield start, block
+        start += len(block)
+
+
+@dataclass(frozen=True)
+class Report:
+    """What each run of a study reports besides ok: closed loop the step figures
+    of ``output`` around ``ybar`` for a step of ``reference`` (json-output.md)."""
+    closed_loop: bool
+    output: str | None = None
+    ybar: float = 0.0
+    reference: float | None = None
+    requirements: object = None             # a specs.Requirements, or None
+
+
+@dataclass(frozen=True)
+class Keep:
+    """Which trajectories a chunk keeps for a figure: ``overlay`` runs spread evenly
+    over the ``total`` (all of them if there are no more), and every failing run up
+    to ``failures`` per chunk (the sweep caps the total); ``bands``: the channels
+    whose envelope and percentiles the figure draws (values of every ok run)."""
+    total: int = 0
+    overlay: int = 0
+    failures: int = 0
+    bands: tuple[str, ...] = ()
+
+    def overlaid(self, i: int) -> bool:
+        if self.overlay <= 0:
+            return False
+        if self.total <= self.overlay:
+            return True
+        # the first run of each of ``overlay`` equal strides
+        return i == 0 or (i * self.overlay) // self.total != ((i - 1) * self.overlay) // self.total
+
+
+FIGURES = ("settling_time", "overshoot", "undershoot", "steady_state_error", "rise_time",
+           "final_value", "settled")
+
+
+@dataclass
+class ChunkResult:
+    """What a chunk of runs reports, column by column (rows: the chunk's runs)."""
+    start: int
+    runs: list[Run]
+    states: tuple[str, ...]                 # the plant's, the columns of final and max_abs
+    finished: np.ndarray                    # bool: neither interrupted nor left unrun
+    ok: np.ndarray                          # bool
+    message: list[str]
+    failed_at: np.ndarray                   # NaN where none
+    samples: np.ndarray                     # int: grid points reached
+    t_end: np.ndarray
+    final: np.ndarray                       # runs × plant states
+    max_abs: np.ndarray
+    figures: dict[str, np.ndarray] = field(default_factory=dict)   # closed loop
+    meets: np.ndarray | None = None
+    kept: list[tuple[int, Run, Trajectory]] = field(default_factory=list)
+    band_values: np.ndarray | None = None   # ok runs × points × Keep.bands
+    retried: int = 0                        # times a cluster resubmitted this chunk
+
+    def docs(self) -> Iterator[dict]:
+        """One entry of the sweep's "runs" list per finished run, in run order."""
+        for i, run in enumerate(self.runs):
+            if self.finished[i]:
+                yield self.doc(i)
+
+    def doc(self, i: int) -> dict:
+        d = {"parameters": self.runs[i].parameters, "ok": bool(self.ok[i])}
+        if not self.ok[i]:
+            d["message"] = self.message[i]
+            d["failed_at"] = _number(self.failed_at[i])
+        if self.meets is not None and self.ok[i]:
+            for k in FIGURES:
+                v = self.figures[k][i]
+                d[k] = bool(v) if k == "settled" else _number(v)
+            d["meets"] = bool(self.meets[i])
+        if self.samples[i]:
+            d["t_end"] = float(self.t_end[i])
+            d["final"] = dict(zip(self.states, self.final[i].tolist()))
+            d["max_abs"] = dict(zip(self.states, self.max_abs[i].tolist()))
+        return d
+
+
+def _number(v) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def run_chunk(plan, start: int, runs: list[Run], base: dict, t: np.ndarray, options,
+              report: Report, keep: Keep = Keep(), *, stop=None, done=None,
+              threads: int = 1) -> ChunkResult:
+    """Run ``runs`` (the study's runs from index ``start``) on ``plan`` with the
+    overrides ``base`` under each run's parameters, and keep what they report."""
+    sets = [{**base, **r.parameters} for r in runs]
+    refs = [report.reference] * len(sets) if report.closed_loop else None
+    failed: dict[int, str] = {}
+    raw = plan.run_raw(sets, t, options, references=refs, threads=threads, failed=failed,
+                       stop=stop, done=done)
+    return summarize(plan.layout, t, raw, start, runs, sets, failed, options, report, keep)
+
+
+def summarize(layout, t, raw, start: int, runs: list[Run], sets: list[dict],
+              failed: dict[int, str], options, report: Report, keep: Keep) -> ChunkResult:
+    """A chunk's ChunkResult from the integrator's arrays: the runs that ended
+    cleanly (the whole grid, finite) column by column, the others one by one as a
+    Trajectory reports them; the figures exactly those of metrics.step_metrics."""
+    n, npl, npts = len(runs), layout.n_plant, len(t)
+    X, Y, status = raw.X, raw.Y, raw.status
+    res = ChunkResult(start, runs, tuple(layout.state_names[:npl]),
+                      finished=(status != 5) & (status != -1), ok=np.zeros(n, bool),
+                      message=["ok"] * n, failed_at=np.full(n, np.nan),
+                      samples=raw.nout.astype(int), t_end=np.full(n, np.nan),
+                      final=np.full((n, npl), np.nan), max_abs=np.full((n, npl), np.nan))
+    clean = (status == 0) & (raw.nout == npts)
+    with np.errstate(all="ignore"):   # rows past a failed run's end hold no samples
+        # a finite sum proves every sample finite (trajectory._all_finite); whole
+        # rows at once: one reduction per chunk, not two per run
+        clean &= np.isfinite(X.reshape(n, -1).sum(axis=1) + Y.reshape(n, -1).sum(axis=1))
+        # max |x| over time: a reduction along the middle axis of (runs, points,
+        # states) runs at a tenth of the speed of one along a contiguous row (25 ms
+        # against 4 ms for 200 ROV runs), so transpose the plant states first
+        peak = np.ascontiguousarray(X[:, :, :npl].transpose(0, 2, 1))
+        np.abs(peak, out=peak)
+        peak = peak.max(axis=2)
+    rows = np.flatnonzero(clean)
+    res.ok[rows] = True
+    res.t_end[rows] = t[-1]
+    res.final[rows] = X[rows, -1, :npl]
+    res.max_abs[rows] = peak[rows]
+    for r in np.flatnonzero(res.finished & ~clean):
+        tr = _trajectory(layout, t, raw, r, sets, failed, options, report)
+        res.ok[r], res.message[r], res.samples[r] = tr.ok, tr.message, len(tr.t)
+        res.failed_at[r] = np.nan if tr.failed_at is None else tr.failed_at
         if len(tr.t):
-            d["t_end"] = float(tr.t[-1])
-            names = list(tr.states)
-            S = np.array([tr.states[k] for k in names]).reshape(len(names), len(tr.t))
-            d["final"] = dict(zip(names, S[:, -1].tolist()))
-            d["max_abs"] = dict(zip(names, np.abs(S).max(axis=1).tolist()))
-    return docs
+            S = np.array([tr.states[k] for k in res.states]).reshape(npl, len(tr.t))
+            res.t_end[r], res.final[r] = tr.t[-1], S[:, -1]
+            res.max_abs[r] = np.abs(S).max(axis=1)
+    ok_rows = np.flatnonzero(res.ok)
+    if report.closed_loop:
+        _figures(res, layout, t, Y, ok_rows, report)
+    _keep(res, layout, t, raw, sets, failed, options, report, keep, ok_rows)
+    return res
 
 
-_FIGURES = ("settling_time", "overshoot", "undershoot", "steady_state_error", "rise_time",
-            "final_value", "settled")
+def _figures(res: ChunkResult, layout, t, Y, ok_rows, report: Report) -> None:
+    n = len(res.runs)
+    res.figures = {k: np.full(n, np.nan) for k in FIGURES}
+    res.figures["settled"] = np.zeros(n, bool)
+    res.meets = np.zeros(n, bool)
+    if not ok_rows.size:
+        return
+    req = report.requirements
+    band = req.settling_band if req else 0.02
+    DY = Y[ok_rows, :, layout.outputs.index(report.output)] - report.ybar
+    f = step_metrics_batch(t, DY, report.reference, band)
+    for k in FIGURES:
+        res.figures[k][ok_rows] = f[k]
+    res.meets[ok_rows] = meets_batch(f, req)
+
+
+def _trajectory(layout, t, raw, r, sets, failed, options, report) -> Trajectory:
+    """Run r as a Trajectory of its own (copies: the chunk's arrays go)."""
+    tr = from_raw(layout, t, raw.X[r].copy(), raw.Y[r].copy(), raw.status[r], raw.tfail[r],
+                  raw.nout[r], options, parameters=sets[r],
+                  reference=report.reference if report.closed_loop else None)
+    if r in failed:
+        tr = replace(tr, message=failed[r])
+    return tr
+
+
+def _keep(res, layout, t, raw, sets, failed, options, report, keep: Keep, ok_rows) -> None:
+    failures = 0
+    for r in range(len(res.runs)):
+        if not res.finished[r]:
+            continue
+        wanted = keep.overlaid(res.start + r)
+        if not wanted and not res.ok[r] and failures < keep.failures:
+            wanted, failures = True, failures + 1
+        if wanted:
+            res.kept.append((res.start + r, res.runs[r],
+                             _trajectory(layout, t, raw, r, sets, failed, options, report)))
+    if keep.bands and ok_rows.size:
+        names = list(layout.state_names[:layout.n_plant])
+        record = list(layout.outputs) + list(layout.input_names)
+        cols = [raw.X[ok_rows, :, names.index(c)] if c in names
+                else raw.Y[ok_rows, :, record.index(c)] for c in keep.bands]
+        res.band_values = np.stack(cols, axis=-1)
+
+
+class Collector:
+    """What a sweep keeps of its chunks, taken in run order: the counts, the first
+    ``listed`` entries (the terminal's list), the kept trajectories (failing runs up
+    to ``keep.failures`` in all) and the bands over every ok run."""
+
+    def __init__(self, keep: Keep, t: np.ndarray, listed: int = 40):
+        from .bands import Bands
+        self.keep, self.listed = keep, listed
+        self.finished = self.failed = self.meets = self.retried = 0
+        self.first: list[dict] = []
+        self.kept: list[tuple[Run, Trajectory]] = []
+        self._failures_kept = 0
+        self.bands = Bands(t, keep.bands) if keep.bands else None
+
+    def add(self, res: ChunkResult) -> None:
+        fin = res.finished
+        self.finished += int(fin.sum())
+        self.failed += int((fin & ~res.ok).sum())
+        if res.meets is not None:
+            self.meets += int((fin & res.meets).sum())
+        self.retried += res.retried
+        for i in np.flatnonzero(fin)[:max(0, self.listed - len(self.first))]:
+            self.first.append(res.doc(int(i)))
+        for index, run, tr in res.kept:
+            if not tr.ok and not self.keep.overlaid(index):
+                if self._failures_kept >= self.keep.failures:
+                    continue
+                self._failures_kept += 1
+            self.kept.append((run, tr))
+        if self.bands is not None and res.band_values is not None:
+            self.bands.add(res.band_values)

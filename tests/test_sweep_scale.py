@@ -1,0 +1,161 @@
+"""Sweeps and Monte Carlo in chunks: the same numbers as run by run, memory flat in
+the number of runs, the JSON written as the runs finish."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import setpoint
+from setpoint import controller as ctl
+from setpoint.equilibrium import find_operating_point
+from setpoint.sim import api, study
+from setpoint.sim.bands import Bands
+from setpoint.sim.core import Options
+from setpoint.sim.metrics import meets, step_metrics
+from setpoint.sim.pipeline import LocalStream
+from setpoint.sim.plan import grid
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+LAG = ('name = "lag"\n[parameters]\na = 1\n[model]\ninputs = ["u"]\n'
+       'equations = ["x\' = -a*x + u"]\noutputs = ["y = x"]\n'
+       '[simulation]\nt_final = 5\ninitial = { x = 1 }\n')
+
+
+@pytest.fixture(scope="module")
+def rov():
+    model = setpoint.load_model(EXAMPLES / "rov.toml")
+    op = find_operating_point(model)
+    plan = api.closed_loop_plan(op, ctl.from_model(model))
+    report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
+    return plan, report
+
+
+@pytest.mark.parametrize("distribution", ["uniform", "normal"])
+def test_monte_carlo_samples_do_not_depend_on_the_block_size(distribution, monkeypatch):
+    """The samples are drawn block by block; NumPy fills an array in order, so they
+    are those of one draw of every sample at once (the values before chunking)."""
+    nominal, perturb = {"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.1}
+    rng = np.random.default_rng(7)
+    draw = rng.uniform(-1, 1, (50, 2)) if distribution == "uniform" else \
+        rng.standard_normal((50, 2))
+    expected = [{"M": 1000.0 * (1 + d[0] * 0.2), "D": 100.0 * (1 + d[1] * 0.1)} for d in draw]
+    monkeypatch.setattr(study.MonteCarlo, "BLOCK", 7)
+    mc = study.monte_carlo(nominal, perturb, 50, 7, distribution)
+    assert len(mc) == 50 and [r.parameters for r in mc] == expected
+    assert mc[49].label == "sample 50" and mc[3].parameters == expected[3]
+
+
+def test_chunked_summaries_equal_the_run_by_run_figures(rov):
+    """200 ROV closed-loop samples in chunks of 23 on 2 threads: every figure is
+    exactly metrics.step_metrics of that run's trajectory from BatchPlan.run (the
+    path every sweep took before chunking), and so are final and max |x|."""
+    plan, report = rov
+    runs = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, 200, 3)
+    t = grid(30.0, None, 1001)
+    docs = [d for res in LocalStream(plan, runs, {}, t, Options(), report, threads=2, chunk=23)
+            for d in res.docs()]
+    trajs = plan.run([r.parameters for r in runs], t, Options(), references=[1.0] * 200)
+    assert len(docs) == 200
+    for d, tr in zip(docs, trajs):
+        f = step_metrics(tr.t, tr.outputs["y"] - report.ybar, 1.0, 0.05)
+        for k in study.FIGURES:
+            assert d[k] == f[k], k
+        assert d["meets"] == meets(f, report.requirements)
+        assert d["final"] == {k: v[-1] for k, v in tr.states.items()}
+        assert d["max_abs"] == {k: float(np.abs(v).max()) for k, v in tr.states.items()}
+
+
+def test_failed_runs_keep_their_message_and_time(tmp_path):
+    """x' = a·x² from x = 1 blows up at t = 1/a for a > 0 (by hand); the other runs
+    end cleanly; a chunk reports both, and keeps the failing one's trajectory."""
+    m = tmp_path / "blow.toml"
+    m.write_text('name = "blow"\n[parameters]\na = 1\n[model]\ninputs = ["u"]\n'
+                 'equations = ["x\' = a*x^2 + u"]\noutputs = ["y = x"]\n')
+    model = setpoint.load_model(m)
+    plan = api.open_loop_plan(model, initial={"x": 1.0}, inputs={"u": 0.0})
+    runs = study.one_at_a_time({"a": [1.0, -1.0, 0.2]})
+    keep = study.Keep(3, 0, 5)
+    (res,) = LocalStream(plan, runs, {}, grid(3.0, None, 301), Options(), study.Report(False),
+                         keep, threads=1)
+    docs = list(res.docs())
+    assert [d["ok"] for d in docs] == [False, True, True]
+    assert docs[0]["failed_at"] == pytest.approx(1.0, abs=1e-3)
+    assert docs[0]["t_end"] <= docs[0]["failed_at"] and docs[0]["message"] != "ok"
+    assert docs[1]["final"]["x"] == pytest.approx(1 / (1 + 3.0), rel=1e-5)   # 1/(1 − a·t)
+    assert [i for i, _, _ in res.kept] == [0] and not res.kept[0][2].ok
+
+
+def test_keep_spreads_the_overlay_evenly_and_keeps_all_of_a_small_study():
+    k = study.Keep(total=1000, overlay=10)
+    assert [i for i in range(1000) if k.overlaid(i)] == list(range(0, 1000, 100))
+    assert all(study.Keep(total=8, overlay=10).overlaid(i) for i in range(8))
+    assert not study.Keep(total=8).overlaid(0)
+
+
+def test_bands_envelope_is_exact_and_percentiles_within_a_bin():
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 1, 5)
+    values = rng.normal(size=(4000, 5, 2)) * np.array([1.0, 10.0])
+    b = Bands(t, ("p", "q"))
+    for chunk in np.array_split(values, 9):
+        b.add(chunk)
+    s = b.summary()
+    assert s.count == 4000
+    np.testing.assert_array_equal(s.lower["q"], values[:, :, 1].min(axis=0))
+    np.testing.assert_array_equal(s.upper["p"], values[:, :, 0].max(axis=0))
+    for q, per in s.percentiles.items():
+        for j, c in enumerate(("p", "q")):
+            exact = np.percentile(values[:, :, j], q, axis=0)
+            width = 3 * (values[:445, :, j].max(0) - values[:445, :, j].min(0)) / 128
+            assert np.all(np.abs(per[c] - exact) <= width), (q, c)
+
+
+def test_sweep_json_is_streamed_the_same_document(tmp_path):
+    """The streamed document parses to the keys of setpoint.sweep/1 in their order."""
+    res = subprocess.run([sys.executable, "-m", "setpoint", "sweep", EXAMPLES / "rov.toml",
+                          "--closed-loop", "--samples", "30", "--perturb", "M=0.2", "--json"],
+                         capture_output=True, text=True, timeout=300,
+                         env=dict(os.environ, PYTHONPATH=str(ROOT / "src")))
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert list(doc) == ["schema", "model", "time_unit", "mode", "closed_loop", "runs", "failed",
+                         "finished", "requested", "interrupted", "elapsed_s", "prepare_s",
+                         "total_s", "backend", "reference", "meets"]
+    assert doc["finished"] == len(doc["runs"]) == 30
+    assert doc["meets"] == sum(r["meets"] for r in doc["runs"])
+
+
+_PEAK = ("import resource, sys\n"
+         "from setpoint.cli import main\n"
+         "sys.stdout = open('/dev/null', 'w')\n"
+         "code = main(sys.argv[1:])\n"
+         "sys.stderr.write('PEAK_KB=%d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+         "sys.exit(code)\n")
+
+
+def _peak_kb(model: Path, samples: int, tmp_path: Path) -> int:
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), SETPOINT_CACHE=str(tmp_path / "c"))
+    res = subprocess.run([sys.executable, "-c", _PEAK, "sweep", str(model), "--samples",
+                          str(samples), "--perturb", "a=0.5", "--points", "201", "--json"],
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert res.returncode == 0, res.stderr
+    return int(res.stderr.rsplit("PEAK_KB=", 1)[1].split()[0])
+
+
+def test_sweep_memory_does_not_grow_with_the_number_of_samples(tmp_path):
+    """Peak resident memory above a 10-sample sweep's, for 2000 and 20000 samples of a
+    one-state model (201 points: 5 kB of trajectory a run).  Holding every run
+    (before chunking) grew ~10× with the samples; chunked, the growth is the few
+    chunks in flight, the same for both."""
+    m = tmp_path / "lag.toml"
+    m.write_text(LAG)
+    base = _peak_kb(m, 10, tmp_path)
+    small = _peak_kb(m, 2000, tmp_path) - base
+    large = _peak_kb(m, 20000, tmp_path) - base
+    assert large < 1.5 * max(small, 0) + 8 * 1024, (base, small, large)
