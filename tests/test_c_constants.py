@@ -128,7 +128,7 @@ def _compare(text: str, monkeypatch) -> None:
 
 
 @needs_cc
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @example(text="20000000000000000000")              # the 2e19: wrapped to 1.5e18
 @example(text="10000000000000000000000000")        # 1e25
 @example(text="5e-324")

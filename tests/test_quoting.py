@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import subprocess
 
 import pytest
 
@@ -13,6 +14,9 @@ from setpoint.modelfile import model_from_text
 from setpoint.render import quote
 from setpoint.sim.codegen import c_source
 from setpoint.sim.system import open_loop
+
+from .conftest import run_cli
+from .test_report_outputs import need
 
 # Text that ends a comment, a line or a string in some language, or that a
 # terminal or a text direction algorithm acts on.
@@ -137,3 +141,158 @@ def test_the_hostile_name_runs_no_code_in_simulate(tmp_path, cli):
         r = cli("simulate", model, "--json")
         assert r.returncode == 0, r.stderr
         assert not marker.exists()
+
+
+# ------------------------------------------------------------------ MATLAB / Octave
+LINE_BREAKS = re.compile("[\n\r\v\f\x1c-\x1e\x85\u2028\u2029]")
+
+
+@pytest.mark.parametrize("attack", HOSTILE)
+def test_matlab_comment_and_string_stay_on_their_line(attack):
+    c, s = quote.matlab_comment(attack), quote.matlab_string(attack)
+    assert c.startswith("% ") and not LINE_BREAKS.search(c)
+    assert not LINE_BREAKS.search(s) and s[0] == s[-1] == "'"
+    assert "'" not in s[1:-1].replace("''", "")        # no quote ends the literal early
+    assert not any(ord(ch) < 0x20 or ord(ch) == 0x7F for ch in c + s)
+
+
+def _octave(script: str, cwd) -> subprocess.CompletedProcess:
+    (cwd / "attack.m").write_text(script, encoding="utf-8")
+    return subprocess.run([need("octave"), "--no-gui", "--quiet", "--no-window-system",
+                           "attack.m"], cwd=cwd, capture_output=True, text=True, timeout=120)
+
+
+def test_octave_reads_each_quoted_text_back_and_runs_none(tmp_path):
+    marker = tmp_path / "pwn"
+    attacks = [a.replace("touch X", f"touch {marker}").replace("/tmp/pwn", str(marker))
+               for a in HOSTILE] + [f"\n%}}\nsystem('touch {marker}')\n%{{\n"]
+    lines = ["disp('--begin--');"]
+    for a in attacks:
+        lines += [quote.matlab_comment(a), f"disp({quote.matlab_string(a)});"]
+    r = _octave("\n".join(lines + ["disp('--end--');", ""]), tmp_path)
+    shown = r.stdout.split("--begin--\n", 1)[1].split("--end--", 1)[0].splitlines()
+    assert shown == [quote.one_line(a) for a in attacks], r.stderr
+    assert not marker.exists()
+
+
+@pytest.fixture(scope="module")
+def hostile_report(tmp_path_factory):
+    """`setpoint report` of a model whose every text and whose file name attack."""
+    d = tmp_path_factory.mktemp("hostile")
+    marker = d / "pwn"
+    attack = (f"x\nsystem('touch {marker}')\n%{{\n') ; system('touch {marker}'); %\r"
+              f"*/ <script>alert(1)</script> \\write18{{touch {marker}}} \x1b[2J")
+    model = d / f"m\nsystem('touch {marker.name}')\n%{{ x.toml"
+    model.write_text(model_text(attack))
+    r = run_cli("report", model, "-o", d / "out")
+    assert r.returncode == 0, r.stderr
+    return d / "out", marker, attack
+
+
+def test_the_hostile_report_script_runs_in_octave_without_running_the_attack(hostile_report):
+    out, marker, _ = hostile_report
+    scripts = list(out.glob("*.m"))
+    assert len(scripts) == 1 and re.fullmatch(r"setpoint_[A-Za-z0-9_]+\.m", scripts[0].name)
+    r = _octave(scripts[0].read_text(encoding="utf-8"), out)
+    assert "--- setpoint results end ---" in r.stdout, r.stderr
+    assert not marker.exists()
+
+
+# ------------------------------------------------------------------ Markdown, HTML, LaTeX
+@pytest.mark.parametrize("attack", HOSTILE)
+def test_markdown_text_escapes_every_metacharacter_on_one_line(attack):
+    md = quote.markdown_text(attack)
+    assert not LINE_BREAKS.search(md) and not CONTROL.search(md)
+    bare = md.replace("\\\\", "")
+    assert not re.search(r"(?<!\\)[<>\[\]`*_$&!~#{}]", bare), md
+
+
+@pytest.mark.parametrize("attack", HOSTILE + ["``a`b```", "`"])
+def test_markdown_code_and_blocks_cannot_be_closed_by_the_text(attack):
+    span = quote.markdown_code(attack)
+    fence = re.match("`+", span).group()
+    assert span.endswith(fence) and fence not in span[len(fence):-len(fence)]
+    block = quote.markdown_block(attack + "\n```\n<script>x</script>\n````", "toml")
+    first, *body, last, _ = block.split("\n")
+    assert first.startswith(last) and not any(line.startswith(last) for line in body)
+
+
+CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+
+
+@pytest.mark.parametrize("attack", HOSTILE)
+def test_html_text_leaves_no_markup(attack):
+    h = quote.html_text(attack)
+    assert not re.search("[<>\"']", h) and not CONTROL.search(h)
+
+
+LATEX_COMMANDS = {"textbackslash", "textless", "textgreater", "textbar", "textquotedbl",
+                  "textasciitilde", "ensuremath", "dots", "textendash", "textemdash"}
+
+
+@pytest.mark.parametrize("attack", HOSTILE + ["^^5c^^M\\catcode`\\^^M=13 \\def\\x{y}"])
+def test_latex_text_leaves_no_command_of_the_text(attack):
+    tex = quote.latex_text(attack)
+    assert set(re.findall(r"\\([A-Za-z]+)", tex)) <= LATEX_COMMANDS, tex
+    rest = re.sub(r"\\[A-Za-z]+\{\}|\\[%&#_${}]|\\\^\{\}", "", tex)
+    assert not re.search(r"[\\{}$%#^&_~]", rest) and not LINE_BREAKS.search(tex), tex
+
+
+def test_code_blocks_cannot_be_closed_by_their_text():
+    from setpoint.report import writers
+    from setpoint.report.document import Code
+    text = "(1 # \\end{lstlisting}\\write18{touch X}\n```\n<script>alert(1)</script>\n)"
+    assert "<script>" not in writers._block_html(Code(text), 2)
+    tex = writers._block_tex(Code(text))
+    assert "\\write18" not in tex and "\\end{lstlisting}" not in tex
+    md = writers._block_md(Code(text), 2)
+    assert md.startswith("````\n") and md.count("````") == 2
+
+
+def test_the_hostile_report_escapes_markdown_html_and_latex(hostile_report):
+    from html.parser import HTMLParser
+
+    out, marker, attack = hostile_report
+    md = (out / "report.md").read_text()
+    assert "<script" not in md.replace("\\<script", "") and "\x1b" not in md
+    assert "\\<script\\>alert(1)\\</script\\>" in md           # shown, escaped
+
+    class Tags(HTMLParser):
+        seen: list = []
+
+        def handle_starttag(self, tag, attrs):
+            self.seen.append((tag, [k for k, _ in attrs]))
+    parser = Tags()
+    parser.feed((out / "report.html").read_text())
+    assert not [t for t, _ in parser.seen if t in ("script", "img", "iframe", "object")]
+    assert not [k for _, ks in parser.seen for k in ks if k.startswith("on")]
+    tex = (out / "report.tex").read_text()
+    assert "\\write18" not in tex and "\x1b" not in tex
+
+
+@pytest.mark.slow
+def test_the_hostile_report_compiles_with_shell_escape_and_runs_nothing(hostile_report):
+    out, marker, _ = hostile_report
+    pdflatex = need("pdflatex")
+    r = subprocess.run([pdflatex, "-shell-escape", "-interaction=nonstopmode", "-halt-on-error",
+                        "report.tex"], cwd=out, capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stdout[-2000:]
+    assert not marker.exists()
+
+
+# ------------------------------------------------------------------ terminal
+@pytest.mark.parametrize("attack", HOSTILE + ["\x9b2J\x1b]0;title\x07 \x1bc"])
+def test_terminal_text_drops_what_a_terminal_acts_on(attack):
+    t = quote.terminal_text(attack)
+    assert not CONTROL.search(t.replace("\n", "").replace("\t", "")), repr(t)
+
+
+def test_the_cli_writes_no_control_character_of_the_model(hostile_report, tmp_path):
+    _, _, attack = hostile_report
+    model = tmp_path / "m\x1b[2J\u202e.toml"
+    model.write_text(model_text(attack) + "[simulation]\nt_final = 1\ninput = { u = 1 }\n")
+    for args in (["simulate", model], ["analyze", model], ["simulate", model, "--input", "w=1"]):
+        r = run_cli(*args)
+        assert r.returncode == (2 if "--input" in args else 0), r.stderr
+        assert "system(" in r.stdout + r.stderr                  # the text is shown ...
+        assert not CONTROL.search(r.stdout + r.stderr)           # ... without its controls

@@ -50,7 +50,33 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+class _TerminalText:
+    """sys.stdout or sys.stderr while a command runs: whatever is written loses
+    the control characters model text may carry (ANSI escapes, CR, NUL, bidi
+    overrides: render.quote.terminal_text), wherever the message was made.
+    ``unfiltered`` is the stream itself, for setpoint's own progress lines."""
+
+    def __init__(self, stream):
+        self.unfiltered = stream
+
+    def write(self, text: str) -> int:
+        from .render.quote import terminal_text
+        return self.unfiltered.write(terminal_text(text))
+
+    def __getattr__(self, name):
+        return getattr(self.unfiltered, name)
+
+
 def main(argv: list[str] | None = None) -> int:
+    streams = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _TerminalText(sys.stdout), _TerminalText(sys.stderr)
+    try:
+        return _main(argv)
+    finally:
+        sys.stdout, sys.stderr = streams
+
+
+def _main(argv: list[str] | None) -> int:
     # setpoint's matrices have tens of rows at most: OpenBLAS worker threads cannot
     # speed those up, and their spinning cost the analysis ~0.15 s of CPU (measured
     # with benchmarks/bench_analyze.py).  Set before NumPy loads; a user's own

@@ -10,10 +10,17 @@ import sys
 import time
 
 
+def _own(stream):
+    """The stream for setpoint's own progress line, whose \\r the CLI's filter of
+    model text (cli._TerminalText) would remove."""
+    stream = stream or sys.stderr
+    return getattr(stream, "unfiltered", stream)
+
+
 class Progress:
     def __init__(self, label: str, *, delay: float = 1.0, stream=None, force: bool = False):
         self.label = label
-        self.stream = stream or sys.stderr
+        self.stream = _own(stream)
         self.enabled = force or bool(getattr(self.stream, "isatty", lambda: False)())
         self.start = time.monotonic()
         self.delay = delay
@@ -60,7 +67,7 @@ class Stages:
     def __init__(self, label: str, total: int, *, delay: float = 1.0, stream=None,
                  force: bool = False):
         self.label, self.total = label, total
-        self.stream = stream or sys.stderr
+        self.stream = _own(stream)
         self.enabled = force or bool(getattr(self.stream, "isatty", lambda: False)())
         self.start = time.monotonic()
         self.delay = delay

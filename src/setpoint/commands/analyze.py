@@ -221,9 +221,11 @@ def text_report(a) -> str:
 def latex_report(a) -> str:
     """Every derivation step of the analysis as a LaTeX fragment (needs amsmath)."""
     from ..render.latex import step_to_latex, text_to_latex
+    from ..render.quote import one_line
 
     m = a.model
-    parts = [f"% setpoint analyze --latex {m.source}: paste into a document with \\usepackage{{amsmath}}",
+    # a line break in the file's name would end the comment
+    parts = [f"% setpoint analyze --latex {one_line(m.source)}: paste into a document with \\usepackage{{amsmath}}",
              f"\\section*{{{text_to_latex(m.name)}}}"]
     groups = (("Equations of motion", m.steps), ("Equilibrium", a.op.steps),
               ("Linearization", a.linear.steps), ("Free evolution and stability", a.free.steps),

@@ -16,6 +16,8 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from .._files import check_writable
+    from ..render.quote import PLOT_TEXT
+    plt.rcParams.update(PLOT_TEXT)
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)

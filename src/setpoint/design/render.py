@@ -168,11 +168,14 @@ def text(d: Design) -> str:
 
 def latex(d: Design) -> str:
     import sympy as sp
-    out = [r"\section*{Controller design: " + d.model_name.replace("_", r"\_") + "}"]
+
+    from ..render.quote import latex_text
+    unit = latex_text(d.time_unit)
+    out = [r"\section*{Controller design: " + latex_text(d.model_name) + "}"]
     out.append(r"\subsection*{Specifications}")
     out.append(r"\begin{itemize}")
     for s in d.specs.steps:
-        out.append(r"\item \textbf{" + s.title + "}. " + s.text.replace("%", r"\%"))
+        out.append(r"\item \textbf{" + latex_text(s.title) + "}. " + latex_text(s.text))
         for mth in s.math:
             if hasattr(mth, "lhs"):
                 rel = {"=": "=", "≥": r"\ge", "≲": r"\lesssim", "≳": r"\gtrsim"}.get(mth.op, mth.op)
@@ -186,16 +189,16 @@ def latex(d: Design) -> str:
     m = d.margins
     out.append(r"\subsection*{Margins}")
     gm = (f"Gain margin {m.gain_margin:.4g} ({m.gain_margin_db:.3g} dB) at "
-          f"{m.phase_crossover:.4g} rad/{d.time_unit}" if math.isfinite(m.gain_margin)
+          f"{m.phase_crossover:.4g} rad/{unit}" if math.isfinite(m.gain_margin)
           else r"Gain margin $\infty$ (the phase never crosses $-180^\circ$)")
     out.append(f"{gm}; phase margin "
-               f"{m.phase_margin:.4g}$^\\circ$ at {m.crossover:.4g} rad/{d.time_unit}; "
+               f"{m.phase_margin:.4g}$^\\circ$ at {m.crossover:.4g} rad/{unit}; "
                f"sensitivity peak {m.sensitivity_peak:.3g}.")
     out.append(r"\subsection*{Verification}")
     out.append(r"\begin{tabular}{lrrr}\hline")
     cols = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None]
     out.append(" & ".join(["figure"] + [f"{c.kind} ({c.amplitude:g})" for c in cols]) + r"\\\hline")
-    for name, key, pct in ((f"settling time [{d.time_unit}]", "settling_time", False),
+    for name, key, pct in ((f"settling time [{unit}]", "settling_time", False),
                            ("overshoot", "overshoot", True), ("undershoot", "undershoot", True),
                            ("steady-state error", "steady_state_error", True),
                            ("peak $|\\delta u|$", "peak_control", False)):
@@ -205,5 +208,5 @@ def latex(d: Design) -> str:
     out.append(r"\end{tabular}")
     if d.max_step is not None:
         out.append(f"\n\nLargest nonlinear step meeting the requirements: {d.max_step.amplitude:.4g}.")
-    out.append("\n\n\\textbf{Verdict:} " + d.verdict.replace("%", r"\%").replace("_", r"\_"))
+    out.append("\n\n\\textbf{Verdict:} " + latex_text(d.verdict))
     return "\n".join(out) + "\n"

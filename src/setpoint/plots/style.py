@@ -7,6 +7,7 @@ from pathlib import Path
 
 from .. import expr as ex
 from .._files import write_atomic
+from ..render.quote import PLOT_TEXT
 
 
 def pyplot():
@@ -14,7 +15,8 @@ def pyplot():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     plt.rcParams.update({"figure.dpi": 100, "axes.grid": True, "grid.alpha": 0.3,
-                         "font.size": 9, "legend.fontsize": 8, "svg.fonttype": "none"})
+                         "font.size": 9, "legend.fontsize": 8, "svg.fonttype": "none",
+                         **PLOT_TEXT})
     return plt
 
 

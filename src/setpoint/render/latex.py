@@ -16,6 +16,7 @@ from sympy.printing.latex import LatexPrinter
 from ..steps import Relation, Step
 from .layout import Row, rows
 from .names import GREEK, label, nice
+from .quote import latex_text
 
 
 class _Printer(LatexPrinter):
@@ -93,7 +94,7 @@ def row_to_latex(r: Row) -> str:
     if r.lhs is None and not r.op:
         return r"&\quad " + body
     lhs = _PRINTER.doprint(r.lhs) if r.lhs is not None else ""
-    op = _OPS.get(r.op) or (r.op if r.op.isascii() else r"\text{" + _escape(r.op) + "}")
+    op = _OPS.get(r.op) or (r.op if r.op.isascii() else r"\text{" + latex_text(r.op) + "}")
     return f"{lhs} &{op} " + body
 
 
@@ -123,25 +124,10 @@ def step_to_latex(step: Step, heading: str = r"\paragraph") -> str:
 _TOKEN = re.compile(
     r"(?<![\w\\.])(δ?)([A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*)('*)([\u0304\u0307\u0308]?)(?!\w|\.\w)"
     r"|([\u0370-\u03ff][\u0304\u0307\u0308]?(?:_[A-Za-z0-9]+)?)|([a-z][\u0304\u0307\u0308])|(ẋ|ẏ|ż)")
-_CHAR = {
-    "−": "-", "–": r"\textendash{}", "—": r"\textemdash{}", "’": "'", "‘": "`", "“": "``", "”": "''",
-    "…": r"\dots{}", "·": r"\ensuremath{\cdot}", "→": r"\ensuremath{\to}",
-    "≤": r"\ensuremath{\le}", "≥": r"\ensuremath{\ge}", "≈": r"\ensuremath{\approx}",
-    "±": r"\ensuremath{\pm}", "×": r"\ensuremath{\times}", "∂": r"\ensuremath{\partial}",
-    "∞": r"\ensuremath{\infty}", "√": r"\ensuremath{\surd}", "°": r"\ensuremath{^\circ}",
-    "∈": r"\ensuremath{\in}",
-    "≠": r"\ensuremath{\ne}", "%": r"\%", "&": r"\&", "#": r"\#", "_": r"\_",
-    "$": r"\$", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\^{}",
-    "\\": r"\textbackslash{}", "²": r"\ensuremath{^2}", "³": r"\ensuremath{^3}",
-    "é": r"\'e", "è": r"\`e", "à": r"\`a", "ò": r"\`o", "ù": r"\`u", "ì": r"\`i",
-    "∏": r"\ensuremath{\prod}", "Σ": r"\ensuremath{\sum}", "∑": r"\ensuremath{\sum}",
-    "○": r"\ensuremath{\circ}", "≳": r"\ensuremath{\gtrsim}", "≲": r"\ensuremath{\lesssim}",
-    "⁻": r"\ensuremath{^-}", "¹": r"\ensuremath{^1}", "∠": r"\ensuremath{\angle}",
-    "\u0301": "", "\u0300": "",
-    "\u00a0": "~", "\u2009": r"\,", "ζ": r"\ensuremath{\zeta}", "ω": r"\ensuremath{\omega}",
-}
 _ACCENTS = {"\u0304": "bar", "\u0307": "dot", "\u0308": "ddot"}
-_SUPER = re.compile(r"([A-Za-z)])\^\{([^{}]*)\}")
+# x^{2}, (…)^{-1}, ^{(n)} in prose become math; only these characters (model text
+# written as ^{\input /etc/passwd } stays text, escaped)
+_SUPER = re.compile(r"([A-Za-z)])\^\{([-+0-9A-Za-z(),. ]*)\}")
 
 
 def math_tokens(text: str):
@@ -208,30 +194,14 @@ def text_to_latex(text: str) -> str:
             out.append("$" + chunk + "$")
             continue
         if kind == "code":
-            out.append(r"\texttt{" + _escape(chunk) + "}")
+            out.append(r"\texttt{" + latex_text(chunk) + "}")
             continue
         pieces = []
         last = 0
         for sm in _SUPER.finditer(chunk):
-            pieces.append(_escape(chunk[last:sm.start()]))
+            pieces.append(latex_text(chunk[last:sm.start()]))
             pieces.append("$" + sm.group(1) + "^{" + sm.group(2) + "}$")
             last = sm.end()
-        pieces.append(_escape(chunk[last:]))
+        pieces.append(latex_text(chunk[last:]))
         out.append("".join(pieces))
     return "".join(out)
-
-
-def _escape(s: str) -> str:
-    res = []
-    for ch in s:
-        if ch in _CHAR:
-            res.append(_CHAR[ch])
-        elif ord(ch) < 128:
-            res.append(ch)
-        elif ch in _ACCENTS:
-            continue      # a stray combining accent (handled with its letter above)
-        else:
-            name = next((k for k, v in GREEK.items() if v == ch), None)
-            res.append(r"\ensuremath{\%s}" % name if name else "?")
-    # --controller, not an en dash (mapped characters never produce "--").
-    return "".join(res).replace("--", "-{}-")

@@ -7,6 +7,7 @@ import unicodedata
 
 from ..steps import Step
 from .latex import math_to_latex, math_tokens
+from .quote import markdown_code, markdown_text
 
 
 def text_to_markdown(text: str) -> str:
@@ -15,10 +16,9 @@ def text_to_markdown(text: str) -> str:
         if kind == "math":
             out.append("$" + chunk + "$")
         elif kind == "code":
-            out.append("`" + chunk + "`")
+            out.append(markdown_code(chunk))
         else:
-            out.append(unicodedata.normalize("NFC", chunk).replace("*", r"\*").replace("_", r"\_")
-                       .replace("^{(n)}", "⁽ⁿ⁾"))
+            out.append(markdown_text(unicodedata.normalize("NFC", chunk).replace("^{(n)}", "⁽ⁿ⁾")))
     return "".join(out)
 
 

@@ -19,6 +19,7 @@ from ..steps import Relation, Step
 from .latex import math_tokens
 from .layout import Row, rows
 from .names import label, name_mathml, nice
+from .quote import html_text
 
 
 class _Printer(MathMLPresentationPrinter):
@@ -174,10 +175,10 @@ def text_to_html(text: str) -> str:
         if kind == "math":
             out.append(_latexish_to_mathml(chunk))
         elif kind == "code":
-            out.append("<code>" + html.escape(chunk) + "</code>")
+            out.append("<code>" + html_text(chunk) + "</code>")
         else:
             out.append(re.sub(r"\^\{([^{}]*)\}", r"<sup>\1</sup>",
-                              html.escape(unicodedata.normalize("NFC", chunk))))
+                              html_text(unicodedata.normalize("NFC", chunk))))
     return "".join(out)
 
 

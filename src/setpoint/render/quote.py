@@ -57,3 +57,148 @@ def c_double(value: int | float | Fraction) -> str:
 def _short(q: Fraction) -> str:
     s = str(q)
     return s if len(s) <= 40 else f"{s[:20]}...({len(s)} characters)"
+
+
+# ------------------------------------------------------------------ plain text
+# What a terminal acts on (ESC and CSI sequences, BEL, backspace, NUL, C1
+# controls), what ends a line somewhere (\n, \r, \v, \f, U+0085, U+2028,
+# U+2029) and what reorders or hides text on screen (bidi marks, overrides and
+# isolates, zero-width characters, tag characters).
+_ANSI = re.compile(r"\x1b(?:\[[0-?]*[ -/]*[@-~]?|\][^\x07\x1b]*(?:\x07|\x1b\\)?|[ -/]*[0-~]?)"
+                   r"|\x9b[0-?]*[ -/]*[@-~]?")
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u061c\u180e\u200b-\u200f\u2028-\u202e"
+                      "\u2060-\u206f\ufeff\ufff9-\ufffb\U000e0000-\U000e007f]")
+_CONTROL_OR_SPACE = re.compile(_CONTROL.pattern[:-1] + r"\s]+")
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line with nothing but printable characters: each run of
+    whitespace, control or invisible characters (an ANSI sequence whole) is
+    one space."""
+    return _CONTROL_OR_SPACE.sub(" ", _ANSI.sub(" ", text)).strip()
+
+
+def _flat(text: str) -> str:
+    """Each control or invisible character, line break and tab a space, in place:
+    for a piece of prose between others (nothing stripped or merged)."""
+    return _CONTROL.sub(" ", _ANSI.sub(" ", text)).replace("\n", " ").replace("\t", " ")
+
+
+def terminal_text(text: str) -> str:
+    """Text for a terminal: ANSI sequences and control or invisible characters
+    removed, line feeds and tabs kept (cli.main filters all it writes)."""
+    return _CONTROL.sub("", _ANSI.sub("", text)) if _MAYBE.search(text) else text
+
+
+_MAYBE = re.compile(_CONTROL.pattern[:-1] + "\x1b]")
+
+
+# ------------------------------------------------------------------ MATLAB / Octave
+def matlab_comment(text: str) -> str:
+    """``% text`` on one line: no character that ends the comment (any line
+    break) and no line of its own that opens or closes a block comment."""
+    return "% " + one_line(text)
+
+
+def matlab_string(text: str) -> str:
+    """``text`` as a MATLAB/Octave single-quoted char literal for display (disp,
+    title, legend, labels; never a format string): quotes doubled, on one line.
+    Single-quoted literals read no backslash escapes in MATLAB or Octave."""
+    return "'" + one_line(text).replace("'", "''") + "'"
+
+
+# ------------------------------------------------------------------ file names
+def file_stem(text: str, limit: int = 60) -> str:
+    """A file name (without its extension) from model text: letters, digits and
+    ``_`` only (no separator, no dot, no leading dash, nothing a shell, a
+    terminal or LaTeX's \\includegraphics reads), at most ``limit`` characters.
+    It is also a MATLAB identifier once prefixed by a letter."""
+    return re.sub(r"[^A-Za-z0-9_]+", "_", text).strip("_")[:limit] or "model"
+
+
+# ------------------------------------------------------------------ Markdown, HTML
+# Backslash-escaped (CommonMark escapes any ASCII punctuation): inline HTML,
+# links and images, emphasis, code, math ($ for KaTeX/MathJax), headings,
+# strike-through, entities.  A table cell's | is the cell writer's.
+_MD_SPECIAL = re.compile(r"([\\`*_\[\]<>&$~#!{}])")
+
+
+def markdown_text(text: str) -> str:
+    """A piece of prose for Markdown: on one line (a line break could start a
+    block: an HTML block, a heading, a fence) and every metacharacter escaped."""
+    return _MD_SPECIAL.sub(r"\\\1", _flat(text))
+
+
+def markdown_code(text: str) -> str:
+    """An inline code span: literal inside, on one line, delimited by a run of
+    backticks longer than any in the text."""
+    text = _flat(text)
+    fence = "`" * (max((len(r) for r in re.findall("`+", text)), default=0) + 1)
+    pad = " " if text.startswith("`") or text.endswith("`") else ""
+    return f"{fence}{pad}{text}{pad}{fence}"
+
+
+def markdown_block(text: str, language: str = "") -> str:
+    """A fenced code block whose fence no line of the text can close."""
+    text = _CONTROL.sub(" ", _ANSI.sub(" ", text))
+    fence = "`" * max(3, max((len(r) for r in re.findall("`+", text)), default=0) + 1)
+    return f"{fence}{markdown_text(language).replace(' ', '')}\n{text}\n{fence}\n"
+
+
+def html_text(text: str) -> str:
+    """Text for HTML content or a quoted attribute: & < > " ' escaped, control
+    and invisible characters a space (line feeds kept, for <pre>)."""
+    import html
+    return html.escape(_CONTROL.sub(" ", _ANSI.sub(" ", text)), quote=True)
+
+
+# ------------------------------------------------------------------ LaTeX
+_LATEX = {
+    "−": "-", "–": r"\textendash{}", "—": r"\textemdash{}", "’": "'", "‘": "`", "“": "``", "”": "''",
+    "…": r"\dots{}", "·": r"\ensuremath{\cdot}", "→": r"\ensuremath{\to}",
+    "≤": r"\ensuremath{\le}", "≥": r"\ensuremath{\ge}", "≈": r"\ensuremath{\approx}",
+    "±": r"\ensuremath{\pm}", "×": r"\ensuremath{\times}", "∂": r"\ensuremath{\partial}",
+    "∞": r"\ensuremath{\infty}", "√": r"\ensuremath{\surd}", "°": r"\ensuremath{^\circ}",
+    "∈": r"\ensuremath{\in}",
+    "≠": r"\ensuremath{\ne}", "%": r"\%", "&": r"\&", "#": r"\#", "_": r"\_",
+    "$": r"\$", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\^{}",
+    "\\": r"\textbackslash{}", "²": r"\ensuremath{^2}", "³": r"\ensuremath{^3}",
+    "é": r"\'e", "è": r"\`e", "à": r"\`a", "ò": r"\`o", "ù": r"\`u", "ì": r"\`i",
+    "∏": r"\ensuremath{\prod}", "Σ": r"\ensuremath{\sum}", "∑": r"\ensuremath{\sum}",
+    "○": r"\ensuremath{\circ}", "≳": r"\ensuremath{\gtrsim}", "≲": r"\ensuremath{\lesssim}",
+    "⁻": r"\ensuremath{^-}", "¹": r"\ensuremath{^1}", "∠": r"\ensuremath{\angle}",
+    "\u0301": "", "\u0300": "",
+    "\u00a0": "~", "\u2009": r"\,", "ζ": r"\ensuremath{\zeta}", "ω": r"\ensuremath{\omega}",
+    # OT1 has no < > | " (they print as ¡ ¿ — ”)
+    "<": r"\textless{}", ">": r"\textgreater{}", "|": r"\textbar{}", '"': r"\textquotedbl{}",
+}
+
+
+def latex_text(text: str) -> str:
+    """A piece of prose for pdflatex: every special character (\\ { } $ & # ^ _ %
+    ~, so no \\input, \\write18 or ^^5c) as a command, control characters and line
+    breaks as spaces (a blank line ends a \\section's argument), a Greek letter
+    as its \\ensuremath command, any other non-ASCII character as ?."""
+    import unicodedata
+
+    from .names import GREEK_BY_CHAR
+    res = []
+    for ch in _flat(text):
+        if ch in _LATEX:
+            res.append(_LATEX[ch])
+        elif ord(ch) < 128:
+            res.append(ch)
+        elif unicodedata.combining(ch):
+            continue      # a stray combining accent (those of a name are handled with it)
+        else:
+            name = GREEK_BY_CHAR.get(ch)
+            res.append(r"\ensuremath{\%s}" % name if name else "?")
+    # --controller, not an en dash (mapped characters never produce "--").
+    return "".join(res).replace("--", "-{}-")
+
+
+# ------------------------------------------------------------------ matplotlib
+# Titles, labels and legends carry model names and units: as plain text, never
+# mathtext (a unit "$\frac{$" was a ParseSyntaxException) nor LaTeX (a user's
+# matplotlibrc with text.usetex would hand them to latex).
+PLOT_TEXT = {"text.parse_math": False, "text.usetex": False}

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from ..render.quote import PLOT_TEXT, file_stem
 from .document import Figure
 
 SIZE = (6.4, 3.9)       # inches; printed at ~0.9 of an A4 text width: 10 pt labels stay 9 pt
@@ -26,7 +27,7 @@ def _plt():
         "font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10, "legend.fontsize": 8.5,
         "xtick.labelsize": 9, "ytick.labelsize": 9, "axes.grid": True, "grid.alpha": 0.35,
         "grid.linewidth": 0.6, "lines.linewidth": 1.5, "figure.dpi": 100,
-        "svg.fonttype": "path", "axes.axisbelow": True,
+        "svg.fonttype": "path", "axes.axisbelow": True, **PLOT_TEXT,
         "axes.prop_cycle": matplotlib.cycler(color=[
             "#1f5fa8", "#d1495b", "#2e8b57", "#e08e0b", "#6a4c93", "#00798c", "#7a7a7a"]),
     })
@@ -46,6 +47,7 @@ def save(fig, name: str, caption: str, width: float = 0.9, own: bool = True) -> 
     here with fixed margins; otherwise a grid from setpoint.plots, resized so its
     9 pt text prints at about 8 pt on an A4 page, and laid out again."""
     import matplotlib.pyplot as plt
+    name = file_stem(name, 120)     # figures/<name>.svg: built from model names
     plt.rcParams["svg.hashsalt"] = name
     plt.rcParams["svg.fonttype"] = "path"       # self-contained SVG: no fonts needed
     w, h = fig.get_size_inches()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import html
 import re
 
 import sympy as sp
@@ -10,6 +9,7 @@ import sympy as sp
 from ..render import latex as rl
 from ..render import markdown as rmd
 from ..render import mathml as rml
+from ..render.quote import html_text, latex_text, markdown_block, markdown_text, one_line
 from ..steps import Step
 from .document import Code, Document, Figure, Math, Note, Para, Section, Table
 
@@ -61,7 +61,7 @@ def _block_html(b, level: int) -> str:
         return (f'<figure id="fig-{b.name}">{b.svg}<figcaption>{rml.text_to_html(b.caption)}'
                 f"</figcaption></figure>")
     if isinstance(b, Code):
-        return f"<pre><code>{html.escape(b.text)}</code></pre>"
+        return f"<pre><code>{html_text(b.text)}</code></pre>"
     raise TypeError(f"unknown block {type(b).__name__}")
 
 
@@ -71,7 +71,7 @@ def _numbered(doc: Document):
 
 
 def _section_html(num: str, s: Section, level: int) -> str:
-    item = f'<span class="item">(item {html.escape(s.item)})</span>' if s.item else ""
+    item = f'<span class="item">(item {html_text(s.item)})</span>' if s.item else ""
     out = [f'<section id="s{num}"><h{level}>{num} {rml.text_to_html(s.title)}{item}</h{level}>']
     out += [_block_html(b, level) for b in s.blocks]
     for j, sub in enumerate(s.subsections, 1):
@@ -86,8 +86,8 @@ def to_html(doc: Document) -> str:
     body = "\n".join(_section_html(n, s, 2) for n, s in _numbered(doc))
     return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
             f'<meta name="viewport" content="width=device-width, initial-scale=1">\n'
-            f"<title>{html.escape(doc.title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n"
-            f"<h1>{html.escape(doc.title)}</h1>\n<p class=\"subtitle\">{rml.text_to_html(doc.subtitle)}</p>\n"
+            f"<title>{html_text(one_line(doc.title))}</title>\n<style>{CSS}</style>\n</head>\n<body>\n"
+            f"<h1>{html_text(doc.title)}</h1>\n<p class=\"subtitle\">{rml.text_to_html(doc.subtitle)}</p>\n"
             f"<nav><ol>{toc}</ol></nav>\n{body}\n</body>\n</html>\n")
 
 
@@ -102,9 +102,7 @@ PREAMBLE = r"""\documentclass[11pt,a4paper]{article}
 \usepackage{longtable}
 \usepackage{float}
 \usepackage{xcolor}
-\usepackage{listings}
 \usepackage[hidelinks]{hyperref}
-\lstset{basicstyle=\ttfamily\footnotesize,breaklines=true,columns=fullflexible}
 \allowdisplaybreaks
 \setlength{\parindent}{0pt}
 \setlength{\parskip}{0.5em}
@@ -194,7 +192,9 @@ def _block_tex(b) -> str:
                 + "\\linewidth]{figures/" + b.name + ".pdf}\n\\caption{" + rl.text_to_latex(b.caption)
                 + "}\n\\end{figure}\n")
     if isinstance(b, Code):
-        return "\\begin{lstlisting}\n" + b.text + "\n\\end{lstlisting}\n"
+        # not lstlisting: its text is verbatim, and a line \end{lstlisting} would end it
+        return ("\\begin{flushleft}\\ttfamily\n" + " \\\\\n".join(
+            latex_text(line) for line in b.text.split("\n")) + "\n\\end{flushleft}\n")
     raise TypeError(f"unknown block {type(b).__name__}")
 
 
@@ -241,14 +241,15 @@ def _block_md(b, level: int) -> str:
         out += ["| " + " | ".join(_cell_md(c) for c in r) + " |" for r in b.rows]
         return "\n".join(out) + "\n"
     if isinstance(b, Figure):
-        return f"![{b.caption}](figures/{b.name}.svg)\n\n*{rmd.text_to_markdown(b.caption)}*\n"
+        return (f"![{markdown_text(b.caption)}](figures/{b.name}.svg)\n\n"
+                f"*{rmd.text_to_markdown(b.caption)}*\n")
     if isinstance(b, Code):
-        return f"```{b.language}\n{b.text}\n```\n"
+        return markdown_block(b.text, b.language)
     raise TypeError(f"unknown block {type(b).__name__}")
 
 
 def _section_md(num: str, s: Section, level: int) -> str:
-    item = f" *(item {s.item})*" if s.item else ""
+    item = f" *(item {markdown_text(s.item)})*" if s.item else ""
     out = ["#" * level + f" {num} " + rmd.text_to_markdown(s.title) + item, ""]
     out += [_block_md(b, level) for b in s.blocks]
     for j, sub in enumerate(s.subsections, 1):
@@ -257,5 +258,5 @@ def _section_md(num: str, s: Section, level: int) -> str:
 
 
 def to_markdown(doc: Document) -> str:
-    return (f"# {doc.title}\n\n*{rmd.text_to_markdown(doc.subtitle)}*\n\n"
+    return (f"# {markdown_text(doc.title)}\n\n*{rmd.text_to_markdown(doc.subtitle)}*\n\n"
             + "\n".join(_section_md(n, s, 2) for n, s in _numbered(doc)))
