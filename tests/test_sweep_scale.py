@@ -159,3 +159,42 @@ def test_sweep_memory_does_not_grow_with_the_number_of_samples(tmp_path):
     small = _peak_kb(m, 2000, tmp_path) - base
     large = _peak_kb(m, 20000, tmp_path) - base
     assert large < 1.5 * max(small, 0) + 8 * 1024, (base, small, large)
+
+
+def _cli(*args, cwd=None):
+    path = os.pathsep.join([str(ROOT / "src"), *filter(None, [os.environ.get("PYTHONPATH")])])
+    return subprocess.run([sys.executable, "-m", "setpoint", *map(str, args)],
+                          capture_output=True, text=True, timeout=300, cwd=cwd,
+                          env=dict(os.environ, PYTHONPATH=path))
+
+
+def test_sweep_out_csv_holds_the_json_runs_row_by_row(tmp_path):
+    import csv
+    out = tmp_path / "runs.csv"
+    args = ("sweep", EXAMPLES / "rov.toml", "--closed-loop", "--samples", "25", "--perturb",
+            "M=0.2", "--perturb", "D=0.1", "--out", out, "--json")
+    res = _cli(*args)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    rows = list(csv.DictReader(out.open(newline="")))
+    assert len(rows) == 25 and list(rows[0])[:5] == ["index", "label", "parameters.M",
+                                                     "parameters.D", "ok"]
+    for row, run in zip(rows, doc["runs"]):
+        assert float(row["parameters.M"]) == run["parameters"]["M"]   # repr: exact
+        assert float(row["settling_time"]) == run["settling_time"]
+        assert row["meets"] == str(run["meets"]) and row["message"] == ""
+        assert float(row["max_abs.theta'"]) == run["max_abs"]["theta'"]
+    again = _cli(*args)
+    assert again.returncode == 2 and "--force" in again.stderr
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_sweep_out_parquet(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    out = tmp_path / "runs.parquet"
+    res = _cli("sweep", EXAMPLES / "cartpole.toml", "--out", out)
+    assert res.returncode == 0, res.stderr
+    table = pq.read_table(out).to_pydict()
+    assert len(table["index"]) == 12 and table["ok"] == [True] * 12
+    assert {k for k in table if k.startswith("parameters.")} == {
+        "parameters.m", "parameters.l", "parameters.M", "parameters.F"}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -19,13 +20,23 @@ def check_writable(path: str | Path, force: bool) -> Path:
 
 def write_atomic(path: str | Path, data: str | bytes, *, force: bool = False) -> Path:
     """Write to a temporary file beside ``path``, then rename over it."""
+    with open_atomic(path, "wb" if isinstance(data, bytes) else "w", force=force) as fh:
+        fh.write(data)
+    return Path(path)
+
+
+@contextlib.contextmanager
+def open_atomic(path: str | Path, mode: str = "w", *, force: bool = False):
+    """A file to write bit by bit (a sweep's 10⁶ runs as they finish): a temporary
+    file beside ``path``, renamed over it when the block ends, removed if it raises
+    (Ctrl-C included), so ``path`` is never half written."""
     p = check_writable(path, force)
     p.parent.mkdir(parents=True, exist_ok=True)
-    mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     try:
-        with os.fdopen(fd, mode, **({} if isinstance(data, bytes) else {"encoding": "utf-8"})) as fh:
-            fh.write(data)
+        with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8",
+                                                             "newline": ""})) as fh:
+            yield fh
         # mkstemp makes the file 0600; a report is an ordinary file (umask applies).
         umask = os.umask(0)
         os.umask(umask)
@@ -37,4 +48,3 @@ def write_atomic(path: str | Path, data: str | bytes, *, force: bool = False) ->
         except FileNotFoundError:
             pass
         raise
-    return p

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-import json
 import re
 import sys
 import time
@@ -38,6 +38,9 @@ def add_arguments(p) -> None:
     p.add_argument("--dask", metavar="ADDRESS", help="run on an existing Dask cluster")
     p.add_argument("--json", action="store_true",
                    help="print the runs as JSON (schema setpoint.sweep/1)")
+    p.add_argument("--out", metavar="FILE",
+                   help="also write the runs as a table, one row a run: CSV, or Parquet "
+                        "for a .parquet name (needs pyarrow)")
     p.add_argument("--plot", metavar="FILE",
                    help="overlaid figures (one per varied name: FILE-NAME.svg; PNG by suffix)")
 
@@ -276,7 +279,15 @@ def run(args) -> int:
                              threads=args.threads, progress=bar)
     head = {"schema": "setpoint.sweep/1", "model": plan.model_name,
             "time_unit": setup.time_unit, "mode": mode, "closed_loop": closed}
-    collected = _stream(stream, study.Collector(keep, t), head, args.json, bar)
+    with contextlib.ExitStack() as files:
+        table = None
+        if args.out:
+            from ..runtable import RunTable
+            lay = plan.layout
+            table = files.enter_context(RunTable(
+                args.out, list(vary) if vary else list(runs.names),
+                lay.state_names[:lay.n_plant], closed, force=args.force))
+        collected = _stream(stream, study.Collector(keep, t), head, args.json, bar, table)
     if not args.dask and store_as is not None and plan.library and Path(plan.library).exists():
         plancache.save(store_as, setup.to_json())
     doc = _tail(stream, collected, len(runs), t_start, t_ready, closed, reference)
@@ -298,10 +309,11 @@ def run(args) -> int:
     return 0
 
 
-def _stream(stream, collected, head: dict, as_json: bool, bar):
+def _stream(stream, collected, head: dict, as_json: bool, bar, table=None):
     """Take the chunks in run order: count and keep them, and with --json write
-    each run's entry as its chunk arrives (the document is never whole in memory).
-    Ctrl-C stops the runs in flight; the chunks finished by then are still written."""
+    each run's entry as its chunk arrives (the document is never whole in memory),
+    with --out its rows.  Ctrl-C stops the runs in flight; the chunks finished by
+    then are still written."""
     from ..jsonstream import StreamedDocument
     collected.document = StreamedDocument(sys.stdout, head, "runs") if as_json else None
     chunks = iter(stream)
@@ -311,6 +323,8 @@ def _stream(stream, collected, head: dict, as_json: bool, bar):
                 res = next(chunks)
                 entries = list(res.docs()) if as_json else ()
                 collected.add(res)
+                if table is not None:
+                    table.add(res)
                 if collected.document is not None:
                     collected.document.entries(entries)
             except StopIteration:
