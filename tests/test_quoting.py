@@ -10,7 +10,7 @@ import subprocess
 import pytest
 
 from setpoint.errors import ModelError
-from setpoint.modelfile import model_from_text
+from setpoint.modelfile import MAX_TEXT, model_from_text
 from setpoint.render import quote
 from setpoint.sim.codegen import c_source
 from setpoint.sim.system import open_loop
@@ -48,18 +48,20 @@ def toml_str(s: str) -> str:
 
 
 def model_text(text: str) -> str:
-    """A tiny model with ``text`` as name, description, time unit and units."""
-    t = toml_str(text)
+    """A tiny model with ``text`` as name, description, time unit and units (as
+    much of it as the loader's bounds let through)."""
+    t = toml_str(text[:MAX_TEXT["name"]])
+    tu, un = toml_str(text[:MAX_TEXT["time_unit"]]), toml_str(text[:MAX_TEXT["unit"]])
     return f"""
 name = {t}
 description = {t}
-time_unit = {t}
+time_unit = {tu}
 [parameters]
 k = 2
 [units]
-x = {t}
-u = {t}
-k = {t}
+x = {un}
+u = {un}
+k = {un}
 [model]
 inputs = ["u"]
 equations = ["x' = -k*x + u"]
@@ -296,3 +298,21 @@ def test_the_cli_writes_no_control_character_of_the_model(hostile_report, tmp_pa
         assert r.returncode == (2 if "--input" in args else 0), r.stderr
         assert "system(" in r.stdout + r.stderr                  # the text is shown ...
         assert not CONTROL.search(r.stdout + r.stderr)           # ... without its controls
+
+
+# ------------------------------------------------------------------ lengths
+@pytest.mark.parametrize("key, limit, line", [("name", 200, 2), ("description", 2000, 3),
+                                               ("time_unit", 32, 4), ("x", 64, 8)])
+def test_free_text_longer_than_its_bound_is_refused_with_file_line_and_limit(key, limit, line):
+    text = model_text(BENIGN)
+    long = "m" * (limit + 1)
+    if key == "x":
+        text = text.replace(f'x = "{BENIGN}"', f'x = "{long}"')
+    else:
+        text = text.replace(f'{key} = "{BENIGN}"', f'{key} = "{long}"')
+    with pytest.raises(ModelError) as info:
+        model_from_text(text, "long.toml")
+    e = info.value
+    assert (e.file, e.line) == ("long.toml", line)
+    assert f"{limit + 1} characters long, more than {limit}" in e.message and str(limit) in e.hint
+    model_from_text(text.replace(long, "m" * limit))         # the bound itself is fine

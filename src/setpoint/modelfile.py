@@ -23,6 +23,9 @@ from .statespace import build_state_space
 
 MAX_FILE_BYTES = 1_000_000
 MAX_NAMES = 500
+# Free text is shown in every output (the terminal, each report, the script):
+# bounded so a model file cannot flood them (names are bounded in expr: 64).
+MAX_TEXT = {"name": 200, "description": 2000, "time_unit": 32, "unit": 64}
 
 TOP_KEYS = {"name", "description", "time_unit", "format", "parameters", "model",
             "operating_point", "requirements", "controller", "simulation", "study",
@@ -161,6 +164,15 @@ class _Loader:
              key: str | None = None, symbol: str | None = None, hint: str | None = None,
              exc_type: type[SetpointError] = ModelError) -> SetpointError:
         return self.src.error(exc_type(message, symbol=symbol, hint=hint), needle, section, key)
+
+    def check_length(self, kind: str, text: str, key: str, section: str | None = None) -> None:
+        limit = MAX_TEXT[kind]
+        if len(text) > limit:
+            what = f"the unit of {key!r}" if kind == "unit" else key
+            raise self.fail(f"{what} is {len(text)} characters long, more than {limit}",
+                            section=section, key=key, symbol=key,
+                            hint=f"shorten it to {limit} characters at most"
+                                 + ("; put the details in description" if kind == "name" else ""))
 
     def check_keys(self, table: dict, allowed: set[str], where: str, section: str | None) -> None:
         for key in table:
@@ -386,6 +398,8 @@ class _Loader:
             if not isinstance(val, str):
                 raise self.fail(f"{key} must be a string, got {val!r}", key=key, symbol=key,
                                 hint=f'quote it: {key} = "{val}"')
+        for key, val in (("name", name), ("description", description), ("time_unit", time_unit)):
+            self.check_length(key, val, key)
         self.load_parameters()
         m = self.table(d.get("model"), "model", "model")
         if not m:
@@ -439,6 +453,7 @@ class _Loader:
             if not isinstance(v, str):
                 raise self.fail(f"unit of {k!r} must be a string, got {v!r}", section="units",
                                 key=k, symbol=k, hint=f'quote it: {k} = "m"')
+            self.check_length("unit", v, k, section="units")
             # a misspelt name would silently lose its unit on every label
             known = set(self.kinds) | set(coord_order) | {"t"}
             if k.rstrip("'") not in known:
