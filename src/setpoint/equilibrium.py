@@ -211,21 +211,24 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
             try:
                 solutions = [_numeric_solve(eqs_to_solve, unknown_syms, psubs, guesses)]
             except SolverError as exc:
+                unset = _nothing_imposed(model, fixed_exprs, idle_inputs, unknown_syms)
                 if complex_only:
                     raise EquilibriumError(
-                        "no real equilibrium: every solution SymPy finds is complex ("
-                        + "; ".join(", ".join(f"{u.name} = {ex.to_text(v)}" for u, v in s.items())
-                                    for s in complex_only)
+                        "no real equilibrium" + unset + ": every solution SymPy finds is "
+                        "complex (" + "; ".join(_complex_values(s, psubs) for s in complex_only)
                         + "), and " + exc.message,
                         file=model.source, values={"solutions": complex_only},
-                        hint="check the fixed values; a force or angle may be out of reach") from None
+                        hint=_operating_point_example(model, at_rest) if unset else
+                        "check the fixed values; a force or angle may be out of reach") from None
                 raise EquilibriumError(
-                    ("no equilibrium: SymPy finds no real solution of "
+                    ("no equilibrium" + unset + ": SymPy finds no real solution of "
                      + ", ".join(f"{ex.to_text(e)} = 0" for e in eqs_to_solve)
-                     + ", and " if sympy_found_none else "no equilibrium found: ") + exc.message,
+                     + ", and " if sympy_found_none else
+                     "no equilibrium found" + unset + ": ") + exc.message,
                     file=model.source,
-                    hint="give a guess in [operating_point] guess near the expected point, "
-                         "or check the fixed values") from None
+                    hint=_operating_point_example(model, at_rest) if unset else
+                    "give a guess in [operating_point] guess near the expected point, "
+                    "or check the fixed values") from None
     else:
         solutions = [{}]
 
@@ -293,6 +296,40 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
         parameters=tuple(pvals.items()), free=tuple(free),
         solved=tuple(u.name for u in unknown_syms), solutions=all_solutions, chosen=chosen,
         method=method, steps=tuple(steps))
+
+
+def _nothing_imposed(model: Model, fixed_exprs: dict, idle_inputs: dict,
+                     unknowns: list[sp.Symbol]) -> str:
+    """When [operating_point] fixes nothing, what setpoint assumed instead (for the
+    error: "check the fixed values" misleads when there are none); else ""."""
+    if set(fixed_exprs) - set(idle_inputs) or model.sections.operating.solve:
+        return ""
+    took = ", ".join(f"{n} = 0" for n in idle_inputs)
+    return (" with nothing fixed in [operating_point]: setpoint "
+            + (f"took {took} and " if took else "")
+            + "solved for " + ", ".join(u.name for u in unknowns))
+
+
+def _operating_point_example(model: Model, at_rest: set) -> str:
+    """An [operating_point] for this model: a coordinate that matters at rest is fixed,
+    the inputs and unknowns are solved for."""
+    held = [c.name for c, _ in model.coordinates if c in at_rest][:1]
+    solve = [s.name for s in (*model.inputs, *model.unknowns)]
+    return ("say which equilibrium you want: add [operating_point] with "
+            + (f"fixed = {{ {held[0]} = ... }} (the posture to hold) and " if held else "")
+            + "solve = [" + ", ".join(f'"{n}"' for n in solve) + "] (what holds it there)")
+
+
+def _complex_values(solution: dict, psubs) -> str:
+    """A complex solution by its numbers (the closed forms are SymPy's, long and
+    unreadable in a one-line error)."""
+    def value(v) -> str:
+        try:
+            z = _n(v, psubs)
+        except (SolverError, TypeError, ValueError):
+            return ex.to_text(v)
+        return f"{z.real:.6g}{z.imag:+.6g}j" if abs(z.imag) > 1e-12 else f"{z.real:.6g}"
+    return ", ".join(f"{u.name} = {value(v)}" for u, v in solution.items())
 
 
 def _exponential_and_algebraic(eqs, unknowns: set) -> bool:

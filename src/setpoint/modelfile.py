@@ -254,6 +254,28 @@ class _Loader:
                             section=section, key=key, hint=_COMPLEX_HINT)
         return e
 
+    def value(self, text: Any, name: str, where: str, resolve: ex.Resolver, *, section: str,
+              key: str | None = None) -> sp.Expr:
+        """A value given for ``name`` (a parameter, a fixed value, a guess, an initial
+        value): an expression, or one followed by ``deg`` for an angle in degrees,
+        converted to radians (sin and cos, and so every angle in a model, are in rad)."""
+        m = _DEGREES.fullmatch(text) if isinstance(text, str) else None
+        if m is None:
+            return self.parse(text, where, resolve, section=section, key=key)
+        unit = self.unit_of(name)
+        if unit not in (None, "rad", "deg"):
+            raise self.fail(f"{where} is in degrees ({text!r}), but [units] gives {name} in "
+                            f"{unit!r}", needle=text, section=section, key=key, symbol=name,
+                            hint="'deg' is for angles (converted to rad): drop it, or fix "
+                                 f"the unit of {name} in [units]")
+        return self.parse(m.group(1), where, resolve, section=section, key=key) * sp.pi / 180
+
+    def unit_of(self, name: str) -> str | None:
+        """The unit [units] gives ``name`` (labels, and the check of 'deg' values)."""
+        units = self.data.get("units")
+        unit = units.get(name) if isinstance(units, dict) else None
+        return unit.strip() if isinstance(unit, str) else None
+
     def nominal(self) -> dict[sp.Symbol, sp.Expr]:
         """The parameters' exact values (each may use earlier ones)."""
         memo = getattr(self, "_nominal", None)
@@ -490,7 +512,7 @@ class _Loader:
             allowed = {p.name: p for p, _ in self.params}
             resolve = _in_order(self.resolver(allowed, what="a parameter"), "parameter", name,
                                 allowed, list(table))
-            expr = self.parse(value, f"parameter {name!r}", resolve,
+            expr = self.value(value, name, f"parameter {name!r}", resolve,
                               section="parameters", key=name)
             # subs with a list is sequential: in reverse file order, a parameter of
             # parameters (c = "b + 1", b = "2*a") is resolved down to numbers
@@ -600,22 +622,65 @@ class _Loader:
                      if isinstance(t, str) and "'" not in t
                      and (m_ := re.match(r"\s*([A-Za-z][A-Za-z0-9_]*)\s*=", t))
                      and m_.group(1) not in allowed}
+        if not coords:
+            raise self._no_derivative(texts, allowed)
+        mentions = self._state_mentions(allowed)
         equations = []
         for i, text in enumerate(raw, 1):
             lhs, rhs = self._split_equation(text, f"equation {i}", "model", "equations")
             where = f"equation {i}"
-            resolve = _algebraic_hint(
+            resolve = _algebraic_hint(_missing_equation_hint(
                 self.resolver(allowed, derivatives=set(coords), what=where, defined=defined),
-                algebraic)
+                mentions), algebraic)
             L = self.parse(lhs, where, resolve, section="model", key="equations")
             R = self.parse(rhs, where, resolve, section="model", key="equations")
             line, _ = self.src.locate(text, "model", "equations")
             equations.append(Equation(text.strip(), line, L, R))
-        if not coords:
-            raise self.fail("no equation has a derivative: nothing evolves in time",
-                            section="model", key="equations",
-                            hint="mark time derivatives with primes, e.g. x'' = -k*x")
         return equations, coords, defs, []
+
+    def _no_derivative(self, texts: list[str], allowed: dict) -> ModelError:
+        """Equations without a single primed name: they are algebraic, and the names
+        they leave undeclared would be coordinates (checked before the names, since
+        "unknown name 'theta', did you mean 'tau'?" sends the user the wrong way)."""
+        undeclared = [n for n in dict.fromkeys(re.findall(r"(?<![A-Za-z0-9_.])[A-Za-z][A-Za-z0-9_]*",
+                                                          " ".join(texts)))
+                      if n not in allowed and n not in ex.RESERVED]
+        sides = [side.strip() for side in texts[0].split("=", 1)] if texts else []
+        rhs = next((x for x in sides[::-1] if x not in ("0", "")), "...")
+        name = undeclared[0] if undeclared else "x"
+        return self.fail(
+            "no equation has a time derivative (x' or x''), so nothing evolves in time"
+            + (f": {texts[0].strip()!r} is algebraic" if len(texts) == 1 else
+               ": every equation is algebraic")
+            + (f" and {', '.join(map(repr, undeclared))} would be "
+               + ("its coordinate" if len(undeclared) == 1 else "its coordinates")
+               if undeclared else ""),
+            section="model", key="equations", symbol=name,
+            hint=f"write the equation of motion of {name} with its derivative marked by primes, "
+                 f"e.g. J*{name}'' = {rhs} ({name}'' for a second-order, {name}' for a "
+                 "first-order state; an algebraic relation goes in definitions)")
+
+    def _state_mentions(self, allowed: dict) -> dict[str, str]:
+        """Undeclared names that the rest of the file treats as states (fixed at the
+        operating point, given a unit, an initial value or a phase plane), each with
+        where: a name there that no equation differentiates has lost its equation."""
+        d = self.data
+        places = {"[operating_point] fixed": (d.get("operating_point"), "fixed"),
+                  "[operating_point] guess": (d.get("operating_point"), "guess"),
+                  "[simulation] initial": (d.get("simulation"), "initial"),
+                  "[phase] initial": (d.get("phase"), "initial"),
+                  "[units]": ({"": d.get("units")}, "")}
+        outs = (d.get("model") or {}).get("outputs") if isinstance(d.get("model"), dict) else None
+        outputs = {t.split("=", 1)[0].strip() for t in (outs if isinstance(outs, list) else [outs])
+                   if isinstance(t, str)}
+        mentions: dict[str, list[str]] = {}
+        for where, (section, key) in places.items():
+            table = section.get(key) if isinstance(section, dict) else None
+            for name in table if isinstance(table, dict) else ():
+                base = ex.split_derivative(name)[0] if isinstance(name, str) else None
+                if base and base not in allowed and base not in self.kinds.keys() | outputs:
+                    mentions.setdefault(base, []).append(where)
+        return {n: " and ".join(w) for n, w in mentions.items()}
 
     def load_lagrangian(self, m: dict, base: dict[str, sp.Expr]):
         from .lagrange import euler_lagrange
@@ -696,9 +761,10 @@ class _Loader:
                 raise self.src.error(exc, text, "model", "outputs") from None
             # the whole "y = ..." text: a bare "y" is found first in [requirements] output = "y"
             self.declare(oname, "output", "model", "outputs", needle=text)
-            value = self.parse(rhs, f"output {oname!r}",
+            value = self.parse(rhs, f"output {oname!r}", _missing_equation_hint(
                                self.resolver(allowed, derivatives=set(coords),
                                              what=f"output {oname!r}"),
+                               self._state_mentions(allowed)),
                                section="model", key="outputs")
             names.append(oname)
             exprs.append(value)
@@ -735,6 +801,21 @@ class _Loader:
                             section=section, key=key, symbol=key, hint=example)
         return v
 
+    def check_radians(self, name: str, text: Any, value: sp.Expr) -> None:
+        """A bare number beyond a full turn fixed for an angle in rad is degrees
+        written without their unit (theta = 45): refused, since one turn covers every
+        equilibrium angle and 45 rad is never what was meant."""
+        if self.unit_of(name) != "rad" or isinstance(text, str) and _DEGREES.fullmatch(text):
+            return
+        v = float(sp.N(value.subs(self.params[::-1])))
+        if abs(v) > 2 * math.pi:
+            raise self.fail(f"fixed value of {name} is {v:g} rad, more than a full turn: "
+                            "degrees without their unit?", needle=name,
+                            section="operating_point", key="fixed", symbol=name,
+                            hint=f'[units] gives {name} in rad: write {name} = "{v:g} deg" for '
+                                 f"degrees (converted to rad), or the angle in rad "
+                                 f"({math.radians(v):.6g})")
+
     def load_sections(self, model_syms: dict[str, sp.Expr], inputs: list[str],
                       outputs: list[str], coords: list[str]) -> specs.Sections:
         d = self.data
@@ -761,10 +842,11 @@ class _Loader:
                                 key="fixed", symbol=k,
                                 hint=f"did you mean {guess!r}?" if guess else
                                 "fix coordinates, inputs, unknowns, disturbances or parameters")
-            value = self.parse(v, f"fixed value of {k}",
+            value = self.value(v, k, f"fixed value of {k}",
                                self.resolver(param_syms, what="a fixed value"),
                                section="operating_point", key="fixed")
             self.real_value(value, v, f"fixed value of {k}", "operating_point", "fixed")
+            self.check_radians(k, v, value)
             fixed.append((k, value))
         solve = self.names(op.get("solve"), "solve", "operating_point", "solve")
         disturbance_names = {n for n, kind in self.kinds.items() if kind == "disturbance"}
@@ -794,7 +876,7 @@ class _Loader:
                                 key="guess", symbol=k,
                                 hint=f"did you mean {guess!r}?" if guess else
                                 "guess values of coordinates, inputs or unknowns")
-            val = self.parse(v, f"guess for {k}", self.resolver(param_syms, what="a guess"),
+            val = self.value(v, k, f"guess for {k}", self.resolver(param_syms, what="a guess"),
                              section="operating_point", key="guess")
             self.real_value(val, v, f"guess for {k}", "operating_point", "guess")
             guesses.append((k, float(sp.N(val.subs(self.params[::-1])))))   # see load_parameters
@@ -1014,7 +1096,7 @@ class _Loader:
                                 hint=(f"did you mean {guess!r}? " if guess else "")
                                 + f"states: {', '.join(self.state_names)} (quote primed "
                                   "names: initial = { \"x'\" = 1 })")
-            value = self.parse(v, f"initial value of {k}",
+            value = self.value(v, k, f"initial value of {k}",
                                self.resolver(param_syms, what="an initial value"),
                                section=section, key="initial")
             self.real_value(value, v, f"initial value of {k}", section, "initial")
@@ -1069,6 +1151,25 @@ def _algebraic_hint(resolve: ex.Resolver, algebraic: dict[str, tuple[int, str]])
     return checked
 
 
+def _missing_equation_hint(resolve: ex.Resolver, mentions: dict[str, str]) -> ex.Resolver:
+    """An undeclared name that the file treats as a state elsewhere: its equation of
+    motion is missing (a did-you-mean to a look-alike parameter, 'theta' → 'k_theta',
+    would send the user the wrong way)."""
+    def checked(n: str, order: int, col: int) -> sp.Expr:
+        try:
+            return resolve(n, order, col)
+        except ExpressionError:
+            if order or n not in mentions:
+                raise
+        raise ExpressionError(
+            f"{n!r} has no equation of motion (no equation has {n}' or {n}''), yet it is used",
+            column=col, symbol=n,
+            hint=f"{mentions[n]} treat {n} as a coordinate: give its equation of motion "
+                 f"({n}'' = ... or {n}' = ...) among the equations, or declare {n} in "
+                 "[parameters] if it is a constant")
+    return checked
+
+
 def _time_derivative(e: sp.Expr, order: int, coords: set[str], varying: set[str],
                      name: str, col: int) -> sp.Expr:
     """d^k/dt^k of a definition by the chain rule through the coordinates; inputs
@@ -1089,6 +1190,8 @@ def _time_derivative(e: sp.Expr, order: int, coords: set[str], varying: set[str]
     return e
 
 
+# "45 deg", "-30deg", "(pi/8) deg": a value in degrees (the name must not end in deg)
+_DEGREES = re.compile(r"(.*[0-9.)\s])\s*deg\s*", re.S)
 _COMPLEX_HINT = ("values are real numbers: check for the square root or log of a negative "
                  "number, or a division by zero, at the parameters' values")
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
