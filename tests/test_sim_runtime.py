@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from setpoint.errors import SolverError
+from setpoint.errors import CacheError
 from setpoint.sim import build
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,7 +59,7 @@ def test_an_integrator_of_another_layout_is_refused(monkeypatch):
     build.runtime()                         # the real one loads and passes the check
     monkeypatch.setattr(build, "_runtime", [])
     monkeypatch.setattr(build, "RUNTIME_ABI", build.RUNTIME_ABI + 1)
-    with pytest.raises(SolverError, match="not the integrator this setpoint expects"):
+    with pytest.raises(CacheError, match="not the integrator this setpoint expects"):
         build.runtime()
 
 

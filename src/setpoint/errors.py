@@ -99,3 +99,10 @@ class OutputExistsError(SetpointError, FileExistsError):
     """Refusing to overwrite a user's file without --force."""
 
     exit_code = 2
+
+
+class CacheError(SetpointError, OSError):
+    """The cache of compiled libraries cannot be used: not safe, not writable, or an
+    entry that is damaged (a stored plan naming one is rebuilt)."""
+
+    exit_code = 2

@@ -10,8 +10,10 @@ source files (path, size, modification time) and SymPy's release, so an
 upgrade or an edit is a miss, never a stale hit.  A damaged or unreadable
 entry is a miss too: the command rebuilds it.
 
-Location: ``plans/`` under the simulation cache ($SETPOINT_CACHE, else
-$XDG_CACHE_HOME/setpoint, else ~/.cache/setpoint).  SETPOINT_NO_CACHE=1
+Location: ``plans/`` in the simulation cache's folder, checked as it is
+(setpoint.sim.cache): an entry is read only if it belongs to the user and
+nobody else can write it, and every field is checked before use (the plan's
+library is named by its cache entry, never by a path).  SETPOINT_NO_CACHE=1
 turns the lookup off.
 """
 
@@ -21,8 +23,9 @@ import hashlib
 import importlib.util
 import json
 import os
-import tempfile
 from pathlib import Path
+
+from ..errors import CacheError
 
 FORMAT = 1
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -65,40 +68,48 @@ def key(kind: str, files: list[str | None], options: dict) -> str | None:
     return f"{kind}-{h.hexdigest()[:32]}"
 
 
-def _folder() -> Path:
-    from ..sim.build import cache_dir
-    return cache_dir() / "plans"
+def _folder(create: bool) -> Path:
+    """plans/ in the cache folder (setpoint.sim.cache), checked; made 0700 if
+    ``create``."""
+    from ..sim import cache
+    folder = cache.folder() / "plans"
+    if create:
+        cache.make(folder)
+    why = cache.problem(folder)
+    if why is not None:
+        raise CacheError(why)
+    return folder
 
 
 def load(name: str | None) -> dict | None:
+    """The stored document, or None: a miss, or an entry that is unreadable, not the
+    user's, damaged or nested too deep to read (it is rebuilt)."""
     if name is None:
         return None
+    from ..sim import cache
     try:
-        doc = json.loads((_folder() / f"{name}.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        path = _folder(False) / f"{name}.json"
+        doc = json.loads(cache.read(path).decode("utf-8"))
+    except (OSError, ValueError, RecursionError):   # CacheError is an OSError
         return None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         return None
     from ..sim.build import touch
-    touch(_folder() / f"{name}.json")
+    touch(path)
     return doc
 
 
 def save(name: str | None, doc: dict) -> None:
-    """Best effort: a cache that cannot be written costs the next run time, nothing else."""
+    """Best effort: a cache that cannot be written costs the next run time, nothing
+    else (the write leaves no temporary file behind)."""
     if name is None:
         return
-    folder = _folder()
+    from ..sim import cache
+    from ..sim.build import prune
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump({**doc, "format": FORMAT}, fh, allow_nan=False)
-        os.replace(tmp, folder / f"{name}.json")    # atomic: readers never see half
-        from ..sim.build import prune
+        folder = _folder(True)
+        cache.write(folder / f"{name}.json",
+                    json.dumps({**doc, "format": FORMAT}, allow_nan=False).encode("utf-8"))
         prune(folder, "*.json")
     except (OSError, ValueError):
-        try:
-            os.unlink(tmp)
-        except (OSError, UnboundLocalError):
-            pass
+        pass

@@ -8,10 +8,12 @@ import re
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 from . import _plancache as plancache
 from . import _simcli as cli
+
+
+_MODES = ("one-at-a-time", "grid")
 
 
 def add_arguments(p) -> None:
@@ -20,7 +22,7 @@ def add_arguments(p) -> None:
                    type=cli.values_type("--vary"),
                    help="values of a parameter or constant input (repeatable; "
                         "default: the model's [study])")
-    p.add_argument("--mode", choices=["one-at-a-time", "grid"],
+    p.add_argument("--mode", choices=_MODES,
                    help="vary one name at a time, the others nominal, or every combination")
     p.add_argument("--samples", type=cli.COUNT, metavar="N",
                    help="Monte Carlo: number of samples")
@@ -73,16 +75,42 @@ class _Setup:
         return {**d, "plan": self.plan.to_json()}
 
     @classmethod
-    def from_json(cls, d: dict) -> "_Setup":
+    def from_json(cls, d) -> "_Setup":
+        """A stored setup, every field checked (CacheError if one is wrong)."""
+        from .. import _stored as st
         from ..sim.plan import BatchPlan
-        fields = {k: d[k] for k in cls.__dataclass_fields__ if k != "plan"}
-        fields["parameter_names"] = tuple(fields["parameter_names"])
-        fields["tolerances"] = tuple(fields["tolerances"])
-        return cls(plan=BatchPlan.from_json(d["plan"]), **fields)
+        d = st.fields(d, cls.__dataclass_fields__, "the sweep")
+        num, opt = st.number, st.optional
+        study = None if d["study"] is None else st.items(d["study"], None, "study")
+        return cls(BatchPlan.from_json(d["plan"]), st.texts(d["parameter_names"], "names"),
+                   st.named_numbers(d["base"], "base"), st.named_numbers(d["nominal"], "nominal"),
+                   tuple(opt(num, v, "tolerances") for v in st.items(d["tolerances"], 2,
+                                                                     "tolerances")),
+                   opt(st.count, d["points"], "points"), num(d["t_final"], "t_final"),
+                   opt(num, d["reference"], "reference"), opt(st.text, d["output"], "output"),
+                   num(d["ybar"], "ybar"), _stored_requirements(d["requirements"]),
+                   None if study is None else [
+                       [st.text(k, "study"), list(st.numbers(v, "study"))]
+                       for k, v in (st.items(e, 2, "study") for e in study)],
+                   opt(st.choice, d["study_mode"], _MODES, "mode"), st.text(d["time_unit"], "unit"))
 
     def requirements_record(self):
         from ..specs import Requirements
         return None if self.requirements is None else Requirements(**self.requirements)
+
+
+def _stored_requirements(d) -> dict | None:
+    """The stored [requirements]: each field of its declared type (CacheError if not)."""
+    from .. import _stored as st
+    from ..specs import Requirements
+    if d is None:
+        return None
+    st.fields(d, (), "requirements")
+    checks = {f.name: (st.text if "str" in f.type else st.number)
+              for f in dataclasses.fields(Requirements)}
+    if set(d) - set(checks):
+        raise st.bad("requirements has unknown fields")
+    return {k: st.optional(checks[k], v, f"requirements.{k}") for k, v in d.items()}
 
 
 def _cache_key(args) -> str | None:
@@ -158,11 +186,10 @@ def _setup(args) -> tuple[_Setup, _Model, str | None]:
     if doc is not None:
         try:
             setup = _Setup.from_json(doc)
-            if Path(setup.plan.library).exists():
-                setup.plan.load()
-                return setup, _Model(args.model), None
-        except (KeyError, TypeError, ValueError, AttributeError, OSError):
-            pass                        # a damaged entry: rebuild it
+            setup.plan.load()           # the library checked (CacheError if gone, damaged)
+            return setup, _Model(args.model), None
+        except (ValueError, OSError):   # a damaged entry (CacheError is an OSError): rebuild
+            pass
     cli.compile_ahead()
     model = _Model(args.model)
     m = model()
@@ -288,7 +315,7 @@ def run(args) -> int:
                 args.out, list(vary) if vary else list(runs.names),
                 lay.state_names[:lay.n_plant], closed, force=args.force))
         collected = _stream(stream, study.Collector(keep, t), head, args.json, bar, table)
-    if not args.dask and store_as is not None and plan.library and Path(plan.library).exists():
+    if not args.dask and store_as is not None and plan.library:
         plancache.save(store_as, setup.to_json())
     doc = _tail(stream, collected, len(runs), t_start, t_ready, closed, reference)
     if args.json:

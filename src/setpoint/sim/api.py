@@ -112,7 +112,7 @@ def open_loop_plan(model: Model, *, initial: dict | None = None, inputs: dict | 
                      0, Program(tuple(steps)), None, (),
                      Program(tuple(value_step(f"t{i}", e)
                                    for i, e in enumerate(system.breakpoints))),
-                     prep.path).with_engine(prep)
+                     prep.library).with_engine(prep)
 
 
 def simulate_batch(model: Model, parameter_sets: list[dict] | None = None, *, t_final: float,
@@ -218,7 +218,7 @@ def closed_loop_plan(op, controller, *, linear=False) -> BatchPlan:
     return BatchPlan(model.name, system.layout(), tuple(sl.name for sl in system.slots),
                      params, tuple(slots), tuple(unknown), (), (), nref, None, x0,
                      tuple(map(float, controller_array(controller))), Program(()),
-                     prep.path).with_engine(prep)
+                     prep.library).with_engine(prep)
 
 
 def closed_loop_batch(op, controller, *, references: list[float] | None = None,

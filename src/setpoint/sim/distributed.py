@@ -34,8 +34,9 @@ def _worker_plan(plan_doc: dict, source: str):
         if plan is None:
             from . import build
             from .plan import BatchPlan
-            _, _, path = build.load(source)
-            plan = BatchPlan.from_json({**plan_doc, "library": path}).load()
+            build.load(source)          # compiled (or checked from the worker's cache)
+            plan = BatchPlan.from_json({**plan_doc, "library": build.library_name(source)}
+                                       ).load()
             _plans[key] = plan
     return plan
 

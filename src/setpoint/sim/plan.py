@@ -24,8 +24,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .. import _stored as stored
 from ..errors import ModelError
 from . import core
+from .build import ENTRY
 from .trajectory import Trajectory, from_raw
 
 def _sign(v: float) -> float:
@@ -71,14 +73,16 @@ def check_tree(node, nargs: int, depth: int = 0) -> None:
         raise ValueError("malformed expression tree")
     op = node[0]
     if op == "n":
-        if len(node) != 2 or not isinstance(node[1], (int, float)):
+        if (len(node) != 2 or isinstance(node[1], bool) or not isinstance(node[1], (int, float))
+                or not math.isfinite(node[1])):
             raise ValueError("malformed number")
     elif op == "v":
-        if len(node) != 2 or not isinstance(node[1], int) or not 0 <= node[1] < nargs:
+        if len(node) != 2 or type(node[1]) is not int or not 0 <= node[1] < nargs:
             raise ValueError("malformed argument index")
     elif op in ("+", "*", "^", "f"):
         rest = node[2:] if op == "f" else node[1:]
-        if op == "f" and node[1] not in FUNCTIONS:
+        if op == "f" and (len(node) < 2 or not isinstance(node[1], str)
+                          or node[1] not in FUNCTIONS):
             raise ValueError(f"unknown function {node[1]!r}")
         if op == "^" and len(rest) != 2:
             raise ValueError("malformed power")
@@ -157,9 +161,19 @@ class Program:
         return [[n, c, s, list(a)] for n, c, s, a in self.steps]   # tuples dump as lists
 
     @classmethod
-    def from_json(cls, doc) -> "Program":
-        return cls(tuple((str(n), None if c is None else float(c), s, tuple(a))
-                         for n, c, s, a in doc))
+    def from_json(cls, doc, what: str = "program") -> "Program":
+        """A stored program, every step checked (CacheError if one is wrong)."""
+        steps = []
+        for step in stored.items(doc, None, what):
+            n, c, tree, a = stored.items(step, 4, f"a step of {what}")
+            if tree is not None and not isinstance(tree, list):
+                raise stored.bad(f"{what}: the expression of {n!r} is not a tree")
+            steps.append((stored.text(n, what), stored.optional(stored.number, c, what), tree,
+                          stored.texts(a, what)))
+        try:
+            return cls(tuple(steps))
+        except (ValueError, TypeError) as exc:   # check_tree and the step checks
+            raise stored.bad(f"{what}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -196,7 +210,7 @@ class BatchPlan:
     controller: tuple[float, ...]               # Ak, Bk, Ck, Dk (empty open loop)
     # the time of each step(t − t0) of an input, per run (it may move with a parameter)
     breakpoints: Program = field(default_factory=lambda: Program(()))
-    library: str = ""                           # compiled library; "" for the SciPy core
+    library: str = ""                           # its cache entry (build.ENTRY); "" for SciPy
     _engine: object = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -362,8 +376,8 @@ class BatchPlan:
         return source
 
     def load(self) -> "BatchPlan":
-        """Load and check the compiled library now (ValueError if it does not match),
-        compiling it first if it is still pending."""
+        """Load and check the compiled library now (ValueError if it does not match,
+        CacheError if it is missing or damaged), compiling it first if it is still pending."""
         runner = self._runner()
         if hasattr(runner, "wait"):
             runner.wait()
@@ -397,17 +411,40 @@ class BatchPlan:
                 "library": self.library}
 
     @classmethod
-    def from_json(cls, d: dict) -> "BatchPlan":
-        label, states, n_plant, outputs, inputs = d["layout"]
-        return cls(str(d["model_name"]), Layout(label, tuple(states), int(n_plant),
-                                                tuple(outputs), tuple(inputs)),
-                   tuple(d["slots"]), Program.from_json(d["parameters"]),
-                   tuple((k, float(v)) for k, v in d["fixed"]), tuple(d["unknowns"]),
-                   tuple(d["varied_inputs"]), tuple(d["fixed_inputs"]), int(d["references"]),
-                   None if d["initial"] is None else Program.from_json(d["initial"]),
-                   None if d["x0"] is None else tuple(map(float, d["x0"])),
-                   tuple(map(float, d["controller"])), Program.from_json(d["breakpoints"]),
-                   str(d["library"]))
+    def from_json(cls, d) -> "BatchPlan":
+        """A stored plan, every field checked (CacheError if one is wrong): it names
+        its library by cache entry only, never by path."""
+        st = stored
+        d = st.fields(d, _STORED_FIELDS, "the plan")
+        label, states, n_plant, outputs, inputs = st.items(d["layout"], 5, "layout")
+        layout = Layout(st.text(label, "label"), st.texts(states, "states"),
+                        st.count(n_plant, "n_plant"), st.texts(outputs, "outputs"),
+                        st.texts(inputs, "inputs"))
+        library = st.text(d["library"], "library")
+        if not ENTRY.fullmatch(library):
+            raise st.bad(f"library {library[:80]!r} is not the name of a cache entry")
+        fixed = tuple((st.text(k, "fixed"), st.number(v, "fixed"))
+                      for k, v in (st.items(e, 2, "fixed") for e in st.items(d["fixed"], None,
+                                                                             "fixed")))
+        try:
+            return cls(st.text(d["model_name"], "model_name"), layout,
+                       st.texts(d["slots"], "slots"),
+                       Program.from_json(d["parameters"], "parameters"), fixed,
+                       st.texts(d["unknowns"], "unknowns"),
+                       st.texts(d["varied_inputs"], "varied_inputs"),
+                       st.texts(d["fixed_inputs"], "fixed_inputs"),
+                       st.count(d["references"], "references"),
+                       st.optional(Program.from_json, d["initial"], "initial"),
+                       st.optional(st.numbers, d["x0"], "x0"),
+                       st.numbers(d["controller"], "controller"),
+                       Program.from_json(d["breakpoints"], "breakpoints"), library)
+        except ValueError as exc:           # the plan's own consistency checks
+            raise st.bad(str(exc)) from None
+
+
+_STORED_FIELDS = ("model_name", "layout", "slots", "parameters", "fixed", "unknowns",
+                  "varied_inputs", "fixed_inputs", "references", "initial", "x0",
+                  "controller", "breakpoints", "library")
 
 
 class _Compiled:

@@ -35,13 +35,17 @@ class Prepared:
         self._source = source
         self.compiled = False             # this process compiled it (not from the cache)
         self.seconds = 0.0                # waiting for the compiler (or loading)
-        self.path = build.library_path(source) if backend == "c" else ""
+        # the cache entry a stored plan names (by name, never by path)
+        self.library = build.library_name(source) if backend == "c" else ""
 
     @property
     def lib(self):
         if self._lib is None:
             start = time.perf_counter()
-            self._lib, self.compiled, self.path = build.load(self._source)
+            sys_ = self.system
+            expect = (sys_.n, len(sys_.record_names), len(sys_.slots),
+                      sys_.controller.size if sys_.controller else 0)
+            self._lib, self.compiled, _ = build.load(self._source, expect)
             self.seconds = time.perf_counter() - start
         return self._lib
 
