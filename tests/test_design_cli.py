@@ -16,7 +16,7 @@ def _run(*args):
 
 
 def test_json_document_checks_the_exam_controller(tmp_path):
-    r = _run(str(ROOT / "examples" / "rov.toml"), "--json", "--plots", str(tmp_path / "fig"),
+    r = _run(str(ROOT / "examples" / "rov.toml"), "--json", "--plot", str(tmp_path / "fig" / "rov.svg"),
              "--latex", str(tmp_path / "d.tex"))
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
@@ -30,8 +30,8 @@ def test_json_document_checks_the_exam_controller(tmp_path):
     assert abs(doc["linear"]["settling_time"] - 3.83) < 0.02
     assert doc["nonlinear"]["meets"] and 1.9 <= doc["nonlinear"]["max_amplitude_meeting"] < 5
     figs = sorted(p.name for p in (tmp_path / "fig").iterdir())
-    assert figs == ["bode_closed_loop.svg", "bode_loop.svg", "control_effort.svg",
-                    "root_locus.svg", "step_linear_vs_nonlinear.svg"]
+    assert figs == ["rov-bode_closed_loop.svg", "rov-bode_loop.svg", "rov-control_effort.svg",
+                    "rov-root_locus.svg", "rov-step_linear_vs_nonlinear.svg"]
     assert "\\section*" in (tmp_path / "d.tex").read_text()
     # the JSON controller can be checked again with --controller
     f = tmp_path / "k.json"
@@ -67,4 +67,7 @@ def test_the_stages_show_on_one_line_then_clear(tmp_path, monkeypatch, capsys):
     # stage starts at once, so with the real one-second delay it is never the one shown
     assert {n for _, _, n in shown[1:]} == {"5"}
     assert re.search(r"\r *\r$", err)                       # blanked at the end
+    # the old spelling still works, with a warning naming the new one
+    assert "warning: --plots DIR is deprecated; use --plot FILE" in err
+    assert sorted(p.name for p in (tmp_path / "f").iterdir())[0] == "bode_closed_loop.svg"
     assert out.startswith("setpoint design — ROV submarine") and "Verdict: MEETS" in out

@@ -45,3 +45,29 @@ def test_progress_bar_counts_runs():
     out = tty.getvalue()
     assert "[###############---------------] 5/10" in out and "10/10" in out
     assert out.endswith("\n")
+
+
+def test_progress_bar_shows_the_time_left_then_the_time_taken(monkeypatch):
+    """ETA = runs left / rate so far: 10 of 40 runs in 5 s → 30 runs at 2/s → 0:15."""
+    from setpoint import progress
+    now = [100.0]
+    monkeypatch.setattr(progress.time, "monotonic", lambda: now[0])
+    tty = Tty()
+    p = Progress("runs", delay=0.0, stream=tty)
+    p._tqdm = False
+    now[0] = 105.0
+    p(10, 40)
+    now[0] = 180.0                  # a slower stretch: the ETA follows the mean rate
+    p(20, 40)
+    now[0] = 200.0
+    p(40, 40)
+    p.close()
+    first, second, last = tty.getvalue().split("\r")[1:4]
+    assert first == "runs [#######-----------------------] 10/40 (2/s, ETA 0:15)"
+    assert second.startswith("runs [###############---------------] 20/40 (0.25/s, ETA 1:20)")
+    assert last.rstrip() == "runs [##############################] 40/40 (0.4/s, 1:40 elapsed)"
+
+
+def test_clock_formats_hours():
+    from setpoint.progress import _clock
+    assert (_clock(0.4), _clock(59.6), _clock(3725)) == ("0:00", "1:00", "1:02:05")

@@ -43,6 +43,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     for name, help_text in _available().items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.add_argument("--debug", action="store_true", help="show the traceback on errors")
+        # one spelling of the model argument for every command (it reads the same in
+        # each help and in the documentation generated from this parser)
+        p.add_argument("model", metavar="MODEL", help="the model file (TOML)")
         if only is None or only == name:
             importlib.import_module(f"setpoint.commands.{name}").add_arguments(p)
         else:

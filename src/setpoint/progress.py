@@ -17,6 +17,13 @@ def _own(stream):
     return getattr(stream, "unfiltered", stream)
 
 
+def _clock(seconds: float) -> str:
+    """12.3 → "0:12", 3725 → "1:02:05"."""
+    s = int(round(seconds))
+    h, rest = divmod(s, 3600)
+    return f"{h}:{rest // 60:02d}:{rest % 60:02d}" if h else f"{rest // 60}:{rest % 60:02d}"
+
+
 class Progress:
     def __init__(self, label: str, *, delay: float = 1.0, stream=None, force: bool = False):
         self.label = label
@@ -27,6 +34,7 @@ class Progress:
         self.last = 0.0
         self.shown = False
         self._tqdm = None
+        self.width = 0            # of the last line written, to blank its tail
 
     def __call__(self, done: int, total: int) -> None:
         if not self.enabled:
@@ -48,8 +56,15 @@ class Progress:
         width = 30
         frac = done / total if total else 1.0
         bar = "#" * int(width * frac) + "-" * (width - int(width * frac))
-        rate = done / max(now - self.start, 1e-9)
-        self.stream.write(f"\r{self.label} [{bar}] {done}/{total} ({rate:.0f}/s)")
+        elapsed = max(now - self.start, 1e-9)
+        rate = done / elapsed
+        # the time left at the rate so far (runs cost about the same each), or the
+        # time it took once done
+        when = (f"ETA {_clock((total - done) / rate)}" if 0 < done < total else
+                f"{_clock(elapsed)} elapsed" if done >= total else "ETA --:--")
+        line = f"{self.label} [{bar}] {done}/{total} ({rate:.3g}/s, {when})"
+        self.stream.write("\r" + line + " " * max(0, self.width - len(line)))
+        self.width = len(line)
         self.stream.flush()
 
     def close(self) -> None:

@@ -45,7 +45,6 @@ COUNT = number_type("count", lambda v: v >= 1, "at least 1", "--samples 100", in
 
 
 def add_common(p, *, closed_loop: bool = True) -> None:
-    p.add_argument("model", metavar="MODEL", help="the model file (TOML)")
     p.add_argument("--t-final", type=TIME, metavar="T", help="end time (default: the model's)")
     p.add_argument("--input", action="append", default=[], metavar="F=EXPR",
                    help="an input as a constant or an expression of t, e.g. F=1 or "

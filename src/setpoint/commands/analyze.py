@@ -8,7 +8,6 @@ import sympy as sp
 
 
 def add_arguments(p) -> None:
-    p.add_argument("model", help="model file (TOML)")
     fmt = p.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true",
                      help="print the setpoint.analysis/1 JSON document only")

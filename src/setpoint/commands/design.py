@@ -3,6 +3,7 @@ the linear and the nonlinear model (exam part 2)."""
 
 from __future__ import annotations
 
+import argparse
 import os
 
 # The designer works on matrices of order ≲ 10: multi-threaded BLAS only adds
@@ -12,7 +13,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("model", help="model file (TOML)")
     p.add_argument("--controller", metavar="FILE",
                    help="check this controller instead of designing one (the JSON of "
                         "`setpoint design --json`, or its 'controller' object)")
@@ -34,8 +34,12 @@ def add_arguments(p) -> None:
                         "is 0, the step moving the output by 10 %% of the reference open loop)")
     p.add_argument("--json", action="store_true", help="print the setpoint.design/1 document")
     p.add_argument("--latex", metavar="FILE", help="write a LaTeX fragment")
-    p.add_argument("--plots", metavar="DIR", help="write vector figures (SVG) into DIR")
-    p.add_argument("--format", default="svg", choices=["svg", "pdf"], help="figure format")
+    p.add_argument("--plot", metavar="FILE",
+                   help="figures, one file each: FILE-bode_loop.svg, FILE-root_locus.svg, ... "
+                        "(PDF or PNG by suffix)")
+    # before --plot FILE (the spelling of every other command): still read, with a warning
+    p.add_argument("--plots", metavar="DIR", help=argparse.SUPPRESS)
+    p.add_argument("--format", default="svg", choices=["svg", "pdf"], help=argparse.SUPPRESS)
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
 
 
@@ -53,6 +57,7 @@ def run(args) -> int:
     from ._simcli import check_controller, read_controller
 
     # bad output paths are found before the design runs, not after it
+    figures = _figure_names(args)
     if args.plots and os.path.exists(args.plots) and not os.path.isdir(args.plots):
         raise ModelError("--plots needs a directory, and this is a file", file=args.plots,
                          hint="give a new or an existing directory, e.g. --plots figures/")
@@ -62,7 +67,7 @@ def run(args) -> int:
     from ..progress import Stages
     # the model and analysis, the design's own stages (counted once the controller is
     # known) and the figures
-    stages = Stages("setpoint design", 1 + bool(args.plots))
+    stages = Stages("setpoint design", 1 + bool(figures))
     try:
         stages("model and analysis")
         model = load_model(args.model)
@@ -82,10 +87,10 @@ def run(args) -> int:
                    stage=stages)
         if args.latex:
             write_atomic(args.latex, latex(d), force=args.force)
-        if args.plots:
+        if figures:
             from ..design.plots import write_plots
             stages("figures")
-            write_plots(d, args.plots, fmt=args.format, force=args.force)
+            write_plots(d, figures[0], fmt=figures[1], prefix=figures[2], force=args.force)
     finally:
         stages.close()
     if args.json:
@@ -95,3 +100,23 @@ def run(args) -> int:
         if K is not None and not args.controller:
             print("(the model's [controller] was checked; pass --design to design a new one)")
     return 0 if d.meets else 1
+
+
+def _figure_names(args) -> tuple[str, str, str] | None:
+    """(directory, format, prefix) of the figures: --plot out/rov.svg gives
+    out/rov-root_locus.svg, ...; the old --plots DIR gives DIR/root_locus.svg."""
+    import sys
+    from pathlib import Path
+    if args.plot and args.plots:
+        from ..errors import ModelError
+        raise ModelError("--plot and --plots both given", hint="use --plot FILE only")
+    if args.plots:
+        print("setpoint design: warning: --plots DIR is deprecated; use --plot FILE "
+              f"(figures FILE-NAME.svg), e.g. --plot {Path(args.plots) / 'design.svg'}",
+              file=sys.stderr)
+        return args.plots, args.format, ""
+    if not args.plot:
+        return None
+    p = Path(args.plot)
+    fmt = {".pdf": "pdf", ".png": "png"}.get(p.suffix.lower(), "svg")
+    return str(p.parent), fmt, f"{p.stem if p.suffix else p.name}-"

@@ -7,7 +7,6 @@ import time
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("model", help="model file (TOML)")
     parser.add_argument("-o", "--output", required=True, metavar="DIR",
                         help="directory for report.html, report.tex, report.md, figures/ "
                              "and the MATLAB/Octave script")

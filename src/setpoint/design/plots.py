@@ -11,7 +11,10 @@ from . import lti
 from .designer import Design
 
 
-def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = False) -> list[Path]:
+def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = False,
+                prefix: str = "") -> list[Path]:
+    """The design's figures as ``directory/<prefix><figure>.<fmt>`` (bode_loop,
+    bode_closed_loop, root_locus, step_linear_vs_nonlinear, control_effort)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -28,7 +31,7 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
     L = lti.loop_response(plant, K, w)
 
     def save(fig, name):
-        p = check_writable(out / f"{name}.{fmt}", force)
+        p = check_writable(out / f"{prefix}{name}.{fmt}", force)
         fig.savefig(p, bbox_inches="tight")
         plt.close(fig)
         files.append(p)
@@ -71,9 +74,18 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
         p = lti.close(plant, Kk).poles
         ax.plot(p.real, p.imag, ".", color="tab:blue", ms=1.5)
     p = np.array(d.poles)
-    ax.plot(p.real, p.imag, "x", color="tab:red", ms=8, label="closed loop (k = 1)")
-    ol = np.linalg.eigvals(plant.A)
-    ax.plot(ol.real, ol.imag, "o", mfc="none", color="k", label="plant poles")
+    # as in every textbook: × poles, ○ zeros (open loop); the design's closed loop ■
+    marks = [("plant", d.G, "k")]
+    if d.C is not None and d.Ci is None:
+        marks.append(("controller", d.C, "tab:purple"))
+    for who, tf, colour in marks:
+        for kind, roots, style in (("poles", tf.poles, dict(marker="x", mew=2)),
+                                   ("zeros", tf.zeros, dict(marker="o", mfc="none", mew=1.5))):
+            r = np.array(roots, dtype=complex)
+            if r.size:
+                ax.plot(r.real, r.imag, ls="none", ms=9, color=colour, label=f"{who} {kind}",
+                        **style)
+    ax.plot(p.real, p.imag, "s", color="tab:red", ms=6, label="closed loop (k = 1)")
     ax.axvline(0, color="k", lw=0.5)
     ax.set_xlabel("Re s")
     ax.set_ylabel("Im s")
@@ -88,10 +100,17 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
     for c in checks:
         ax.plot(c.t, c.y, label=f"{c.kind} ({c.amplitude:g})")
     sp_ = d.specs
-    if d.linear is not None and sp_.settling_time:
+    if d.linear is not None:
+        # the settling band around the final value (the reference step), always: it is
+        # what the settling time is read against, with or without a required T_s
         a = d.linear.amplitude
-        ax.axhspan(a * (1 - sp_.band), a * (1 + sp_.band), color="green", alpha=0.1)
-        ax.axvline(sp_.settling_time, color="green", ls=":", label="required T_s")
+        lo, hi = sorted((a * (1 - sp_.band), a * (1 + sp_.band)))
+        ax.axhspan(lo, hi, color="green", alpha=0.12,
+                   label=f"settling band ±{100 * sp_.band:g} %")
+        for edge in (lo, hi):
+            ax.axhline(edge, color="green", lw=0.6, ls="--")
+        if sp_.settling_time:
+            ax.axvline(sp_.settling_time, color="green", ls=":", label="required T_s")
     ax.set_xlabel(f"t [{d.time_unit}]")
     ax.set_ylabel(f"δ{d.output}")
     ax.legend()

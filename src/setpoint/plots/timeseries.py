@@ -76,6 +76,9 @@ def plot_run(model, run, *, title: str, values: dict[str, float] | None = None,
     return fig
 
 
+FAILED_COLOUR = "tab:red"     # a failing run in every overlay (Monte Carlo, sweep)
+
+
 def plot_overlay(model, runs, labels, *, title: str, values: list[dict[str, float]] | None,
                  legend_title: str = "", show: tuple[str, ...] | None = None,
                  target: tuple[float, float, float] | None = None, max_legend: int = 12,
@@ -94,10 +97,20 @@ def plot_overlay(model, runs, labels, *, title: str, values: list[dict[str, floa
     axes = axes.ravel()
     many = len(runs) > max_legend
     cmap = plt.get_cmap("viridis" if many else "tab10")
+    failed_drawn = sum(not r.ok for r in runs)
+    first_ok = next((i for i, r in enumerate(runs) if r.ok), None)
+    first_failed = next((i for i, r in enumerate(runs) if not r.ok), None)
     for i, run in enumerate(runs):
         color = cmap(i / max(len(runs) - 1, 1)) if many else cmap(i % 10)
-        kw = dict(lw=0.5, alpha=0.35, color="0.35") if many else dict(lw=1.3, color=color)
-        lab = None if many else labels[i] + ("" if run.ok else " (failed)")
+        if not many:
+            kw = dict(lw=1.3, color=color)
+            lab = labels[i] + ("" if run.ok else " (failed)")
+        elif run.ok:      # many: thin grey lines, one legend entry for all of them
+            kw = dict(lw=0.5, alpha=0.35, color="0.35")
+            lab = "runs" if i == first_ok else None
+        else:             # a failing run stands out in red, over the others
+            kw = dict(lw=0.9, alpha=0.85, color=FAILED_COLOUR, zorder=5)
+            lab = f"failed ({failed_drawn})" if i == first_failed else None
         for ax, name in zip(axes, names):
             ax.plot(run.t, run.at(name), label=lab, **kw)
         if has_paths:
@@ -136,7 +149,8 @@ def plot_overlay(model, runs, labels, *, title: str, values: list[dict[str, floa
         if runs_in_study is not None and runs_in_study[0] > len(runs):
             count = f"{runs_in_study[0]} runs ({len(runs)} drawn)"
             failed = runs_in_study[1]
-        fig.suptitle(f"{title}\n{count}" + (f", {failed} failed" if failed else ""))
+        fig.suptitle(f"{title}\n{count}, {failed} failed")
+        axes[0].legend(loc="best", fontsize="small")
         fig.tight_layout()
     return fig
 
