@@ -155,3 +155,21 @@ def test_print_parse_round_trip(text):
         except (TypeError, ValueError):
             continue  # a pole or a NaN at this point: try the next
         assert abs(a - b) <= 1e-12 * max(1.0, abs(a)), (text, ex.to_text(e), a, b)
+
+
+@pytest.mark.parametrize("text,message", [
+    ("(1 # \\end{lstlisting} <script>\n)", "U\\+0023"),       # a comment riding inside ( )
+    ("(x +\n 1)", "U\\+000A"),                                  # a line joined inside ( )
+    ("x + \\\n1", "U\\+005C"),                                  # backslash continuation
+    ("x\r", "U\\+000D"),
+    ("x + \x1b[31m1", "U\\+001B"),
+    ("\uff4b * x", "U\\+FF4B .* not a valid name character"),   # fullwidth k, NFKC -> k
+    ("\U0001d431 + 1", "U\\+1D431 .* not a valid name character"),  # mathematical bold x
+    ("x\u2028+ 1", "U\\+2028"),
+])
+def test_text_the_tokenizer_would_hide_is_refused(text, message):
+    """Python's tokenizer skips comments, joins lines and folds look-alike letters into
+    ASCII names; none of that may pass for an expression (the format reference,
+    Expressions: names are letters, digits and '_')."""
+    with pytest.raises(ExpressionError, match=message):
+        parse(text)

@@ -82,6 +82,30 @@ def suggest(name: str, known: Iterable[str]) -> str | None:
     return close[0] if close else None
 
 
+# Characters Python's tokenizer would hide from the tree walk below: it folds
+# look-alikes into ASCII names (NFKC: 'ｋ' -> 'k', '𝐱' -> 'x'), drops '#' comments,
+# joins lines inside parentheses and after a backslash. Refused on the raw text,
+# before the tokenizer sees it; everything else is judged by the tree walk.
+_HIDDEN = frozenset("#\\")
+
+
+def _check_characters(text: str) -> None:
+    for i, ch in enumerate(text):
+        if ch.isascii() and ch not in _HIDDEN and (ch.isprintable() or ch == "\t"):
+            continue
+        if ch == _PRIME:
+            continue                      # _mangle says how to write a derivative
+        shown = f"U+{ord(ch):04X}" + (f" {ch!r}" if ch.isprintable() else "")
+        if not ch.isascii() and ch.isalnum():
+            raise ExpressionError(f"{shown} at column {i + 1} is not a valid name character",
+                                  column=i + 1, hint="names are ASCII letters, digits and '_', "
+                                                     "e.g. theta for θ")
+        raise ExpressionError(f"unexpected character {shown} at column {i + 1} in an "
+                              "expression", column=i + 1,
+                              hint="an expression is one line of names, numbers, "
+                                   "+ - * / ^ ( ) and commas; no comments")
+
+
 def _check_parentheses(text: str) -> None:
     stack: list[int] = []
     for i, ch in enumerate(text):
@@ -300,6 +324,7 @@ def parse(text: str, resolve: Resolver, *, allow_step: bool = False) -> sp.Expr:
         col = text.index("=") + 1
         raise ExpressionError(f"unexpected '=' at column {col} in an expression", column=col,
                               hint="an equation has exactly one '='; comparisons are not allowed")
+    _check_characters(text)
     _check_parentheses(text)
     mangled = _mangle(text)
     try:
