@@ -23,6 +23,7 @@ import pytest
 
 from setpoint.errors import CacheError
 from setpoint.sim import build, cache
+from setpoint.sim.build import ENTRY
 
 from .conftest import ROOT
 
@@ -262,22 +263,32 @@ def _stored_plan(folder: Path) -> Path:
     return next((folder / "plans").glob("sweep-*.json"))
 
 
-@pytest.mark.parametrize("library", ["/tmp/evil.so", "../x", "sim-../../x", "EVIL"])
-def test_a_plan_names_libraries_only_by_cache_entry(reference, evil, tmp_path, library):
+def test_a_plan_naming_a_library_by_path_is_rebuilt_and_the_file_never_loaded(
+        reference, evil, tmp_path):
     lib, marker = evil
     folder = tmp_path / "cache"
     shutil.copytree(reference[0], folder)
     entry = _stored_plan(folder)
     doc = json.loads(entry.read_text())
-    doc["plan"]["library"] = str(lib) if library == "/tmp/evil.so" else library
+    doc["plan"]["library"] = str(lib)
     entry.write_text(json.dumps(doc))
     res = _ok(_setpoint(*SWEEP, SETPOINT_CACHE=folder))
     assert not marker.exists()
     assert json.loads(res.stdout)["finished"] == 4
-    assert json.loads(entry.read_text())["plan"]["library"].startswith("sim-")  # rebuilt
+    assert ENTRY.fullmatch(json.loads(entry.read_text())["plan"]["library"])  # rebuilt
+
+
+@pytest.mark.parametrize("library", ["/tmp/evil.so", "../x", "sim-../../x", "EVIL", "",
+                                     "sim-0123456789abcdef01234567.so",
+                                     "sim-0123456789abcdef01234567/../../x"])
+def test_a_plan_names_libraries_only_by_cache_entry(reference, library):
     from setpoint.sim.plan import BatchPlan
+    plan = json.loads(_stored_plan(reference[0]).read_text())["plan"]
+    BatchPlan.from_json(plan)
     with pytest.raises(CacheError, match="not the name of a cache entry"):
-        BatchPlan.from_json(doc["plan"])
+        BatchPlan.from_json({**plan, "library": library})
+    with pytest.raises(CacheError, match="does not name a library in the cache"):
+        build.load_library(library)
 
 
 def test_a_plan_nested_100000_deep_is_rebuilt(reference, tmp_path):
@@ -359,9 +370,9 @@ def test_a_plan_with_a_wrong_field_is_rebuilt_by_the_command(reference, tmp_path
 
 
 # ---------------------------------------------------------- damaged entries
-def _damage(folder: Path, how: str, other: Path | None = None) -> Path:
-    sim = sorted(folder.glob("sim-*.so"))
-    so = sim[0]
+def _damage(folder: Path, how: str, other: Path | None = None, so: Path | None = None
+            ) -> Path:
+    so = so or next(folder.glob("sim-*.so"))
     data = so.read_bytes()
     if how == "truncated":
         so.write_bytes(data[: len(data) // 2])
@@ -386,14 +397,31 @@ def cartpole_library(tmp_path_factory):
     return next(folder.glob("sim-*.so"))
 
 
-@pytest.mark.parametrize("how", ["truncated", "empty", "random", "swapped",
-                                 "swapped, record rewritten"])
+DAMAGES = ["truncated", "empty", "random", "swapped", "swapped, record rewritten"]
+
+
+@pytest.mark.parametrize("how", [pytest.param(h, marks=() if h == "truncated" else
+                                              pytest.mark.slow) for h in DAMAGES])
 def test_a_damaged_library_is_rebuilt_by_simulate(reference, cartpole_library, tmp_path, how):
     folder = tmp_path / "cache"
     shutil.copytree(reference[0], folder)
     so = _damage(folder, how, cartpole_library)
     res = _ok(_setpoint(*ROV, SETPOINT_CACHE=folder))
     assert json.loads(res.stdout)["outputs"] == reference[2]["outputs"]
+    assert so.with_suffix(".sha256").read_text() == _record(so.read_bytes(), so.stem)
+
+
+@pytest.mark.parametrize("how", DAMAGES)
+def test_a_damaged_library_is_rebuilt_never_loaded(fresh, how):
+    # the same in this process (no SIGBUS, no abort, no OSError): hand-written models,
+    # the other one with other sizes
+    build.load(_tiny(7, states=2), (2, 1, 1, 0))
+    lib, _, path = build.load(_tiny(6), (1, 1, 1, 0))
+    other = next(p for p in fresh.glob("sim-*.so") if p != Path(path))
+    so = _damage(fresh, how, other, Path(path))
+    build._loaded.clear()
+    lib, compiled, _ = build.load(_tiny(6), (1, 1, 1, 0))
+    assert compiled and lib.sizes == (1, 1, 1, 0)
     assert so.with_suffix(".sha256").read_text() == _record(so.read_bytes(), so.stem)
 
 
@@ -408,15 +436,16 @@ def test_a_damaged_library_of_a_stored_plan_is_rebuilt_by_sweep(reference, tmp_p
     assert so.with_suffix(".sha256").read_text() == _record(so.read_bytes(), so.stem)
 
 
-def _tiny(variant: int) -> str:
-    # x' = -p0·x, y = x: the model interface, written by hand (no SymPy needed)
+def _tiny(variant: int, states: int = 1) -> str:
+    # x' = -p0·x, y = x[0]: the model interface, written by hand (no SymPy needed)
     return (f"/* tiny {variant} */\nvoid sp_setup(double *p) {{ (void)p; }}\n"
             "void sp_rhs(double t, const double *x, const double *p, const double *k, "
-            "double *dx) { (void)t; (void)k; dx[0] = -p[0] * x[0]; }\n"
+            f"double *dx) {{ (void)t; (void)k; for (int i = 0; i < {states}; i++) "
+            "dx[i] = -p[0] * x[i]; }\n"
             "void sp_record(double t, const double *x, const double *p, const double *k, "
             "double *y) { (void)t; (void)p; (void)k; y[0] = x[0]; }\n"
             + "".join(f"int sp_{f}(void) {{ return {v}; }}\n" for f, v in
-                      (("nstates", 1), ("nrecord", 1), ("nslots", 1), ("nconstants", 0),
+                      (("nstates", states), ("nrecord", 1), ("nslots", 1), ("nconstants", 0),
                        ("ncontroller", 0))))
 
 

@@ -13,7 +13,7 @@ name, written after the compiler finished); before ``dlopen`` the file must
 belong to the user, match that record, and start with the ELF header of a
 shared object for this machine, and after it the library's own sizes must be
 the ones the caller expects.  Any mismatch removes the entry and compiles it
-again; the bytes checked are the bytes loaded (through /proc/self/fd).
+again.  The bytes checked are the bytes loaded: a sealed in-memory copy.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from . import cache
 CFLAGS = ["-O1", "-fno-math-errno", "-shared", "-fPIC", "-std=c99"]
 _loaded: dict[str, "Library"] = {}            # by entry name
 _runtime: list[ctypes.CDLL] = []              # the integrator, once loaded
-_kept: list[int] = []                         # descriptors libraries were loaded from (_dlopen)
+_kept: list[int] = []                         # in-memory files libraries run from
 # Model libraries kept on disk (and as many stored plans, commands/_plancache): the
 # least recently used go first, so a cache serving years of models stays ~10 MB.
 CACHE_ENTRIES = 400
@@ -180,30 +180,25 @@ def _record(data: bytes, name: str) -> bytes:
     return f"{hashlib.sha256(data).hexdigest()} {len(data)} {name}.so\n".encode()
 
 
-def _intact(folder: Path, name: str) -> int | None:
-    """A descriptor of entry ``name``'s library if it is intact; None if there is no
-    entry; CacheError (the entry removed) if it is damaged or not the user's."""
+def _intact(folder: Path, name: str) -> bytes | None:
+    """Entry ``name``'s library bytes if it is intact; None if there is no entry;
+    CacheError (the entry removed) if it is damaged or not the user's."""
     so, record = folder / f"{name}.so", folder / f"{name}.sha256"
     if not (so.exists() or record.exists()):
         return None
-    fd = None
     try:
         want = cache.read(record, 256)
-        fd = cache.open_checked(so)
         fields = want.split()
-        size = os.fstat(fd).st_size
-        if len(fields) != 3 or fields[1] != str(size).encode():
-            raise CacheError(f"{so} is {size} bytes, not the size recorded when it was built")
-        data = os.pread(fd, size + 1, 0)
+        if len(fields) != 3 or not fields[1].isdigit():
+            raise CacheError(f"{record} is not a record setpoint wrote")
+        data = cache.read(so, int(fields[1]))
         why = _elf_problem(data)
         if why is None and _record(data, name) != want:
-            why = "its SHA-256 is not the one recorded when it was built"
+            why = "its size or SHA-256 is not the one recorded when it was built"
         if why is not None:
             raise CacheError(f"{so}: {why}")
-        return fd
+        return data
     except OSError as exc:              # CacheError too: missing, damaged, not ours
-        if fd is not None:
-            os.close(fd)
         _remove(folder, name)
         raise CacheError(str(exc)) from None
 
@@ -216,22 +211,35 @@ def _elf_problem(data: bytes) -> str | None:
     return None
 
 
+def _in_memory(data: bytes) -> str | None:
+    """A sealed in-memory file holding ``data`` (its /proc/self/fd path), or None
+    where there is none (not Linux).  The loader maps it, not the cache file: the
+    bytes checked are the bytes that run, and nothing done to the cache file later
+    (a rebuild, a truncation) can touch a loaded library.  The descriptor is never
+    closed: the loader knows a library by the name it was opened under, so the
+    number must never name another file."""
+    if not hasattr(os, "memfd_create"):
+        return None
+    import fcntl
+    fd = os.memfd_create("setpoint-library", os.MFD_CLOEXEC | os.MFD_ALLOW_SEALING)
+    _kept.append(fd)
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+    fcntl.fcntl(fd, fcntl.F_ADD_SEALS, fcntl.F_SEAL_SHRINK | fcntl.F_SEAL_GROW
+                | fcntl.F_SEAL_WRITE | fcntl.F_SEAL_SEAL)
+    return f"/proc/self/fd/{fd}"
+
+
 def _dlopen(folder: Path, name: str, check) -> ctypes.CDLL | None:
     """Entry ``name`` loaded, once ``_intact`` and then ``check(lib)`` (None, or what
     is wrong) pass; None if there is no entry; CacheError (the entry removed)
-    otherwise.
-
-    The library is opened as /proc/self/fd/N of the descriptor whose bytes were
-    checked, and that descriptor is never closed: the loader knows a library by
-    every name it was opened under (and reuses it for that name), so the number
-    must never name another file later."""
-    fd = _intact(folder, name)
-    if fd is None:
+    otherwise."""
+    data = _intact(folder, name)
+    if data is None:
         return None
-    _kept.append(fd)
-    proc = f"/proc/self/fd/{fd}"
     try:
-        lib = ctypes.CDLL(proc if os.path.exists(proc) else str(folder / f"{name}.so"))
+        lib = ctypes.CDLL(_in_memory(data) or str(folder / f"{name}.so"))
     except OSError as exc:
         _remove(folder, name)
         raise CacheError(f"{folder / name}.so cannot be loaded: {exc}") from None
