@@ -47,9 +47,17 @@ def toml_str(s: str) -> str:
     return '"' + "".join(out) + '"'
 
 
+def loadable(text: str) -> str:
+    """``text`` as the loader lets it through: one line of printable characters (it
+    refuses control characters and line breaks in names and units; the file's own
+    path, which no loader checks, still carries them to the writers)."""
+    return "".join(ch if ch.isprintable() else " " for ch in text)
+
+
 def model_text(text: str) -> str:
     """A tiny model with ``text`` as name, description, time unit and units (as
     much of it as the loader's bounds let through)."""
+    text = loadable(text)
     t = toml_str(text[:MAX_TEXT["name"]])
     tu, un = toml_str(text[:MAX_TEXT["time_unit"]]), toml_str(text[:MAX_TEXT["unit"]])
     return f"""
@@ -316,3 +324,17 @@ def test_free_text_longer_than_its_bound_is_refused_with_file_line_and_limit(key
     assert (e.file, e.line) == ("long.toml", line)
     assert f"{limit + 1} characters long, more than {limit}" in e.message and str(limit) in e.hint
     model_from_text(text.replace(long, "m" * limit))         # the bound itself is fine
+
+
+@pytest.mark.parametrize("key", ["name", "time_unit", "unit"])
+@pytest.mark.parametrize("char", ["\n", "\r", "\x1b", "\x00", "\u2028", "\u202e"])
+def test_a_control_character_in_one_line_text_is_refused_by_the_loader(key, char):
+    text = model_text(BENIGN)
+    bad = toml_str(f"pl{char}ant")
+    if key == "unit":
+        text = text.replace('x = "plant"', f"x = {bad}")
+    else:
+        text = text.replace(f'{key} = "plant"', f"{key} = {bad}")
+    with pytest.raises(ModelError, match=f"U\\+{ord(char):04X}") as err:
+        model_from_text(text, "m.toml")
+    assert err.value.line is not None

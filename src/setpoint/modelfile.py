@@ -173,6 +173,16 @@ class _Loader:
                             section=section, key=key, symbol=key,
                             hint=f"shorten it to {limit} characters at most"
                                  + ("; put the details in description" if kind == "name" else ""))
+        # One line of printable text: a line break or an escape sequence in a name would
+        # reach the terminal and every report (the writers quote it; this refuses it).
+        multiline = kind == "description"
+        for i, ch in enumerate(text):
+            if not (ch.isprintable() or (multiline and ch in "\n\t")):
+                what = f"the unit of {key!r}" if kind == "unit" else key
+                raise self.fail(f"{what} holds the control character U+{ord(ch):04X} at "
+                                f"position {i + 1}", section=section, key=key, symbol=key,
+                                hint="write it on one line of printable text"
+                                     if not multiline else "remove the control character")
 
     def check_keys(self, table: dict, allowed: set[str], where: str, section: str | None) -> None:
         for key in table:
