@@ -20,6 +20,13 @@ from .steps import Relation, Step
 SOLVE_SECONDS = 4.0
 MIXED_SOLVE_SECONDS = 1.0
 IMAG_TOL = 1e-9
+# A polynomial system with more solutions than this (Bézout's bound, the product of
+# the equations' degrees) is beyond SymPy's solve in any budget: a chain of 5 masses
+# with cubic springs (3⁵ = 243) spent its 4 s there and then went numeric anyway.
+BEZOUT_LIMIT = 64
+# A numeric root recognized as exact: 0, or a rational with a denominator this small.
+EXACT_DENOMINATOR = 1000
+EXACT_CHECK_SECONDS = 2.0
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,9 @@ class OperatingPoint:
     chosen: int
     method: str                                   # "symbolic" or "numeric"
     steps: tuple[Step, ...] = field(default_factory=tuple)
+    # numeric: the unknowns whose values the search landed next to an exact number
+    # (0, a simple rational) that substitution proved a solution
+    recognized: tuple[str, ...] = ()
 
     @property
     def values(self) -> dict[str, float]:
@@ -180,8 +190,11 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
     method = "symbolic"
     solutions: list[dict[sp.Symbol, sp.Expr]] = []
     complex_only = None
+    recognized: tuple[str, ...] = ()
     if unknown_syms:
         try:
+            if _beyond_closed_form(eqs_to_solve, unknown_syms):
+                raise SymbolicTimeout("a polynomial system with too many solutions")
             budget = (MIXED_SOLVE_SECONDS if _exponential_and_algebraic(eqs_to_solve, unknown_set)
                       else SOLVE_SECONDS)
             with time_limit(budget, "solving for the equilibrium"):
@@ -200,7 +213,10 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
                         f"{'is' if len(names) == 1 else 'are'} not determined by the equations",
                         file=model.source, symbol=names[0],
                         hint=f"fix {names[0]} in [operating_point] fixed")
-        except (SymbolicTimeout, NotImplementedError):
+        except (SymbolicTimeout, NotImplementedError, ZeroDivisionError):
+            # ZeroDivisionError: SymPy's Gröbner basis on a chain of two masses with
+            # cubic springs (polynomial division inside groebner); the numeric search
+            # and the exact check below still find x̄ = 0
             solutions = []
             method = "numeric"
         sympy_found_none = method == "symbolic" and not solutions
@@ -209,7 +225,11 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
                 # SymPy says no solution: confirm numerically before saying so.
                 method = "numeric"
             try:
-                solutions = [_numeric_solve(eqs_to_solve, unknown_syms, psubs, guesses)]
+                found = _numeric_solve(eqs_to_solve, unknown_syms, psubs, guesses)
+                exact = _recognize_exact(eqs_to_solve, found, psubs)
+                if exact is not None:
+                    found, recognized = exact, tuple(u.name for u in unknown_syms)
+                solutions = [found]
             except SolverError as exc:
                 unset = _nothing_imposed(model, fixed_exprs, idle_inputs, unknown_syms)
                 if complex_only:
@@ -277,7 +297,9 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
         steps.append(Step.of(
             "Solution" + ("s" if len(solutions) > 1 else ""),
             ("Solved in closed form." if method == "symbolic" else
-             "No closed form found: solved numerically from the guess.")
+             "No closed form found: solved numerically from the guess."
+             + (" The values found are exact numbers: substituted, every equation "
+                "vanishes." if recognized else ""))
             + (f" {len(solutions)} solutions; using solution {chosen + 1}"
                + (" (nearest the guess)." if guesses else " (first in order).")
                if len(solutions) > 1 else ""),
@@ -295,7 +317,56 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
         model=model, symbolic=sym_t, numeric=num_t,
         parameters=tuple(pvals.items()), free=tuple(free),
         solved=tuple(u.name for u in unknown_syms), solutions=all_solutions, chosen=chosen,
-        method=method, steps=tuple(steps))
+        method=method, steps=tuple(steps), recognized=recognized)
+
+
+def _beyond_closed_form(eqs, unknowns) -> bool:
+    """Whether the system is polynomial in the unknowns with more than BEZOUT_LIMIT
+    solutions by Bézout's bound: no closed form to wait for, the numeric search at once."""
+    bound = 1
+    for e in eqs:
+        try:
+            p = sp.Poly(e, *unknowns)
+        except sp.PolynomialError:
+            return False
+        if any(c.has(*unknowns) for c in p.coeffs()):      # e.g. sin(x) as a generator
+            return False
+        bound *= max(p.total_degree(), 1)
+        if bound > BEZOUT_LIMIT:
+            return True
+    return False
+
+
+def _exact_candidate(v: float, scale: float) -> sp.Rational | None:
+    """0 or a rational of small denominator within the search's resolution of v."""
+    from fractions import Fraction
+    tol = 1e-9 * max(1.0, scale)
+    if abs(v) <= tol:
+        return sp.Integer(0)
+    f = Fraction(v).limit_denominator(EXACT_DENOMINATOR)
+    return sp.Rational(f.numerator, f.denominator) if abs(float(f) - v) <= tol else None
+
+
+def _recognize_exact(eqs, found: dict, psubs) -> dict | None:
+    """The numeric root as exact numbers, when each value sits next to 0 or a simple
+    rational and substituting them makes every equation vanish exactly (in the
+    parameters as symbols, else at their values as exact binary fractions), under
+    a time bound.  A chain of masses at rest: x̄ = 0, not 1.98e−323."""
+    values = {u: float(v) for u, v in found.items()}
+    scale = max([abs(v) for v in values.values()] + [1.0])
+    exact = {u: _exact_candidate(v, scale) for u, v in values.items()}
+    if any(c is None for c in exact.values()):
+        return None
+    at_values = {k: sp.Rational(v) for k, v in psubs.items()}
+    try:
+        with time_limit(EXACT_CHECK_SECONDS, "checking an exact equilibrium"):
+            for e in eqs:
+                r = sp.expand(e.xreplace(exact))
+                if r != 0 and sp.expand(r.xreplace(at_values)) != 0:
+                    return None
+    except (SymbolicTimeout, TypeError, ValueError):
+        return None
+    return exact
 
 
 def _nothing_imposed(model: Model, fixed_exprs: dict, idle_inputs: dict,
@@ -425,7 +496,7 @@ def _numeric_solve(eqs, unknowns, psubs, guesses) -> dict[sp.Symbol, sp.Expr]:
     from scipy.optimize import least_squares, root
 
     F = [e.subs(psubs) for e in eqs]
-    J = sp.Matrix(F).jacobian(unknowns)
+    J = ex.sparse_jacobian(sp.Matrix(F), unknowns)
     f_num = sp.lambdify([unknowns], F, modules="math")     # SymPy objects, not text
     j_num = sp.lambdify([unknowns], J.tolist(), modules="math")
     x0 = np.array([guesses.get(u.name, 0.1) for u in unknowns], dtype=float)

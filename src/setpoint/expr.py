@@ -424,3 +424,15 @@ def as_sympy(value) -> sp.Basic:
         pass
     raise TypeError(f"expected a SymPy expression or a number, got {type(value).__name__}"
                     " (text goes through setpoint.expr.parse)")
+
+
+def sparse_jacobian(vec: sp.Matrix, wrt: list) -> sp.Matrix:
+    """vec.jacobian(wrt) differentiating only where the variable appears: most
+    entries of a large model's Jacobian are structurally zero (80 states: 6400
+    derivatives for ~240 entries)."""
+    J = sp.zeros(len(vec), len(wrt))
+    index = {v: j for j, v in enumerate(wrt)}
+    for i, e in enumerate(vec):
+        for v in e.free_symbols & set(index):
+            J[i, index[v]] = sp.diff(e, v)
+    return J

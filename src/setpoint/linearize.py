@@ -21,6 +21,12 @@ from .steps import Relation, Step
 
 S = sp.Symbol("s")
 CLOSED_FORM_OPS = 250
+# Closed forms in the parameters for coupled blocks of A up to this many states: a
+# larger block's characteristic polynomial (degree > 8 in s, coefficients in the
+# parameters) has no factors SymPy finds in its budget, eigenvalues in closed form
+# need degree ≤ 2, and G(s) runs to pages (a chain of 10 masses: 14 s of factoring
+# for nothing).  Every example and test plant has at most 6 states.
+CLOSED_FORM_BLOCK = 8
 
 
 def bar(name: str) -> sp.Symbol:
@@ -77,6 +83,13 @@ class LinearModel:
         if ops is None:
             ops = int(sp.count_ops(self.at_point(self.A_sym)))
             object.__setattr__(self, "_ops", ops)
+        block = self.__dict__.get("_block")
+        if block is None:
+            block = _largest_block(self.A)
+            object.__setattr__(self, "_block", block)
+        if block > CLOSED_FORM_BLOCK:
+            return (f"A couples {block} states in one block (limit {CLOSED_FORM_BLOCK}): "
+                    "no closed form to find at that degree; numeric values below")
         if ops > CLOSED_FORM_OPS:
             return (f"the symbolic A has {ops} operations (limit {CLOSED_FORM_OPS}): a closed "
                     f"form would run to thousands of terms")
@@ -154,6 +167,15 @@ class LinearModel:
         for w in self.model.disturbances:
             subs[w] = vals[w.name]
         return subs
+
+
+def _largest_block(A: np.ndarray) -> int:
+    """The size of the largest strongly connected block of A's sparsity graph."""
+    n = A.shape[0]
+    if n == 0:
+        return 0
+    edges = {i: [j for j in np.flatnonzero(A[i]) if j != i] for i in range(n)}
+    return max(len(c) for c in _strong_components(n, edges))
 
 
 def _strong_components(n: int, edges: dict[int, list[int]]) -> list[list[int]]:
@@ -356,7 +378,8 @@ def linearize(op: OperatingPoint) -> LinearModel:
     def jac(vec, wrt):
         if not wrt:
             return sp.ImmutableMatrix(sp.zeros(len(vec), 0))
-        return sp.ImmutableMatrix(vec.jacobian(wrt).xreplace(at).applyfunc(_abs_products))
+        return sp.ImmutableMatrix(ex.sparse_jacobian(vec, wrt).xreplace(at)
+                                  .applyfunc(_abs_products))
 
     A_s, B_s, E_s = jac(f, x), jac(f, u), jac(f, w)
     C_s, D_s, F_s = jac(h, x), jac(h, u), jac(h, w)

@@ -6,6 +6,8 @@ import sys
 
 import sympy as sp
 
+from ._analyze_summary import SUMMARY_STATES, summary_report
+
 
 def add_arguments(p) -> None:
     fmt = p.add_mutually_exclusive_group()
@@ -13,6 +15,9 @@ def add_arguments(p) -> None:
                      help="print the setpoint.analysis/1 JSON document only")
     fmt.add_argument("--latex", action="store_true",
                      help="print every result as LaTeX, ready for a report")
+    p.add_argument("--full", action="store_true",
+                   help="every matrix, mode and polynomial in the terminal, also for a large "
+                        "model (above 12 states the terminal gets a summary per section)")
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                    help="override a fixed operating-point value (repeatable)")
 
@@ -71,6 +76,8 @@ def run(args) -> int:
         sys.stdout.write("\n")
     elif args.latex:
         sys.stdout.write(latex_report(result))
+    elif result.linear.n > SUMMARY_STATES and not args.full:
+        sys.stdout.write(summary_report(result))
     else:
         sys.stdout.write(text_report(result))
     return 0
@@ -112,7 +119,9 @@ def text_report(a) -> str:
 
     head("2. Equilibrium")
     w(f"  {'closed form' if op.method == 'symbolic' else 'numeric search (no closed form found)'}"
-      f"; {len(op.solutions)} solution{'s' if len(op.solutions) != 1 else ''}"
+      + ("; the values are exact (recognized, and checked by substitution)"
+         if op.recognized else "")
+      + f"; {len(op.solutions)} solution{'s' if len(op.solutions) != 1 else ''}"
       + (f", using #{op.chosen + 1}" if len(op.solutions) > 1 else ""))
     exact = op.exact
     for n, v in op.numeric:

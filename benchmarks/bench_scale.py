@@ -1,0 +1,237 @@
+"""Scale benchmark (issue 15): how time and peak memory grow with the model and the study.
+
+One run measures, each command in its own process (peak resident memory from
+getrusage, wall time around the command):
+
+- a chain of N masses with cubic springs (benchmarks/chain.py) for 4, 20, 80 and
+  200 states: `setpoint analyze`, `setpoint simulate` (open loop, a force step)
+  and a 1000-run Monte Carlo `setpoint sweep`; beside them SciPy's solve_ivp
+  (RK45, the same tolerances) on the same chain with a hand-written vectorized
+  right-hand side, one run and 1000 runs (extrapolated from 20);
+- the ROV closed loop (examples/rov.toml) swept with 10³, 10⁴, 10⁵ and 10⁶
+  samples (--skip-million leaves out the last, ~10 minutes on 2 cores);
+- the batch's per-run cost against a plain C Dormand–Prince loop
+  (benchmarks/bench_sim.py's, compiled here) on one thread, and the throughput on
+  two local threads against one.
+
+For each series it prints the exponent of a log-log fit (1: linear growth, 0:
+flat).  Goals: 10⁶ ROV samples under 500 MB peak; the batch within 1.5× plain C
+per run; 2 threads at least 1.8× one.  On a machine shared with other work the
+times are noisy (run it `nice`d when the machine is quiet, and say so).
+
+    PYTHONPATH=src python benchmarks/bench_scale.py [--skip-million] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import bench_sim  # noqa: E402  (the plain C loop: reused, not copied)
+from chain import chain_model  # noqa: E402
+
+RTOL, ATOL = 1e-6, 1e-9
+_PEAK = ("import resource, sys\n"
+         "from setpoint.cli import main\n"
+         "code = main(sys.argv[1:])\n"
+         "sys.stdout.flush()\n"
+         "sys.stderr.write('\\nPEAK_KB=%d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+         "sys.exit(code)\n")
+
+
+def command(*args, out: Path | None = None, cache: str) -> tuple[float, float, str]:
+    """Wall seconds, peak MB and stdout (or "" when it went to ``out``) of one CLI run."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), SETPOINT_CACHE=cache)
+    t0 = time.perf_counter()
+    with (open(out, "w") if out else open(os.devnull, "w")) as sink:
+        res = subprocess.run([sys.executable, "-c", _PEAK, *map(str, args)], env=env,
+                             stdout=subprocess.PIPE if out is None else sink,
+                             stderr=subprocess.PIPE, text=True)
+    wall = time.perf_counter() - t0
+    if res.returncode not in (0, 1):
+        raise RuntimeError(f"setpoint {' '.join(map(str, args))}: exit {res.returncode}\n"
+                           + res.stderr[-2000:])
+    peak = int(res.stderr.rsplit("PEAK_KB=", 1)[1].split()[0]) / 1024
+    return wall, peak, res.stdout or ""
+
+
+def tail_keys(path: Path) -> dict:
+    """The sweep document's closing keys, read from the end of a (large) file."""
+    with open(path, "rb") as f:
+        f.seek(max(0, path.stat().st_size - 4096))
+        text = f.read().decode("utf-8", "replace")
+    return json.loads("{" + text[text.rindex("]") + 3:])
+
+
+def exponent(xs, ys) -> float:
+    """The slope of log y against log x (least squares)."""
+    lx, ly = np.log(np.asarray(xs, float)), np.log(np.maximum(np.asarray(ys, float), 1e-9))
+    return float(np.polyfit(lx, ly, 1)[0])
+
+
+def chain_rhs(n: int, k=4.0, kc=0.5, c=0.3, m=1.0):
+    """The chain's right-hand side for solve_ivp, vectorized by hand."""
+    def f(t, z):
+        x, v = z[:n], z[n:]
+        d = np.diff(np.concatenate(([0.0], x)))          # stretch of each spring
+        s = k * d + kc * d ** 3                           # its force
+        force = -s + np.concatenate((s[1:], [1.0 if t >= 1.0 else 0.0]))
+        return np.concatenate((v, (force - c * v) / m))
+    return f
+
+
+def scipy_chain(n: int, runs: int) -> float:
+    """Seconds for ``runs`` solve_ivp runs of the n-mass chain (20 timed, scaled)."""
+    from scipy.integrate import solve_ivp
+    f = chain_rhs(n)
+    t = np.linspace(0.0, 20.0, 1001)
+    timed = min(runs, 20)
+    t0 = time.perf_counter()
+    for _ in range(timed):
+        solve_ivp(f, (0.0, 20.0), np.zeros(2 * n), method="RK45", t_eval=t, rtol=RTOL,
+                  atol=ATOL)
+    return (time.perf_counter() - t0) / timed * runs
+
+
+def chain_series(sizes, cache: str, tmp: Path) -> None:
+    print("chain of masses (cubic springs): time [s] and peak memory [MB]")
+    print(f"{'states':>7} {'analyze':>16} {'simulate':>16} {'sweep 1000':>16} "
+          f"{'batch/run':>10} {'solve_ivp 1':>12} {'solve_ivp 1000':>15}")
+    rows = []
+    for states in sizes:
+        model = tmp / f"chain{states}.toml"
+        model.write_text(chain_model(states // 2))
+        an = command("analyze", model, cache=cache)
+        si = command("simulate", model, "--rtol", RTOL, "--atol", ATOL, "--json", cache=cache)
+        out = tmp / "chain-sweep.json"
+        sw = command("sweep", model, "--samples", 1000, "--perturb", "k=0.1", "--perturb",
+                     "c=0.1", "--rtol", RTOL, "--atol", ATOL, "--json", out=out, cache=cache)
+        batch = tail_keys(out)["elapsed_s"]
+        one, many = scipy_chain(states // 2, 1), scipy_chain(states // 2, 1000)
+        rows.append((states, an, si, sw, batch, one, many))
+        print(f"{states:>7} {an[0]:>8.2f} {an[1]:>6.0f} MB {si[0]:>8.2f} {si[1]:>6.0f} MB "
+              f"{sw[0]:>8.2f} {sw[1]:>6.0f} MB {batch / 1000 * 1e3:>7.3f} ms {one:>10.3f} s "
+              f"{many:>13.1f} s", flush=True)
+    xs = [r[0] for r in rows]
+    print("  growth exponent (log-log fit over states): "
+          f"analyze time {exponent(xs, [r[1][0] for r in rows]):.2f}, "
+          f"simulate {exponent(xs, [r[2][0] for r in rows]):.2f}, "
+          f"sweep batch {exponent(xs, [r[4] for r in rows]):.2f}, "
+          f"solve_ivp {exponent(xs, [r[5] for r in rows]):.2f}; "
+          f"sweep peak memory {exponent(xs, [r[3][1] for r in rows]):.2f}\n")
+
+
+ROV = ROOT / "examples" / "rov.toml"
+ROV_MC = ("--closed-loop", "--perturb", "M=0.2", "--perturb", "D=0.2")
+
+
+def rov_series(samples, cache: str, tmp: Path) -> None:
+    print("ROV closed loop Monte Carlo (--json streamed to a file): time, peak memory")
+    print(f"{'samples':>9} {'wall':>9} {'batch':>9} {'per run':>9} {'peak':>9} {'JSON':>9}")
+    rows = []
+    for n in samples:
+        out = tmp / "rov-sweep.json"
+        wall, peak, _ = command("sweep", ROV, *ROV_MC, "--samples", n, "--json", out=out,
+                                cache=cache)
+        tail = tail_keys(out)
+        size = out.stat().st_size / 2**20
+        out.unlink()
+        rows.append((n, wall, tail["elapsed_s"], peak))
+        print(f"{n:>9} {wall:>8.1f}s {tail['elapsed_s']:>8.1f}s "
+              f"{tail['elapsed_s'] / n * 1e3:>6.3f} ms {peak:>6.0f} MB {size:>6.0f} MB",
+              flush=True)
+    xs = [r[0] for r in rows]
+    print(f"  growth exponent over samples: time {exponent(xs, [r[2] for r in rows]):.2f}, "
+          f"peak memory {exponent(xs, [r[3] for r in rows]):.2f}")
+    if rows[-1][0] >= 10**6:
+        print(f"  goal 10⁶ samples under 500 MB peak: {rows[-1][3]:.0f} MB "
+              f"({'met' if rows[-1][3] < 500 else 'NOT met'})")
+    print()
+
+
+def plain_c_per_run() -> float:
+    """Seconds per run of bench_sim's plain C loop on the ROV Monte Carlo (one thread)."""
+    import setpoint
+    from setpoint import controller as ctl
+    from setpoint.equilibrium import find_operating_point
+    model = setpoint.load_model(ROV)
+    op = find_operating_point(model)
+    K = ctl.from_model(model)
+    pv = {p.name: v for p, v in op.parameter_values.items()}
+    ov = op.values
+    ybar = float(ov["z"] - pv["b"] * math.sin(ov["theta"]))
+    n, points = 1000, 1001
+    t = np.linspace(0.0, 30.0, points)
+    rng = np.random.default_rng(0)
+    MD = np.column_stack([pv["M"] * (1 + rng.uniform(-0.2, 0.2, n)),
+                          pv["D"] * (1 + rng.uniform(-0.2, 0.2, n))])
+    x0 = np.array([ov["z"], ov["theta"], 0.0, 0.0, 0.0, 0.0, 0.0])
+    with tempfile.TemporaryDirectory() as tmp:
+        lib = bench_sim.plain_c(Path(tmp))
+        base = bench_sim.Par(pv["M"], pv["J"], pv["B"], pv["b"], pv["k_z"], pv["k_r"],
+                             pv["k_theta"], pv["D"], pv["W"], pv["alpha"], pv["d"], ov["F_L"],
+                             ov["F"], ybar, 1.0)
+        base.A[:] = list(K.A.ravel())
+        base.Bk[:] = list(K.B.ravel())
+        base.C[:] = list(K.C.ravel())
+        base.Dk[:] = list(K.D.ravel())
+        out = np.zeros((n, points, 7))
+        return min(lib.batch(n, bench_sim.ptr(np.ascontiguousarray(MD)), ctypes.byref(base),
+                             bench_sim.ptr(x0), points, bench_sim.ptr(t), ctypes.c_double(RTOL),
+                             ctypes.c_double(ATOL), bench_sim.ptr(out))
+                   for _ in range(3)) / n
+
+
+def batch_against_c(cache: str) -> None:
+    print("ROV 1000-run batch (the sweep's elapsed_s, summaries included) against plain C")
+    c = plain_c_per_run()
+    per = {}
+    for threads in (1, 2):
+        best = math.inf
+        for _ in range(3):
+            _, _, text = command("sweep", ROV, *ROV_MC, "--samples", 1000, "--threads",
+                                 threads, cache=cache)
+            best = min(best, float(re.search(r"batch ([0-9.]+) s", text).group(1)))
+        per[threads] = best / 1000
+    print(f"  plain C {c * 1e3:.3f} ms/run; setpoint 1 thread {per[1] * 1e3:.3f} ms/run "
+          f"({per[1] / c:.2f}× plain C, goal ≤ 1.5×); 2 threads {per[2] * 1e3:.3f} ms/run: "
+          f"throughput {per[1] / per[2]:.2f}× one thread (goal ≥ 1.8×)\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--skip-million", action="store_true",
+                    help="leave out the 10⁶-sample ROV sweep")
+    ap.add_argument("--quick", action="store_true",
+                    help="smaller series (chain up to 80 states, ROV up to 10⁴)")
+    args = ap.parse_args()
+    chains = (4, 20, 80) if args.quick else (4, 20, 80, 200)
+    samples = [10**3, 10**4] if args.quick else [10**3, 10**4, 10**5] + (
+        [] if args.skip_million else [10**6])
+    print(f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f} at the start\n")
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as tmp:
+        batch_against_c(cache)
+        chain_series(chains, cache, Path(tmp))
+        rov_series(samples, cache, Path(tmp))
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()
