@@ -34,8 +34,17 @@ def _available() -> dict[str, str]:
     return out
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's own messages ("expected one argument") get a hint like ours."""
+
+    def error(self, message: str):
+        if "hint:" not in message:
+            message += f"\n  hint: see `{self.prog} --help`"
+        super().error(message)
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="setpoint",
         description="From the equations of a nonlinear plant to a verified controller.")
     parser.add_argument("--version", action="version", version="setpoint 0.1.0")
@@ -71,21 +80,29 @@ class _TerminalText:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command: its exit status, and one line on stderr for an error or Ctrl-C."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     streams = sys.stdout, sys.stderr
     sys.stdout, sys.stderr = _TerminalText(sys.stdout), _TerminalText(sys.stderr)
     try:
         return _main(argv)
+    except KeyboardInterrupt:        # while the parser or a command module was imported
+        _interrupted(next((a for a in argv if a in COMMANDS), None))
+        return 130
     finally:
         sys.stdout, sys.stderr = streams
 
 
-def _main(argv: list[str] | None) -> int:
+def _interrupted(command: str | None) -> None:
+    print(f"setpoint{' ' + command if command else ''}: interrupted", file=sys.stderr)
+
+
+def _main(argv: list[str]) -> int:
     # setpoint's matrices have tens of rows at most: OpenBLAS worker threads cannot
     # speed those up, and their spinning cost the analysis ~0.15 s of CPU (measured
     # with benchmarks/bench_analyze.py).  Set before NumPy loads; a user's own
     # setting wins.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
@@ -104,7 +121,7 @@ def _main(argv: list[str] | None) -> int:
         print(f"setpoint {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print(f"setpoint {args.command}: interrupted", file=sys.stderr)
+        _interrupted(args.command)
         return 130
     except BrokenPipeError:
         return 0
@@ -120,7 +137,10 @@ def entry() -> None:
     code = main()
     if _driven_by_another_program():
         sys.exit(code)
-    _leave(code)
+    try:
+        _leave(code)
+    except KeyboardInterrupt:        # a second Ctrl-C while the threads finish
+        os._exit(130)
 
 
 def _driven_by_another_program() -> bool:

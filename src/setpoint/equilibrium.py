@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from . import expr as ex
+from . import ranges
 from ._timelimit import time_limit
 from .errors import EquilibriumError, SolverError, SymbolicTimeout
 from .model import Model, sym
@@ -84,6 +85,8 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
     equilibrium, they are solved for instead (holding a fixed posture needs them),
     and the steps say so.  Coordinates and unknowns not fixed are always solved for."""
     spec = model.sections.operating
+    for name, value in (fixed or {}).items():
+        ranges.VALUE.check(value, what=f"the fixed value of {name}")
     given = dict(spec.fixed_map)
     given.update(fixed or {})
     idle = [u.name for u in model.inputs if u.name not in given and u.name not in spec.solve]

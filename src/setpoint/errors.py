@@ -106,3 +106,10 @@ class CacheError(SetpointError, OSError):
     entry that is damaged (a stored plan naming one is rebuilt)."""
 
     exit_code = 2
+
+
+class OutputPathError(SetpointError, OSError):
+    """An output that cannot go where it was asked: its directory is missing or not
+    writable, or a directory stands where a file goes (found before the work)."""
+
+    exit_code = 2

@@ -8,6 +8,7 @@ import math
 import sys
 from pathlib import Path
 
+from .. import ranges
 from ..errors import ModelError
 
 # setpoint.expr (SymPy) is imported inside the functions that parse: a sweep
@@ -16,32 +17,45 @@ from ..errors import ModelError
 
 # Option types: argparse rejects a bad number before any model is read, names the
 # option and exits 2.  ``--points 0`` or ``--t-final 0`` would otherwise be read
-# as "not given" (falsy) and silently replaced by the default.
-def number_type(name: str, check, rule: str, example: str, *, integer: bool = False):
+# as "not given" (falsy) and silently replaced by the default.  The valid range is
+# the library's own (setpoint.ranges), so the API refuses what the CLI refuses.
+def number_type(rng: ranges.Range, option: str | None = None):
+    option = option or rng.option
+    example = f"{option} {rng.example}"
+
     def convert(text: str):
         try:
-            v = int(text) if integer else float(text)
+            v = int(text) if rng.integer else float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"expected {'a whole number' if integer else 'a number'}, got {text!r}"
+                f"expected {'a whole number' if rng.integer else 'a number'}, got {text!r}"
                 f"\n  hint: e.g. {example}") from None
-        if not math.isfinite(v) or not check(v):
-            raise argparse.ArgumentTypeError(f"must be {rule}, got {text}\n  hint: e.g. {example}")
+        problem = rng.problem(v)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(f"{problem}, got {text}\n  hint: e.g. {example}")
         return v
-    convert.__name__ = name
+    convert.__name__ = rng.name
     return convert
 
 
-POINTS = number_type("points", lambda v: v >= 2, "at least 2 (the first and the last time)",
-                      "--points 1001", integer=True)
-TIME = number_type("time", lambda v: v > 0, "a time after 0", "--t-final 20")
-RTOL = number_type("rtol", lambda v: 0 < v < 1, "between 0 and 1", "--rtol 1e-6")
-ATOL = number_type("atol", lambda v: v > 0, "above 0", "--atol 1e-9")
+def path_type(option: str, example: str):
+    """A file or directory name: an empty one (a shell variable that was not set)
+    would otherwise be read as "not given" and the output silently dropped."""
+    def convert(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"an empty name\n  hint: e.g. {option} {example}")
+        return text
+    convert.__name__ = option.lstrip("-")
+    return convert
+
+
+POINTS = number_type(ranges.POINTS)
+TIME = number_type(ranges.T_FINAL)
+RTOL = number_type(ranges.RTOL)
+ATOL = number_type(ranges.ATOL)
 # 0 is allowed: the loop then holds the operating point (a disturbance test, a check
 # that x̄ is an equilibrium of the closed loop); the step figures are then undefined.
-REFERENCE = number_type("reference", lambda v: True, "a finite number, in output units",
-                        "--reference 1")
-COUNT = number_type("count", lambda v: v >= 1, "at least 1", "--samples 100", integer=True)
+REFERENCE = number_type(ranges.REFERENCE)
 
 
 def add_common(p, *, closed_loop: bool = True) -> None:
@@ -122,10 +136,10 @@ def fraction_type(option: str):
             raise argparse.ArgumentTypeError(
                 f"{text!r}: {value!r} is not a number\n  hint: a fraction of the nominal "
                 f"value, e.g. {example} (±10 %)") from None
-        if not math.isfinite(v) or v < 0:
+        problem = ranges.FRACTION.problem(v)
+        if problem is not None:
             raise argparse.ArgumentTypeError(
-                f"{text!r}: the fraction must be finite and at least 0, got {value}"
-                f"\n  hint: e.g. {example} (±10 %)")
+                f"{text!r}: the fraction {problem}, got {value}\n  hint: e.g. {example} (±10 %)")
         return text
     convert.__name__ = option.lstrip("-")
     return convert

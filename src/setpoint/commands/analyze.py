@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 
 import sympy as sp
@@ -30,11 +31,15 @@ def _pairs(items: list[str]) -> dict[str, float]:
         if "=" not in item:
             raise ModelError(f"--fix expects NAME=VALUE, got {item!r}", hint="e.g. --fix theta=0.5")
         k, v = item.split("=", 1)
+        hint = f"give a plain finite number, e.g. --fix {k.strip() or 'theta'}=0.785"
+        if not k.strip():
+            raise ModelError(f"--fix {item!r} has no name before '='", hint=hint)
         try:
             out[k.strip()] = float(v)
         except ValueError:
-            raise ModelError(f"--fix {k}: {v!r} is not a number",
-                             hint=f"give a plain number, e.g. --fix {k.strip()}=0.785") from None
+            raise ModelError(f"--fix {k}: {v!r} is not a number", hint=hint) from None
+        if not math.isfinite(out[k.strip()]):
+            raise ModelError(f"--fix {k}: {v.strip()} is not a finite number", hint=hint)
     return out
 
 
@@ -72,8 +77,8 @@ def run(args) -> int:
 
         from ..jsonout import analysis_document
 
-        json.dump(analysis_document(result), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        from .._files import write_stdout
+        write_stdout(json.dumps(analysis_document(result), indent=2) + "\n")
     elif args.latex:
         sys.stdout.write(latex_report(result))
     elif result.linear.n > SUMMARY_STATES and not args.full:

@@ -18,23 +18,22 @@ def add_arguments(p) -> None:
                         "`setpoint design --json`, or its 'controller' object)")
     p.add_argument("--design", action="store_true",
                    help="design a controller even when the model has a [controller] section")
-    from ._simcli import number_type
+    from .. import ranges
+    from ._simcli import number_type, path_type
     p.add_argument("--max-bandwidth",
                    help="upper bound on the crossover [rad per the model's time unit]",
-                   type=number_type("bandwidth", lambda v: v > 0, "above 0",
-                                    "--max-bandwidth 10"))
+                   type=number_type(ranges.MAX_BANDWIDTH))
     p.add_argument("--max-control", help="bound on |δu| for the reference step",
-                   type=number_type("bound", lambda v: v > 0, "above 0", "--max-control 100"))
+                   type=number_type(ranges.MAX_CONTROL))
     p.add_argument("--max-step", help="bound of the nonlinear step search",
-                   type=number_type("bound", lambda v: v > 0, "above 0", "--max-step 5"))
-    p.add_argument("--disturbance-step",
-                   type=number_type("step", lambda v: v != 0, "a step other than 0",
-                                    "--disturbance-step 20"),
+                   type=number_type(ranges.MAX_STEP))
+    p.add_argument("--disturbance-step", type=number_type(ranges.DISTURBANCE_STEP),
                    help="disturbance step amplitude (default: 10 %% of its nominal value; if that "
                         "is 0, the step moving the output by 10 %% of the reference open loop)")
     p.add_argument("--json", action="store_true", help="print the setpoint.design/1 document")
-    p.add_argument("--latex", metavar="FILE", help="write a LaTeX fragment")
-    p.add_argument("--plot", metavar="FILE",
+    p.add_argument("--latex", metavar="FILE", type=path_type("--latex", "design.tex"),
+                   help="write a LaTeX fragment")
+    p.add_argument("--plot", metavar="FILE", type=path_type("--plot", "design.svg"),
                    help="figures, one file each: FILE-bode_loop.svg, FILE-root_locus.svg, ... "
                         "(PDF or PNG by suffix)")
     # before --plot FILE (the spelling of every other command): still read, with a warning
@@ -48,7 +47,7 @@ def run(args) -> int:
     import json
 
     from .. import load_model
-    from .._files import check_writable, write_atomic
+    from .._files import check_output, check_outputs, write_atomic
     from ..controller import from_model
     from ..design.designer import analysis_for_design, design
     from ..design.render import latex, text, to_json
@@ -61,8 +60,12 @@ def run(args) -> int:
     if args.plots and os.path.exists(args.plots) and not os.path.isdir(args.plots):
         raise ModelError("--plots needs a directory, and this is a file", file=args.plots,
                          hint="give a new or an existing directory, e.g. --plots figures/")
-    if args.latex:
-        check_writable(args.latex, args.force)
+    paths = []
+    if figures:                     # the old --plots DIR may be created; else every figure
+        from ..design.plots import plot_paths
+        check_output(figures[0], args.force, directory=True)
+        paths = plot_paths(*figures) if os.path.isdir(figures[0]) else []
+    check_outputs(([args.latex] if args.latex else []) + paths, args.force)
     compile_ahead()
     from ..progress import Stages
     # the model and analysis, the design's own stages (counted once the controller is
@@ -94,7 +97,8 @@ def run(args) -> int:
     finally:
         stages.close()
     if args.json:
-        print(json.dumps(to_json(d), indent=2))
+        from .._files import write_stdout
+        write_stdout(json.dumps(to_json(d), indent=2) + "\n")
     else:
         print(text(d), end="")
         if K is not None and not args.controller:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 from . import _simcli as cli
@@ -19,7 +18,7 @@ def add_arguments(p) -> None:
     p.add_argument("--no-family", action="store_true",
                    help="only the given initial states (default: also 0.5x and 1.5x their "
                         "deviation from the reference point)")
-    p.add_argument("--plot", metavar="FILE",
+    p.add_argument("--plot", metavar="FILE", type=cli.path_type("--plot", "phase.svg"),
                    help="figure name; one file per plane, FILE-A-B.svg (default "
                         "MODEL-phase.svg in the current directory; PNG by suffix)")
     p.add_argument("--json", action="store_true", help="print a summary as JSON")
@@ -30,6 +29,7 @@ def run(args) -> int:
 
     import setpoint
     from ..plots.phase import _box, portrait_2d, portrait_3d
+    from .._files import check_outputs
     from ..plots.style import numbered, save
     from ..sim import api, simulate_batch
     from ..sim.phase import equilibria, field_function
@@ -61,6 +61,10 @@ def run(args) -> int:
                                  f"{model.name}", symbol=bad,
                                  hint=(f"did you mean {guess!r}? " if guess else "")
                                  + "states: " + ", ".join(states))
+    # one figure per plane, every one checked before the first run
+    base = args.plot or f"{Path(args.model).stem}-phase.svg"
+    paths = [numbered(base, "-".join(pl)) for pl in planes]
+    check_outputs(paths, args.force)
     rtol, atol = cli.tolerances(args, model)
     parameters = cli.parse_parameters(model, args.parameter)
     values = api.parameter_values(model)(parameters)
@@ -75,6 +79,9 @@ def run(args) -> int:
     common = cli.parse_initial(model, args.initial)
     starts = [dict(s) for s in (spec.initial if spec else ())]
     for item in args.start:
+        if not item.strip(" ,"):
+            raise cli.ModelError("--start '' gives no initial state",
+                                 hint=f"e.g. {cli.EXAMPLES['--start']}")
         starts.append(cli.parse_initial(model, [s for s in item.split(",") if s.strip()],
                                         option="--start"))
     if not starts:
@@ -108,7 +115,6 @@ def run(args) -> int:
     if not good:
         return 1
     truns, tlabels = [g[0] for g in good], [g[1] for g in good]
-    base = args.plot or f"{Path(args.model).stem}-phase.svg"
     # an input not given holds its operating-point value (ū), as the runs and the field do
     in_text = ", ".join([f"{k} = {setpoint.expr.to_text(v)}" for k, v in inputs.items()]
                         + [f"{u.name} = {reference.get(u.name, 0.0):.4g}"
@@ -121,7 +127,7 @@ def run(args) -> int:
                          "range": {k: [float(np.min(v)), float(np.max(v))]
                                    for k, v in r.states.items()} if len(r.t) else {}}
                         for s, r in zip(numeric, runs)]}
-    for pl in planes:
+    for pl, path in zip(planes, paths):
         F = field_function(model, pl, reference, inputs, values)
         box = [(lo - 1e-9, hi + 1e-9) for lo, hi in _box(truns, pl)]   # the drawn area
         eq, singular = equilibria(model, pl, F, box)
@@ -136,12 +142,12 @@ def run(args) -> int:
             fig, _ = portrait_2d(model, pl, truns, tlabels, F, eq, singular, title=title)
         else:
             fig, _ = portrait_3d(model, pl, truns, tlabels, eq, singular, title=title)
-        path = save(fig, numbered(base, "-".join(pl)), force=args.force)
+        path = save(fig, path, force=args.force)
         cli.note(f"wrote {path}")
         summary["planes"].append({"axes": list(pl), "file": str(path),
                                   "equilibria": [list(map(float, e)) for e in eq],
                                   "isolated": not singular})
     if args.json:
-        json.dump(summary, sys.stdout)
-        sys.stdout.write("\n")
+        from .._files import write_stdout
+        write_stdout(json.dumps(summary) + "\n")
     return 0 if all(r.ok for r in runs) else 1

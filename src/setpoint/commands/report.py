@@ -7,7 +7,9 @@ import time
 
 
 def add_arguments(parser) -> None:
+    from ._simcli import path_type
     parser.add_argument("-o", "--output", required=True, metavar="DIR",
+                        type=path_type("--output", "rov-report"),
                         help="directory for report.html, report.tex, report.md, figures/ "
                              "and the MATLAB/Octave script")
     parser.add_argument("--force", action="store_true",
@@ -21,17 +23,10 @@ def run(args) -> int:
     from ..modelfile import load_model
     from ..report import build
 
-    from pathlib import Path
-    from ..errors import OutputExistsError
+    from .._files import check_directory
 
     # Refuse before the (long) computation, not after it.
-    if not args.force:
-        for name in ("report.html", "report.tex", "report.md"):
-            p = Path(args.output) / name
-            if p.exists():
-                raise OutputExistsError("already exists", file=str(p),
-                                        hint="pass --force to overwrite the report, or choose "
-                                             "another directory")
+    check_directory(args.output, args.force)
     t0 = time.perf_counter()
     compile_ahead()
     model = load_model(args.model)

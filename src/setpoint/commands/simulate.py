@@ -14,8 +14,9 @@ def add_arguments(p) -> None:
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true",
                      help="print the trajectory as JSON (schema setpoint.simulation/1)")
-    out.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
-    p.add_argument("--plot", metavar="FILE", help="write a figure (SVG, or PNG by suffix)")
+    out.add_argument("--csv", metavar="FILE", type=cli.path_type("--csv", "run.csv"),
+                     help="write the trajectory as CSV")
+    p.add_argument("--plot", metavar="FILE", type=cli.path_type("--plot", "run.svg"), help="write a figure (SVG, or PNG by suffix)")
 
 
 def _document(model, run, *, closed_loop, figures, reference, backend) -> dict:
@@ -60,9 +61,9 @@ def run(args) -> int:
     from ..sim.prepared import backend as sim_backend
 
     cli.check_loop_options(args)
-    if args.csv:            # an existing file is refused before the run, not after it
-        from .._files import check_writable
-        check_writable(args.csv, args.force)
+    # every output is checked before the run, not after it
+    from .._files import check_outputs
+    check_outputs([p for p in (args.csv, args.plot) if p], args.force)
     cli.compile_ahead()
     model = setpoint.load_model(args.model)
     sim = model.sections.simulation
@@ -106,9 +107,10 @@ def run(args) -> int:
     backend = sim_backend()
 
     if args.json:
-        json.dump(_document(model, result, closed_loop=args.closed_loop, figures=figures,
-                            reference=reference, backend=backend), sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        from .._files import write_stdout
+        write_stdout(json.dumps(_document(model, result, closed_loop=args.closed_loop,
+                                          figures=figures, reference=reference,
+                                          backend=backend), allow_nan=False) + "\n")
     elif args.csv:
         from .._files import write_atomic
         write_atomic(args.csv, _csv(result), force=args.force)

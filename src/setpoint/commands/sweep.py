@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import dataclasses
+import math
 import re
 import sys
 import time
 from dataclasses import dataclass
 
+from .. import ranges
+from ..errors import SetpointError
+from .._files import interrupts_deferred
 from . import _plancache as plancache
 from . import _simcli as cli
 
@@ -24,27 +29,36 @@ def add_arguments(p) -> None:
                         "default: the model's [study])")
     p.add_argument("--mode", choices=_MODES,
                    help="vary one name at a time, the others nominal, or every combination")
-    p.add_argument("--samples", type=cli.COUNT, metavar="N",
+    p.add_argument("--samples", type=cli.number_type(ranges.SAMPLES), metavar="N",
                    help="Monte Carlo: number of samples")
     p.add_argument("--perturb", action="append", default=[], metavar="NAME=FRACTION",
                    type=cli.fraction_type("--perturb"),
                    help="Monte Carlo: perturb NAME by ±FRACTION of its nominal value")
-    p.add_argument("--seed", type=cli.number_type("seed", lambda v: True, "", "--seed 1",
-                                                   integer=True),
-                   default=0, help="Monte Carlo random seed (default 0)")
+    p.add_argument("--seed", type=cli.number_type(ranges.SEED), default=0, help="Monte Carlo random seed (default 0)")
     p.add_argument("--distribution", choices=["uniform", "normal"], default="uniform",
                    help="uniform in ±FRACTION (default) or normal with σ = FRACTION")
-    p.add_argument("--threads", type=cli.number_type("threads", lambda v: v >= 1, "at least 1",
-                                                      "--threads 2", integer=True),
-                   metavar="N", help="threads (default: every core)")
-    p.add_argument("--dask", metavar="ADDRESS", help="run on an existing Dask cluster")
+    p.add_argument("--threads", type=cli.number_type(ranges.THREADS), metavar="N",
+                   help="threads (default: every core)")
+    p.add_argument("--dask", metavar="ADDRESS", type=_address,
+                   help="run on an existing Dask cluster (its scheduler's address)")
+    p.add_argument("--dask-timeout", metavar="SECONDS", type=cli.number_type(ranges.DASK_TIMEOUT),
+                   default=60.0, help="with --dask: give up after this long without a worker, "
+                                      "keeping the runs that finished (default 60)")
     p.add_argument("--json", action="store_true",
                    help="print the runs as JSON (schema setpoint.sweep/1)")
-    p.add_argument("--out", metavar="FILE",
+    p.add_argument("--out", metavar="FILE", type=cli.path_type("--out", "runs.csv"),
                    help="also write the runs as a table, one row a run: CSV, or Parquet "
                         "for a .parquet name (needs pyarrow)")
-    p.add_argument("--plot", metavar="FILE",
+    p.add_argument("--plot", metavar="FILE", type=cli.path_type("--plot", "sweep.svg"),
                    help="overlaid figures (one per varied name: FILE-NAME.svg; PNG by suffix)")
+
+
+def _address(text: str) -> str:
+    from ..sim.distributed import check_address
+    try:
+        return check_address(text)
+    except cli.ModelError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
@@ -222,9 +236,7 @@ def _vary(setup: _Setup, model: _Model, args) -> tuple[dict[str, list[float]], s
         vary = {}
         for item in args.vary:
             name, text = cli.split_assignment(item, "--vary")
-            vals = [float(v) if _NUMBER.fullmatch(v.strip()) else
-                    cli.parse_number(model(), name, v.strip(), "--vary")
-                    for v in text.split(",") if v.strip()]
+            vals = [_vary_value(model, name, v.strip()) for v in text.split(",") if v.strip()]
             if not vals:
                 raise cli.ModelError(f"--vary {name}: no values", hint="e.g. --vary M=800,1000")
             vary[name] = vals
@@ -233,6 +245,36 @@ def _vary(setup: _Setup, model: _Model, args) -> tuple[dict[str, list[float]], s
         raise cli.ModelError(f"{setup.plan.model_name} has no [study] section",
                              hint="give --vary NAME=v1,v2,... or --samples N --perturb NAME=F")
     return {k: list(v) for k, v in setup.study}, args.mode or setup.study_mode
+
+
+def _vary_value(model: _Model, name: str, text: str) -> float:
+    """A --vary value: a plain number without loading the model, else an expression."""
+    if not _NUMBER.fullmatch(text):
+        return cli.parse_number(model(), name, text, "--vary")
+    v = float(text)
+    if not math.isfinite(v):
+        raise cli.ModelError(f"--vary {name}={text}: not a finite number (it is {v})",
+                             symbol=name, hint=f"e.g. --vary {name}=800,1000,1200")
+    return v
+
+
+def _plot_paths(plot: str, mode: str, names) -> list:
+    """The figures of --plot FILE: one per varied name (one at a time), else FILE."""
+    from pathlib import Path
+
+    from ..plots.style import numbered
+    return [numbered(plot, n) for n in names] if mode == "one-at-a-time" else [Path(plot)]
+
+
+def _check_outputs(args, mode: str | None, names) -> None:
+    """--out and every --plot figure, before the first run (mode None: not yet known)."""
+    from .._files import check_outputs
+    paths = [args.out] if args.out else []
+    if args.plot and mode is not None:
+        paths += _plot_paths(args.plot, mode, names)
+    elif args.plot:
+        paths.append(args.plot)          # at least its directory, before the setup
+    check_outputs(paths, args.force)
 
 
 # A figure draws at most this many runs of a study (spread evenly over it) and this
@@ -280,6 +322,11 @@ def run(args) -> int:
 
     t_start = time.perf_counter()
     cli.check_loop_options(args)
+    monte_carlo = args.samples is not None or bool(args.perturb)
+    # the outputs known from the options alone, before the setup compiles anything
+    _check_outputs(args, "monte-carlo" if monte_carlo else
+                   (args.mode or "one-at-a-time") if args.vary else None,
+                   [cli.split_assignment(v, "--vary")[0] for v in args.vary])
     setup, model, store_as = _setup(args)
     t_ready = time.perf_counter()
     plan = setup.plan
@@ -287,6 +334,7 @@ def run(args) -> int:
     points = args.points or setup.points or 1001
     closed = args.closed_loop
     runs, mode, vary = _runs(setup, model, args)
+    _check_outputs(args, mode, list(vary))          # every figure, before the first run
     reference = None
     if closed:
         reference = args.reference if args.reference is not None else setup.reference
@@ -299,7 +347,7 @@ def run(args) -> int:
     if args.dask:
         from ..sim.distributed import DaskStream
         stream = DaskStream(args.dask, plan, runs, setup.base, t, options, report, keep,
-                            progress=bar)
+                            progress=bar, timeout=args.dask_timeout)
     else:
         from ..sim.pipeline import LocalStream
         stream = LocalStream(plan, runs, setup.base, t, options, report, keep,
@@ -319,7 +367,8 @@ def run(args) -> int:
         plancache.save(store_as, setup.to_json())
     doc = _tail(stream, collected, len(runs), t_start, t_ready, closed, reference)
     if args.json:
-        collected.document.close(doc)
+        with interrupts_deferred():
+            collected.document.close(doc)
     else:
         _summary({**head, **doc}, collected.first, setup.time_unit)
     if args.plot and collected.kept:
@@ -330,6 +379,12 @@ def run(args) -> int:
     if collected.retried:
         cli.note(f"setpoint sweep: {collected.retried} chunk(s) resubmitted after a worker "
                  "was lost")
+    stopped = stream.stats.get("stopped")
+    if stopped is not None:         # the cluster lost its workers: what finished is out
+        raise SetpointError(f"the sweep stopped: {stopped}; {collected.finished} of {len(runs)} "
+                            "runs had finished" + ("; they are in the output" if args.json or
+                                                   args.out or args.plot else ""), hint="start workers (`dask worker ADDRESS`) and run it again, or "
+                           "raise --dask-timeout")
     if stream.interrupted:
         cli.note(f"setpoint sweep: interrupted; kept the {collected.finished} finished runs")
         return 130
@@ -353,7 +408,8 @@ def _stream(stream, collected, head: dict, as_json: bool, bar, table=None):
                 if table is not None:
                     table.add(res)
                 if collected.document is not None:
-                    collected.document.entries(entries)
+                    with interrupts_deferred():     # never half an entry on stdout
+                        collected.document.entries(entries)
             except StopIteration:
                 break
             except KeyboardInterrupt:
@@ -361,8 +417,9 @@ def _stream(stream, collected, head: dict, as_json: bool, bar, table=None):
     except BaseException as exc:
         if collected.document is not None:
             # the document stays valid JSON: what ran, and why the rest did not
-            collected.document.close({"finished": collected.finished, "interrupted": True,
-                                      "error": str(exc)})
+            with interrupts_deferred():
+                collected.document.close({"finished": collected.finished, "interrupted": True,
+                                          "error": str(exc)})
         raise
     finally:
         bar.close()
@@ -378,6 +435,8 @@ def _tail(stream, collected, requested: int, t_start, t_ready, closed, reference
            "backend": stats.get("backend")}
     if stats.get("retried") is not None:
         doc["retried"] = stats["retried"]
+    if stats.get("stopped") is not None:
+        doc["stopped"] = stats["stopped"]
     if closed:
         doc["reference"] = reference
         doc["meets"] = collected.meets
@@ -408,7 +467,7 @@ def _summary(doc, docs, unit: str) -> None:
 
 def _plots(model, args, mode, vary, collected, nominal, closed, out_name, ybar, reference, req,
            total: int) -> None:
-    from ..plots.style import numbered, save
+    from ..plots.style import save
     from ..plots.timeseries import plot_overlay
     from ..sim import api
 
@@ -424,7 +483,7 @@ def _plots(model, args, mode, vary, collected, nominal, closed, out_name, ybar, 
     finished = collected.kept
     loop = "closed loop" if closed else "open loop"
     if mode == "one-at-a-time":
-        for name in vary:
+        for name, path in zip(vary, _plot_paths(args.plot, mode, vary)):
             group = [(r, tr) for r, tr in finished if r.group == name]
             if not group:
                 continue
@@ -432,7 +491,7 @@ def _plots(model, args, mode, vary, collected, nominal, closed, out_name, ybar, 
                                title=f"{model.name} ({loop}): varying {name}, others nominal",
                                values=[values_of(r) for r, _ in group], legend_title=name,
                                show=show, target=target)
-            cli.note(f"wrote {save(fig, numbered(args.plot, name), force=args.force)}")
+            cli.note(f"wrote {save(fig, path, force=args.force)}")
     else:
         title = (f"{model.name} ({loop}): Monte Carlo, " + ", ".join(
             f"{k} ±{v:g}" for k, v in _perturbations(args).items())) if mode == "monte-carlo" \

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import ranges
 from ..controller import LinearController, inner_outer, unity
 from ..errors import DesignError, ModelError
 from ..specs import Requirements
@@ -182,6 +183,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     the specifications, the controller search (not when a controller is checked),
     the verification and the largest-step search."""
     t0 = time.perf_counter()
+    ranges.check_optional(ranges.DISTURBANCE_STEP, disturbance_step)
     stage = stage or (lambda name: None)
     stage("specifications")
     model = analysis.model

@@ -11,6 +11,15 @@ from . import lti
 from .designer import Design
 
 
+FIGURES = ("bode_loop", "bode_closed_loop", "root_locus", "step_linear_vs_nonlinear",
+           "control_effort")
+
+
+def plot_paths(directory: str, fmt: str = "svg", prefix: str = "") -> list[Path]:
+    """The files write_plots writes (checked before the design runs)."""
+    return [Path(directory) / f"{prefix}{name}.{fmt}" for name in FIGURES]
+
+
 def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = False,
                 prefix: str = "") -> list[Path]:
     """The design's figures as ``directory/<prefix><figure>.<fmt>`` (bode_loop,

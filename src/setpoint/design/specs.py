@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from .. import ranges
 from ..steps import Relation, Step
 
 
@@ -29,6 +30,11 @@ class Limits:
     max_bandwidth: float | None = None     # rad/s on the loop crossover
     max_control: float | None = None       # |δu| for the reference step
     max_step: float | None = None          # bound of the nonlinear step search
+
+    def __post_init__(self) -> None:
+        ranges.check_optional(ranges.MAX_BANDWIDTH, self.max_bandwidth)
+        ranges.check_optional(ranges.MAX_CONTROL, self.max_control)
+        ranges.check_optional(ranges.MAX_STEP, self.max_step)
 
 
 @dataclass(frozen=True)

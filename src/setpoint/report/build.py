@@ -9,8 +9,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._files import write_atomic
-from ..errors import OutputExistsError
+from .._files import write_directory
 from . import analysis_sections, control_sections, matlab, writers
 from .document import Document, Note, Para, Section
 
@@ -161,20 +160,9 @@ def outputs(built: Built) -> dict[str, str | bytes]:
 
 
 def write(built: Built, outdir: str | Path, force: bool = False) -> list[Path]:
-    """Refuse before writing anything if a report is already there (without force)."""
-    out = Path(outdir)
-    files = outputs(built)
-    if not force:
-        for rel in files:
-            p = out / rel
-            if p.exists() and (p.stat().st_size > 0 or rel.startswith("report.")):
-                raise OutputExistsError("already exists", file=str(p),
-                                        hint="pass --force to overwrite the report, or choose "
-                                             "another directory")
-    written = []
-    for rel, data in files.items():
-        written.append(write_atomic(out / rel, data, force=True))
-    return written
+    """The report as the directory ``outdir``, replaced as a whole (setpoint._files.
+    write_directory): a directory setpoint wrote is replaced, anything else needs force."""
+    return write_directory(outdir, outputs(built), force=force)
 
 
 def note(text: str) -> Note:

@@ -8,6 +8,7 @@ import time
 import numpy as np
 import sympy as sp
 
+from .. import ranges
 from ..errors import ModelError
 from ..model import Model
 from . import core
@@ -245,6 +246,8 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
         raise ModelError("references and parameter_sets must have the same length")
     refs = list(references) if references is not None else [
         1.0 if reference is None else reference] * n_runs
+    for r in refs:
+        ranges.REFERENCE.check(r)
     sets = [dict(s or {}) for s in (parameter_sets or [{}] * n_runs)]
     _check_names(model, disturbance or {}, set(model.disturbance_names), "a disturbance")
     t_prep = time.perf_counter()

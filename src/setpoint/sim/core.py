@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import ranges
+
 STATUS = {
     0: "ok",
     1: "the right-hand side became NaN or Inf (e.g. the square root of a negative "
@@ -37,6 +39,10 @@ class Options:
     hmax: float = 0.0          # 0: the whole interval
     blowup: float = 1e12
     maxsteps: int = 5_000_000
+
+    def __post_init__(self) -> None:
+        ranges.RTOL.check(self.rtol)
+        ranges.ATOL.check(self.atol)
 
     def array(self) -> np.ndarray:
         return np.array([self.rtol, self.atol, self.hmax, self.blowup, float(self.maxsteps)])
@@ -77,6 +83,7 @@ def run_batch(lib, n: int, ny: int, P: np.ndarray, K: np.ndarray, X0: np.ndarray
     the runs increment as they finish."""
     P = np.ascontiguousarray(P, float)
     nrun = P.shape[0]
+    ranges.check_optional(ranges.THREADS, threads)
     K = np.ascontiguousarray(np.atleast_2d(K), float)
     X0 = np.ascontiguousarray(np.atleast_2d(X0), float)
     if K.size == 0:

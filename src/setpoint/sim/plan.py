@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .. import _stored as stored
+from .. import ranges
 from ..errors import ModelError
 from . import core
 from .build import ENTRY
@@ -100,9 +101,7 @@ def grid(t_final: float, t_eval=None, points: int = 1001, t0: float = 0.0) -> np
         return t
     if not (t_final is not None and math.isfinite(t_final) and t_final > t0):
         raise ModelError(f"t_final must be a finite time after {t0:g}, got {t_final}")
-    if int(points) < 2:
-        raise ModelError("points must be at least 2")
-    return np.linspace(t0, float(t_final), int(points))
+    return np.linspace(t0, float(t_final), ranges.POINTS.check(points))
 
 
 Step = tuple[str, "float | None", "list | None", tuple[str, ...]]
@@ -335,6 +334,7 @@ class BatchPlan:
             progress=None, stats: dict | None = None) -> list[Trajectory]:
         """One trajectory per override set (references: one per set, closed loop)."""
         sets = [dict(s or {}) for s in sets]
+        ranges.check_batch_memory(len(sets), np.size(t), self.layout.n + self.layout.n_record)
         failed: dict[int, str] | None = {} if len(sets) > 1 else None   # one run: raise
         start = time.perf_counter()
         raw = self.run_raw(sets, t, options, references=references, disturbance=disturbance,

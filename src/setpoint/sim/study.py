@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .. import ranges
 from ..errors import ModelError
 from .metrics import meets_batch, step_metrics_batch
 from .trajectory import Trajectory, from_raw
@@ -29,12 +30,25 @@ class Run:
     label: str
 
 
+def _check_values(vary: dict[str, list[float]]) -> None:
+    for name, values in vary.items():
+        if not len(values):
+            raise ModelError(f"no values to vary {name} over", symbol=name,
+                             hint=f"give at least one value, e.g. {name}=[1, 2]")
+        for v in values:
+            ranges.VALUE.check(v, what=f"a value of {name}")
+
+
 def one_at_a_time(vary: dict[str, list[float]]) -> list[Run]:
+    _check_values(vary)
+    ranges.check_run_count(sum(len(v) for v in vary.values()))
     return [Run({name: float(v)}, name, f"{name} = {v:g}")
             for name, values in vary.items() for v in values]
 
 
 def grid(vary: dict[str, list[float]]) -> list[Run]:
+    _check_values(vary)
+    ranges.check_run_count(math.prod(len(v) for v in vary.values()))
     names = list(vary)
     runs = []
     for combo in itertools.product(*(vary[n] for n in names)):
@@ -54,8 +68,10 @@ class MonteCarlo(Sequence):
 
     def __init__(self, nominal: dict[str, float], perturb: dict[str, float], samples: int,
                  seed: int, distribution: str = "uniform"):
-        if samples < 1:
-            raise ModelError("--samples must be at least 1")
+        ranges.SAMPLES.check(samples)
+        ranges.SEED.check(seed)
+        for name, fraction in perturb.items():
+            ranges.FRACTION.check(fraction, what=f"the perturbation of {name}")
         if distribution not in ("uniform", "normal"):
             raise ModelError(f"unknown distribution {distribution!r}", hint="uniform or normal")
         self.names = list(perturb)
