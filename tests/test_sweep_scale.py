@@ -198,3 +198,29 @@ def test_sweep_out_parquet(tmp_path):
     assert len(table["index"]) == 12 and table["ok"] == [True] * 12
     assert {k for k in table if k.startswith("parameters.")} == {
         "parameters.m", "parameters.l", "parameters.M", "parameters.F"}
+
+
+def test_plan_arrays_shared_row_equals_run_by_run(rov, tmp_path):
+    """A batch whose runs override the same plain numbers fills P from one row;
+    every row equals the one the run gets alone (BatchPlan._row), closed loop and
+    open loop, and a derived parameter that uses an overridden one takes the run-by-
+    run path (b = 2·a follows a)."""
+    plan, _ = rov
+    sets = [{"M": 900.0 + i, "D": 95.0 + 0.5 * i} for i in range(5)]
+    refs = [1.0, 2.0, 0.5, 1.0, -1.0]
+    P, K, X0, B = plan.arrays(sets, refs)
+    for r, s in enumerate(sets):
+        np.testing.assert_array_equal(P[r], plan.arrays([s], [refs[r]])[0][0])
+    m = tmp_path / "derived.toml"
+    m.write_text('name = "derived"\n[parameters]\na = 1\nb = "2*a"\nc = 3\n[model]\n'
+                 'inputs = ["u"]\nequations = ["x\' = -a*x - b*x^3 + c*u"]\n'
+                 'outputs = ["y = x"]\n')
+    open_plan = api.open_loop_plan(setpoint.load_model(m), initial={"x": 1.0},
+                                   inputs={"u": 0.5})
+    for sets in ([{"a": 1.0 + i} for i in range(4)], [{"c": 2.0 + i} for i in range(4)],
+                 [{"u": 0.1 * i} for i in range(4)]):
+        P, _, X0, _ = open_plan.arrays(sets)
+        for r, s in enumerate(sets):
+            P1, _, X01, _ = open_plan.arrays([s])
+            np.testing.assert_array_equal(P[r], P1[0])
+            np.testing.assert_array_equal(X0[r], X01[0])

@@ -281,6 +281,16 @@ class BatchPlan:
         for k in disturbance or {}:
             if k not in self.parameters.names:
                 raise ModelError(f"{k}: not a disturbance of {self.model_name}")
+        shared = self._shared_row(sets, references, disturbance)
+        if shared is not None:
+            P[:] = shared[0]
+            X0[:] = shared[1]
+            B[:, :len(shared[2])] = shared[2]
+            for k, col in shared[3].items():
+                P[:, col] = [float(s[k]) for s in sets]
+            if self.references:
+                P[:, shared[4]] = self._reference_columns(sets, references)
+            sets = ()                   # every row is filled
         for r, s in enumerate(sets):
             self._check(s)              # a name the plan lacks is no run's failure
             try:
@@ -296,6 +306,55 @@ class BatchPlan:
         K = (np.asarray(self.controller, float)[None, :] if self.controller
              else np.zeros((1, 1)))
         return P, K, X0, B
+
+    def _shared_row(self, sets: list[dict], references, disturbance):
+        """When every run overrides the same names with plain numbers and nothing is
+        computed from them (no derived parameter, initial state or step time uses
+        one), every row is the first run's with those columns changed: (row, x0,
+        breakpoints, {name: column}, reference columns), else None.  A Monte Carlo
+        of 10⁶ runs then fills P with NumPy instead of a Program call per run (76 µs
+        a run on the ROV, a seventh of its integration)."""
+        if len(sets) < 2 or disturbance:
+            return None
+        keys = set(sets[0])
+        if any(set(s) != keys for s in sets):
+            return None
+        affected = set(keys)
+        for program in (self.parameters, self.breakpoints, self.initial or Program(())):
+            for name, _, tree, args in program.steps:
+                if tree is not None and affected & set(args):
+                    if program is not self.parameters or name not in keys:
+                        return None
+        self._check(sets[0])
+        try:
+            row, x0, breaks = self._row(sets[0], 0, references, None)
+        except ModelError:
+            return None                 # the slow path reports the run that fails
+        index = {name: i for i, name in enumerate(self.slots)}
+        slot = {k: k if k in self.parameters.names or k in self.unknowns else f"u:{k}"
+                for k in keys}
+        # a parameter no slot holds changes nothing (as in _row)
+        columns = {k: index[v] for k, v in slot.items() if v in index}
+        refs = [index[f"r:{i}"] for i in range(self.references)]
+        return row, x0, breaks, columns, refs
+
+    def _reference_columns(self, sets, references) -> np.ndarray:
+        """Each run's reference slots, as _row fills them."""
+        out = np.empty((len(sets), self.references))
+        if references is None:
+            out[:] = 1.0
+            return out
+        try:
+            # one number per run (the sweep's case), or a row per run
+            arr = np.asarray(references, float)
+            out[:] = arr[:, None] if arr.ndim == 1 else arr
+            return out
+        except ValueError:
+            pass                        # ragged: run by run, as _row broadcasts
+        for r in range(len(sets)):
+            ref = 1.0 if references is None else references[r]
+            out[r] = np.broadcast_to(np.asarray(ref, float).ravel(), (self.references,))
+        return out
 
     def _row(self, s: dict, r: int, references, disturbance) -> tuple[list, np.ndarray]:
         vals = self._values(s)                  # names checked by arrays()
