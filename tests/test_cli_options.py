@@ -9,7 +9,7 @@ import pytest
 from setpoint import ranges
 from setpoint.errors import ModelError
 
-from .conftest import run_cli
+from .conftest import ROOT, run_cli
 
 TANK = """
 name = "Draining tank"
@@ -29,20 +29,7 @@ t_final = 1
 points = 11
 """
 
-# two states, for phase portraits
-SPRING = """
-name = "Damped spring"
-[parameters]
-k = 1
-c = 0.5
-[model]
-inputs = ["u"]
-equations = ["x'' = -k*x - c*x' + u"]
-outputs = ["y = x"]
-[simulation]
-t_final = 1
-points = 11
-"""
+SPRING = ROOT / "tests" / "plants" / "spring.toml"     # two states, no requirements
 
 # (command, options, what the message must say); the issue's three first
 CASES = [
@@ -87,7 +74,7 @@ CASES = [
                          ids=[f"{c}{'_'.join(o)[:40]}" for c, o, _ in CASES])
 def test_option_out_of_range_is_one_error_line_and_exit_2(command, options, needle,
                                                             write_model, tmp_path):
-    model = write_model(SPRING if command == "phase" else TANK)
+    model = SPRING if command == "phase" else write_model(TANK)
     res = run_cli(command, model, *options, cwd=tmp_path, timeout=120)
     assert "Traceback" not in res.stderr, res.stderr
     assert res.returncode == 2, (res.returncode, res.stderr)

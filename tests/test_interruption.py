@@ -15,19 +15,7 @@ from setpoint import _files
 
 from .conftest import ROOT, run_cli
 
-SPRING = """
-name = "Damped spring"
-[parameters]
-k = 1
-c = 0.5
-[model]
-inputs = ["u"]
-equations = ["x'' = -k*x - c*x' + u"]
-outputs = ["y = x"]
-[simulation]
-t_final = 20
-points = 201
-"""
+SPRING = ROOT / "tests" / "plants" / "spring.toml"     # two states, no requirements
 
 
 def _start(args, cwd, stdout):
@@ -65,15 +53,14 @@ def test_ctrl_c_during_a_deferred_write_arrives_after_it(tmp_path):
 
 # ---- through the CLI
 
-def test_ctrl_c_at_random_times_in_a_sweep_gives_valid_json_and_one_line(write_model,
-                                                                        tmp_path):
-    model = write_model(SPRING)
+def test_ctrl_c_at_random_times_in_a_sweep_gives_valid_json_and_one_line(tmp_path):
+    model = SPRING
     rng = random.Random(130)
     for i in range(3):
         out = tmp_path / f"runs{i}.json"
         with open(out, "w") as fh:
             proc = _start(["sweep", model, "--samples", "20000", "--perturb", "k=0.2",
-                           "--json"], tmp_path, fh)
+                           "--t-final", "20", "--points", "201", "--json"], tmp_path, fh)
             time.sleep(rng.uniform(0.3, 4.0))
             proc.send_signal(signal.SIGINT)
             _, err = proc.communicate(timeout=120)
@@ -88,8 +75,8 @@ def test_ctrl_c_at_random_times_in_a_sweep_gives_valid_json_and_one_line(write_m
             assert doc["interrupted"] == (doc["finished"] < 20000)
 
 
-def test_ctrl_c_in_a_report_leaves_no_temporary_directory(write_model, tmp_path):
-    model = write_model(SPRING)
+def test_ctrl_c_in_a_report_leaves_no_temporary_directory(tmp_path):
+    model = SPRING
     out = tmp_path / "report"
     rng = random.Random(7)
     for _ in range(2):
@@ -114,10 +101,10 @@ def cluster_without_workers():
         yield cluster.scheduler_address
 
 
-def test_a_dask_sweep_without_workers_ends_after_the_timeout(write_model, tmp_path,
+def test_a_dask_sweep_without_workers_ends_after_the_timeout(tmp_path,
                                                             cluster_without_workers):
     t0 = time.monotonic()
-    res = run_cli("sweep", write_model(SPRING), "--vary", "k=1,2,3", "--dask",
+    res = run_cli("sweep", SPRING, "--vary", "k=1,2,3", "--dask",
                   cluster_without_workers, "--dask-timeout", "2", "--json", cwd=tmp_path,
                   timeout=120)
     assert time.monotonic() - t0 < 60
@@ -129,7 +116,7 @@ def test_a_dask_sweep_without_workers_ends_after_the_timeout(write_model, tmp_pa
     assert doc["finished"] == 0 and doc["interrupted"] and "no Dask worker" in doc["stopped"]
 
 
-def test_a_dask_stream_keeps_the_chunks_finished_before_the_workers_left(write_model):
+def test_a_dask_stream_keeps_the_chunks_finished_before_the_workers_left():
     distributed = pytest.importorskip("distributed")
     import setpoint
     from setpoint.sim import study
@@ -137,7 +124,7 @@ def test_a_dask_stream_keeps_the_chunks_finished_before_the_workers_left(write_m
     from setpoint.sim.core import Options
     from setpoint.sim.distributed import DaskStream
     from setpoint.sim.plan import grid
-    model = setpoint.load_model(write_model(SPRING))
+    model = setpoint.load_model(SPRING)
     plan = open_loop_plan(model, initial={"x": 1.0})
     runs = study.one_at_a_time({"k": [1.0 + i / 10 for i in range(8)]})
     t = grid(1.0, None, 11)

@@ -4,24 +4,10 @@ missing, a directory where a file goes) before any of the work, through the CLI.
 A model whose design would fail (no [requirements]) proves the order for design: the
 output error must come first, and nothing may be written."""
 
-from .conftest import run_cli
+from .conftest import ROOT, run_cli
 
-SPRING = """
-name = "Damped spring"
-[parameters]
-k = 1
-c = 0.5
-[model]
-inputs = ["u"]
-equations = ["x'' = -k*x - c*x' + u"]
-outputs = ["y = x"]
-[simulation]
-t_final = 1
-points = 11
-[phase]
-planes = [["x", "x'"], ["x'", "x"]]
-initial = [{ x = 1 }]
-"""
+SPRING = ROOT / "tests" / "plants" / "spring.toml"     # two states, no requirements
+PLANES = ("--plane", "x,x'", "--plane", "x',x", "--start", "x=1")
 
 
 def _refused(res, command: str, needle: str) -> None:
@@ -31,8 +17,8 @@ def _refused(res, command: str, needle: str) -> None:
     assert "hint:" in res.stderr
 
 
-def test_sweep_refuses_its_second_figure_before_the_first_run(write_model, tmp_path):
-    model = write_model(SPRING)
+def test_sweep_refuses_its_second_figure_before_the_first_run(tmp_path):
+    model = SPRING
     (tmp_path / "s-c.svg").write_text("mine")
     res = run_cli("sweep", model, "--vary", "k=1,2", "--vary", "c=0.1,0.2", "--plot",
                   tmp_path / "s.svg", cwd=tmp_path)
@@ -42,44 +28,44 @@ def test_sweep_refuses_its_second_figure_before_the_first_run(write_model, tmp_p
     assert (tmp_path / "s-c.svg").read_text() == "mine"
 
 
-def test_sweep_refuses_a_figure_in_a_missing_directory(write_model, tmp_path):
-    res = run_cli("sweep", write_model(SPRING), "--samples", "2", "--perturb", "k=0.1",
+def test_sweep_refuses_a_figure_in_a_missing_directory(tmp_path):
+    res = run_cli("sweep", SPRING, "--samples", "2", "--perturb", "k=0.1",
                   "--plot", tmp_path / "no" / "mc.svg", cwd=tmp_path)
     _refused(res, "sweep", "does not exist")
     assert "mkdir -p" in res.stderr and not (tmp_path / "no").exists()
 
 
-def test_simulate_refuses_an_existing_figure_before_writing_the_csv(write_model, tmp_path):
+def test_simulate_refuses_an_existing_figure_before_writing_the_csv(tmp_path):
     (tmp_path / "run.svg").write_text("mine")
-    res = run_cli("simulate", write_model(SPRING), "--csv", tmp_path / "run.csv", "--plot",
+    res = run_cli("simulate", SPRING, "--csv", tmp_path / "run.csv", "--plot",
                   tmp_path / "run.svg", cwd=tmp_path)
     _refused(res, "simulate", "run.svg: already exists")
     assert not (tmp_path / "run.csv").exists()
 
 
-def test_simulate_refuses_a_directory_where_the_csv_goes(write_model, tmp_path):
-    res = run_cli("simulate", write_model(SPRING), "--csv", tmp_path, cwd=tmp_path)
+def test_simulate_refuses_a_directory_where_the_csv_goes(tmp_path):
+    res = run_cli("simulate", SPRING, "--csv", tmp_path, cwd=tmp_path)
     _refused(res, "simulate", "this is a directory")
 
 
-def test_phase_refuses_its_second_plane_before_the_runs(write_model, tmp_path):
+def test_phase_refuses_its_second_plane_before_the_runs(tmp_path):
     (tmp_path / "p-xd-x.svg").write_text("mine")
-    res = run_cli("phase", write_model(SPRING), "--plot", tmp_path / "p.svg", cwd=tmp_path)
+    res = run_cli("phase", SPRING, *PLANES, "--plot", tmp_path / "p.svg", cwd=tmp_path)
     _refused(res, "phase", "p-xd-x.svg: already exists")
     assert not (tmp_path / "p-x-xd.svg").exists()
 
 
-def test_phase_with_force_replaces_both_planes(write_model, tmp_path):
+def test_phase_with_force_replaces_both_planes(tmp_path):
     (tmp_path / "p-xd-x.svg").write_text("mine")
-    res = run_cli("phase", write_model(SPRING), "--plot", tmp_path / "p.svg", "--force",
+    res = run_cli("phase", SPRING, *PLANES, "--plot", tmp_path / "p.svg", "--force",
                   cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "p-xd-x.svg").read_text().lstrip().startswith("<?xml")
     assert (tmp_path / "p-x-xd.svg").exists()
 
 
-def test_design_checks_latex_and_every_figure_before_designing(write_model, tmp_path):
-    model = write_model(SPRING)                 # no [requirements]: designing would fail
+def test_design_checks_latex_and_every_figure_before_designing(tmp_path):
+    model = SPRING                 # no [requirements]: designing would fail
     (tmp_path / "d-root_locus.svg").write_text("mine")
     res = run_cli("design", model, "--latex", tmp_path / "d.tex", "--plot", tmp_path / "d.svg",
                   cwd=tmp_path)
@@ -89,8 +75,8 @@ def test_design_checks_latex_and_every_figure_before_designing(write_model, tmp_
     _refused(res, "design", "does not exist")
 
 
-def test_report_checks_its_directory_before_the_computation(write_model, tmp_path):
-    model = write_model(SPRING)
+def test_report_checks_its_directory_before_the_computation(tmp_path):
+    model = SPRING
     res = run_cli("report", model, "-o", tmp_path / "no" / "report", cwd=tmp_path)
     _refused(res, "report", "does not exist")
     (tmp_path / "afile").write_text("mine")

@@ -16,20 +16,7 @@ from setpoint._files import MANIFEST, directory_blocker
 
 from .conftest import ROOT, run_cli
 
-# a small plant: its whole report takes a few seconds
-SPRING = """
-name = "Damped spring"
-[parameters]
-k = 1
-c = 0.5
-[model]
-inputs = ["u"]
-equations = ["x'' = -k*x - c*x' + u"]
-outputs = ["y = x"]
-[simulation]
-t_final = 1
-points = 11
-"""
+SPRING = ROOT / "tests" / "plants" / "spring.toml"     # two states, no requirements
 
 
 def _report(model, out, *extra):
@@ -51,8 +38,7 @@ def _leftovers(parent, out) -> list[str]:
 def written(tmp_path_factory):
     """A report setpoint wrote, and the model it came from."""
     root = tmp_path_factory.mktemp("rerun")
-    model = root / "spring.toml"
-    model.write_text(SPRING)
+    model = SPRING
     out = root / "spring-report"
     res = _report(model, out)
     assert res.returncode == 0, res.stderr
@@ -109,8 +95,7 @@ def test_a_directory_without_manifest_blocks(tmp_path):
     out = tmp_path / "old"
     out.mkdir()
     (out / "report.html").write_text("an older report")
-    model = tmp_path / "spring.toml"
-    model.write_text(SPRING)
+    model = SPRING
     res = _report(model, out)
     assert res.returncode == 2
     assert f"{out / 'report.html'}: already exists, and {out} has no {MANIFEST}" in res.stderr
@@ -121,8 +106,7 @@ def test_force_writes_into_a_directory_with_user_files_and_keeps_them(tmp_path):
     out.mkdir()
     (out / "notes.txt").write_text("mine")
     (out / "report.md").write_text("stale")
-    model = tmp_path / "spring.toml"
-    model.write_text(SPRING)
+    model = SPRING
     res = _report(model, out, "--force")
     assert res.returncode == 0, res.stderr
     assert (out / "notes.txt").read_text() == "mine"
@@ -133,8 +117,7 @@ def test_force_writes_into_a_directory_with_user_files_and_keeps_them(tmp_path):
 
 
 def test_kill_9_mid_report_leaves_the_previous_report_and_the_rerun_works(tmp_path):
-    model = tmp_path / "spring.toml"
-    model.write_text(SPRING)
+    model = SPRING
     out = tmp_path / "report"
     assert _report(model, out).returncode == 0
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
