@@ -67,3 +67,18 @@ def write_model(tmp_path):
         p.write_text(text)
         return p
     return write
+
+
+@pytest.fixture(scope="module")
+def rov_closed_loop():
+    """The ROV's closed-loop batch plan with the exam's controller and what each of
+    its runs reports (the step figures of y for a 1 m step, the model's requirements)."""
+    import setpoint
+    from setpoint import controller as ctl
+    from setpoint.equilibrium import find_operating_point
+    from setpoint.sim import api, study
+    model = setpoint.load_model(EXAMPLES / "rov.toml")
+    op = find_operating_point(model)
+    plan = api.closed_loop_plan(op, ctl.from_model(model))
+    report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
+    return plan, report

@@ -8,26 +8,17 @@ distributed = pytest.importorskip("distributed", reason="dask[distributed] is no
 
 import os  # noqa: E402
 import signal  # noqa: E402
-from pathlib import Path  # noqa: E402
 
-import setpoint  # noqa: E402
-from setpoint import controller as ctl  # noqa: E402
-from setpoint.equilibrium import find_operating_point  # noqa: E402
-from setpoint.sim import api, study  # noqa: E402
+from setpoint.sim import study  # noqa: E402
 from setpoint.sim.core import Options  # noqa: E402
 from setpoint.sim.distributed import DaskStream  # noqa: E402
 from setpoint.sim.pipeline import LocalStream  # noqa: E402
 from setpoint.sim.plan import grid  # noqa: E402
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
 
 @pytest.fixture(scope="module")
-def rov():
-    model = setpoint.load_model(EXAMPLES / "rov.toml")
-    op = find_operating_point(model)
-    plan = api.closed_loop_plan(op, ctl.from_model(model))
-    report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
+def rov(rov_closed_loop):
+    plan, report = rov_closed_loop
     runs = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, 120, 1)
     return plan, report, runs, grid(30.0, None, 301)
 

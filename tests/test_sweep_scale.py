@@ -11,8 +11,6 @@ import numpy as np
 import pytest
 
 import setpoint
-from setpoint import controller as ctl
-from setpoint.equilibrium import find_operating_point
 from setpoint.sim import api, study
 from setpoint.sim.bands import Bands
 from setpoint.sim.core import Options
@@ -28,12 +26,8 @@ LAG = ('name = "lag"\n[parameters]\na = 1\n[model]\ninputs = ["u"]\n'
 
 
 @pytest.fixture(scope="module")
-def rov():
-    model = setpoint.load_model(EXAMPLES / "rov.toml")
-    op = find_operating_point(model)
-    plan = api.closed_loop_plan(op, ctl.from_model(model))
-    report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
-    return plan, report
+def rov(rov_closed_loop):
+    return rov_closed_loop
 
 
 @pytest.mark.parametrize("distribution", ["uniform", "normal"])

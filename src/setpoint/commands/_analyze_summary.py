@@ -13,6 +13,11 @@ SUMMARY_STATES = 12
 LISTED = 8          # items a summary section lists before "… n more"
 
 
+def heading(title: str) -> list[str]:
+    """A section's title, underlined, after a blank line (both reports)."""
+    return ["", title, "─" * len(title)]
+
+
 def _more(n: int, what: str) -> str:
     return f"  … {n} more {what} (--full, --json or --latex for all)"
 
@@ -21,15 +26,12 @@ def summary_report(a) -> str:
     from .. import pretty as pp
 
     m, lin = a.model, a.linear
-    out: list[str] = []
+    out: list[str] = [f"{m.name} — {m.source}"]
     w = out.append
 
     def head(title: str) -> None:
-        w("")
-        w(title)
-        w("─" * len(title))
+        out.extend(heading(title))
 
-    w(f"{m.name} — {m.source}")
     w(f"{lin.n} states, {len(lin.inputs)} input(s) ({', '.join(map(pp.name, lin.inputs))}), "
       f"{len(lin.outputs)} output(s) ({', '.join(map(pp.name, lin.outputs))}): a summary per "
       "section (--full for everything)")

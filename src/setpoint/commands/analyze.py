@@ -7,7 +7,7 @@ import sys
 
 import sympy as sp
 
-from ._analyze_summary import SUMMARY_STATES, summary_report
+from ._analyze_summary import SUMMARY_STATES, heading, summary_report
 
 
 def add_arguments(p) -> None:
@@ -97,9 +97,7 @@ def text_report(a) -> str:
     w = out.append
 
     def head(title: str) -> None:
-        w("")
-        w(title)
-        w("─" * len(title))
+        out.extend(heading(title))
 
     w(f"{m.name} — {m.source}")
     if m.description:
