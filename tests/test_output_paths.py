@@ -71,8 +71,10 @@ def test_design_checks_latex_and_every_figure_before_designing(tmp_path):
                   cwd=tmp_path)
     _refused(res, "design", "d-root_locus.svg: already exists")
     assert not (tmp_path / "d.tex").exists()
-    res = run_cli("design", model, "--latex", tmp_path / "no" / "d.tex", cwd=tmp_path)
-    _refused(res, "design", "does not exist")
+    for option, name in (("--latex", "d.tex"), ("--plot", "d.svg")):
+        res = run_cli("design", model, option, tmp_path / "no" / name, cwd=tmp_path)
+        _refused(res, "design", "does not exist")
+        assert not (tmp_path / "no").exists()
 
 
 def test_report_checks_its_directory_before_the_computation(tmp_path):

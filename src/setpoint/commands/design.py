@@ -61,10 +61,11 @@ def run(args) -> int:
         raise ModelError("--plots needs a directory, and this is a file", file=args.plots,
                          hint="give a new or an existing directory, e.g. --plots figures/")
     paths = []
-    if figures:                     # the old --plots DIR may be created; else every figure
+    if figures:                     # the old --plots DIR may be created; --plot FILE's not
         from ..design.plots import plot_paths
-        check_output(figures[0], args.force, directory=True)
-        paths = plot_paths(*figures) if os.path.isdir(figures[0]) else []
+        if args.plots:
+            check_output(figures[0], args.force, directory=True)
+        paths = plot_paths(*figures) if args.plot or os.path.isdir(figures[0]) else []
     check_outputs(([args.latex] if args.latex else []) + paths, args.force)
     compile_ahead()
     from ..progress import Stages
