@@ -52,12 +52,14 @@ _PEAK = ("import resource, sys\n"
          "from setpoint.cli import main\n"
          "code = main(sys.argv[1:])\n"
          "sys.stdout.flush()\n"
-         "sys.stderr.write('\\nPEAK_KB=%d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+         "u = resource.getrusage(resource.RUSAGE_SELF)\n"
+         "sys.stderr.write('\\nPEAK_KB=%d CPU_S=%.3f\\n' % (u.ru_maxrss, u.ru_utime + u.ru_stime))\n"
          "sys.exit(code)\n")
 
 
-def command(*args, out: Path | None = None, cache: str) -> tuple[float, float, str]:
-    """Wall seconds, peak MB and stdout (or "" when it went to ``out``) of one CLI run."""
+def command(*args, out: Path | None = None, cache: str) -> tuple[float, float, str, float]:
+    """Wall seconds, peak MB, stdout (or "" when it went to ``out``) and CPU seconds
+    (user + system: what other processes on the machine disturb least) of one CLI run."""
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), SETPOINT_CACHE=cache)
     t0 = time.perf_counter()
     with (open(out, "w") if out else open(os.devnull, "w")) as sink:
@@ -68,8 +70,8 @@ def command(*args, out: Path | None = None, cache: str) -> tuple[float, float, s
     if res.returncode not in (0, 1):
         raise RuntimeError(f"setpoint {' '.join(map(str, args))}: exit {res.returncode}\n"
                            + res.stderr[-2000:])
-    peak = int(res.stderr.rsplit("PEAK_KB=", 1)[1].split()[0]) / 1024
-    return wall, peak, res.stdout or ""
+    tail = res.stderr.rsplit("PEAK_KB=", 1)[1].split()
+    return wall, int(tail[0]) / 1024, res.stdout or "", float(tail[1].split("=")[1])
 
 
 def tail_keys(path: Path) -> dict:
@@ -112,7 +114,8 @@ def scipy_chain(n: int, runs: int) -> float:
 
 def chain_series(sizes, cache: str, tmp: Path) -> None:
     print("chain of masses (cubic springs): time [s] and peak memory [MB]")
-    print(f"{'states':>7} {'analyze':>16} {'simulate':>16} {'sweep 1000':>16} "
+    print("  (wall / CPU seconds, peak MB; batch/run: the sweep's elapsed_s per run)")
+    print(f"{'states':>7} {'analyze':>22} {'simulate':>22} {'sweep 1000':>22} "
           f"{'batch/run':>10} {'solve_ivp 1':>12} {'solve_ivp 1000':>15}")
     rows = []
     for states in sizes:
@@ -126,13 +129,13 @@ def chain_series(sizes, cache: str, tmp: Path) -> None:
         batch = tail_keys(out)["elapsed_s"]
         one, many = scipy_chain(states // 2, 1), scipy_chain(states // 2, 1000)
         rows.append((states, an, si, sw, batch, one, many))
-        print(f"{states:>7} {an[0]:>8.2f} {an[1]:>6.0f} MB {si[0]:>8.2f} {si[1]:>6.0f} MB "
-              f"{sw[0]:>8.2f} {sw[1]:>6.0f} MB {batch / 1000 * 1e3:>7.3f} ms {one:>10.3f} s "
+        cells = " ".join(f"{c[0]:>7.1f}/{c[3]:<6.1f} {c[1]:>4.0f} MB" for c in (an, si, sw))
+        print(f"{states:>7} {cells} {batch / 1000 * 1e3:>7.3f} ms {one:>10.3f} s "
               f"{many:>13.1f} s", flush=True)
     xs = [r[0] for r in rows]
     print("  growth exponent (log-log fit over states): "
-          f"analyze time {exponent(xs, [r[1][0] for r in rows]):.2f}, "
-          f"simulate {exponent(xs, [r[2][0] for r in rows]):.2f}, "
+          f"analyze CPU {exponent(xs, [r[1][3] for r in rows]):.2f}, "
+          f"simulate CPU {exponent(xs, [r[2][3] for r in rows]):.2f}, "
           f"sweep batch {exponent(xs, [r[4] for r in rows]):.2f}, "
           f"solve_ivp {exponent(xs, [r[5] for r in rows]):.2f}; "
           f"sweep peak memory {exponent(xs, [r[3][1] for r in rows]):.2f}\n")
@@ -144,21 +147,23 @@ ROV_MC = ("--closed-loop", "--perturb", "M=0.2", "--perturb", "D=0.2")
 
 def rov_series(samples, cache: str, tmp: Path) -> None:
     print("ROV closed loop Monte Carlo (--json streamed to a file): time, peak memory")
-    print(f"{'samples':>9} {'wall':>9} {'batch':>9} {'per run':>9} {'peak':>9} {'JSON':>9}")
+    print(f"{'samples':>9} {'wall':>9} {'batch':>9} {'per run':>9} {'peak':>9} {'JSON':>9} "
+          f"{'CPU/run':>11}")
     rows = []
     for n in samples:
         out = tmp / "rov-sweep.json"
-        wall, peak, _ = command("sweep", ROV, *ROV_MC, "--samples", n, "--json", out=out,
-                                cache=cache)
+        wall, peak, _, cpu = command("sweep", ROV, *ROV_MC, "--samples", n, "--json", out=out,
+                                     cache=cache)
         tail = tail_keys(out)
         size = out.stat().st_size / 2**20
         out.unlink()
-        rows.append((n, wall, tail["elapsed_s"], peak))
+        rows.append((n, wall, tail["elapsed_s"], peak, cpu))
         print(f"{n:>9} {wall:>8.1f}s {tail['elapsed_s']:>8.1f}s "
-              f"{tail['elapsed_s'] / n * 1e3:>6.3f} ms {peak:>6.0f} MB {size:>6.0f} MB",
-              flush=True)
+              f"{tail['elapsed_s'] / n * 1e3:>6.3f} ms {peak:>6.0f} MB {size:>6.0f} MB "
+              f"{cpu / n * 1e3:>8.3f} ms", flush=True)
     xs = [r[0] for r in rows]
-    print(f"  growth exponent over samples: time {exponent(xs, [r[2] for r in rows]):.2f}, "
+    print(f"  growth exponent over samples: batch time {exponent(xs, [r[2] for r in rows]):.2f}, "
+          f"CPU {exponent(xs, [r[4] for r in rows]):.2f}, "
           f"peak memory {exponent(xs, [r[3] for r in rows]):.2f}")
     if rows[-1][0] >= 10**6:
         print(f"  goal 10⁶ samples under 500 MB peak: {rows[-1][3]:.0f} MB "
@@ -166,14 +171,18 @@ def rov_series(samples, cache: str, tmp: Path) -> None:
     print()
 
 
-def plain_c_per_run() -> float:
-    """Seconds per run of bench_sim's plain C loop on the ROV Monte Carlo (one thread)."""
+def _rov():
     import setpoint
     from setpoint import controller as ctl
     from setpoint.equilibrium import find_operating_point
     model = setpoint.load_model(ROV)
     op = find_operating_point(model)
-    K = ctl.from_model(model)
+    return model, op, ctl.from_model(model)
+
+
+def plain_c_per_run(op, K) -> tuple[float, float]:
+    """Wall and CPU seconds per run of bench_sim's plain C loop on a 1000-run ROV
+    Monte Carlo (one thread, best of 3)."""
     pv = {p.name: v for p, v in op.parameter_values.items()}
     ov = op.values
     ybar = float(ov["z"] - pv["b"] * math.sin(ov["theta"]))
@@ -193,26 +202,52 @@ def plain_c_per_run() -> float:
         base.C[:] = list(K.C.ravel())
         base.Dk[:] = list(K.D.ravel())
         out = np.zeros((n, points, 7))
-        return min(lib.batch(n, bench_sim.ptr(np.ascontiguousarray(MD)), ctypes.byref(base),
+        best = (math.inf, math.inf)
+        for _ in range(3):
+            c0 = time.process_time()
+            wall = lib.batch(n, bench_sim.ptr(np.ascontiguousarray(MD)), ctypes.byref(base),
                              bench_sim.ptr(x0), points, bench_sim.ptr(t), ctypes.c_double(RTOL),
                              ctypes.c_double(ATOL), bench_sim.ptr(out))
-                   for _ in range(3)) / n
+            best = min(best, (wall / n, (time.process_time() - c0) / n))
+        return best
+
+
+def setpoint_per_run(model, op, K, threads: int) -> tuple[float, float]:
+    """Wall and CPU seconds per run of setpoint's chunked batch (summaries included)
+    on the same Monte Carlo, in this process (best of 3)."""
+    from setpoint.sim import api, study
+    from setpoint.sim.core import Options
+    from setpoint.sim.pipeline import LocalStream
+    from setpoint.sim.plan import grid
+    plan = api.closed_loop_plan(op, K)
+    report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
+    runs = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, 1000, 0)
+    t = grid(30.0, None, 1001)
+    best = (math.inf, math.inf)
+    for _ in range(3):
+        w0, c0 = time.perf_counter(), time.process_time()
+        for _chunk in LocalStream(plan, runs, {}, t, Options(rtol=RTOL, atol=ATOL), report,
+                                  threads=threads):
+            pass
+        best = min(best, ((time.perf_counter() - w0) / 1000, (time.process_time() - c0) / 1000))
+    return best
 
 
 def batch_against_c(cache: str) -> None:
-    print("ROV 1000-run batch (the sweep's elapsed_s, summaries included) against plain C")
-    c = plain_c_per_run()
-    per = {}
-    for threads in (1, 2):
-        best = math.inf
-        for _ in range(3):
-            _, _, text = command("sweep", ROV, *ROV_MC, "--samples", 1000, "--threads",
-                                 threads, cache=cache)
-            best = min(best, float(re.search(r"batch ([0-9.]+) s", text).group(1)))
-        per[threads] = best / 1000
-    print(f"  plain C {c * 1e3:.3f} ms/run; setpoint 1 thread {per[1] * 1e3:.3f} ms/run "
-          f"({per[1] / c:.2f}× plain C, goal ≤ 1.5×); 2 threads {per[2] * 1e3:.3f} ms/run: "
-          f"throughput {per[1] / per[2]:.2f}× one thread (goal ≥ 1.8×)\n")
+    print("ROV 1000-run batch (summaries included) against plain C, per run")
+    model, op, K = _rov()
+    c_wall, c_cpu = plain_c_per_run(op, K)
+    one, two = setpoint_per_run(model, op, K, 1), setpoint_per_run(model, op, K, 2)
+    cli = math.inf
+    for _ in range(3):
+        text = command("sweep", ROV, *ROV_MC, "--samples", 1000, cache=cache)[2]
+        cli = min(cli, float(re.search(r"batch ([0-9.]+) s", text).group(1)) / 1000)
+    print(f"  plain C: {c_wall * 1e3:.3f} ms wall, {c_cpu * 1e3:.3f} ms CPU")
+    print(f"  setpoint, 1 thread: {one[0] * 1e3:.3f} ms wall, {one[1] * 1e3:.3f} ms CPU: "
+          f"{one[1] / c_cpu:.2f}× plain C in CPU, {one[0] / c_wall:.2f}× in wall (goal ≤ 1.5×)")
+    print(f"  setpoint, 2 threads: {two[0] * 1e3:.3f} ms wall: throughput {one[0] / two[0]:.2f}× "
+          f"one thread (goal ≥ 1.8×); CPU {two[1] * 1e3:.3f} ms a run")
+    print(f"  the CLI's sweep --samples 1000 (every core): elapsed_s {cli * 1e3:.3f} ms a run\n")
 
 
 def main() -> None:
