@@ -4,7 +4,7 @@ compared with is computed here WITHOUT setpoint's code: the equations are
 written out by hand below (with their own equilibrium and Jacobians), the
 linear loop is closed with python-control, the nonlinear one is integrated
 with scipy's solve_ivp in deviation variables (u = ū + δu, δy = y − ȳ), and
-the step figures follow the definitions of /work/shared/spec/json-output.md
+the step figures follow the definitions of docs/reference/json-output.md
 ("Step-response figures"), coded again here.
 """
 

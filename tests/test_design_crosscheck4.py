@@ -10,7 +10,7 @@ WITHOUT setpoint's code: the equations are written out by hand below (with
 their own equilibrium and Jacobians, derived on paper), the linear loop is closed
 with python-control, the nonlinear one is integrated with scipy's solve_ivp in
 deviation variables (u = ū + δu, δy = y − ȳ), and the step figures follow the
-definitions of /work/shared/spec/json-output.md ("Step-response figures"),
+definitions of docs/reference/json-output.md ("Step-response figures"),
 coded again here.
 """
 

@@ -1,4 +1,4 @@
-"""The public JSON documents (``../shared/spec/json-output.md``), schema 1."""
+"""The public JSON documents (``docs/reference/json-output.md``), schema 1."""
 
 from __future__ import annotations
 
