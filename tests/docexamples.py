@@ -13,8 +13,9 @@ A page's fenced blocks, by language:
   one namespace per page; ``python``: executed there, must not raise.
 - ``toml``: a complete model (it has ``name`` and ``[model]``) must load; any other
   TOML must parse. ``json``: must parse, unless it elides with ``...``.
-- ``sh``, ``bash``, ``shell``: not run (set-up on another machine); each must follow
-  an HTML comment ``<!-- not run: why -->`` so that none is left unchecked silently.
+- ``sh``, ``bash``, ``shell``, ``dockerfile``: not run (set-up on another machine, a
+  cluster); each must follow an HTML comment ``<!-- not run: why -->``, which also
+  skips a block of any other language, so that none is left unchecked silently.
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
+NEEDS_MARK = {"sh", "bash", "shell", "dockerfile"}
 NOT_RUN = re.compile(r"<!--\s*not run:\s*\S.*?-->\s*$", re.S)
 FENCE = re.compile(r"^(?P<indent> *)(?P<fence>```+)(?P<info>[^\n`]*)\n(?P<body>.*?)^(?P=indent)(?P=fence)\s*$",
                    re.M | re.S)
@@ -210,9 +212,12 @@ def run_page(page: Path, tmp: Path) -> int:
     os.environ.update({k: env[k] for k in keys})
     try:
         for b in blocks(page):
+            if b.language in NEEDS_MARK or NOT_RUN.search(b.before.rstrip() + "\n"):
+                check_not_run(b)        # set-up for another machine (a cluster, a shell)
+                checked += 1
+                continue
             kind = {"console": run_console, "pycon": run_pycon, "python": run_python,
-                    "toml": check_toml, "json": check_json, "sh": check_not_run,
-                    "bash": check_not_run, "shell": check_not_run}.get(b.language)
+                    "toml": check_toml, "json": check_json}.get(b.language)
             if kind is None:
                 continue
             if kind is run_console:

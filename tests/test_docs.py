@@ -29,7 +29,7 @@ def test_docs_build_with_warnings_as_errors(tmp_path):
 def test_every_code_block_is_of_a_checked_kind():
     """A fenced block in a language the runner does not know would go unchecked."""
     shown_only = {"text", "json", "toml", "matlab", "latex", "tex", "console", "pycon",
-                  "python", "sh", "bash", "shell", "", "csv", "markdown", "md", "mermaid"}
+                  "python", "sh", "bash", "shell", "dockerfile", "", "csv", "markdown", "md", "mermaid"}
     odd = [(b.where, b.language) for p in dx.pages() for b in dx.blocks(p)
            if b.language not in shown_only]
     assert not odd
