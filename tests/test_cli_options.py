@@ -123,6 +123,12 @@ def test_a_batch_that_does_not_fit_in_memory_is_refused_before_allocating():
     ranges.check_batch_memory(1000, 1001, 7)                 # 112 MB: fine
 
 
+def test_a_local_stream_refuses_the_thread_counts_the_cli_refuses():
+    from setpoint.sim.pipeline import LocalStream
+    with pytest.raises(ModelError, match="threads must be at least 1 and at most 1024"):
+        LocalStream(None, [], {}, None, None, None, threads=100_000)
+
+
 def test_time_grid_and_options_refuse_what_the_cli_refuses():
     from setpoint.sim.core import Options
     from setpoint.sim.plan import grid

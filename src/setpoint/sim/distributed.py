@@ -104,11 +104,20 @@ def _workers(client) -> int:
         return 0
 
 
+def _lost_workers(client, keys) -> dict:
+    """How often each task's worker died under it ({} once the scheduler is gone: the
+    stream then ends on its timeout, with what finished)."""
+    try:
+        return client.run_on_scheduler(_suspicious, keys=keys)
+    except Exception:            # noqa: BLE001 - a lost scheduler is the timeout's to report
+        return {}
+
+
 def _result(fut):
     """A finished chunk's result, or None when it went with a worker that left (the
     scheduler then runs the chunk again; waiting for it here would block)."""
     try:
-        return fut.result(timeout=0.5)
+        return fut.result(timeout=5)
     except TimeoutError:
         return None
 
@@ -180,7 +189,7 @@ class DaskStream:
         submit()
         try:
             for batch in self._batches(client, queue):
-                lost = client.run_on_scheduler(_suspicious, keys=[f.key for f in batch])
+                lost = _lost_workers(client, [f.key for f in batch])
                 for fut in batch:
                     res = _result(fut)
                     if res is None:         # its result left with its worker: wait again

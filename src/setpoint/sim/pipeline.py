@@ -17,6 +17,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from .. import ranges
 from . import core
 from .study import ChunkResult, Keep, Report, chunks, run_chunk
 
@@ -45,6 +46,7 @@ class LocalStream:
         self.plan, self.runs, self.base, self.t = plan, runs, base, t
         self.options, self.report, self.keep, self.progress = options, report, keep, progress
         self.total = len(runs)
+        ranges.check_optional(ranges.THREADS, threads)
         self.threads = max(1, min(threads or core.default_threads(), self.total or 1))
         lay = plan.layout
         per_run = len(t) * (lay.n + max(lay.n_record, 1)) * 8
