@@ -34,10 +34,17 @@ def c_double(value: int | float | Fraction) -> str:
     """A number as a C double literal, correctly rounded (an integer literal of
     2**64 or more would wrap in C; ``p.0/q.0`` would round twice).
 
-    Integers and fractions are divided exactly by Python (int / int is correctly
-    rounded) and printed with repr, the shortest text that reads back as the
-    same double; repr always carries a '.' or an exponent, so C reads a double.
-    A value no double holds is a ModelError, never inf or nan in the source."""
+    repr always carries a '.' or an exponent, so C reads a double; a negative
+    one is parenthesized (``x - -1.0`` would be ``x--1.0``)."""
+    x = finite_double(value)
+    text = repr(x)
+    return f"({text})" if text.startswith("-") else text
+
+
+def finite_double(value: int | float | Fraction) -> float:
+    """The double nearest to the exact value (the number every other language
+    is given: Python divides int / int correctly rounded); a value no double
+    holds is a ModelError, never inf or nan in generated code."""
     if isinstance(value, float):
         x = value
     else:
@@ -50,8 +57,7 @@ def c_double(value: int | float | Fraction) -> str:
         shown = f"{float(value)!r}" if isinstance(value, float) else _short(Fraction(value))
         raise ModelError(f"the constant {shown} is not a finite double (about ±1.8e308 at most)",
                          hint="rescale the model (other units) so its constants stay finite")
-    text = repr(x)
-    return f"({text})" if x < 0 or text.startswith("-") else text
+    return x
 
 
 def _short(q: Fraction) -> str:
@@ -98,6 +104,17 @@ def matlab_comment(text: str) -> str:
     """``% text`` on one line: no character that ends the comment (any line
     break) and no line of its own that opens or closes a block comment."""
     return "% " + one_line(text)
+
+
+def matlab_double(value: int | float | Fraction) -> str:
+    """A number as a MATLAB/Octave literal of its correctly rounded double (the
+    one C and NumPy use): the shortest text that reads back as that double
+    (repr, without a trailing ``.0``: MATLAB's numbers are doubles), never
+    ``p/q`` (both overflow past 1.8e308, and integers of 2**53 or more round
+    before the division).  A negative value keeps its bare sign: callers that
+    put it after an operator parenthesize it (a matrix literal must not)."""
+    text = repr(finite_double(value))
+    return text[:-2] if text.endswith(".0") else text
 
 
 def matlab_string(text: str) -> str:

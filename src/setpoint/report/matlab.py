@@ -2,7 +2,8 @@
 
 One file, no toolboxes beyond the Control System Toolbox (MATLAB) or the
 ``control`` package (Octave).  The nonlinear right-hand side is the model's
-f, printed by ``sympy.octave_code`` into an anonymous function (an anonymous
+f, printed by ``render.matlab_code`` (SymPy's Octave printer with every number
+a correctly rounded double) into an anonymous function (an anonymous
 function runs in both: Octave wants script functions before their use,
 MATLAB after).  Settling time is computed from the step samples in the
 script itself: Octave's control package has no ``stepinfo``.  The key
@@ -16,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 from ..expr import as_sympy
-from ..render.quote import file_stem, matlab_comment, matlab_string
+from ..render.matlab_code import matlab_code
+from ..render.quote import file_stem, matlab_comment, matlab_double, matlab_string
 
 BEGIN = "--- setpoint results begin ---"
 END = "--- setpoint results end ---"
@@ -39,7 +41,7 @@ def _field(name: str) -> str:
 
 
 def _num(v: float) -> str:
-    return repr(float(v)) if np.isfinite(v) else ("Inf" if v > 0 else "-Inf")
+    return matlab_double(float(v))
 
 
 def _mat(M) -> str:
@@ -54,7 +56,7 @@ def _vec(v) -> str:
 
 
 def _octave(expr, subs) -> str:
-    return sp.octave_code(as_sympy(expr).xreplace(subs))
+    return matlab_code(as_sympy(expr).xreplace(subs))
 
 
 def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
