@@ -127,3 +127,31 @@ outputs = ["y = x1"]
     assert any("G(s) = 0" in getattr(b, "text", "") for b in zero.blocks)
     assert not any(getattr(b, "name", "").startswith("bode") for b in zero.blocks)
     assert any(getattr(b, "name", "") == "bode_G_y_u1" for b in by_title["G(s) from u1 to y"].blocks)
+
+
+def test_the_parameter_table_shows_each_constant_as_a_number_that_fits_the_page():
+    """A model's own constant is never rounding noise (5e-20 was shown as 0), the
+    largest double is no ∞ after rounding to 10 digits, and a fraction of
+    hundreds of digits (1e300*1e300 is exact) is shown as its number."""
+    from setpoint.modelfile import model_from_text
+    from setpoint.report.analysis_sections import model_section
+
+    model = model_from_text('''
+name = "Big and small constants"
+[parameters]
+tiny = "1/2e19"
+top = "1.7976931348623157e308*1"
+third = "(1e300*1e300 + 1)/(3e300*1e300)"
+n = 9007199254740993
+[model]
+inputs = ["u"]
+equations = ["x' = -n*x + tiny*top*third*u"]
+outputs = ["y = x"]
+''')
+    table = [b for b in model_section(model).blocks if getattr(b, "caption", "") == "Parameters"]
+    cells = {r[0].name: [rl.expr_to_latex(c) if isinstance(c, sp.Basic) else c for c in r[1:3]]
+             for r in table[0].rows}
+    assert cells == {"tiny": [r"\frac{1}{20000000000000000000}", r"5.0 \cdot 10^{-20}"],
+                     "top": [r"1.797693135 \cdot 10^{308}", ""],
+                     "third": ["0.3333333333", ""],
+                     "n": ["9007199254740993", ""]}

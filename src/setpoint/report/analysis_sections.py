@@ -8,6 +8,8 @@ zero–pole–gain and Bode forms, M(A, x0) column by column, the figures.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import sympy as sp
 
@@ -20,13 +22,27 @@ DIGITS = 6
 
 
 def _f(v: float, digits: int = DIGITS) -> sp.Expr:
-    """A float for display with ``digits`` significant digits (0 stays 0)."""
-    if v == 0 or abs(v) < 1e-14:
+    """A computed float for display with ``digits`` significant digits (0 stays
+    0, and so does rounding noise below 1e-14)."""
+    return sp.Integer(0) if abs(v) < 1e-14 else _shown(v, digits)
+
+
+def _shown(v: float, digits: int) -> sp.Expr:
+    """Any float for display with ``digits`` significant digits."""
+    if v == 0:
         return sp.Integer(0)
     r = float(f"{v:.{digits}g}")
+    if not math.isfinite(r):
+        r = v                     # 1.7976931348623157e308 rounds up past the largest double
     if r.is_integer() and abs(r) < 1e15:
         return sp.Integer(int(r))
     return sp.Float(r, digits)
+
+
+def _legible(exact: sp.Expr) -> bool:
+    """Whether an exact value reads as written: a number of hundreds of digits
+    (1e300*1e300 is exact) would run off the page."""
+    return not (exact.is_Rational and len(str(exact)) > 40)
 
 
 def _c(z: complex, digits: int = DIGITS) -> sp.Expr:
@@ -78,10 +94,13 @@ def model_section(model) -> Section:
     pv = model.numeric_parameters()
     prow = []
     for p, expr in model.parameters:
-        exact = expr if not isinstance(expr, sp.Float) else _f(float(expr))
-        shown = _f(pv[p], 10)
-        prow.append((p, exact, shown if (not isinstance(expr, (sp.Integer, sp.Float))) else "",
-                     model.unit(p.name) or "—"))
+        # a model's constant is never rounding noise: 5e-20 is not 0
+        shown = _shown(pv[p], 10)
+        exact = expr if not isinstance(expr, sp.Float) else _shown(float(expr), DIGITS)
+        if not _legible(exact):
+            exact = shown
+        prow.append((p, exact, shown if exact is not shown and not isinstance(
+            expr, (sp.Integer, sp.Float)) else "", model.unit(p.name) or "—"))
     blocks.append(Table(("parameter", "value", "numeric", "unit"), tuple(prow), "Parameters"))
     if model.outputs:
         blocks.append(Math(tuple(Relation(y, h) for y, h in zip(model.outputs, model.h))))
