@@ -11,39 +11,19 @@ its exact value, and a value no double holds is a ModelError.
 
 from __future__ import annotations
 
-from fractions import Fraction
-
 import sympy as sp
 from sympy.printing.octave import OctaveCodePrinter
 from sympy.printing.precedence import PRECEDENCE
 
-from ..errors import ModelError
+from .exact_numbers import ExactNumbers
 from .quote import matlab_double
 
 
-class _Printer(OctaveCodePrinter):
+class _Printer(ExactNumbers, OctaveCodePrinter):
+    literal = staticmethod(matlab_double)
+
     def __init__(self):
         super().__init__({"inline": True})
-
-    def _print_Integer(self, expr):
-        return matlab_double(int(expr))
-
-    def _print_Rational(self, expr):
-        return matlab_double(Fraction(int(expr.p), int(expr.q)))
-
-    def _print_Float(self, expr):
-        if not expr.is_finite:
-            return self._print_not_finite(expr)
-        return self._print_Rational(sp.Rational(expr))     # the Float's exact value
-
-    def _print_not_finite(self, expr):
-        raise ModelError(f"the model's equations contain {expr}, which is not a finite number",
-                         hint="check divisions by zero and infinite parameter values")
-
-    _print_Zero = _print_One = _print_NegativeOne = _print_Integer
-    _print_Half = _print_Rational
-    _print_Infinity = _print_NegativeInfinity = _print_not_finite
-    _print_NaN = _print_ComplexInfinity = _print_not_finite
 
     def _print_Mul(self, expr):
         # The base printer writes (p/q)*x as p*x/q: the coefficient goes first,

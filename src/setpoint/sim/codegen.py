@@ -10,13 +10,13 @@ matrix loop over the runtime array k.
 from __future__ import annotations
 
 import re
-from fractions import Fraction
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
 from ..errors import ModelError
 from ..expr import as_sympy
+from ..render.exact_numbers import ExactNumbers
 from ..render.quote import c_comment, c_double
 
 from .system import TIME, System
@@ -36,9 +36,11 @@ _MATH_CONSTANTS = [f"#ifndef {k}\n#define {k} {v!r}\n#endif" for k, v in {
 _OWN_NAME = re.compile(r"(?:[xupk])\[\d+\]|t|sp_[ciq]\d+")
 
 
-class _Printer(C99CodePrinter):
+class _Printer(ExactNumbers, C99CodePrinter):
     """SymPy's C99 printer with every number a correctly rounded double literal
     (render.quote.c_double) and no name but the generated ones."""
+
+    literal = staticmethod(c_double)
 
     def __init__(self):
         super().__init__({"strict": True})
@@ -47,25 +49,6 @@ class _Printer(C99CodePrinter):
         if not _OWN_NAME.fullmatch(expr.name):
             raise RuntimeError(f"codegen: symbol {expr.name!r} was not mapped to an array")
         return expr.name
-
-    def _print_Integer(self, expr):
-        return c_double(int(expr))
-
-    def _print_Rational(self, expr):
-        return c_double(Fraction(int(expr.p), int(expr.q)))
-
-    def _print_Float(self, expr):
-        if not expr.is_finite:
-            return self._print_not_finite(expr)
-        return c_double(Fraction(*(int(v) for v in sp.Rational(expr).as_numer_denom())))
-
-    def _print_not_finite(self, expr):
-        raise ModelError(f"the model's equations contain {expr}, which is not a finite number",
-                         hint="check divisions by zero and infinite parameter values")
-
-    _print_Zero = _print_Integer
-    _print_Infinity = _print_NegativeInfinity = _print_not_finite
-    _print_NaN = _print_ComplexInfinity = _print_not_finite
 
     def _print_ImaginaryUnit(self, expr):
         raise ModelError("the model's equations contain the imaginary unit I",
