@@ -7,12 +7,16 @@ from dataclasses import dataclass
 from .equilibrium import OperatingPoint, find_operating_point
 from .linearize import LinearModel, linearize
 from .model import Model
+from .presentable import Presentable
 from .modes import FreeEvolution, free_evolution
 from .transfer import TransferFunction, transfer_functions
 
 
-@dataclass(frozen=True)
-class Analysis:
+@dataclass(frozen=True, repr=False)
+class Analysis(Presentable):
+    """Every stage of the symbolic analysis with its derivation steps; ``repr`` is one
+    line, Jupyter shows the report's analysis sections (setpoint.presentable)."""
+
     model: Model
     op: OperatingPoint
     linear: LinearModel
@@ -24,6 +28,11 @@ class Analysis:
             if (input is None or g.input == input) and (output is None or g.output == output):
                 return g
         raise KeyError(f"no transfer function {input}→{output}")
+
+    def to_json(self) -> dict:
+        """The ``setpoint.analysis/1`` document of ``setpoint analyze --json``."""
+        from .jsonout import analysis_document
+        return analysis_document(self)
 
     @property
     def steps(self):

@@ -75,6 +75,24 @@ class LinearController:
         return LinearController(A, B, C, D, inputs, outputs, "state-space")
 
 
+def check_fits(model, K: LinearController, path: str | None = None) -> None:
+    """A controller from another model (or renamed signals) is refused by name:
+    a measured signal the model lacks would otherwise be taken for a reference."""
+    ins, outs = model.input_names, model.output_names
+    for name in K.outputs:
+        if name not in ins:
+            raise ModelError(f"the controller drives {name!r}, which is not an input of "
+                             f"{model.name}", file=path, symbol=name,
+                             hint=f"inputs: {', '.join(ins)}; was it designed for another "
+                                  "model?")
+    for name in K.inputs[1:]:
+        if name not in outs:
+            raise ModelError(f"the controller measures {name!r}, which is not an output of "
+                             f"{model.name}", file=path, symbol=name,
+                             hint=f"outputs: {', '.join(outs)}; was it designed for another "
+                                  "model?")
+
+
 def tf_to_ss(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Controllable canonical realization of a proper SISO num/den (descending)."""
     num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
@@ -149,11 +167,115 @@ def from_model(model, parameters: dict[sp.Symbol, float] | None = None) -> Linea
                          hint="add [controller] transfer_function = \"...\", "
                               "or pass --controller FILE")
     values = parameters if parameters is not None else model.numeric_parameters()
-    req = model.sections.requirements
-    output = (req.output if req and req.output else model.output_names[0])
-    input_ = (req.input if req and req.input else model.input_names[0])
+    output, input_ = loop_signals(model)
     num, den = rational_coefficients(spec.transfer_function, values)
     if spec.inner_transfer_function is not None and spec.inner_transfer_function != 0:
         inum, iden = rational_coefficients(spec.inner_transfer_function, values)
         return inner_outer(num, den, inum, iden, output, input_)
     return unity(num, den, output, input_)
+
+
+# ---------------------------------------------------------------- conversions
+def loop_signals(model) -> tuple[str, str]:
+    """(controlled output, manipulated input): requirements.output/input, else the
+    model's first output and input."""
+    req = model.sections.requirements
+    return ((req.output if req and req.output else model.output_names[0]),
+            (req.input if req and req.input else model.input_names[0]))
+
+
+def transfer_function_from_text(text: str, model=None,
+                                parameters: dict[sp.Symbol, float] | None = None
+                                ) -> tuple[np.ndarray, np.ndarray]:
+    """num, den of a transfer function in s written as text ("12*(s+0.5)/(s*(s+5))"),
+    through setpoint's whitelist parser (never eval or sympify); the model's
+    parameters may appear, at ``parameters`` (default their nominal values)."""
+    from . import expr as ex
+    from ._timelimit import time_limit
+    known = {p.name: p for p, _ in (model.parameters if model is not None else ())}
+    known["s"] = S
+
+    def resolve(name: str, order: int, col: int):
+        if order or name not in known:
+            guess = ex.suggest(name, known)
+            raise ex.ExpressionError(
+                f"{name}{chr(39) * order!s}: not s or a parameter (column {col})", column=col,
+                symbol=name, hint=(f"did you mean {guess!r}? " if guess else "")
+                + "a transfer function in s, e.g. \"12*(s + 0.5)/(s*(s + 5))\"")
+        return known[name]
+    expr = ex.parse(text, resolve)
+    values = parameters if parameters is not None else (
+        model.numeric_parameters() if model is not None else {})
+    with time_limit(2.0, "expanding the controller's transfer function"):
+        return rational_coefficients(expr, values)
+
+
+def as_controller(obj, model=None, parameters: dict[sp.Symbol, float] | None = None
+                  ) -> LinearController:
+    """setpoint's controller from what a user has: a LinearController (as it is), a
+    Design (its controller), a ``setpoint design --json`` document or its "controller"
+    object, a transfer function in s as text, or a python-control or SciPy LTI object.
+
+    A single-input single-output C(s) (text, a transfer function, a SISO state space)
+    closes the loop in unity feedback, δu = C(s)·(r − δy), on the model's controlled
+    output and manipulated input (``loop_signals``).  A python-control StateSpace
+    whose inputs are named ``r`` and measured outputs and whose outputs are model
+    inputs is the whole K(s) from [r; δy] to δu."""
+    if isinstance(obj, LinearController):
+        return obj
+    if isinstance(getattr(obj, "controller", None), LinearController):
+        return obj.controller                             # a Design
+    if isinstance(obj, dict):
+        doc = obj.get("controller", obj) if "schema" in obj else obj
+        if doc is None:
+            raise ModelError("the design document has no controller (the design found none)")
+        return LinearController.from_json(doc)
+    if model is None:
+        raise ModelError(f"a {type(obj).__name__} needs the model to know which signals it "
+                         "connects", hint="pass the model (or use a setpoint function that has it)")
+    output, input_ = loop_signals(model)
+    if isinstance(obj, str):
+        num, den = transfer_function_from_text(obj, model, parameters)
+        return unity(num, den, output, input_)
+    return _from_lti(obj, output, input_)
+
+
+def _from_lti(sys, output: str, input_: str) -> LinearController:
+    """A python-control or SciPy LTI object (continuous time) as a LinearController."""
+    dt = getattr(sys, "dt", None)       # python-control: 0 continuous; SciPy: None
+    if dt is not None and dt is not False and dt != 0:
+        raise ModelError(f"a discrete-time controller (dt = {dt}) cannot close the "
+                         "continuous loop", hint="give a continuous-time controller (dt = 0)")
+    if all(hasattr(sys, k) for k in ("A", "B", "C", "D")):
+        A, B, C, D = (np.atleast_2d(np.asarray(getattr(sys, k), float)) for k in "ABCD")
+    elif hasattr(sys, "to_ss"):                    # scipy.signal TransferFunction, ZPK
+        ss = sys.to_ss()
+        A, B, C, D = (np.atleast_2d(np.asarray(getattr(ss, k), float)) for k in "ABCD")
+    elif hasattr(sys, "num") and hasattr(sys, "den"):   # python-control TransferFunction
+        num, den = sys.num, sys.den
+        if len(num) != 1 or len(num[0]) != 1:
+            raise ModelError("a MIMO transfer function as the controller",
+                             hint="give K(s) as a python-control StateSpace with named "
+                                  "inputs (r and the measured outputs) and outputs")
+        return unity(np.asarray(num[0][0], float), np.asarray(den[0][0], float), output, input_)
+    else:
+        raise ModelError(f"cannot use a {type(sys).__module__}.{type(sys).__name__} as a "
+                         "controller", hint="give a LinearController, a transfer function in s "
+                                            "as text, or a python-control/SciPy LTI object")
+    n = A.shape[0] if A.size else 0
+    A = A.reshape(n, n)
+    m, p = D.shape
+    if (m, p) == (1, 1):
+        B, C = B.reshape(n, 1), C.reshape(1, n)
+        return LinearController(_frozen(A), _frozen(np.hstack([B, -B])), _frozen(C),
+                                _frozen(np.hstack([D, -D])), ("r", output), (input_,),
+                                "state-space")
+    ins = tuple(getattr(sys, "input_labels", ()) or ())
+    outs = tuple(getattr(sys, "output_labels", ()) or ())
+    if len(ins) != p or len(outs) != m or not ins or ins[0] != "r":
+        raise ModelError(f"a {m}×{p} controller needs its signals named: inputs r and the "
+                         "measured outputs, outputs the plant inputs",
+                         hint="control.ss(A, B, C, D, inputs=['r', 'theta', 'z'], "
+                              "outputs=['F'])")
+    return LinearController(_frozen(A), _frozen(B.reshape(n, p)), _frozen(C.reshape(m, n)),
+                            _frozen(D), ins, outs, "state-space")

@@ -76,6 +76,16 @@ def _n(e: sp.Expr, subs: dict) -> complex:
     return v
 
 
+def check_fixed(model: Model, fixed: dict[str, float], option: str = "fixed value") -> None:
+    """Every name of ``fixed`` is a coordinate, input, unknown or parameter of the model:
+    a misspelt one would be ignored and the equilibrium found without it.  ``option``
+    is how the caller names the values (the CLI: ``--fix``)."""
+    known = ([q.name for q, _ in model.coordinates] + model.input_names
+             + [u.name for u in model.unknowns] + [p.name for p, _ in model.parameters])
+    ex.check_names(model.name, fixed, known, option=option,
+                   what="a coordinate, input, unknown or parameter", plural="names")
+
+
 def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
                          guess: dict[str, float] | None = None) -> OperatingPoint:
     """Solve f(x̄, ū) = 0 under the model's [operating_point] (plus overrides).
@@ -84,6 +94,7 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
     plant at rest with nothing applied, as a simulation starts); when that is no
     equilibrium, they are solved for instead (holding a fixed posture needs them),
     and the steps say so.  Coordinates and unknowns not fixed are always solved for."""
+    check_fixed(model, fixed or {})
     spec = model.sections.operating
     for name, value in (fixed or {}).items():
         ranges.VALUE.check(value, what=f"the fixed value of {name}")

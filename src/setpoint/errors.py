@@ -113,3 +113,9 @@ class OutputPathError(SetpointError, OSError):
     writable, or a directory stands where a file goes (found before the work)."""
 
     exit_code = 2
+
+
+class MissingDependencyError(SetpointError, ImportError):
+    """An optional package a function needs is not installed (pandas, python-control)."""
+
+    exit_code = 2

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 
 import sympy as sp
 
-from .errors import ExpressionError
+from .errors import ExpressionError, ModelError
 
 IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 _PRIME = "\u02b9"
@@ -104,6 +104,19 @@ def _check_characters(text: str) -> None:
                               "expression", column=i + 1,
                               hint="an expression is one line of names, numbers, "
                                    "+ - * / ^ ( ) and commas; no comments")
+
+
+def check_names(model_name: str, given: Iterable[str], known: Iterable[str], *,
+                option: str, what: str, plural: str) -> None:
+    """Every name given is one of ``known``; else a ModelError naming it, the option it
+    came through, the model and the closest known name."""
+    known = list(known)
+    for name in given:
+        if name not in known:
+            guess = suggest(name, known)
+            raise ModelError(f"{option} {name}: not {what} of {model_name}", symbol=name,
+                             hint=f"did you mean {guess!r}?" if guess else
+                             f"{plural}: " + ", ".join(sorted(known)))
 
 
 def _check_parentheses(text: str) -> None:

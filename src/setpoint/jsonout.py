@@ -86,3 +86,58 @@ def analysis_document(a: Analysis) -> dict:
         })
     return doc
 
+
+# ------------------------------------------------------------- simulation runs
+# Samples and figures: a non-finite value (an undefined figure) is null.
+def _or_null(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _samples(a) -> list:
+    return [_or_null(v) for v in a]
+
+
+def simulation_document(sim) -> dict:
+    """``setpoint simulate --json`` (schema setpoint.simulation/1) of a
+    setpoint.results.Simulation."""
+    run = sim.trajectory
+    doc = {
+        "schema": "setpoint.simulation/1",
+        "model": sim.model.name,
+        "time_unit": sim.model.time_unit or "s",
+        "closed_loop": sim.closed_loop,
+        "ok": run.ok,
+        "message": run.message,
+        "failed_at": run.failed_at,
+        "t": _samples(run.t),
+        "states": {k: _samples(v) for k, v in run.states.items()},
+        "inputs": {k: _samples(v) for k, v in run.inputs.items()},
+        "outputs": {k: _samples(v) for k, v in run.outputs.items()},
+        "parameters": run.parameters,
+        "backend": sim.backend,
+    }
+    if sim.closed_loop:
+        doc["reference"] = sim.reference
+        doc["controller_states"] = [_samples(v) for v in run.controller_states]
+        doc["step"] = {k: (_or_null(v) if isinstance(v, float) else v)
+                       for k, v in sim.figures.items()}
+    return doc
+
+
+def phase_document(portrait, files: list | None = None) -> dict:
+    """``setpoint phase --json`` (schema setpoint.phase/1) of a
+    setpoint.results.PhasePortrait; ``files``: where each plane's figure went."""
+    import numpy as np
+    files = list(files) if files is not None else [None] * len(portrait.planes)
+    return {"schema": "setpoint.phase/1", "model": portrait.model.name,
+            "time_unit": portrait.model.time_unit or "s", "inputs": portrait.inputs,
+            "t_final": portrait.t_final,
+            "planes": [{"axes": list(pl.axes), "file": None if f is None else str(f),
+                        "equilibria": [list(map(float, e)) for e in pl.equilibria],
+                        "isolated": pl.isolated}
+                       for pl, f in zip(portrait.planes, files)],
+            "runs": [{"initial": s, "ok": r.ok, "failed_at": r.failed_at,
+                      "range": {k: [float(np.min(v)), float(np.max(v))]
+                                for k, v in r.states.items()} if len(r.t) else {}}
+                     for s, r in zip(portrait.starts, portrait.runs)]}

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from .specs import Sections
+from .presentable import Presentable
 from .steps import Step
 
 
@@ -27,8 +28,11 @@ class Equation:
         return self.lhs - self.rhs
 
 
-@dataclass(frozen=True)
-class Model:
+@dataclass(frozen=True, repr=False)
+class Model(Presentable):
+    """A model file in state-space form; ``repr`` is one line, Jupyter shows the
+    variables, parameters and equations of motion (setpoint.presentable)."""
+
     name: str
     source: str
     description: str

@@ -232,11 +232,8 @@ def parse_inputs(model, items) -> dict:
     known = set(model.input_names) | set(model.disturbance_names)
     for item in items:
         name, text = split_assignment(item, "--input")
-        if name not in known:
-            guess = ex.suggest(name, known)
-            raise ModelError(f"--input {name}: not an input of {model.name}",
-                             hint=f"did you mean {guess!r}?" if guess else
-                             "inputs: " + ", ".join(sorted(known)))
+        ex.check_names(model.name, [name], known, option="--input", what="an input",
+                       plural="inputs")
         out[name] = parse_value(model, name, text, allow_time=True, option="--input")
         _check_real(model, name, text, out[name], "--input")
     return out
@@ -247,11 +244,8 @@ def parse_initial(model, items, option: str = "--initial") -> dict:
     out = {}
     for item in items:
         name, text = split_assignment(item, option)
-        if name not in model.state_names:
-            guess = ex.suggest(name, model.state_names)
-            raise ModelError(f"{option} {name}: not a state of {model.name}",
-                             hint=f"did you mean {guess!r}?" if guess else
-                             "states: " + ", ".join(model.state_names))
+        ex.check_names(model.name, [name], model.state_names, option=option, what="a state",
+                       plural="states")
         out[name] = parse_value(model, name, text, option=option)
         _check_real(model, name, text, out[name], option)
     return out
@@ -263,11 +257,8 @@ def parse_parameters(model, items) -> dict[str, float]:
     known = {p.name for p, _ in model.parameters} | {u.name for u in model.unknowns}
     for item in items:
         name, text = split_assignment(item, "--parameter")
-        if name not in known:
-            guess = ex.suggest(name, known)
-            raise ModelError(f"--parameter {name}: not a parameter of {model.name}",
-                             hint=f"did you mean {guess!r}?" if guess else
-                             "parameters: " + ", ".join(sorted(known)))
+        ex.check_names(model.name, [name], known, option="--parameter", what="a parameter",
+                       plural="parameters")
         out[name] = parse_number(model, name, text, "--parameter")
     return out
 
@@ -277,26 +268,8 @@ def load_controller(model, path: str | None):
     if path is None:
         return ctl.from_model(model)
     K = read_controller(path)
-    check_controller(model, K, path)
+    ctl.check_fits(model, K, path)
     return K
-
-
-def check_controller(model, K, path: str) -> None:
-    """A controller from another model (or renamed signals) is refused by name:
-    a measured signal the model lacks would otherwise be taken for a reference."""
-    ins, outs = model.input_names, model.output_names
-    for name in K.outputs:
-        if name not in ins:
-            raise ModelError(f"the controller drives {name!r}, which is not an input of "
-                             f"{model.name}", file=path, symbol=name,
-                             hint=f"inputs: {', '.join(ins)}; was it designed for another "
-                                  "model?")
-    for name in K.inputs[1:]:
-        if name not in outs:
-            raise ModelError(f"the controller measures {name!r}, which is not an output of "
-                             f"{model.name}", file=path, symbol=name,
-                             hint=f"outputs: {', '.join(outs)}; was it designed for another "
-                                  "model?")
 
 
 CONTROLLER_KEYS = ("A", "B", "C", "D", "inputs", "outputs")
@@ -357,15 +330,6 @@ def compile_ahead() -> None:
     start_runtime()
 
 
-def operating_point(model, *, required: bool):
-    """The model's operating point; for open loop only if the model asks for one."""
-    from ..equilibrium import find_operating_point
-    spec = model.sections.operating
-    if not required and not (spec.fixed or spec.solve or model.unknowns):
-        return None
-    return find_operating_point(model)
-
-
 def tolerances(args, model=None, *, defaults: tuple | None = None) -> tuple[float, float]:
     """--rtol/--atol, else the model's [simulation] values (or ``defaults``, the
     pair stored with a cached plan), else 1e-6 and 1e-9."""
@@ -380,23 +344,5 @@ def tolerances(args, model=None, *, defaults: tuple | None = None) -> tuple[floa
     return rtol, atol
 
 
-def closed_loop_horizon(model) -> float:
-    req = model.sections.requirements
-    if model.sections.simulation.t_final:
-        return model.sections.simulation.t_final
-    if req and req.settling_time:
-        return 5 * req.settling_time       # json-output.md: at least five settling times
-    return 10.0
-
-
 def note(text: str) -> None:
     print(text, file=sys.stderr)
-
-
-def json_list(a) -> list:
-    return [None if not math.isfinite(v) else float(v) for v in a]
-
-
-def num(v):
-    v = float(v)
-    return v if math.isfinite(v) else None

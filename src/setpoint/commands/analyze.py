@@ -43,22 +43,6 @@ def _pairs(items: list[str]) -> dict[str, float]:
     return out
 
 
-def _check_fixable(model, fixed: dict[str, float]) -> None:
-    """A misspelt --fix name would be ignored and the analysis run without it."""
-    from ..errors import ModelError
-    from ..expr import suggest
-
-    known = ([q.name for q, _ in model.coordinates] + model.input_names
-             + [u.name for u in model.unknowns] + [p.name for p, _ in model.parameters])
-    for k in fixed:
-        if k not in known:
-            guess = suggest(k, known)
-            raise ModelError(f"--fix {k}: not a coordinate, input, unknown or parameter of "
-                             f"{model.name}", symbol=k,
-                             hint=f"did you mean {guess!r}?" if guess else
-                             "names: " + ", ".join(known))
-
-
 def run(args) -> int:
     import gc
 
@@ -66,11 +50,12 @@ def run(args) -> int:
     # until exit: keep the cyclic collector from re-scanning it on every full pass.
     gc.freeze()
     from ..analysis import analyze
+    from ..equilibrium import check_fixed
     from ..modelfile import load_model
 
     fixed = _pairs(args.fix)
     model = load_model(args.model)
-    _check_fixable(model, fixed)
+    check_fixed(model, fixed, "--fix")      # before the symbolic work, named as typed
     result = analyze(model, fixed=fixed or None)
     if args.json:
         import json

@@ -46,20 +46,22 @@ def run(args) -> int:
     from ._simcli import compile_ahead
     import json
 
-    from .. import load_model
+    from .. import load_model, workflow
     from .._files import check_output, check_outputs, write_atomic
-    from ..controller import from_model
-    from ..design.designer import analysis_for_design, design
+    from ..controller import check_fits
+    from ..design.designer import analysis_for_design
     from ..design.render import latex, text, to_json
-    from ..design.specs import Limits
     from ..errors import ModelError
-    from ._simcli import check_controller, read_controller
+    from ._simcli import read_controller
 
     # bad output paths are found before the design runs, not after it
     figures = _figure_names(args)
     if args.plots and os.path.exists(args.plots) and not os.path.isdir(args.plots):
         raise ModelError("--plots needs a directory, and this is a file", file=args.plots,
                          hint="give a new or an existing directory, e.g. --plots figures/")
+    if args.controller and args.design:
+        raise ModelError("--controller checks a controller and --design designs one",
+                         hint="drop one of them")
     paths = []
     if figures:                     # the old --plots DIR may be created; --plot FILE's not
         from ..design.plots import plot_paths
@@ -78,17 +80,14 @@ def run(args) -> int:
         K = None
         if args.controller:
             K = read_controller(args.controller)
-            check_controller(model, K, args.controller)
+            check_fits(model, K, args.controller)
         analysis = analysis_for_design(model)
-        req = model.sections.requirements
-        limits = Limits(args.max_bandwidth if args.max_bandwidth is not None else (req and req.max_bandwidth),
-                        args.max_control if args.max_control is not None else (req and req.max_control),
-                        args.max_step if args.max_step is not None else (req and req.max_step))
-        if K is None and model.sections.controller is not None and not args.design:
-            K = from_model(model, analysis.op.parameter_values)
-        stages.total += 3 if K is not None else 4
-        d = design(analysis, limits=limits, controller=K, disturbance_step=args.disturbance_step,
-                   stage=stages)
+        checks = K is not None or (model.sections.controller is not None and not args.design)
+        stages.total += 3 if checks else 4
+        d = workflow.design_controller(
+            analysis, controller=K, design=args.design, max_bandwidth=args.max_bandwidth,
+            max_control=args.max_control, max_step=args.max_step,
+            disturbance_step=args.disturbance_step, stage=stages)
         if args.latex:
             write_atomic(args.latex, latex(d), force=args.force)
         if figures:
@@ -102,7 +101,7 @@ def run(args) -> int:
         write_stdout(json.dumps(to_json(d), indent=2) + "\n")
     else:
         print(text(d), end="")
-        if K is not None and not args.controller:
+        if d.checked_only and not args.controller:
             print("(the model's [controller] was checked; pass --design to design a new one)")
     return 0 if d.meets else 1
 

@@ -138,6 +138,7 @@ def _cache_key(args) -> str | None:
 
 
 def _build_setup(model, args) -> _Setup:
+    from .. import workflow
     from ..sim import api
     sim = model.sections.simulation
     base = cli.parse_parameters(model, args.parameter)
@@ -145,31 +146,18 @@ def _build_setup(model, args) -> _Setup:
     closed = args.closed_loop
     req = model.sections.requirements
     output, ybar, reference = None, 0.0, None
+    K = cli.load_controller(model, args.controller) if closed else None
+    plan, nominal, op = workflow.sweep_plan(
+        model, closed_loop=closed, controller=K, parameters=base,
+        inputs=None if closed else cli.parse_inputs(model, args.input),
+        initial=None if closed else cli.parse_initial(model, args.initial))
     if closed:
-        K = cli.load_controller(model, args.controller)
-        api.prefetch(model, K)         # the compiler runs while the equilibrium is found
-    else:
-        inputs = dict(sim.input)
-        inputs.update(cli.parse_inputs(model, args.input))
-        api.prefetch(model, inputs=inputs)
-    op = cli.operating_point(model, required=closed)
-    if closed:
-        plan = api.closed_loop_plan(op, K)
         reference = req.reference if req else 1.0
         output = req.output if req and req.output else model.output_names[0]
         ybar = api.y_bar(op)[output]
-        horizon = cli.closed_loop_horizon(model)
+        horizon = workflow.closed_loop_horizon(model)
     else:
-        initial = dict(sim.initial)
-        initial.update(cli.parse_initial(model, args.initial))
-        plan = api.open_loop_plan(model, initial=initial, inputs=inputs, op=op)
         horizon = sim.t_final or 10.0
-    # what a sweep varies and a Monte Carlo perturbs around: the plan's own values (the
-    # parameters with the operating point's overrides and held disturbances, the
-    # unknowns, the constant inputs), --parameter values first
-    values = plan.values(base)
-    nominal = {k: values[k] for k in plan.parameters.names | set(plan.unknowns)}
-    nominal.update({u: values[f"u:{u}"] for u in plan.varied_inputs})
     study = model.sections.study
     return _Setup(plan, tuple(sorted(pv.names)), base, nominal, (sim.rtol, sim.atol),
                   sim.points, horizon, reference, output, ybar,

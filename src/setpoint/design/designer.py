@@ -12,6 +12,7 @@ import numpy as np
 from .. import ranges
 from ..controller import LinearController, inner_outer, unity
 from ..errors import DesignError, ModelError
+from ..presentable import Presentable
 from ..specs import Requirements
 from ..steps import Step
 from . import lti
@@ -38,8 +39,11 @@ class Candidate:
     soft: dict = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class Design:
+@dataclass(frozen=True, repr=False)
+class Design(Presentable):
+    """A controller designed (or checked) and verified; ``repr`` is one line, Jupyter
+    shows the report's design sections (setpoint.presentable)."""
+
     model_name: str
     input: str
     output: str
@@ -66,6 +70,12 @@ class Design:
     seconds: float = 0.0
     linear_disturbance: Check | None = None   # regulation: the linear loop on the disturbance step
     time_unit: str = "s"                      # the model's, for labels
+    analysis: object = field(default=None, repr=False, compare=False)   # what was designed on
+
+    def to_json(self) -> dict:
+        """The ``setpoint.design/1`` document of ``setpoint design --json``."""
+        from .render import to_json
+        return to_json(self)
 
 
 def analysis_for_design(model):
@@ -484,7 +494,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                   lin_check, nl_check, mstep, dist_check, meets, verdict, tuple(explanation),
                   tuple((c.label, c.score, c.worst <= 1.0) for c in candidates), checked_only,
                   plant, tuple(steps), time.perf_counter() - t0, linear_disturbance=lin_dist,
-                  time_unit=unit)
+                  time_unit=unit, analysis=analysis)
 
 
 def _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude, dist_names,

@@ -4,19 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sim.phase import box as _box
 from .style import label, pyplot
-
-
-def _box(runs, axes, margin=0.08):
-    box = []
-    for a in axes:
-        vals = np.concatenate([r.states[a] for r in runs if len(r.t)])
-        lo, hi = float(vals.min()), float(vals.max())
-        # a state the runs leave at rest drifts by round-off only: give it a real span
-        flat = hi - lo <= 1e-9 * max(1.0, abs(lo), abs(hi))
-        pad = max(abs(lo), 1.0) * 0.5 if flat else margin * (hi - lo)
-        box.append((lo - pad, hi + pad))
-    return box
 
 
 def portrait_2d(model, axes, runs, labels, F, eq, singular, *, title):

@@ -37,8 +37,9 @@ def _quiet(stage: str) -> None:
 STAGES = 5          # the calls of ``stage`` in build
 
 
-def build(model, analysis=None, stage=_quiet) -> Built:
-    """``stage(name)`` is called as each of the STAGES parts begins (a progress line)."""
+def build(model, analysis=None, stage=_quiet, design=None) -> Built:
+    """``stage(name)`` is called as each of the STAGES parts begins (a progress line).
+    ``design``: the caller's (of this analysis), written up instead of designing."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     stage("analysis")
@@ -56,7 +57,10 @@ def build(model, analysis=None, stage=_quiet) -> Built:
     t0 = time.perf_counter()
     numbers: dict = {"poles": a.tf().poles if a.transfer else (), "zeros": a.tf().zeros if a.transfer else ()}
     d, why = (None, "setpoint.design is not available in this build")
-    if _available("setpoint.design"):
+    if design is not None:
+        stage("controller design and verification")
+        d, why = design, ""
+    elif _available("setpoint.design"):
         from . import design_sections as ds
         stage("controller design and verification")
         d, why = ds.run_design(a)

@@ -91,6 +91,14 @@ def to_html(doc: Document) -> str:
             f"<nav><ol>{toc}</ol></nav>\n{body}\n</body>\n</html>\n")
 
 
+def html_fragment(doc: Document) -> str:
+    """The document's sections as HTML to embed in a page (a notebook's output): no
+    head, no style sheet, the figures inline."""
+    body = "\n".join(_section_html(n, s, 3) for n, s in _numbered(doc))
+    return (f'<div class="setpoint"><p><strong>{html_text(doc.title)}</strong> — '
+            f"{rml.text_to_html(doc.subtitle)}</p>\n{body}\n</div>")
+
+
 # ---------------------------------------------------------------- LaTeX
 PREAMBLE = r"""\documentclass[11pt,a4paper]{article}
 \usepackage[T1]{fontenc}
@@ -214,6 +222,14 @@ def to_latex(doc: Document) -> str:
             + "\n".join(_section_tex(s, 0) for s in doc.sections) + "\n\\end{document}\n")
 
 
+def latex_fragment(doc: Document) -> str:
+    """The document's sections as a LaTeX body (amsmath, booktabs, longtable), for a
+    notebook exported to LaTeX; figures are left out (they are files of a report)."""
+    bare = [Section(s.title, tuple(b for b in s.blocks if not isinstance(b, Figure)), s.item,
+                    s.subsections) for s in doc.sections]
+    return "\n".join(_section_tex(s, 1) for s in bare) + "\n"
+
+
 # ---------------------------------------------------------------- Markdown
 def _cell_md(c) -> str:
     if isinstance(c, tuple):
@@ -223,7 +239,7 @@ def _cell_md(c) -> str:
     return rmd.text_to_markdown(str(c)).replace("|", r"\|")
 
 
-def _block_md(b, level: int) -> str:
+def _block_md(b, level: int, src=None) -> str:
     if isinstance(b, Step):
         return rmd.step_to_markdown(b, level=min(level + 1, 6))
     if isinstance(b, Para):
@@ -241,22 +257,38 @@ def _block_md(b, level: int) -> str:
         out += ["| " + " | ".join(_cell_md(c) for c in r) + " |" for r in b.rows]
         return "\n".join(out) + "\n"
     if isinstance(b, Figure):
-        return (f"![{markdown_text(b.caption)}](figures/{b.name}.svg)\n\n"
+        return (f"![{markdown_text(b.caption)}]({(src or _figure_src)(b)})\n\n"
                 f"*{rmd.text_to_markdown(b.caption)}*\n")
     if isinstance(b, Code):
         return markdown_block(b.text, b.language)
     raise TypeError(f"unknown block {type(b).__name__}")
 
 
-def _section_md(num: str, s: Section, level: int) -> str:
+def _figure_src(b: Figure) -> str:
+    return f"figures/{b.name}.svg"
+
+
+def _inline_src(b: Figure) -> str:
+    import base64
+    return "data:image/svg+xml;base64," + base64.b64encode(b.svg.encode()).decode("ascii")
+
+
+def _section_md(num: str, s: Section, level: int, src=_figure_src) -> str:
     item = f" *(item {markdown_text(s.item)})*" if s.item else ""
     out = ["#" * level + f" {num} " + rmd.text_to_markdown(s.title) + item, ""]
-    out += [_block_md(b, level) for b in s.blocks]
+    out += [_block_md(b, level, src) for b in s.blocks]
     for j, sub in enumerate(s.subsections, 1):
-        out.append(_section_md(f"{num}.{j}", sub, level + 1))
+        out.append(_section_md(f"{num}.{j}", sub, level + 1, src))
     return "\n".join(out)
 
 
 def to_markdown(doc: Document) -> str:
     return (f"# {markdown_text(doc.title)}\n\n*{rmd.text_to_markdown(doc.subtitle)}*\n\n"
             + "\n".join(_section_md(n, s, 2) for n, s in _numbered(doc)))
+
+
+def markdown_fragment(doc: Document) -> str:
+    """The document's sections as Markdown for a notebook: the figures inline (data
+    URIs), since a notebook has no figures/ directory beside it."""
+    return (f"**{markdown_text(doc.title)}** — {rmd.text_to_markdown(doc.subtitle)}\n\n"
+            + "\n".join(_section_md(n, s, 3, _inline_src) for n, s in _numbered(doc)))

@@ -18,6 +18,19 @@ from ..model import sym
 from .system import TIME
 
 
+def box(runs, axes, margin=0.08) -> list[tuple[float, float]]:
+    """The area the runs cover on ``axes``, with a margin: where a portrait is drawn."""
+    box = []
+    for a in axes:
+        vals = np.concatenate([r.states[a] for r in runs if len(r.t)])
+        lo, hi = float(vals.min()), float(vals.max())
+        # a state the runs leave at rest drifts by round-off only: give it a real span
+        flat = hi - lo <= 1e-9 * max(1.0, abs(lo), abs(hi))
+        pad = max(abs(lo), 1.0) * 0.5 if flat else margin * (hi - lo)
+        box.append((lo - pad, hi + pad))
+    return box
+
+
 def field_function(model, axes: tuple[str, ...], reference: dict[str, float],
                    inputs: dict, values: dict[str, float]):
     """F(*plane coordinates) -> (full ẋ as a list of arrays), numpy-vectorized."""
