@@ -159,3 +159,13 @@ def test_the_readme_main_command_twice(tmp_path):
                       cwd=tmp_path)
         assert res.returncode == 0, res.stderr
     assert directory_blocker(tmp_path / "rov-report") is None
+
+
+def test_the_working_directory_as_the_report_directory_twice(tmp_path):
+    """-o . cannot be renamed under the running process: its files are replaced one by
+    one, and the rerun still works."""
+    for _ in range(2):
+        res = run_cli("report", SPRING, "-o", ".", cwd=tmp_path)
+        assert res.returncode == 0, res.stderr
+    assert directory_blocker(tmp_path) is None and "report.html" in _manifest(tmp_path)
+    assert not [n for n in os.listdir(tmp_path.parent) if ".setpoint-tmp-" in n]

@@ -309,14 +309,17 @@ def write_directory(out: str | Path, files: dict[str, str | bytes], *,
                     force: bool = False) -> list[Path]:
     """``files`` ({relative path: content}) as the directory ``out``, with a manifest.
     Built beside ``out`` and swapped into place; with ``force``, a directory holding
-    files setpoint did not write gets the files one by one instead (theirs stay)."""
+    files setpoint did not write gets the files one by one instead (theirs stay), as
+    does the working directory itself."""
     import shutil
-    out = check_output(out, force, directory=True)
+    out = check_output(Path(os.path.abspath(out)), force, directory=True)
     remove_stale_temporaries(out)
     blocker = directory_blocker(out)
     if blocker is not None and not force:
         raise OutputExistsError(blocker, hint=_FORCE_HINT.format(dir=out))
-    if blocker is not None:
+    # the working directory (-o .) or one above it is not renamed under this process
+    in_use = Path.cwd().resolve().is_relative_to(out.resolve())
+    if blocker is not None or in_use:
         written = [write_atomic(out / rel, data, force=True) for rel, data in files.items()]
         sums = {**(_listed(out) or {}), **{rel: _sha256(out / rel) for rel in files}}
         write_atomic(out / MANIFEST, _manifest(sums), force=True)

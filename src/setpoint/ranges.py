@@ -66,8 +66,8 @@ class Range:
         return int(value) if self.integer else float(value)
 
 
-def _finite(v: float) -> bool:
-    return True
+def _any(v: float) -> bool:
+    return True                      # any finite value (finiteness is checked first)
 
 
 POINTS = Range("points", f"at least 2 (the first and the last time) and at most {MAX_POINTS:,}",
@@ -75,8 +75,8 @@ POINTS = Range("points", f"at least 2 (the first and the last time) and at most 
 T_FINAL = Range("t_final", "a finite time after 0", "20", lambda v: v > 0)
 RTOL = Range("rtol", "between 0 and 1", "1e-6", lambda v: 0 < v < 1)
 ATOL = Range("atol", "finite and above 0", "1e-9", lambda v: v > 0)
-REFERENCE = Range("reference", "a finite number, in output units", "1", _finite)
-VALUE = Range("value", "a finite number", "1.5", _finite)
+REFERENCE = Range("reference", "a finite number, in output units", "1", _any)
+VALUE = Range("value", "a finite number", "1.5", _any)
 SAMPLES = Range("samples", f"at least 1 and at most {MAX_RUNS:,}", "100",
                 lambda v: 1 <= v <= MAX_RUNS, integer=True)
 SEED = Range("seed", "a whole number from 0 to 2**64 - 1", "1", lambda v: 0 <= v < 2 ** 64,
