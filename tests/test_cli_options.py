@@ -11,23 +11,7 @@ from setpoint.errors import ModelError
 
 from .conftest import ROOT, run_cli
 
-TANK = """
-name = "Draining tank"
-[parameters]
-A = 1
-a = 0.1
-g = 9.81
-[model]
-inputs = ["q"]
-equations = ["A*h' = q - a*sqrt(2*g*h)"]
-outputs = ["y = h"]
-[operating_point]
-fixed = { h = 1 }
-solve = ["q"]
-[simulation]
-t_final = 1
-points = 11
-"""
+TANK = ROOT / "tests" / "plants" / "tank.toml"         # one state, q solved at h = 1
 
 SPRING = ROOT / "tests" / "plants" / "spring.toml"     # two states, no requirements
 
@@ -73,8 +57,8 @@ CASES = [
 @pytest.mark.parametrize("command,options,needle", CASES,
                          ids=[f"{c}{'_'.join(o)[:40]}" for c, o, _ in CASES])
 def test_option_out_of_range_is_one_error_line_and_exit_2(command, options, needle,
-                                                            write_model, tmp_path):
-    model = SPRING if command == "phase" else write_model(TANK)
+                                                            tmp_path):
+    model = SPRING if command == "phase" else TANK
     res = run_cli(command, model, *options, cwd=tmp_path, timeout=120)
     assert "Traceback" not in res.stderr, res.stderr
     assert res.returncode == 2, (res.returncode, res.stderr)
@@ -84,11 +68,11 @@ def test_option_out_of_range_is_one_error_line_and_exit_2(command, options, need
     assert "hint:" in res.stderr, res.stderr
 
 
-def test_unreachable_dask_scheduler_is_an_error_within_seconds(write_model, tmp_path):
+def test_unreachable_dask_scheduler_is_an_error_within_seconds(tmp_path):
     t0 = time.monotonic()
     # port 1 on the loopback: nothing listens there, the connection is refused until
     # the connect timeout
-    res = run_cli("sweep", write_model(TANK), "--vary", "A=1,2", "--dask", "127.0.0.1:1",
+    res = run_cli("sweep", TANK, "--vary", "A=1,2", "--dask", "127.0.0.1:1",
                   cwd=tmp_path, timeout=60)
     assert time.monotonic() - t0 < 30
     assert "Traceback" not in res.stderr
@@ -143,7 +127,7 @@ def test_time_grid_and_options_refuse_what_the_cli_refuses():
     assert len(grid(1.0, None, 11)) == 11
 
 
-def test_design_limits_and_fixed_values_are_checked_by_the_library(write_model):
+def test_design_limits_and_fixed_values_are_checked_by_the_library():
     import setpoint
     from setpoint.design.specs import Limits
     from setpoint.equilibrium import find_operating_point
@@ -151,7 +135,7 @@ def test_design_limits_and_fixed_values_are_checked_by_the_library(write_model):
         Limits(max_bandwidth=-1.0)
     with pytest.raises(ModelError, match="max_step must be finite and above 0"):
         Limits(max_step=math.inf)
-    model = setpoint.load_model(write_model(TANK))
+    model = setpoint.load_model(TANK)
     with pytest.raises(ModelError, match="the fixed value of h must be a finite number"):
         find_operating_point(model, fixed={"h": math.inf})
 
