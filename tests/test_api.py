@@ -16,37 +16,11 @@ import pytest
 import setpoint
 
 from .conftest import run_cli
+from .test_error_hints import BASE
 
 ROOT = Path(__file__).resolve().parents[1]
 
-SPRING = """name = "spring"
-[parameters]
-k = 2
-c = 0.5
-[model]
-inputs = ["u"]
-equations = [
-  "x'' = -k*x - c*x' + u",
-]
-outputs = ["y = x"]
-
-[operating_point]
-fixed = { x = 1 }
-solve = ["u"]
-
-[requirements]
-settling_time = 5
-overshoot = 0.1
-
-[controller]
-transfer_function = "2*(1 + s)/s"
-
-[simulation]
-t_final = 10
-
-[study]
-vary = { k = [1.5, 2.5] }
-"""
+SPRING = BASE        # the spring of the error cases: [controller], [study], [phase]
 
 EXPORTED = [
     "Analysis", "Design", "DesignError", "EquilibriumError", "ExpressionError",
@@ -263,16 +237,16 @@ def test_to_pandas_without_pandas_says_what_to_install(checked, monkeypatch):
 
 def test_sweep_of_the_models_study_as_arrays_and_document(checked):
     sw = setpoint.sweep(checked)
-    assert [r.parameters for r in sw.runs] == [{"k": 1.5}, {"k": 2.5}]
+    assert [r.parameters for r in sw.runs] == [{"k": 1.0}, {"k": 2.0}, {"k": 3.0}]
     Y = sw.array("y")
-    assert Y.shape == (2, len(sw.t)) and np.all(np.isfinite(Y))
+    assert Y.shape == (3, len(sw.t)) and np.all(np.isfinite(Y))
     cols, table = sw.table()
-    assert cols[0] == "k" and table[:, 0].tolist() == [1.5, 2.5]
+    assert cols[0] == "k" and table[:, 0].tolist() == [1.0, 2.0, 3.0]
     doc = sw.to_json()
-    assert doc["schema"] == "setpoint.sweep/1" and doc["finished"] == 2
+    assert doc["schema"] == "setpoint.sweep/1" and doc["finished"] == 3
     assert doc["runs"][0]["settling_time"] == pytest.approx(table[0, cols.index("settling_time")])
-    assert sw.to_pandas().index.tolist() == ["k = 1.5", "k = 2.5"]
-    assert repr(sw).startswith("<Sweep spring: one-at-a-time, 2 runs, 0 failed")
+    assert sw.to_pandas().index.tolist() == ["k = 1", "k = 2", "k = 3"]
+    assert repr(sw).startswith("<Sweep spring: one-at-a-time, 3 runs, 0 failed")
 
 
 def test_sweep_names_an_unknown_varied_name(checked):

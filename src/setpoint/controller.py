@@ -56,6 +56,13 @@ class LinearController:
     def order(self) -> int:
         return self.A.shape[0]
 
+    def to_control(self):
+        """K(s) as a python-control StateSpace from [r; δy] (``inputs``) to δu
+        (``outputs``), the names kept: ``K[0, 1]`` is the feedback path."""
+        from .interop import state_space
+        return state_space(self.A, self.B, self.C, self.D, inputs=self.inputs,
+                           outputs=self.outputs, name=f"K ({self.structure})")
+
     def to_json(self) -> dict:
         return {"A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
                 "D": self.D.tolist(), "inputs": list(self.inputs), "outputs": list(self.outputs)}

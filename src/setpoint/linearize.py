@@ -64,6 +64,17 @@ class LinearModel:
     y_bar: tuple[float, ...]
     steps: tuple[Step, ...] = field(default_factory=tuple)
 
+    def to_control(self):
+        """This linearization as a python-control StateSpace: states, inputs (then the
+        disturbances: B | E, D | F) and outputs by name, in deviation variables."""
+        from .interop import state_space
+        B, D = self.B, self.D
+        if self.disturbances:
+            B, D = np.hstack([self.B, self.E]), np.hstack([self.D, self.F])
+        return state_space(self.A, B, self.C, D, inputs=self.inputs + self.disturbances,
+                           outputs=self.outputs, states=self.states,
+                           name=self.op.model.name)
+
     def characteristic_polynomial(self) -> sp.Poly:
         """det(sI − A) at the operating point as a polynomial in s."""
         cached = self.__dict__.get("_charpoly")

@@ -70,6 +70,12 @@ class TransferFunction:
     def __call__(self, s: complex) -> complex:
         return complex(np.polyval(self.num, s) / np.polyval(self.den, s))
 
+    def to_control(self):
+        """G(s) as a python-control TransferFunction from ``input`` to ``output``."""
+        from .interop import transfer_function
+        return transfer_function(self.num, self.den, input=self.input, output=self.output,
+                                 name=f"{self.output}/{self.input}")
+
 
 def _sort(z) -> tuple[complex, ...]:
     return tuple(sorted((complex(v) for v in z), key=lambda v: (round(v.real, 12), v.imag)))

@@ -73,8 +73,10 @@ def add_common(p, *, closed_loop: bool = True) -> None:
     if closed_loop:
         p.add_argument("--closed-loop", action="store_true",
                        help="close the loop with the controller ([controller] or --controller)")
-        p.add_argument("--controller", metavar="FILE",
-                       help="a `setpoint design --json` document (or its 'controller' object)")
+        p.add_argument("--controller", metavar="FILE|C(s)",
+                       help="a `setpoint design --json` document (or its 'controller' "
+                            "object), or a transfer function in s in unity feedback, e.g. "
+                            "\"12*(s + 0.5)/(s*(s + 5))\"")
         p.add_argument("--reference", type=REFERENCE, metavar="R",
                        help="reference step for --closed-loop (default: requirements.reference)")
         p.add_argument("--linear", action="store_true",
@@ -263,13 +265,24 @@ def parse_parameters(model, items) -> dict[str, float]:
     return out
 
 
-def load_controller(model, path: str | None):
+def load_controller(model, given: str | None):
+    """The loop's controller: the model's [controller], else ``--controller`` as a
+    controller file (a `setpoint design --json` document) or, when no such file
+    exists, a transfer function in s ("12*(s + 0.5)/(s*(s + 5))", unity feedback)."""
     from .. import controller as ctl
-    if path is None:
+    if given is None:
         return ctl.from_model(model)
-    K = read_controller(path)
-    ctl.check_fits(model, K, path)
-    return K
+    if Path(given).exists() or given.lower().endswith(".json"):
+        K = read_controller(given)
+        ctl.check_fits(model, K, given)
+        return K
+    try:
+        return ctl.as_controller(given, model)
+    except ModelError as exc:
+        raise ModelError(f"--controller {given!r}: no such file, and not a transfer function "
+                         f"in s: {exc.message}", symbol=exc.symbol,
+                         hint="give a `setpoint design --json` file, or a transfer function "
+                              "in s such as \"12*(s + 0.5)/(s*(s + 5))\"") from None
 
 
 CONTROLLER_KEYS = ("A", "B", "C", "D", "inputs", "outputs")

@@ -13,9 +13,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--controller", metavar="FILE",
+    p.add_argument("--controller", metavar="FILE|C(s)",
                    help="check this controller instead of designing one (the JSON of "
-                        "`setpoint design --json`, or its 'controller' object)")
+                        "`setpoint design --json`, or its 'controller' object), or a "
+                        "transfer function in s in unity feedback, e.g. "
+                        "\"12*(s + 0.5)/(s*(s + 5))\"")
     p.add_argument("--design", action="store_true",
                    help="design a controller even when the model has a [controller] section")
     from .. import ranges
@@ -48,11 +50,10 @@ def run(args) -> int:
 
     from .. import load_model, workflow
     from .._files import check_output, check_outputs, write_atomic
-    from ..controller import check_fits
     from ..design.designer import analysis_for_design
     from ..design.render import latex, text, to_json
     from ..errors import ModelError
-    from ._simcli import read_controller
+    from ._simcli import load_controller
 
     # bad output paths are found before the design runs, not after it
     figures = _figure_names(args)
@@ -77,10 +78,7 @@ def run(args) -> int:
     try:
         stages("model and analysis")
         model = load_model(args.model)
-        K = None
-        if args.controller:
-            K = read_controller(args.controller)
-            check_fits(model, K, args.controller)
+        K = load_controller(model, args.controller) if args.controller else None
         analysis = analysis_for_design(model)
         checks = K is not None or (model.sections.controller is not None and not args.design)
         stages.total += 3 if checks else 4

@@ -72,6 +72,10 @@ class Design(Presentable):
     time_unit: str = "s"                      # the model's, for labels
     analysis: object = field(default=None, repr=False, compare=False)   # what was designed on
 
+    def to_control(self):
+        """The controller K(s) as a python-control StateSpace (LinearController.to_control)."""
+        return self.controller.to_control()
+
     def to_json(self) -> dict:
         """The ``setpoint.design/1`` document of ``setpoint design --json``."""
         from .render import to_json
