@@ -100,23 +100,24 @@ def chain_rhs(n: int, k=4.0, kc=0.5, c=0.3, m=1.0):
 
 
 def scipy_chain(n: int, runs: int) -> float:
-    """Seconds for ``runs`` solve_ivp runs of the n-mass chain (20 timed, scaled)."""
+    """CPU seconds for ``runs`` solve_ivp runs of the n-mass chain (20 timed, scaled;
+    CPU, not wall: other processes on a shared machine move wall times tenfold)."""
     from scipy.integrate import solve_ivp
     f = chain_rhs(n)
     t = np.linspace(0.0, 20.0, 1001)
     timed = min(runs, 20)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(timed):
         solve_ivp(f, (0.0, 20.0), np.zeros(2 * n), method="RK45", t_eval=t, rtol=RTOL,
                   atol=ATOL)
-    return (time.perf_counter() - t0) / timed * runs
+    return (time.process_time() - t0) / timed * runs
 
 
 def chain_series(sizes, cache: str, tmp: Path) -> None:
     print("chain of masses (cubic springs): time [s] and peak memory [MB]")
     print("  (wall / CPU seconds, peak MB; batch/run: the sweep's elapsed_s per run)")
     print(f"{'states':>7} {'analyze':>22} {'simulate':>22} {'sweep 1000':>22} "
-          f"{'batch/run':>10} {'solve_ivp 1':>12} {'solve_ivp 1000':>15}")
+          f"{'batch/run':>10} {'solve_ivp 1':>12} {'solve_ivp 1000':>15} (CPU)")
     rows = []
     for states in sizes:
         model = tmp / f"chain{states}.toml"

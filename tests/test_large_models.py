@@ -70,3 +70,30 @@ def test_large_model_prints_a_summary_per_section(tmp_path, cli):
     assert "second-order form" in res.stdout and "not computed (A couples 28 states" in res.stdout
     full = cli("analyze", m, "--full").stdout
     assert len(full.splitlines()) > 3 * len(res.stdout.splitlines()) and "m28(t)" in full
+
+
+def test_large_transfer_function_against_python_control(tmp_path):
+    """10 masses (20 states): poles, zeros and gains from the state space (the roots
+    of a degree-20 polynomial's coefficients drift), against python-control's
+    zeros and eigenvalues; by hand, the static deflection of the last mass is
+    N·F/k (N springs in series carry F): Bode gain 10/4, and K0 = c·A·b = 1/m."""
+    import numpy as np
+    import pytest
+    control = pytest.importorskip("control")
+    import setpoint
+    from setpoint.analysis import analyze
+    a = analyze(setpoint.load_model(_model(tmp_path, 10)))
+    (g,) = a.transfer
+    lin = a.linear
+    ref = control.ss(lin.A, lin.B, lin.C, lin.D)
+
+    def key(z):
+        return (round(z.real, 6), round(z.imag, 6))
+    zeros = sorted(control.zeros(ref) if hasattr(control, "zeros") else control.zero(ref),
+                   key=key)
+    assert len(g.zeros) == len(zeros) == 18
+    np.testing.assert_allclose(sorted(g.zeros, key=key), zeros, atol=1e-7)
+    np.testing.assert_allclose(sorted(g.poles, key=key),
+                               sorted(np.linalg.eigvals(lin.A), key=key), atol=1e-9)
+    assert g.gain == pytest.approx(1.0) and g.bode_gain == pytest.approx(2.5, rel=1e-9)
+    assert g.minimum_phase and not g.cancelled

@@ -89,7 +89,12 @@ def _roots(coeffs: np.ndarray) -> tuple[list[complex], int]:
         c = c[:-1]
         origin += 1
     roots = list(np.roots(c)) if c.size > 1 else []
-    # A multiple root ((s + 1)^3) comes back split by ~eps^(1/k): report the mean.
+    return _cleaned(roots) + [0j] * origin, origin
+
+
+def _cleaned(roots) -> list[complex]:
+    """A multiple root ((s + 1)^3) comes back split by ~eps^(1/k): report the mean;
+    an imaginary part at rounding level is 0."""
     from .modes import cluster_roots
     scale = max([1.0] + [abs(complex(r)) for r in roots])
     cleaned = []
@@ -97,7 +102,49 @@ def _roots(coeffs: np.ndarray) -> tuple[list[complex], int]:
         if abs(r.imag) < 1e-10 * max(1.0, abs(r)):
             r = complex(r.real, 0.0)
         cleaned += [r] * k
-    return cleaned + [0j] * origin, origin
+    return cleaned
+
+
+# Above this many states the roots of det(sI − A)'s coefficients are noise (an
+# 80-state chain of masses: "poles" at +0.76 ± 3.6j for a stable A, 56 zeros of 78):
+# poles and zeros come from eigenvalue problems of the state space instead.
+LARGE_STATES = 12
+
+
+def _state_space_pair(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float):
+    """(num, den, zeros, poles) of c·(sI − A)⁻¹·b + d: the poles are A's eigenvalues,
+    the zeros the finite generalized eigenvalues of the Rosenbrock pencil
+    ([A b; c d], [I 0; 0 0]) — as many as the relative degree leaves — and the
+    leading coefficient the first nonzero Markov parameter (d, c·b, c·A·b, ...).
+    None when the pencil is singular (a mode neither reachable nor seen), for the
+    coefficient route to handle."""
+    from scipy.linalg import eigvals
+    n = A.shape[0]
+    poles = list(np.linalg.eigvals(A))
+    k0, rel = (d, 0) if d != 0 else (0.0, None)
+    v = b.astype(float)
+    for k in range(n if rel is None else 0):
+        m = float(c @ v)
+        if abs(m) > 1e-12 * np.linalg.norm(c) * np.linalg.norm(v):
+            k0, rel = m, k + 1
+            break
+        v = A @ v
+    den = np.real(np.poly(poles))
+    if rel is None:
+        return np.array([0.0]), den, [], poles
+    M = np.block([[A, b[:, None]], [c[None, :], np.array([[d]])]])
+    N = np.zeros_like(M)
+    N[:n, :n] = np.eye(n)
+    w = eigvals(M, N)
+    if np.isnan(w).any():
+        return None
+    size = np.where(np.isfinite(w), np.abs(w), np.inf)
+    zeros = [complex(w[i]) for i in np.argsort(size)[:n - rel]]
+    if not all(np.isfinite(z) for z in zeros):
+        return None
+    zeros, poles = _cleaned(zeros), _cleaned(poles)
+    num = k0 * np.real(np.poly(zeros)) if zeros else np.array([k0])
+    return num, den, zeros, poles
 
 
 def _numeric_coeffs(poly: sp.Poly, subs: dict) -> np.ndarray:
@@ -219,6 +266,7 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
     tidy: dict = {}
     for j, name, kind, _, _, Bn, Dn in pairs:
         for i, oname in enumerate(lin.outputs):
+            large = None
             if symbolic_ok:
                 pn, pd = CadjB[(kind, j, i)]
                 num = _numeric_coeffs(pn, subs)
@@ -227,11 +275,14 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                     tidy[pd] = _tidy_polynomial(pd)
                 num_sym, den_sym = _tidy_polynomial(pn), tidy[pd]
             else:
-                num, den = _numeric_pair(lin, np.asarray(Bn)[:, j], np.asarray(lin.C)[i, :],
-                                         float(np.asarray(Dn)[i, j]))
+                b, c = np.asarray(Bn)[:, j], np.asarray(lin.C)[i, :]
+                d = float(np.asarray(Dn)[i, j])
+                large = _state_space_pair(np.asarray(lin.A), b, c, d) if n > LARGE_STATES \
+                    else None
+                num, den = large[:2] if large else _numeric_pair(lin, b, c, d)
                 num_sym = den_sym = None
             out.append(_finish(name, oname, kind, num, den, num_sym, den_sym, eig,
-                               why_not))
+                               why_not, roots=large[2:] if large else None))
     return tuple(out)
 
 
@@ -244,13 +295,17 @@ def from_coefficients(num, den, *, input: str = "u", output: str = "y") -> Trans
 
 
 def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
-            why_not: str = "") -> TransferFunction:
+            why_not: str = "", roots=None) -> TransferFunction:
+    """``roots``: (zeros, poles) when known better than from num and den."""
     num = np.asarray(num, dtype=float)
     den = np.asarray(den, dtype=float)
     scale = max(1.0, float(np.max(np.abs(den))))
-    # Numerically zero leading coefficients (e.g. cos θ̄ = 0 at this point).
+    # Numerically zero leading coefficients (e.g. cos θ̄ = 0 at this point); from the
+    # state space (roots given) the leading coefficient is a Markov parameter, exact
+    # however far the others' magnitudes spread (78 zeros: 13 orders of magnitude)
     nscale = float(np.max(np.abs(num))) if num.size else 0.0
-    num = np.where(np.abs(num) < 1e-13 * max(nscale, 1e-300), 0.0, num)
+    if roots is None:
+        num = np.where(np.abs(num) < 1e-13 * max(nscale, 1e-300), 0.0, num)
     num = np.trim_zeros(num, "f")
     if num.size == 0:
         num = np.array([0.0])
@@ -260,8 +315,11 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
         den = np.array([1.0])
         if num_sym is not None:
             num_sym, den_sym = sp.Integer(0), sp.Integer(1)
-    zeros, _ = _roots(num) if np.any(num) else ([], 0)
-    poles, _ = _roots(den)
+    if roots is not None:
+        zeros, poles = (list(roots[0]) if np.any(num) else []), list(roots[1])
+    else:
+        zeros, _ = _roots(num) if np.any(num) else ([], 0)
+        poles, _ = _roots(den)
     # Pole–zero cancellations (hidden modes).
     cancelled = []
     zs = list(zeros)
