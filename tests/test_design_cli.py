@@ -16,6 +16,7 @@ def _run(*args):
 
 
 def test_json_document_checks_the_exam_controller(tmp_path):
+    (tmp_path / "fig").mkdir()          # --plot FILE, like every FILE option: its directory exists
     r = _run(str(ROOT / "examples" / "rov.toml"), "--json", "--plot", str(tmp_path / "fig" / "rov.svg"),
              "--latex", str(tmp_path / "d.tex"))
     assert r.returncode == 0, r.stderr
