@@ -48,12 +48,15 @@ import bench_sim  # noqa: E402  (the plain C loop: reused, not copied)
 from chain import chain_model  # noqa: E402
 
 RTOL, ATOL = 1e-6, 1e-9
-_PEAK = ("import resource, sys\n"
+# VmHWM (Linux): the command's own high-water mark; getrusage's ru_maxrss would also
+# count this script's memory at the fork (Linux keeps the pre-exec figure).
+_PEAK = ("import re, resource, sys\n"
          "from setpoint.cli import main\n"
          "code = main(sys.argv[1:])\n"
          "sys.stdout.flush()\n"
          "u = resource.getrusage(resource.RUSAGE_SELF)\n"
-         "sys.stderr.write('\\nPEAK_KB=%d CPU_S=%.3f\\n' % (u.ru_maxrss, u.ru_utime + u.ru_stime))\n"
+         "hwm = int(re.search(r'VmHWM:\\s*(\\d+)', open('/proc/self/status').read()).group(1))\n"
+         "sys.stderr.write('\\nPEAK_KB=%d CPU_S=%.3f\\n' % (hwm, u.ru_utime + u.ru_stime))\n"
          "sys.exit(code)\n")
 
 

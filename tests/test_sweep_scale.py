@@ -125,33 +125,40 @@ def test_sweep_json_is_streamed_the_same_document(tmp_path):
     assert doc["meets"] == sum(r["meets"] for r in doc["runs"])
 
 
-_PEAK = ("import resource, sys\n"
+# VmHWM, the process's own high-water mark: getrusage's ru_maxrss would also count the
+# parent's memory at the fork (Linux keeps the pre-exec figure), pytest's here.
+_PEAK = ("import re, sys\n"
          "from setpoint.cli import main\n"
          "sys.stdout = open('/dev/null', 'w')\n"
          "code = main(sys.argv[1:])\n"
-         "sys.stderr.write('PEAK_KB=%d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+         "hwm = re.search(r'VmHWM:\\s*(\\d+)', open('/proc/self/status').read()).group(1)\n"
+         "sys.stderr.write('PEAK_KB=%s\\n' % hwm)\n"
          "sys.exit(code)\n")
 
 
 def _peak_kb(model: Path, samples: int, tmp_path: Path) -> int:
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), SETPOINT_CACHE=str(tmp_path / "c"))
     res = subprocess.run([sys.executable, "-c", _PEAK, "sweep", str(model), "--samples",
-                          str(samples), "--perturb", "a=0.5", "--points", "201", "--json"],
+                          str(samples), "--perturb", "a=0.5", "--points", "201", "--threads",
+                          "1", "--json"],
                          capture_output=True, text=True, timeout=300, env=env)
     assert res.returncode == 0, res.stderr
     return int(res.stderr.rsplit("PEAK_KB=", 1)[1].split()[0])
 
 
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads Linux's VmHWM")
 def test_sweep_memory_does_not_grow_with_the_number_of_samples(tmp_path):
-    """Peak resident memory above a 10-sample sweep's, for 2000 and 20000 samples of a
-    one-state model (201 points: 5 kB of trajectory a run).  Holding every run
-    (before chunking) grew ~10× with the samples; chunked, the growth is the few
-    chunks in flight, the same for both."""
+    """Peak resident memory above a 10-sample sweep's, for 4000 and 40000 samples of a
+    one-state model (201 points: 5 kB of trajectory a run) on one thread.  Holding
+    every run (before chunking) grew ~10× with the samples (2000 → 20000: 17 → 160
+    MB); chunked, the growth is the chunks in flight (at most three of 1024 runs on
+    one thread, reached by both)."""
     m = tmp_path / "lag.toml"
     m.write_text(LAG)
+    _peak_kb(m, 10, tmp_path)            # compiles and stores the plan: the rest run warm
     base = _peak_kb(m, 10, tmp_path)
-    small = _peak_kb(m, 2000, tmp_path) - base
-    large = _peak_kb(m, 20000, tmp_path) - base
+    small = _peak_kb(m, 4000, tmp_path) - base
+    large = _peak_kb(m, 40000, tmp_path) - base
     assert large < 1.5 * max(small, 0) + 8 * 1024, (base, small, large)
 
 
