@@ -72,3 +72,20 @@ def test_the_stages_show_on_one_line_then_clear(tmp_path, monkeypatch, capsys):
     assert "warning: --plots DIR is deprecated; use --plot FILE" in err
     assert sorted(p.name for p in (tmp_path / "f").iterdir())[0] == "bode_closed_loop.svg"
     assert out.startswith("setpoint design — ROV submarine") and "Verdict: MEETS" in out
+
+
+def test_open_loop_unstable_plant_with_max_control_designs(tmp_path):
+    """The maglev (open-loop unstable: an inner loop is tried) with --max-control used to
+    end in AttributeError: the inner loop's specifications read a faked transfer function."""
+    r = _run(str(ROOT / "examples" / "maglev.toml"), "--design", "--max-control", "1000",
+             "--json")
+    assert r.returncode in (0, 1) and "Traceback" not in r.stderr, r.stderr[-2000:]
+    doc = json.loads(r.stdout)
+    assert doc["linear"]["peak_control"] <= 1000
+    assert doc["linear"]["definition"] == "setpoint"
+
+
+def test_step_figures_option_says_which_definition(tmp_path):
+    r = _run(str(ROOT / "examples" / "rov.toml"), "--step-figures", "matlab")
+    assert r.returncode == 0, r.stderr
+    assert "step figures by the matlab definition" in r.stdout

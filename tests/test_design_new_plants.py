@@ -8,8 +8,8 @@ import numpy as np
 
 import setpoint
 from setpoint.design.designer import analysis_for_design, design
-from setpoint.design.nlsim import get_simulator
-from setpoint.sim.metrics import step_metrics
+from setpoint.sim import simulate_closed_loop
+from setpoint.response import step_figures
 
 PLANTS = Path(__file__).resolve().parent / "plants"
 
@@ -27,13 +27,13 @@ def _step(a, d, amplitude=None):
     req = a.model.sections.requirements
     out = req.output or a.model.output_names[0]
     amplitude = req.reference if amplitude is None else amplitude
-    tr = get_simulator()(a.op, d.controller, reference=amplitude,
+    tr = simulate_closed_loop(a.op, d.controller, reference=amplitude,
                          t_final=10 * req.settling_time, points=4001)
     assert tr.ok, tr.message
-    f = step_metrics(tr.t, tr.outputs[out] - _ybar(a, out), amplitude, req.settling_band)
-    assert f["settling_time"] <= req.settling_time, f
-    assert f["overshoot"] <= req.overshoot + 1e-9, f
-    assert f["steady_state_error"] <= 0.01, f
+    f = step_figures(tr.t, tr.outputs[out] - _ybar(a, out), amplitude=amplitude, band=req.settling_band)
+    assert f.settling_time <= req.settling_time, f
+    assert f.overshoot <= req.overshoot + 1e-9, f
+    assert f.steady_state_error <= 0.01, f
     if req.max_control is not None:
         u = req.input or a.model.input_names[0]
         assert np.max(np.abs(tr.inputs[u] - a.op.values[u])) <= req.max_control
@@ -57,7 +57,7 @@ def _recovery(a, d, name, amount):
     the output stays within settling_band × its peak deviation of its final value."""
     req = a.model.sections.requirements
     out = req.output or a.model.output_names[0]
-    tr = get_simulator()(a.op, d.controller, reference=0.0, t_final=10 * req.settling_time,
+    tr = simulate_closed_loop(a.op, d.controller, reference=0.0, t_final=10 * req.settling_time,
                          disturbance={name: amount}, points=4001)
     assert tr.ok, tr.message
     dy = tr.outputs[out] - _ybar(a, out)
@@ -101,7 +101,7 @@ def test_a_control_bound_too_tight_for_the_settling_time_is_explained():
     # the bound is real: full positive effort from the operating point, nonlinear plant
     hold = LinearController(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
                             np.array([[5.0, 0.0]]), ("r", "y"), ("V",))
-    tr = get_simulator()(a.op, hold, reference=1.0, t_final=0.3, points=301)
+    tr = simulate_closed_loop(a.op, hold, reference=1.0, t_final=0.3, points=301)
     assert tr.ok and tr.outputs["y"][-1] - 100.0 < 0.98 * 20
 
 
@@ -126,9 +126,9 @@ def test_meeting_beyond_a_rule_of_thumb_conflict_says_so():
     d = design(a, requirements=req, verify_nonlinear=False)
     assert d.specs.conflicts and d.meets
     out = "y"
-    tr = get_simulator()(a.op, d.controller, reference=req.reference, t_final=0.15, points=4001)
-    f = step_metrics(tr.t, tr.outputs[out] - _ybar(a, out), req.reference, req.settling_band)
-    assert tr.ok and f["settling_time"] <= 0.015 and f["overshoot"] <= req.overshoot, f
+    tr = simulate_closed_loop(a.op, d.controller, reference=req.reference, t_final=0.15, points=4001)
+    f = step_figures(tr.t, tr.outputs[out] - _ybar(a, out), amplitude=req.reference, band=req.settling_band)
+    assert tr.ok and f.settling_time <= 0.015 and f.overshoot <= req.overshoot, f
     assert "rule-of-thumb" in d.verdict
     assert any("meets the requirements nonetheless" in e for e in d.explanation)
 

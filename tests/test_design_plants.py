@@ -10,10 +10,12 @@ import pytest
 
 import setpoint
 from setpoint.design.designer import analysis_for_design, design
-from setpoint.design.nlsim import get_simulator
+from setpoint.sim import simulate_closed_loop
 from setpoint.errors import DesignError
 from setpoint.specs import Requirements
-from setpoint.sim.metrics import step_metrics
+from setpoint.response import step_figures
+
+from .step_referee import agrees
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANTS = ROOT / "tests" / "plants"
@@ -27,13 +29,13 @@ def _check_step(a, d, amplitude):
     req = a.model.sections.requirements
     out = req.output or a.model.output_names[0]
     ybar = float(a.linear.y_bar[list(a.linear.outputs).index(out)])
-    tr = get_simulator()(a.op, d.controller, reference=amplitude,
+    tr = simulate_closed_loop(a.op, d.controller, reference=amplitude,
                          t_final=10 * req.settling_time, points=4001)
     assert tr.ok, tr.message
-    f = step_metrics(tr.t, tr.outputs[out] - ybar, amplitude, req.settling_band)
-    assert f["settling_time"] <= req.settling_time, f
-    assert f["overshoot"] <= req.overshoot + 1e-9, f
-    assert f["steady_state_error"] <= 0.01, f
+    f = step_figures(tr.t, tr.outputs[out] - ybar, amplitude=amplitude, band=req.settling_band)
+    assert f.settling_time <= req.settling_time, f
+    assert f.overshoot <= req.overshoot + 1e-9, f
+    assert f.steady_state_error <= 0.01, f
     return f
 
 
@@ -54,6 +56,12 @@ def test_design_meets_requirements_on_the_nonlinear_plant(name, what):
         # integral action where the plant has none
         assert any(abs(p) < 1e-9 for p in np.linalg.eigvals(d.controller.A)), what
     _check_step(a, d, a.model.sections.requirements.reference)
+    # the linear and the nonlinear column come from one function, which python-control's
+    # step_info referees on the same samples
+    band = a.model.sections.requirements.settling_band
+    agrees(d.linear, band)
+    if d.nonlinear is not None and d.nonlinear.t is not None:
+        agrees(d.nonlinear, band)
     if name == "flexible":
         # lightly damped roots (ζ < 0.3) are never cancelled by the controller
         lightly = [p for p in g.poles if p.real < 0 and -p.real / abs(p) < 0.3]
@@ -69,10 +77,10 @@ def test_design_meets_requirements_on_the_nonlinear_plant(name, what):
         ms = d.max_step
         assert ms.failing is not None and ms.amplitude > 0.5
         # the search's boundary is real: simulate just beyond it ourselves
-        tr = get_simulator()(a.op, d.controller, reference=1.2 * ms.failing, t_final=30,
+        tr = simulate_closed_loop(a.op, d.controller, reference=1.2 * ms.failing, t_final=30,
                              points=4001)
-        f = step_metrics(tr.t, tr.outputs["y"] - 1.0, 1.2 * ms.failing, 0.05)
-        assert not (f["settling_time"] <= 3 and f["overshoot"] <= 0.05)
+        f = step_figures(tr.t, tr.outputs["y"] - 1.0, amplitude=1.2 * ms.failing, band=0.05)
+        assert not (f.settling_time <= 3 and f.overshoot <= 0.05)
         assert "v ranges over" in ms.reason
 
 
@@ -96,7 +104,7 @@ def test_cartpole_upright_state_feedback_rejects_a_push():
     assert d.controller.inputs == ("r", "y", "p")
     assert all(p.real < 0 for p in d.poles)     # cart modes included
     req = a.model.sections.requirements
-    tr = get_simulator()(a.op, d.controller, reference=0.0, t_final=15,
+    tr = simulate_closed_loop(a.op, d.controller, reference=0.0, t_final=15,
                          disturbance={"w": 1.0}, points=3001)
     assert tr.ok
     th = tr.outputs["y"]
@@ -132,7 +140,7 @@ def test_maglev_design_meets_on_the_nonlinear_model_with_sane_effort():
     # overshoot ≤ 10 %, reference step 1 mm.  The refinement used to buy speed without
     # limit (crossover 253 rad/s, peak |δu| ≈ 1e5 V) and the nonlinear run blew up.
     from setpoint.sim import simulate_closed_loop
-    from setpoint.sim.metrics import meets
+    from setpoint.response import meets
 
     a = _prep(ROOT / "examples" / "maglev.toml")
     req = a.model.sections.requirements
@@ -143,9 +151,9 @@ def test_maglev_design_meets_on_the_nonlinear_model_with_sane_effort():
     tr = simulate_closed_loop(a.op, d.controller, reference=req.reference,
                               t_final=10 * req.settling_time, points=5001)
     assert tr.ok, tr.message
-    f = step_metrics(tr.t, tr.outputs["y"] - ybar, req.reference, req.settling_band)
+    f = step_figures(tr.t, tr.outputs["y"] - ybar, amplitude=req.reference, band=req.settling_band)
     assert meets(f, req), f
-    assert f["settling_time"] <= req.settling_time and f["overshoot"] <= req.overshoot, f
+    assert f.settling_time <= req.settling_time and f.overshoot <= req.overshoot, f
     peak = float(np.max(np.abs(tr.inputs["V"] - ubar)))
     assert peak < 20 * abs(ubar), peak
 

@@ -12,8 +12,10 @@ import setpoint
 from setpoint.controller import from_model
 from setpoint.design import lti
 from setpoint.design.designer import analysis_for_design, design
-from setpoint.design.nlsim import get_simulator
-from setpoint.sim.metrics import step_metrics
+from setpoint.sim import simulate_closed_loop
+from setpoint.response import step_figures
+
+from .step_referee import agrees
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,6 +41,8 @@ def test_exam_controller_reproduces_seed_reference(rov):
     assert f["settling_time"] == pytest.approx(3.83, abs=0.02)
     assert f["overshoot"] == pytest.approx(0.0019, abs=0.0002)
     assert f["undershoot"] == pytest.approx(0.255, abs=0.002)
+    agrees(d.linear, 0.05)          # python-control's step_info on the same samples
+    agrees(d.nonlinear, 0.05)
     # seed-reference.md, ROV: nonlinear meets R1 up to about 2 m, fails by 5 m
     assert d.nonlinear.meets
     assert 1.9 <= d.max_step.amplitude < 5.0
@@ -66,13 +70,13 @@ def test_designed_controller_meets_R1_on_the_nonlinear_rov(rov):
     assert any("Right-half-plane zero" in s.title for s in d.specs.steps)
     assert d.margins.crossover <= d.specs.wc_max
     assert all(p.real < 0 for p in d.poles)
-    sim = get_simulator()
+    sim = simulate_closed_loop
     ybar = -math.sqrt(2)   # seed-reference.md: ȳ = −√2
     for a in (1.0, 2.0):
         tr = sim(rov.op, d.controller, reference=a, t_final=70, points=2801)
         assert tr.ok
-        f = step_metrics(tr.t, tr.outputs["y"] - ybar, a, 0.05)
+        f = step_figures(tr.t, tr.outputs["y"] - ybar, amplitude=a, band=0.05)
         # R1 (examples/rov.toml): 5 % settling ≤ 7 s, overshoot ≤ 5 %, zero error
-        assert f["settling_time"] <= 7.0, (a, f)
-        assert f["overshoot"] <= 0.05, (a, f)
-        assert f["steady_state_error"] <= 1e-3, (a, f)
+        assert f.settling_time <= 7.0, (a, f)
+        assert f.overshoot <= 0.05, (a, f)
+        assert f.steady_state_error <= 1e-3, (a, f)

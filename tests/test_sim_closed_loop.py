@@ -9,7 +9,7 @@ import setpoint
 from setpoint import controller as ctl
 from setpoint.equilibrium import find_operating_point
 from setpoint.sim import closed_loop_batch, simulate_closed_loop
-from setpoint.sim.metrics import meets, step_metrics
+from setpoint.response import meets, step_figures
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -23,7 +23,7 @@ def rov():
 
 def figures(tr, amplitude, band=0.05):
     dy = tr.outputs["y"] - (-np.sqrt(2))          # ȳ = −√2 (seed-reference.md, ROV)
-    return step_metrics(tr.t, dy, amplitude, band)
+    return step_figures(tr.t, dy, amplitude=amplitude, band=band)
 
 
 def test_linear_closed_loop_step(rov):
@@ -32,10 +32,10 @@ def test_linear_closed_loop_step(rov):
     tr = simulate_closed_loop(op, K, reference=1.0, t_final=150, points=15001, linear=True)
     assert tr.ok
     f = figures(tr, 1.0)
-    assert f["settling_time"] == pytest.approx(3.83, abs=0.02)
-    assert f["overshoot"] == pytest.approx(0.0019, abs=0.0002)
-    assert f["undershoot"] == pytest.approx(0.255, abs=0.002)
-    assert f["steady_state_error"] < 1e-4
+    assert f.settling_time == pytest.approx(3.83, abs=0.02)
+    assert f.overshoot == pytest.approx(0.0019, abs=0.0002)
+    assert f.undershoot == pytest.approx(0.255, abs=0.002)
+    assert f.steady_state_error < 1e-4
 
 
 def test_nonlinear_meets_r1_to_2m_and_fails_at_5m(rov):
@@ -46,9 +46,9 @@ def test_nonlinear_meets_r1_to_2m_and_fails_at_5m(rov):
     assert all(r.ok for r in runs)
     f1, f2, f5 = (figures(r, a) for r, a in zip(runs, (1.0, 2.0, 5.0)))
     assert meets(f1, req) and meets(f2, req)
-    assert f2["settling_time"] == pytest.approx(6.3, abs=0.1)
+    assert f2.settling_time == pytest.approx(6.3, abs=0.1)
     assert not meets(f5, req)
-    assert f5["settling_time"] == pytest.approx(22.5, abs=0.3)
+    assert f5.settling_time == pytest.approx(22.5, abs=0.3)
     # the plant starts at rest at the operating point with u = ū
     assert runs[0].inputs["F"][0] == pytest.approx(op.values["F"] + K.D[0, 0] * 1.0)
     assert runs[0].states["theta"][0] == pytest.approx(np.pi / 4)

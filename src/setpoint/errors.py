@@ -83,6 +83,11 @@ class SolverError(SetpointError, ArithmeticError):
     exit_code = 1
 
 
+class CompileError(SolverError):
+    """The C compiler rejected the generated simulation code (the simulation
+    package then runs the same System with SciPy)."""
+
+
 class SymbolicTimeout(SetpointError, TimeoutError):
     """A symbolic step that can blow up ran past its time limit."""
 

@@ -85,7 +85,8 @@ def analyze(model: "Model", *, fixed: Mapping[str, float] | None = None,
 def design_controller(analysis: "Analysis", *, controller: Any = None, design: bool = False,
                       max_bandwidth: float | None = None, max_control: float | None = None,
                       max_step: float | None = None, disturbance_step: float | None = None,
-                      stage: Callable[[str], None] | None = None) -> "Design":
+                      stage: Callable[[str], None] | None = None,
+                      step_definition: str = "setpoint") -> "Design":
     """Requirements → specifications → controller → verification on the linear and the
     nonlinear model (``setpoint design``).  As the command does, a model with a
     ``[controller]`` section has that controller checked; designing is asked for.
@@ -100,6 +101,8 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
     max_bandwidth, max_control, max_step : bounds overriding ``[requirements]``.
     disturbance_step : the disturbance step amplitude (default: 10 % of its nominal value).
     stage : called with each stage's name as it begins (a progress display).
+    step_definition : how step figures are read, "setpoint" or "matlab" (stepinfo's);
+        docs/step-figures.md.
 
     Returns
     -------
@@ -139,7 +142,7 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
     limits = Limits(bound(max_bandwidth, "max_bandwidth"), bound(max_control, "max_control"),
                     bound(max_step, "max_step"))
     return run(analysis, limits=limits, controller=K, disturbance_step=disturbance_step,
-               stage=stage)
+               stage=stage, step_definition=step_definition)
 
 
 # ------------------------------------------------------------------ simulation
@@ -217,7 +220,7 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
              t_final: float | None = None, initial: Mapping | None = None,
              inputs: Mapping | None = None, parameters: Mapping[str, float] | None = None,
              points: int | None = None, rtol: float | None = None,
-             atol: float | None = None) -> "Simulation":
+             atol: float | None = None, step_definition: str = "setpoint") -> "Simulation":
     """One run of the nonlinear model (``setpoint simulate``).
 
     Closed loop when ``subject`` is a Design, a ``controller`` is given or
@@ -235,6 +238,8 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
     t_final, points, rtol, atol : default the model's [simulation] (closed loop: five
         settling times), 1001 points, 1e-6 and 1e-9.
     parameters : parameter (or unknown) values overriding the nominal ones.
+    step_definition : how the closed loop's step figures are read, "setpoint" (refined
+        by the integrator's dense output) or "matlab" (stepinfo's); docs/step-figures.md.
 
     Returns
     -------
@@ -256,10 +261,11 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
     from .errors import ModelError
     from .results import Simulation
     from .sim import api as sim
-    from .sim.metrics import meets, step_metrics
+    from .response import check_definition, meets, step_figures
     from .sim.prepared import backend
 
     model, analysis, design = _parts(subject)
+    check_definition(step_definition)
     closed = bool(closed_loop) if closed_loop is not None else (
         controller is not None or design is not None)
     if not closed and (controller is not None or reference is not None or linear):
@@ -290,8 +296,13 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
         band = req.settling_band if req else 0.02
         figures = {}
         if run.ok:
-            figures = step_metrics(run.t, run.outputs[out] - ybar, reference, band)
-            figures["meets"] = meets(figures, req)
+            u = K.outputs[0]
+            f = step_figures(run.t, run.outputs[out] - ybar, run.inputs[u] - op.values[u],
+                             amplitude=reference, band=band, definition=step_definition,
+                             evaluate=sim.closed_loop_evaluator(
+                                 op, K, reference, out, ybar, u, parameters=parameters,
+                                 rtol=rtol, atol=atol, linear=linear))
+            figures = {**f.as_dict(), "meets": meets(f, req)}
         kind = "linearized" if linear else "nonlinear"
         return Simulation(model, run, True, f"{model.name}: {kind} closed loop, reference step "
                           f"{reference:g}", linear, reference, out, ybar, band, figures,

@@ -32,6 +32,9 @@ def add_arguments(p) -> None:
     p.add_argument("--disturbance-step", type=number_type(ranges.DISTURBANCE_STEP),
                    help="disturbance step amplitude (default: 10 %% of its nominal value; if that "
                         "is 0, the step moving the output by 10 %% of the reference open loop)")
+    p.add_argument("--step-figures", choices=["setpoint", "matlab"], default="setpoint",
+                   help="how step figures are read: setpoint's (interpolated, refined between "
+                        "samples) or MATLAB stepinfo's (docs/step-figures.md)")
     p.add_argument("--json", action="store_true", help="print the setpoint.design/1 document")
     p.add_argument("--latex", metavar="FILE", type=path_type("--latex", "design.tex"),
                    help="write a LaTeX fragment")
@@ -85,7 +88,8 @@ def run(args) -> int:
         d = workflow.design_controller(
             analysis, controller=K, design=args.design, max_bandwidth=args.max_bandwidth,
             max_control=args.max_control, max_step=args.max_step,
-            disturbance_step=args.disturbance_step, stage=stages)
+            disturbance_step=args.disturbance_step, stage=stages,
+            step_definition=args.step_figures)
         if args.latex:
             write_atomic(args.latex, latex(d), force=args.force)
         if figures:

@@ -17,6 +17,9 @@ def add_arguments(p) -> None:
     out.add_argument("--csv", metavar="FILE", type=cli.path_type("--csv", "run.csv"),
                      help="write the trajectory as CSV")
     p.add_argument("--plot", metavar="FILE", type=cli.path_type("--plot", "run.svg"), help="write a figure (SVG, or PNG by suffix)")
+    p.add_argument("--step-figures", choices=["setpoint", "matlab"], default="setpoint",
+                   help="closed loop: how step figures are read, setpoint's (interpolated, "
+                        "refined between samples) or MATLAB stepinfo's (docs/step-figures.md)")
 
 
 def _csv(sim) -> str:
@@ -48,7 +51,8 @@ def run(args) -> int:
                      "at the operating point; use --parameter to change the plant)")
         K = cli.load_controller(model, args.controller)
         result = workflow.simulate(model, controller=K, reference=args.reference,
-                                   linear=args.linear, **common)
+                                   linear=args.linear,
+                                   step_definition=args.step_figures, **common)
     else:
         result = workflow.simulate(model, inputs=cli.parse_inputs(model, args.input),
                                    initial=cli.parse_initial(model, args.initial), **common)
@@ -86,8 +90,9 @@ def _summary(model, run, figures, reference) -> None:
         for k, v in group.items():
             w(f"  {k:>10} = {v[-1]: .6g}\n")
     if figures:
-        w(f"step response (reference {reference:g}):\n")
+        w(f"step response (reference {reference:g}; figures by the {figures['definition']} "
+          "definition, docs/step-figures.md):\n")
         for k in ("settling_time", "overshoot", "undershoot", "steady_state_error", "rise_time"):
             v = figures[k]
-            w(f"  {k:>18} = {v:.4g}\n")
+            w(f"  {k:>18} = " + ("undefined" if v is None else f"{v:.4g}") + "\n")
         w(f"  {'meets requirements':>18} = {'yes' if figures['meets'] else 'no'}\n")

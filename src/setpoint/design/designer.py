@@ -192,10 +192,12 @@ def _describe(s) -> str:
 
 def design(analysis, *, requirements: Requirements | None = None, limits: Limits | None = None,
            controller: LinearController | None = None, disturbance_step: float | None = None,
-           verify_nonlinear: bool = True, stage=None) -> Design:
+           verify_nonlinear: bool = True, stage=None,
+           step_definition: str = "setpoint") -> Design:
     """``stage(name)``, when given, is called as each part begins (a progress line):
     the specifications, the controller search (not when a controller is checked),
-    the verification and the largest-step search."""
+    the verification and the largest-step search.  ``step_definition``: how the
+    step figures are read (setpoint.response: "setpoint", or "matlab" for stepinfo's)."""
     t0 = time.perf_counter()
     ranges.check_optional(ranges.DISTURBANCE_STEP, disturbance_step)
     stage = stage or (lambda name: None)
@@ -222,7 +224,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     unit = model.time_unit or "s"
     sp_ = specifications(req, Gt, limits, loop_zeros=kept, plant=single,
                          disturbance=None if dtype is None else (dist_names[0], dtype),
-                         time_unit=unit)
+                         time_unit=unit, step_definition=step_definition)
     steps: list[Step] = list(sp_.steps)
     explanation: list[str] = list(sp_.conflicts)
     tracking = sp_.tracking
@@ -279,7 +281,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                 try:
                     Ci, Gi, st_i = inner_loop(G)
                     wrap_i = (lambda C, Ci=Ci: inner_outer(C.num, C.den, Ci.num, Ci.den, output, input_))
-                    sp_i = specifications(req, _as_tf(Gi, Gt), limits, time_unit=unit)
+                    sp_i = specifications(req, Gi, limits, time_unit=unit,
+                                          step_definition=step_definition, output=Gt.output)
                     sp_i = _with(sp_i, sp_)
                     for sh, C, s, st in _loopshape_candidates(Gi, single, sp_i, eval_amp, wrap_i,
                                                               "C(s) on G_i", dist_idx, escale,
@@ -510,18 +513,6 @@ def _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude, dist
     if tracking:
         return nl.check(amplitude)
     return nl.check(dist_amp, disturbance=dist_names[0], kind="disturbance")
-
-
-def _as_tf(Gi: Tf, Gt):
-    """A TransferFunction-like view of G_i for the specifications."""
-    class _V:
-        zeros = tuple(Gi.zeros)
-        poles = tuple(Gi.poles)
-        type = Gi.type
-        cancelled = ()
-        output = Gt.output
-        input = Gt.input
-    return _V()
 
 
 def _with(sp_i: Specifications, sp_: Specifications) -> Specifications:

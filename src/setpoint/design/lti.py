@@ -111,8 +111,7 @@ class ClosedLoop:
 
     def dc_gain(self, channel: str = "r", which: int = 0) -> tuple[float, float]:
         """Final values of δy_c and δu for a unit step (the loop must be stable)."""
-        Bi, Dy, Du = ((self.B, self.Dy, self.Du) if channel == "r" else
-                      (self.E[:, [which]], self.Dyw[:, [which]], self.Duw[:, [which]]))
+        Bi, Dy, Du = _channel(self, channel, which)
         z = -np.linalg.solve(self.A, Bi) if self.A.size else np.zeros((0, 1))
         return float((self.Cy @ z + Dy)[0, 0]), float((self.Cu @ z + Du)[0, 0])
 
@@ -161,10 +160,7 @@ def step(cl: ClosedLoop, amplitude: float, t_final: float, points: int = 1501,
     """Exact (zero-order-hold) samples of the step response: t, δy_c, δu."""
     from scipy.linalg import expm
 
-    if channel == "r":
-        Bi, Dy, Du = cl.B, cl.Dy, cl.Du
-    else:
-        Bi, Dy, Du = cl.E[:, [which]], cl.Dyw[:, [which]], cl.Duw[:, [which]]
+    Bi, Dy, Du = _channel(cl, channel, which)
     t = np.linspace(0.0, t_final, points)
     dt = t[1] - t[0]
     n = cl.A.shape[0]
@@ -194,6 +190,28 @@ def step(cl: ClosedLoop, amplitude: float, t_final: float, points: int = 1501,
     y = Z @ cl.Cy[0] + Dy[0, 0] * amplitude
     u = Z @ cl.Cu[0] + Du[0, 0] * amplitude
     return t, y, u
+
+
+def step_at(cl: ClosedLoop, amplitude: float, times, channel: str = "r", which: int = 0):
+    """The exact step response at any times (for refining figures between samples):
+    δy_c and δu, each of len(times)."""
+    from scipy.linalg import expm
+
+    Bi, Dy, Du = _channel(cl, channel, which)
+    n = cl.A.shape[0]
+    times = np.asarray(times, float)
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = cl.A
+    M[:n, n:] = Bi * amplitude
+    Z = np.array([expm(M * tau)[:n, n] for tau in times]).reshape(times.size, n)
+    return Z @ cl.Cy[0] + Dy[0, 0] * amplitude, Z @ cl.Cu[0] + Du[0, 0] * amplitude
+
+
+def _channel(cl: ClosedLoop, channel: str, which: int):
+    """(input column, δy feedthrough, δu feedthrough) of the reference or a disturbance."""
+    if channel == "r":
+        return cl.B, cl.Dy, cl.Du
+    return cl.E[:, [which]], cl.Dyw[:, [which]], cl.Duw[:, [which]]
 
 
 # ----------------------------------------------------------------- loop at the plant input
@@ -252,6 +270,55 @@ def _refine(fun, a, b, iters=60):
     return np.sqrt(a * b)
 
 
+def gain_crossovers(Lat, w, L) -> tuple[list[float], list[float]]:
+    """Every |L(jω)| = 1 (refined from the grid's sign changes of log|L|), with the
+    phase margin there, 180° + ∠L wrapped into [−180°, 180°)."""
+    wcs, pms = [], []
+    for i in np.flatnonzero(np.diff(np.sign(np.log(np.abs(L)))) != 0):
+        wc = _refine(lambda x: np.log(abs(Lat(x))), w[i], w[i + 1])
+        pm = 180.0 + np.degrees(np.angle(Lat(wc)))
+        wcs.append(float(wc))
+        pms.append(float((pm + 180.0) % 360.0 - 180.0))
+    return wcs, pms
+
+
+def phase_crossovers(Lat, w, L, dc_finite: bool = True) -> tuple[list[float], list[float]]:
+    """Every crossing of the negative real axis, Im L = 0 with Re L < 0, with the gain
+    margin 1/|L| there; ω = 0 included when L(0) is finite, real and negative (a loop
+    with a negative DC gain starts on the axis: the grid's sign changes miss it)."""
+    wps, gms = [], []
+    L0 = Lat(0.0) if dc_finite else complex("nan")
+    if np.isfinite(L0) and L0.real < 0 and abs(L0.imag) <= 1e-9 * abs(L0):
+        wps.append(0.0)
+        gms.append(float(1.0 / abs(L0)))
+    im = L.imag
+    for i in np.flatnonzero(np.diff(np.sign(im)) != 0):
+        if L[i].real >= 0 and L[i + 1].real >= 0:
+            continue
+        wp = _refine(lambda x: Lat(x).imag, w[i], w[i + 1])
+        Lp = Lat(wp)
+        if Lp.real < 0:
+            wps.append(float(wp))
+            gms.append(float(1.0 / abs(Lp)))
+    return wps, gms
+
+
+def _no_pole_at_origin(plant: Plant, K: LinearController) -> bool:
+    """Whether L(0) is finite: neither the plant nor the controller has a pole at s = 0."""
+    poles = np.concatenate([np.linalg.eigvals(M) for M in (plant.A, K.A) if M.size] or
+                           [np.zeros(0)])
+    scale = max(1.0, float(np.max(np.abs(poles)))) if poles.size else 1.0
+    return not np.any(np.abs(poles) < 1e-9 * scale)
+
+
+def delay_margin(wcs, pms) -> float:
+    """The smallest delay that brings some gain crossover onto −180°: a delay τ lags
+    the phase by ωτ, so crossover i needs τ_i = (PM_i mod 360°)/ω_i; a crossover with
+    a negative wrapped phase margin on a stable loop needs 360° + PM_i, not 0."""
+    taus = [np.radians(p % 360.0) / x for p, x in zip(pms, wcs) if x > 0]
+    return float(min(taus)) if taus else float("inf")
+
+
 def margins(plant: Plant, K: LinearController) -> Margins:
     w = frequency_grid(plant, K)
     L = loop_response(plant, K, w)
@@ -262,32 +329,14 @@ def margins(plant: Plant, K: LinearController) -> Margins:
     def Lat(x):
         return loop_response(plant, K, np.array([x]))[0]
 
-    # gain crossovers: |L| = 1
-    mag = np.abs(L)
-    pms, wcs = [], []
-    for i in np.flatnonzero(np.diff(np.sign(np.log(mag))) != 0):
-        wc = _refine(lambda x: np.log(abs(Lat(x))), w[i], w[i + 1])
-        pm = 180.0 + np.degrees(np.angle(Lat(wc)))
-        pm = (pm + 180.0) % 360.0 - 180.0
-        pms.append(pm)
-        wcs.append(wc)
+    wcs, pms = gain_crossovers(Lat, w, L)
     if pms:
         k = int(np.argmin(np.abs(pms)))
         pm, wc = pms[k], wcs[k]
-        dm = min(np.radians(p) / x if p > 0 else 0.0 for p, x in zip(pms, wcs))
+        dm = delay_margin(wcs, pms)
     else:
         pm, wc, dm = np.inf, np.nan, np.inf
-    # phase crossovers: Im L = 0 with Re L < 0
-    gms, wps = [], []
-    im = L.imag
-    for i in np.flatnonzero(np.diff(np.sign(im)) != 0):
-        if L[i].real >= 0 and L[i + 1].real >= 0:
-            continue
-        wp = _refine(lambda x: Lat(x).imag, w[i], w[i + 1])
-        Lp = Lat(wp)
-        if Lp.real < 0:
-            gms.append(1.0 / abs(Lp))
-            wps.append(wp)
+    wps, gms = phase_crossovers(Lat, w, L, _no_pole_at_origin(plant, K))
     if gms:
         k = int(np.argmin(np.abs(np.log(gms))))
         gm, wp = gms[k], wps[k]
@@ -302,58 +351,3 @@ def margins(plant: Plant, K: LinearController) -> Margins:
     return Margins(float(gm), float(20 * np.log10(gm)) if np.isfinite(gm) else np.inf,
                    float(wp), float(pm), float(wc), float(Sf[j]), float(wf[j]), float(dm),
                    float(max(wcs)) if wcs else float("nan"))
-
-
-# ----------------------------------------------------------------- step-response figures
-@dataclass(frozen=True)
-class StepFigures:
-    """The figures of json-output.md for a step of amplitude a."""
-
-    amplitude: float
-    settling_time: float        # inf when it never settles in the horizon
-    overshoot: float
-    undershoot: float
-    steady_state_error: float
-    rise_time: float
-    final_value: float
-    peak_control: float          # max |δu|
-    settled: bool
-
-
-def step_figures(t, y, u, amplitude: float, band: float, tracking: bool = True,
-                 final: float | None = None) -> StepFigures:
-    """Figures from samples.  The final value is ``final`` when known (the linear loop's
-    DC gain), otherwise the mean of the last 2 % of the horizon."""
-    t, y = np.asarray(t, float), np.asarray(y, float)
-    u = np.asarray(u, float)
-    if not np.all(np.isfinite(y)):
-        return StepFigures(amplitude, np.inf, np.inf, np.inf, np.inf, np.inf, np.nan,
-                           float(np.nanmax(np.abs(u))) if np.any(np.isfinite(u)) else np.inf, False)
-    tail = max(3, int(0.02 * t.size))
-    yf = float(np.mean(y[-tail:])) if final is None else float(final)
-    ref = abs(yf) if tracking else float(np.max(np.abs(y - yf)))
-    if ref < 1e-12 * max(1.0, abs(amplitude)):
-        return StepFigures(amplitude, np.inf, np.inf, np.inf, 1.0, np.inf, yf,
-                           float(np.max(np.abs(u))), False)
-    out = np.abs(y - yf) > band * ref
-    if not out.any():
-        ts = 0.0
-    else:
-        last = int(np.flatnonzero(out)[-1])
-        ts = float(t[last + 1]) if last + 1 < t.size else np.inf
-        if last + 1 < t.size:   # interpolate the crossing of the band
-            e0, e1 = abs(y[last] - yf) - band * ref, abs(y[last + 1] - yf) - band * ref
-            if e0 != e1:
-                ts = float(t[last] + (t[last + 1] - t[last]) * e0 / (e0 - e1))
-    sg = np.sign(yf) if yf != 0 else 1.0
-    over = max(0.0, float(np.max(sg * (y - yf)))) / abs(yf) if tracking and yf else 0.0
-    under = max(0.0, float(np.max(-sg * y))) / abs(yf) if tracking and yf else 0.0
-    sse = abs(amplitude - yf) / abs(amplitude) if tracking and amplitude else 0.0
-    try:
-        t10 = t[np.flatnonzero(sg * y >= 0.1 * abs(yf))[0]]
-        t90 = t[np.flatnonzero(sg * y >= 0.9 * abs(yf))[0]]
-        rise = float(t90 - t10)
-    except IndexError:
-        rise = np.inf
-    settled = bool(np.isfinite(ts) and ts < 0.8 * t[-1])
-    return StepFigures(amplitude, ts, over, under, sse, rise, yf, float(np.max(np.abs(u))), settled)

@@ -24,6 +24,7 @@ from typing import Callable
 import numpy as np
 
 from ..controller import LinearController
+from ..response import StepFigures, disturbance_figures, step_figures
 from . import lti
 from .specs import Specifications
 
@@ -67,7 +68,7 @@ def objective(ratios: dict, ms: float, effort: float) -> tuple[float, dict]:
 class Score:
     value: float
     ratios: dict
-    figures: lti.StepFigures | None
+    figures: StepFigures | None
     stable: bool
     abscissa: float
     worst: float = math.inf      # the worst requirement ratio (unclamped)
@@ -115,29 +116,39 @@ class Evaluator:
         sp_ = self.sp
         horizon = self.horizon or 10.0 / max(-a, 1e-3)
         horizon = min(horizon, 400.0 / max(-a, 1e-6))
+        dfn = sp_.step_definition
         if self.disturbance is None:
-            yf, _ = cl.dc_gain()
+            yf, uf = cl.dc_gain()
             t, y, u = lti.step(cl, self.amplitude, horizon, 700)
-            f = lti.step_figures(t, y, u, self.amplitude, sp_.band, True, yf * self.amplitude)
+            f = step_figures(t, y, u, amplitude=self.amplitude, band=sp_.band,
+                             final=yf * self.amplitude, final_input=uf * self.amplitude,
+                             definition=dfn)
+            settling = (lambda band: step_figures(t, y, u, amplitude=self.amplitude, band=band,
+                                                  final=f.final_value, definition=dfn))
         else:
-            yf, _ = cl.dc_gain("w", self.disturbance)
+            yf, uf = cl.dc_gain("w", self.disturbance)
             t, y, u = lti.step(cl, self.amplitude, horizon, 700, "w", self.disturbance)
-            f = lti.step_figures(t, y, u, self.amplitude, sp_.band, False, yf * self.amplitude)
+            f = disturbance_figures(t, y, u, amplitude=self.amplitude, band=sp_.band,
+                                    final=yf * self.amplitude, final_input=uf * self.amplitude,
+                                    definition=dfn)
+            settling = (lambda band: disturbance_figures(t, y, u, amplitude=self.amplitude,
+                                                         band=band, final=f.final_value,
+                                                         definition=dfn))
         r = {}
         if sp_.settling_time:
-            fr = lti.step_figures(t, y, u, self.amplitude, ROBUST_BAND * sp_.band,
-                                  self.disturbance is None, f.final_value)
-            r["settling_time"] = max(f.settling_time, fr.settling_time) / sp_.settling_time
+            fr = settling(ROBUST_BAND * sp_.band)
+            r["settling_time"] = max(_time(f.settling_time), _time(fr.settling_time)) / sp_.settling_time
         peak = f.peak_control
         if self.reject is not None and sp_.settling_time:
             # relative figures: the linear loop's recovery does not depend on the size
             t, y, u = lti.step(cl, 1.0, horizon, 700, "w", self.reject)
-            fd = lti.step_figures(t, y, u, 1.0, sp_.band, False, cl.dc_gain("w", self.reject)[0])
-            r["disturbance_settling"] = fd.settling_time / sp_.settling_time
+            fd = disturbance_figures(t, y, u, amplitude=1.0, band=sp_.band,
+                                     final=cl.dc_gain("w", self.reject)[0], definition=dfn)
+            r["disturbance_settling"] = _time(fd.settling_time) / sp_.settling_time
         if sp_.overshoot is not None and self.disturbance is None:
-            r["overshoot"] = f.overshoot / max(sp_.overshoot, 0.005)
+            r["overshoot"] = _time(f.overshoot) / max(sp_.overshoot, 0.005)
         if sp_.tracking and self.disturbance is None:
-            r["steady_state_error"] = f.steady_state_error / 0.01
+            r["steady_state_error"] = _time(f.steady_state_error) / 0.01
         if sp_.limits.max_control:
             r["control"] = f.peak_control / sp_.limits.max_control
         m = self._ms_wc(K)
@@ -166,6 +177,11 @@ class Evaluator:
             f = m[i] / (m[i] - m[i + 1]) if m[i] != m[i + 1] else 0.0
             wc = float(self.w[i] * (self.w[i + 1] / self.w[i]) ** f)
         return ms, wc
+
+
+def _time(v: float | None) -> float:
+    """A figure for the score: an undefined one (it never settles, y_f = 0) counts as infinite."""
+    return math.inf if v is None else v
 
 
 def refine(ev: Evaluator, x0, *, maxiter: int = 250, step: float = 0.4):

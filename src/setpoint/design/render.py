@@ -87,6 +87,28 @@ def _fmt(v, pct=False):
     return f"{100 * v:.3g} %" if pct else f"{v:.4g}"
 
 
+def _rows(unit: str):
+    """(label, figure key, as percent): a reference step's figures, then a disturbance
+    step's (its peak deviation and residual are not an overshoot and an error)."""
+    return ((f"settling time [{unit}]", "settling_time", False), ("overshoot", "overshoot", True),
+            ("undershoot", "undershoot", True), ("steady-state error", "steady_state_error", True),
+            ("peak |δy|", "peak", False), ("residual / peak", "residual", True),
+            ("peak |δu|", "peak_control", False))
+
+
+def _verification_rows(cols, unit: str, fmt=None):
+    """The verification table's rows (label, one text per column); rows no column
+    has are left out; the last row is the verdict."""
+    fmt = fmt or _fmt
+    out = []
+    for name, key, pct in _rows(unit):
+        vals = [fmt(c.figures.get(key), pct) for c in cols]
+        if any(c.figures.get(key) is not None for c in cols):
+            out.append((name, vals))
+    out.append(("meets", ["yes" if c.meets else "NO" for c in cols]))
+    return out
+
+
 def text(d: Design) -> str:
     L = []
     u = d.time_unit
@@ -132,23 +154,11 @@ def text(d: Design) -> str:
              + ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" if p.imag else f"{p.real:.4g}"
                          for p in d.poles))
     L.append("")
-    rows = [(f"settling time [{u}]", "settling_time", False), ("overshoot", "overshoot", True),
-            ("undershoot", "undershoot", True), ("steady-state error", "steady_state_error", True),
-            ("peak |δu|", "peak_control", False), ("meets", None, False)]
     cols = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None]
-    heads = [f"{c.kind} ({c.amplitude:g})" for c in cols]
+    heads = [f"{c.kind} ({c.amplitude:.4g})" for c in cols]
     L.append("Verification".ljust(22) + "".join(h.rjust(20) for h in heads))
-    for name, key, pct in rows:
-        vals = []
-        for c in cols:
-            if key is None:
-                vals.append("yes" if c.meets else "NO")
-            elif c.kind == "disturbance" and key in ("overshoot", "undershoot", "steady_state_error"):
-                vals.append(_fmt(c.figures.get("peak" if key == "overshoot" else
-                                               "residual" if key == "steady_state_error" else "_"),
-                                 key != "overshoot"))
-            else:
-                vals.append(_fmt(c.figures.get(key), pct))
+    L.append(f"  (step figures by the {sp_.step_definition} definition, docs/step-figures.md)")
+    for name, vals in _verification_rows(cols, u):
         L.append(f"  {name}".ljust(22) + "".join(v.rjust(20) for v in vals))
     for c in cols:
         for f in c.failures:
@@ -198,13 +208,11 @@ def latex(d: Design) -> str:
     out.append(r"\begin{tabular}{lrrr}\hline")
     cols = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None]
     out.append(" & ".join(["figure"] + [f"{c.kind} ({c.amplitude:g})" for c in cols]) + r"\\\hline")
-    for name, key, pct in ((f"settling time [{unit}]", "settling_time", False),
-                           ("overshoot", "overshoot", True), ("undershoot", "undershoot", True),
-                           ("steady-state error", "steady_state_error", True),
-                           ("peak $|\\delta u|$", "peak_control", False)):
-        out.append(" & ".join([name] + [_fmt(c.figures.get(key), pct).replace("%", r"\%")
-                                        for c in cols]) + r"\\")
-    out.append(r"meets & " + " & ".join("yes" if c.meets else "no" for c in cols) + r"\\\hline")
+    for name, vals in _verification_rows(cols, d.time_unit,
+                                         lambda v, pct: _fmt(v, pct).replace("%", r"\%")):
+        name = name.replace("|δy|", r"$|\delta y|$").replace("|δu|", r"$|\delta u|$")
+        out.append(" & ".join([name] + [v if v != "NO" else "no" for v in vals])
+                   + (r"\\\hline" if name == "meets" else r"\\"))
     out.append(r"\end{tabular}")
     if d.max_step is not None:
         out.append(f"\n\nLargest nonlinear step meeting the requirements: {d.max_step.amplitude:.4g}.")

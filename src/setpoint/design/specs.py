@@ -60,6 +60,7 @@ class Specifications:
     limits: Limits
     steps: tuple[Step, ...] = field(default_factory=tuple)
     time_unit: str = "s"            # the model's: frequencies are rad per this unit
+    step_definition: str = "setpoint"   # setpoint.response: "setpoint" or "matlab" (stepinfo)
 
     @property
     def wc_low(self) -> float:
@@ -103,8 +104,10 @@ def reachable(plant, T: float, points: int = 2001) -> tuple[np.ndarray, np.ndarr
 
 def specifications(req, G, limits: Limits | None = None, *,
                    loop_zeros=None, plant=None, disturbance=None,
-                   time_unit: str = "s") -> Specifications:
-    """``req``: the model's Requirements; ``G``: the plant TransferFunction (u → y).
+                   time_unit: str = "s", step_definition: str = "setpoint",
+                   output: str | None = None) -> Specifications:
+    """``req``: the model's Requirements; ``G``: the plant's transfer function u → y
+    (zeros, poles, type, bode_gain); ``output``: y's name for the texts (default G.output).
     ``loop_zeros``: the right-half-plane zeros that remain when the controller reads every
     measured output (the zeros of G common to all of them); None: G's own.  An unstable
     pole is stabilized through whatever the controller measures, so the bounds that pit
@@ -113,6 +116,9 @@ def specifications(req, G, limits: Limits | None = None, *,
     ``disturbance``: (name, type) of the disturbance channel to the output that is
     verified with a step: a constant disturbance must die out too.
     ``time_unit``: the model's, for the texts (rad per unit)."""
+    from ..response import check_definition
+    check_definition(step_definition)
+    out = output or G.output
     rad = f"rad/{time_unit}"
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
     steps: list[Step] = []
@@ -137,10 +143,10 @@ def specifications(req, G, limits: Limits | None = None, *,
         if origin_zeros:
             conflicts.append(
                 f"the plant has {origin_zeros} zero(s) at s = 0 (transfer function or hidden "
-                f"modes): a constant {G.output} ≠ 0 is not an equilibrium with bounded states, and "
+                f"modes): a constant {out} ≠ 0 is not an equilibrium with bounded states, and "
                 f"an integrator in the loop would cancel that zero (internally unstable). Zero "
                 f"steady-state error to steps is impossible; set tracking = \"none\" to regulate "
-                f"{G.output} against disturbances instead")
+                f"{out} against disturbances instead")
     else:
         ctype = 0
         steps.append(Step.of("Static specification", "tracking = \"none\": no integrator is "
@@ -151,8 +157,8 @@ def specifications(req, G, limits: Limits | None = None, *,
         if need > ctype:
             steps.append(Step.of(
                 "Static specification: constant disturbance",
-                f"A constant {dname} reaches {G.output} through a channel of type {dtype}; its "
-                f"effect dies out (the verification wants {G.output} back within the band of its "
+                f"A constant {dname} reaches {out} through a channel of type {dtype}; its "
+                f"effect dies out (the verification wants {out} back within the band of its "
                 f"peak deviation) only if C·G has more poles at the origin: t + {ptype} > {dtype}, "
                 f"so the controller has t = {need} pole(s) at the origin.",
                 Relation(sp.Symbol("t"), sp.Max(0, sp.Integer(dtype) - ptype + 1))))
@@ -220,11 +226,11 @@ def specifications(req, G, limits: Limits | None = None, *,
         elif rhp_z and min(abs(z) for z in rhp_z) < 2 * pmax:
             steps.append(Step.of(
                 "The other measured outputs stabilize",
-                f"{G.output} has a right-half-plane zero at {min(abs(z) for z in rhp_z):.4g}, "
-                f"closer than 2p to the unstable pole: a loop reading only {G.output} could not "
+                f"{out} has a right-half-plane zero at {min(abs(z) for z in rhp_z):.4g}, "
+                f"closer than 2p to the unstable pole: a loop reading only {out} could not "
                 f"stabilize robustly, but the other measured outputs do not share that zero, so "
                 f"the stabilizing feedback reads them (ω_c ≳ 2p applies to that loop) and the "
-                f"zero only bounds how fast {G.output} follows the reference."))
+                f"zero only bounds how fast {out} follows the reference."))
     under = 0.0
     if rhp_z and req.settling_time is not None:
         zr = min(z.real for z in rhp_z if abs(z.imag) < 1e-9) if any(
@@ -242,7 +248,7 @@ def specifications(req, G, limits: Limits | None = None, *,
         r = abs(req.reference)
         if ptype == 0 and G.bode_gain and math.isfinite(G.bode_gain) and r / abs(G.bode_gain) > mc:
             conflicts.append(
-                f"holding {G.output} at a step of {req.reference:g} takes |δu| = r/|G(0)| = "
+                f"holding {out} at a step of {req.reference:g} takes |δu| = r/|G(0)| = "
                 f"{r / abs(G.bode_gain):.4g} at steady state, more than max_control = {mc:g}")
         elif plant is not None and req.settling_time is not None:
             tr, R = reachable(plant, req.settling_time)
@@ -257,7 +263,7 @@ def specifications(req, G, limits: Limits | None = None, *,
                    f"is not possible within T_s = {req.settling_time:g}.")))
             if not hit.size:
                 conflicts.append(
-                    f"with |δu| ≤ max_control = {mc:g} the linear plant cannot bring {G.output} "
+                    f"with |δu| ≤ max_control = {mc:g} the linear plant cannot bring {out} "
                     f"within {100 * band:g} % of the step {req.reference:g} in T_s = "
                     f"{req.settling_time:g}: by then the most any bounded input can move it is "
                     f"{mc * R[-1]:.4g} (max_control·∫|g|, g the impulse response), short of "
@@ -282,4 +288,4 @@ def specifications(req, G, limits: Limits | None = None, *,
     return Specifications(
         tracking, band, req.settling_time, req.overshoot, ptype, ctype, zeta, pm, wc_min,
         sigma, wc_max, why, wcu, rhp_z, unst, under, not conflicts, tuple(conflicts), limits,
-        tuple(steps), time_unit)
+        tuple(steps), time_unit, step_definition)

@@ -14,6 +14,7 @@ import sympy as sp
 
 from ..controller import LinearController
 from ..errors import DesignError
+from ..response import disturbance_figures, step_figures, undefined_figures
 from . import lti
 from .specs import Specifications
 
@@ -62,40 +63,44 @@ def _over(value: float, bound: float, digits: int = 3) -> str:
     return f"{value:.10g}"
 
 
+def _within(v, bound) -> bool:
+    """v ≤ bound for a defined figure; an undefined one (None) or NaN fails."""
+    return v is not None and v <= bound
+
+
 def judge(fig: dict, sp_: Specifications, *, tracking: bool, ok: bool = True,
           message: str = "") -> tuple[bool, tuple[str, ...]]:
     fails = []
     if not ok:
         fails.append(f"the simulation failed: {message}")
-    ts = fig.get("settling_time", math.nan)
-    if sp_.settling_time is not None and not (ts <= sp_.settling_time):
+    ts = fig.get("settling_time")
+    if sp_.settling_time is not None and not _within(ts, sp_.settling_time):
         fails.append(f"settling time {_over(ts, sp_.settling_time)} > {sp_.settling_time:g}"
-                     if math.isfinite(ts)
+                     if ts is not None and math.isfinite(ts)
                      else "it does not settle")
     if not fig.get("settled", True) and not any("settle" in f for f in fails):
-        fails.append("it has not settled at the end of the horizon")
+        fails.append("it has not settled at the end of the horizon (output outside the "
+                     "band, or the input still moving)")
     if tracking:
-        os_ = fig.get("overshoot", math.nan)
-        if sp_.overshoot is not None and not (os_ <= sp_.overshoot + 1e-9):
-            fails.append(f"overshoot {_over(100 * os_, 100 * sp_.overshoot)} % > {100 * sp_.overshoot:g} %")
-        e = fig.get("steady_state_error", math.nan)
-        if not (e <= 0.1 * sp_.band):
-            fails.append(f"steady-state error {100 * e:.3g} %")
+        os_ = fig.get("overshoot")
+        if sp_.overshoot is not None and not _within(os_, sp_.overshoot + 1e-9):
+            fails.append(f"overshoot {_over(100 * os_, 100 * sp_.overshoot)} % > "
+                         f"{100 * sp_.overshoot:g} %" if os_ is not None
+                         else "overshoot undefined (final value 0)")
+        e = fig.get("steady_state_error")
+        if not _within(e, 0.1 * sp_.band):
+            fails.append(f"steady-state error {100 * e:.3g} % of the step" if e is not None
+                         else "steady-state error undefined")
     else:
         e = fig.get("residual", 0.0)
-        if not (e <= sp_.band):
-            fails.append(f"residual deviation {100 * e:.3g} % of the peak")
+        if not _within(e, sp_.band):
+            fails.append(f"residual deviation {100 * e:.3g} % of the peak" if e is not None
+                         else "residual deviation undefined")
     mc = sp_.limits.max_control
-    if mc is not None and fig.get("peak_control", 0.0) > mc:
-        fails.append(f"peak |δu| {_over(fig['peak_control'], mc, 4)} > max_control {mc:g}")
+    pc = fig.get("peak_control")
+    if mc is not None and pc is not None and pc > mc:
+        fails.append(f"peak |δu| {_over(pc, mc, 4)} > max_control {mc:g}")
     return not fails, tuple(fails)
-
-
-def _figs(f: lti.StepFigures) -> dict:
-    return {"settling_time": f.settling_time, "overshoot": f.overshoot,
-            "undershoot": f.undershoot, "steady_state_error": f.steady_state_error,
-            "rise_time": f.rise_time, "final_value": f.final_value,
-            "peak_control": f.peak_control, "settled": f.settled}
 
 
 def _horizon(sp_: Specifications, cl: lti.ClosedLoop | None = None) -> float:
@@ -112,15 +117,16 @@ def linear_check(plant: lti.Plant, K: LinearController, sp_: Specifications,
     T = _horizon(sp_, cl)
     if a >= 0:
         t, y, u = lti.step(cl, amplitude, T, 1001)
-        fig = {"settling_time": math.inf, "overshoot": math.inf, "undershoot": math.inf,
-               "steady_state_error": math.inf, "peak_control": math.inf, "settled": False}
+        fig = undefined_figures(amplitude, sp_.band, "the closed loop is unstable",
+                                sp_.step_definition).as_dict()
         return Check("linear", amplitude, fig, False,
                      (f"the closed loop is unstable (pole at {max(cl.poles, key=lambda p: p.real):.4g})",),
                      True, "", t, y, u), cl
-    yf, _ = cl.dc_gain()
+    yf, uf = cl.dc_gain()
     t, y, u = lti.step(cl, amplitude, T, 2001)
-    f = lti.step_figures(t, y, u, amplitude, sp_.band, True, yf * amplitude)
-    fig = _figs(f)
+    fig = step_figures(t, y, u, amplitude=amplitude, band=sp_.band, final=yf * amplitude,
+                       final_input=uf * amplitude, definition=sp_.step_definition,
+                       evaluate=lambda times: lti.step_at(cl, amplitude, times)).as_dict()
     meets, fails = judge(fig, sp_, tracking=True)
     return Check("linear", amplitude, fig, meets, fails, True, "", t, y, u), cl
 
@@ -134,48 +140,35 @@ def linear_disturbance_check(cl: lti.ClosedLoop, sp_: Specifications, amplitude:
         raise DesignError("no disturbance channel to check",
                           hint='declare [model] disturbances, or use tracking = "step"')
     if cl.spectral_abscissa() >= 0:
-        fig = {"settling_time": math.inf, "peak": math.inf, "residual": math.inf,
-               "settled": False, "peak_control": math.inf}
+        fig = {"settling_time": None, "peak": None, "residual": None, "settled": False,
+               "peak_control": None}
         return Check("linear", amplitude, fig, False, ("the closed loop is unstable",))
+    yf, uf = cl.dc_gain("w", which)
     for _ in range(4):   # as for the nonlinear check: extend while the tail still drifts
         t, y, u = lti.step(cl, amplitude, T, 2001, channel="w", which=which)
-        fig = _regulation_metrics(t, y, sp_.band)
-        if fig.get("settled"):
+        f = disturbance_figures(
+            t, y, u, amplitude=amplitude, band=sp_.band, final=yf * amplitude,
+            final_input=uf * amplitude, definition=sp_.step_definition,
+            evaluate=lambda times: lti.step_at(cl, amplitude, times, "w", which))
+        if f.settled:
             break
         T *= 2
-    fig["peak_control"] = float(np.max(np.abs(u))) if u.size else math.nan
+    fig = f.as_dict()
     meets, fails = judge(fig, sp_, tracking=False)
     return Check("linear", amplitude, fig, meets, fails, True, "", t, y, u)
 
 
 def _nl_figures(tr, ybar: float, ubar: float, output: str, input_: str, amplitude: float,
-                band: float, tracking: bool):
-    from ..sim.metrics import step_metrics
+                sp_: Specifications, tracking: bool, evaluate=None):
     dy = tr.outputs[output] - ybar
     du = tr.inputs[input_] - ubar
-    if tracking:
-        m = step_metrics(tr.t, dy, amplitude, band) if tr.t.size > 2 and np.all(np.isfinite(dy)) \
-            else {"settling_time": math.inf, "settled": False}
-    else:
-        m = _regulation_metrics(tr.t, dy, band)
-    m["peak_control"] = float(np.max(np.abs(du))) if du.size else math.nan
-    m.pop("settling_band", None)
-    return m, dy, du
-
-
-def _regulation_metrics(t, dy, band) -> dict:
-    """Disturbance step: peak deviation, recovery time to within band·peak of the final
-    value, residual |y_f| / peak."""
-    if t.size < 3 or not np.all(np.isfinite(dy)):
-        return {"settling_time": math.inf, "peak": math.inf, "residual": math.inf, "settled": False}
-    yf = float(dy[-1])
-    peak = float(np.max(np.abs(dy)))
-    if peak == 0:
-        return {"settling_time": 0.0, "peak": 0.0, "residual": 0.0, "settled": True}
-    out = np.flatnonzero(np.abs(dy - yf) > band * peak)
-    ts = 0.0 if out.size == 0 else float(t[min(out[-1] + 1, t.size - 1)])
-    return {"settling_time": ts, "peak": peak, "residual": abs(yf) / peak,
-            "settled": bool(ts <= 0.8 * t[-1]), "final_value": yf}
+    if tr.t.size < 2:
+        return undefined_figures(amplitude, sp_.band, "the simulation stopped at its start",
+                                 sp_.step_definition).as_dict(), dy, du
+    how = step_figures if tracking else disturbance_figures
+    f = how(tr.t, dy, du, amplitude=amplitude, band=sp_.band, definition=sp_.step_definition,
+            evaluate=evaluate if tr.ok else None)
+    return f.as_dict(), dy, du
 
 
 class Nonlinear:
@@ -183,27 +176,37 @@ class Nonlinear:
 
     def __init__(self, op, K: LinearController, sp_: Specifications, output: str, input_: str,
                  ybar: float):
-        from .nlsim import get_simulator
+        from ..sim import simulate_closed_loop
         self.op, self.K, self.sp = op, K, sp_
         self.output, self.input = output, input_
         self.ybar, self.ubar = ybar, op.values[input_]
-        self.sim = get_simulator()
+        self.sim = simulate_closed_loop
         self.runs = 0
 
-    def run(self, amplitude: float, T: float, disturbance: dict | None = None, points=None):
+    def run(self, amplitude: float, T: float, disturbance: dict | None = None, points=None,
+            t_eval=None):
         self.runs += 1
         ref = 0.0 if disturbance else amplitude
         return self.sim(self.op, self.K, reference=ref, t_final=T, disturbance=disturbance,
-                        points=points or min(8001, int(2000 * T / _horizon(self.sp)) + 1))
+                        points=points or min(8001, int(2000 * T / _horizon(self.sp)) + 1),
+                        t_eval=t_eval)
+
+    def _evaluator(self, amplitude: float, disturbance: dict | None):
+        """δy, δu at any times of a run (the same run read there: dense output)."""
+        from ..sim.api import closed_loop_evaluator
+        return closed_loop_evaluator(self.op, self.K, 0.0 if disturbance else amplitude,
+                                     self.output, self.ybar, self.input,
+                                     disturbance=disturbance)
 
     def check(self, amplitude: float, *, disturbance: str | None = None, kind="nonlinear") -> Check:
         sp_ = self.sp
         tracking = disturbance is None
         T = _horizon(sp_)
+        dist = {disturbance: amplitude} if disturbance else None
         for _ in range(4):   # extend the horizon while the tail still drifts
-            tr = self.run(amplitude, T, {disturbance: amplitude} if disturbance else None)
+            tr = self.run(amplitude, T, dist)
             fig, dy, du = _nl_figures(tr, self.ybar, self.ubar, self.output, self.input,
-                                      amplitude, sp_.band, tracking)
+                                      amplitude, sp_, tracking, self._evaluator(amplitude, dist))
             if not tr.ok or dy.size < 10:
                 break
             tail = dy[int(0.8 * dy.size):]

@@ -134,7 +134,9 @@ def build(model, analysis=None, stage=_quiet, design=None) -> Built:
             t_final = float(d.nonlinear.t[-1])
     script = matlab.generate(a, controller, reference=req.reference if req else 1.0,
                              band=req.settling_band if req else 0.02, t_final=t_final,
-                             disturbance=disturbance, t_final_nonlinear=t_final_nl)
+                             disturbance=disturbance, t_final_nonlinear=t_final_nl,
+                             step_definition=d.specs.step_definition if d is not None
+                             else "setpoint")
     name = matlab.script_name(model)
     sections.append(Section("Reproducing the numbers", (
         Para(f"The script {name}.m (beside this report) rebuilds A, B, C, D and G(s), the "

@@ -107,7 +107,9 @@ def verification_sections(a, d) -> list[Section]:
     band = d.specs.band
     if d.linear is not None and d.linear.t is not None:
         lin = d.linear
-        blocks = [Para(f"Step of amplitude {lin.amplitude:g} on the reference, linear closed loop."),
+        blocks = [Para(f"Step of amplitude {lin.amplitude:g} on the reference, linear closed loop "
+                       f"(step figures by the {d.specs.step_definition} definition of "
+                       "docs/step-figures.md)."),
                   Table(("figure of merit", "linear"), tuple(_figrows([lin], req)))]
         final = lin.figures.get("final_value", lin.amplitude)
         blocks.append(cs.step_figure(lin.t, lin.y, final, band, req, yl, unit, "step_linear",

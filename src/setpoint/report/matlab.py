@@ -62,7 +62,7 @@ def _octave(expr, subs) -> str:
 def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
              t_final: float = 35.0, samples: int = 20001, source: str = "",
              disturbance: tuple[str, float] | None = None,
-             t_final_nonlinear: float | None = None) -> str:
+             t_final_nonlinear: float | None = None, step_definition: str = "setpoint") -> str:
     """``disturbance`` = (name, step): the closed loop is checked on a step of that
     disturbance (regulation, tracking = "none") instead of a reference step.
     ``t_final_nonlinear``: the horizon of setpoint's nonlinear check, when it differs
@@ -145,7 +145,8 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
     w("[Gz, Gp, Gk] = zpkdata(G, 'v');")
     if controller is not None:
         _closed_loop(w, lin, controller, iu, measured, reference, band, t_final, samples,
-                     disturbance, t_final if t_final_nonlinear is None else t_final_nonlinear)
+                     disturbance, t_final if t_final_nonlinear is None else t_final_nonlinear,
+                     step_definition)
     w("")
     w("%% Key numbers")
     w(f"disp('{BEGIN}');")
@@ -189,7 +190,7 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
 
 def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band: float,
                  t_final: float, samples: int, disturbance: tuple[str, float] | None,
-                 t_final_nonlinear: float) -> None:
+                 t_final_nonlinear: float, definition: str) -> None:
     """Controller, margins, the linear and the nonlinear closed loop: the same
     interconnection as setpoint.design.lti.close, for any number of measured outputs."""
     iy = measured[0]
@@ -221,8 +222,9 @@ def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band
     w("[nL, dL] = tfdata(tf(Lo), 'v'); nL = nL(:).'; dL = dL(:).';")
     w("nj = nL .* 1i .^ (numel(nL) - 1:-1:0); dj = dL .* 1i .^ (numel(dL) - 1:-1:0);")
     w("Lat = @(x) polyval(nL, 1i * x) ./ polyval(dL, 1i * x);")
-    w("wr = roots(imag(conv(nj, conj(dj))));   % Im L(jw) = 0")
-    w("wr = real(wr(abs(imag(wr)) <= 1e-6 * abs(wr) & real(wr) > 0)); Lr = Lat(wr);")
+    w("wr = roots(imag(conv(nj, conj(dj))));   % Im L(jw) = 0; w = 0 too (L(0) < 0)")
+    w("wr = [0; real(wr(abs(imag(wr)) <= 1e-6 * abs(wr) & real(wr) > 0))];")
+    w("Lr = Lat(wr);")
     w("keep = isfinite(Lr) & real(Lr) < 0 & abs(imag(Lr)) <= 1e-6 * abs(Lr);")
     w("gms = 1 ./ abs(Lr(keep)); wps = wr(keep);")
     w("if isempty(gms), gm = Inf; wcg = NaN; else, [~, k] = min(abs(log(gms))); "
@@ -256,6 +258,9 @@ def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band
     w("closed_poles = eig(Acl);")
     w(excite)
     w(f"band = {_num(band)};     % settling band")
+    w(f"% Step figures by setpoint's {definition!r} definition (docs/step-figures.md): "
+      + ("crossings interpolated between samples" if definition == "setpoint"
+         else "MATLAB stepinfo's, read at the samples"))
     w(f"t = linspace(0, {_num(t_final)}, {samples})';")
     w("% Exact samples of the step response (zero-order hold is exact for a step)")
     w("nx = size(Acl, 1); dt = t(2) - t(1);")
@@ -265,11 +270,11 @@ def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band
     w("ylin = Ys(:, 1); ulin = Ys(:, 2);")
     w("yfinal = r * (Dcl(1) - Ccl(1, :) * (Acl \\ Bcl));   % final value (DC gain)")
     if disturbance is None:
-        _settling(w, "t", "ylin", "yfinal", "ts_lin")
+        _settling(w, "t", "ylin", "yfinal", "ts_lin", definition)
         w("overshoot_lin = max(0, max(sign(yfinal) * (ylin - yfinal))) / abs(yfinal);")
         w("undershoot_lin = max(0, max(-sign(yfinal) * ylin)) / abs(yfinal);")
     else:
-        _recovery(w, "t", "ylin", "ts_lin", "peak_lin")
+        _recovery(w, "t", "ylin", "ts_lin", "peak_lin", definition)
     w("ystep_toolbox = step(T(1, 1), t) * r;   % the toolbox's own step, for comparison")
     w("step_toolbox_error = max(abs(ystep_toolbox(:) - ylin(:)));")
     w("")
@@ -290,31 +295,44 @@ def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band
       "unl(k) = du_of(Xn(k, :)'); end")
     w("ynl_final = ynl(end);")
     if disturbance is None:
-        _settling(w, "tn", "ynl", "ynl_final", "ts_nl")
+        _settling(w, "tn", "ynl", "ynl_final", "ts_nl", definition)
         w("overshoot_nl = max(0, max(sign(ynl(end)) * (ynl - ynl(end)))) / abs(ynl(end));")
     else:
-        _recovery(w, "tn", "ynl", "ts_nl", "peak_nl")
+        _recovery(w, "tn", "ynl", "ts_nl", "peak_nl", definition)
 
 
-def _recovery(w, t: str, y: str, out: str, peak: str) -> None:
-    """A disturbance step (setpoint.design.verify's regulation metrics): the peak
-    deviation, and the recovery time, the last sample outside band·peak of the
-    final value."""
-    w(f"% Recovery of {y} after the disturbance step: last sample outside band * peak")
+def _recovery(w, t: str, y: str, out: str, peak: str, definition: str) -> None:
+    """A disturbance step (setpoint.response.disturbance_figures): the peak deviation,
+    and the recovery time, the last exit from band * peak around the final value."""
+    w(f"% Recovery of {y} after the disturbance step: last exit from band * peak")
     w(f"{peak} = max(abs({y}));")
-    w(f"outside = find(abs({y} - {y}(end)) > band * {peak});")
-    w(f"if isempty(outside), {out} = 0; else, {out} = {t}(min(outside(end) + 1, numel({t}))); end")
+    _last_exit(w, t, f"abs({y} - {y}(end))", f"band * {peak}", out, definition)
 
 
-def _settling(w, t: str, y: str, yf: str, out: str) -> None:
+def _settling(w, t: str, y: str, yf: str, out: str, definition: str) -> None:
     """Inline (a script function would have to come before its use in Octave and
-    after it in MATLAB): the last exit from the band, interpolated."""
-    w(f"% Settling time of {y}: the last exit from the band, interpolated between samples")
-    w(f"outside = find(abs({y} - {yf}) > band * abs({yf}));")
+    after it in MATLAB): the last exit from the band (setpoint.response)."""
+    w(f"% Settling time of {y}: the last exit from the band")
+    if definition == "matlab":
+        _last_exit(w, t, f"abs({y} / {yf} - 1)", "band", out, definition)
+    else:
+        _last_exit(w, t, f"abs({y} - {yf})", f"band * abs({yf})", out, definition)
+
+
+def _last_exit(w, t: str, dev: str, tol: str, out: str, definition: str) -> None:
+    """``out`` = when dev falls into [0, tol] for good: interpolated between the
+    samples (setpoint), or the next sample (matlab); Inf when it never does."""
+    w(f"dev = {dev}; tol = {tol};")
+    if definition == "matlab":
+        w("outside = find(dev >= tol);")
+    else:
+        w("outside = find(dev > tol);")
     w(f"if isempty(outside), {out} = 0; elseif outside(end) >= numel({t}), {out} = Inf; else")
-    w(f"  i = outside(end); level = {yf} + sign({y}(i) - {yf}) * band * abs({yf});")
-    w(f"  {out} = {t}(i) + min(max((level - {y}(i)) / ({y}(i + 1) - {y}(i)), 0), 1) * "
-      f"({t}(i + 1) - {t}(i));")
+    if definition == "matlab":
+        w(f"  {out} = {t}(outside(end) + 1) - {t}(1);")
+    else:
+        w(f"  i = outside(end); {out} = {t}(i) + min(max((tol - dev(i)) / (dev(i + 1) - dev(i)), "
+          f"0), 1) * ({t}(i + 1) - {t}(i)) - {t}(1);")
     w("end")
 
 

@@ -272,3 +272,21 @@ def simulate_closed_loop(op, controller, *, reference: float, t_final: float,
                              parameter_sets=[parameters or {}], t_final=t_final,
                              disturbance=disturbance, points=points, t_eval=t_eval, rtol=rtol,
                              atol=atol, linear=linear, threads=1)[0]
+
+
+def closed_loop_evaluator(op, controller, reference: float, output: str, ybar: float,
+                          input_: str, *, disturbance: dict | None = None, **options):
+    """δy, δu of a closed-loop run at any times inside it: the same run read there (the
+    integrator's dense output), for refining step figures between samples
+    (setpoint.response.step_figures' ``evaluate``).  NaN where the run fails."""
+    ubar = op.values[input_]
+
+    def evaluate(times):
+        te = np.concatenate([[0.0], np.asarray(times, float)])
+        tr = simulate_closed_loop(op, controller, reference=reference, t_final=float(te[-1]),
+                                  t_eval=te, disturbance=disturbance, **options)
+        if not tr.ok or tr.t.size != te.size:
+            nan = np.full(te.size - 1, math.nan)
+            return nan, nan
+        return tr.outputs[output][1:] - ybar, tr.inputs[input_][1:] - ubar
+    return evaluate

@@ -30,7 +30,7 @@ import tempfile
 from importlib import resources
 from pathlib import Path
 
-from ..errors import CacheError, SolverError
+from ..errors import CacheError, CompileError, SolverError
 from . import cache
 
 # -O1, not -O2: measured on the ROV closed loop and the cart-pole, -O2 doubles the
@@ -288,7 +288,7 @@ class _Compile:
         try:
             _, err = self.proc.communicate()
             if self.proc.returncode != 0:
-                raise SolverError("compiling the generated simulation code failed:\n"
+                raise CompileError("compiling the generated simulation code failed:\n"
                                   + err[-2000:], values={"source": str(self.src_path)},
                                   hint="report this with the model file")
             os.chmod(self.tmp, 0o700)

@@ -14,7 +14,7 @@ import numpy as np
 import sympy as sp
 from ..expr import as_sympy
 
-from ..errors import ModelError
+from ..errors import CompileError, ModelError
 from ..model import Model, sym
 from . import build, core
 from .codegen import c_source
@@ -45,7 +45,12 @@ class Prepared:
             sys_ = self.system
             expect = (sys_.n, len(sys_.record_names), len(sys_.slots),
                       sys_.controller.size if sys_.controller else 0)
-            self._lib, self.compiled, _ = build.load(self._source, expect)
+            try:
+                self._lib, self.compiled, _ = build.load(self._source, expect)
+            except CompileError:
+                # a toolchain that cannot build the code: the same System with SciPy
+                from .fallback import PythonCore
+                self._lib, self.backend, self.path = PythonCore(self.system), "scipy", ""
             self.seconds = time.perf_counter() - start
         return self._lib
 
@@ -61,8 +66,9 @@ class Prepared:
     def run(self, P, K, X0, B, t, options, *, threads=None, progress=None, stop=None,
             done=None) -> core.RawBatch:
         """B: each run's step times (BatchPlan.arrays); stop, done: core.run_batch's."""
+        lib = self.lib          # first: a failed compile switches the backend to SciPy
         if self.backend == "c":
-            return core.run_batch(self.lib, self.system.n, len(self.system.record_names), P, K,
+            return core.run_batch(lib, self.system.n, len(self.system.record_names), P, K,
                                   X0, t, B, options, threads=threads, progress=progress,
                                   stop=stop, done=done)
         return self.lib.run(P, K, X0, B, t, options, progress=progress, stop=stop, done=done)

@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import ranges
 from ..errors import ModelError
-from .metrics import meets_batch, step_metrics_batch
+from ..response import meets_batch, step_figures_batch
 from .trajectory import Trajectory, from_raw
 
 
@@ -153,7 +153,7 @@ class Keep:
 
 
 FIGURES = ("settling_time", "overshoot", "undershoot", "steady_state_error", "rise_time",
-           "final_value", "settled")
+           "peak_time", "final_value", "settled")
 
 
 @dataclass
@@ -270,7 +270,7 @@ def _figures(res: ChunkResult, layout, t, Y, ok_rows, report: Report) -> None:
     req = report.requirements
     band = req.settling_band if req else 0.02
     DY = Y[ok_rows, :, layout.outputs.index(report.output)] - report.ybar
-    f = step_metrics_batch(t, DY, report.reference, band)
+    f = step_figures_batch(t, DY, amplitude=report.reference, band=band)
     for k in FIGURES:
         res.figures[k][ok_rows] = f[k]
     res.meets[ok_rows] = meets_batch(f, req)

@@ -1,8 +1,9 @@
-"""step_metrics_batch / meets_batch: row by row the same as step_metrics / meets.
+"""setpoint.response: the one step-figure definition (docs/step-figures.md).
 
-The batch version is meant to be bitwise equal to the scalar one (same IEEE
-operations per element), so the property test compares exactly, including
-NaN where a figure is undefined and the sign of zeros.
+step_figures_batch / meets_batch are row by row the same as step_figures / meets
+(bitwise: the same IEEE operations per element), for both definitions, with and
+without input samples and a known final value; the figures agree with the closed
+form of a second-order step (Ogata) and with python-control's step_info.
 """
 
 from __future__ import annotations
@@ -16,11 +17,12 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy.optimize import brentq
 
-from setpoint.sim.metrics import meets, meets_batch, step_metrics, step_metrics_batch
+from setpoint.response import (DEFINITIONS, MATLAB, NO_FINAL, NOT_IN_BAND, SETPOINT, meets,
+                               meets_batch, step_figures, step_figures_batch)
 from setpoint.specs import Requirements
 
 KEYS = ("final_value", "settling_time", "overshoot", "undershoot", "steady_state_error",
-        "rise_time", "settling_band", "settled")
+        "rise_time", "peak_time", "peak_control", "settled")
 
 finite = {"allow_nan": False, "allow_infinity": False}
 nonzero = st.floats(-50, 50, **finite).filter(lambda x: abs(x) > 1e-6)
@@ -80,10 +82,16 @@ def batches(draw):
     runs = draw(st.integers(1, 6))
     DY = np.stack([draw(row(t)) for _ in range(runs)])
     amplitude = draw(st.sampled_from([0.0, 1.0, -1.0, -2.5, 3]) | st.floats(-10, 10, **finite))
-    # A negative band is nonsense, but step_metrics accepts it (every sample is then
+    # A negative band is nonsense, but step_figures accepts it (every sample is then
     # outside): the batch must follow that branch too.
     band = draw(st.sampled_from([0.02, 0.05, 0.0, -0.02]) | st.floats(0, 0.5, **finite))
-    return t, DY, amplitude, band
+    DU = None
+    if draw(st.booleans()):     # input samples: "settled" also asks the input to rest
+        DU = np.stack([draw(row(t)) for _ in range(runs)])
+    final = None
+    if draw(st.booleans()):     # a known steady state (the linear loop's DC gain)
+        final = draw(st.sampled_from([0.0, 1.0, -2.0]) | nonzero)
+    return t, DY, DU, amplitude, band, final, draw(st.sampled_from(DEFINITIONS))
 
 
 requirements = st.none() | st.builds(
@@ -95,10 +103,10 @@ requirements = st.none() | st.builds(
 
 
 def same(a, b) -> bool:
-    """Bitwise for floats (NaN = NaN, +0 ≠ −0), exact for bools."""
+    """Bitwise for floats (None = NaN, +0 ≠ −0), exact for bools."""
     if isinstance(a, (bool, np.bool_)) or isinstance(b, (bool, np.bool_)):
         return type(a) in (bool, np.bool_) and type(b) in (bool, np.bool_) and bool(a) == bool(b)
-    a, b = float(a), float(b)
+    a, b = (math.nan if a is None else float(a)), (math.nan if b is None else float(b))
     if math.isnan(a) or math.isnan(b):
         return math.isnan(a) and math.isnan(b)
     return a == b and math.copysign(1, a) == math.copysign(1, b)
@@ -107,19 +115,21 @@ def same(a, b) -> bool:
 @settings(max_examples=300, deadline=None)
 @given(batches(), requirements)
 def test_batch_equals_scalar_row_by_row(case, req):
-    t, DY, amplitude, band = case
-    B = step_metrics_batch(t, DY, amplitude, band)
-    assert set(B) == set(KEYS)
+    t, DY, DU, amplitude, band, final, definition = case
+    with np.errstate(all="ignore"):
+        B = step_figures_batch(t, DY, DU, amplitude=amplitude, band=band, final=final,
+                               definition=definition)
     assert B["settled"].dtype == bool
     ok = meets_batch(B, req)
     assert ok.dtype == bool and ok.shape == (DY.shape[0],)
     for r in range(DY.shape[0]):
-        with np.errstate(over="ignore"):     # the scalar code's own 1/|y_f| for tiny y_f
-            S = step_metrics(t, DY[r], amplitude, band)
-        assert set(S) == set(KEYS)
+        with np.errstate(all="ignore"):     # the scalar code's own 1/|y_f| for tiny y_f
+            S = step_figures(t, DY[r], None if DU is None else DU[r], amplitude=amplitude,
+                             band=band, final=final, definition=definition)
         for k in KEYS:
             assert B[k].shape == (DY.shape[0],)
-            assert same(S[k], B[k][r]), (k, r, S[k], B[k][r])
+            assert same(getattr(S, k), B[k][r]), (k, r, getattr(S, k), B[k][r])
+        assert B.row(r) == S
         assert bool(ok[r]) == meets(S, req)
 
 
@@ -139,7 +149,7 @@ def test_second_order_step_matches_the_analytic_figures():
     t = dt * np.arange(int(130 / dt))    # e^{-ζ wn t_end} < 1e-17: y_f = 1 to rounding
     amplitude = -2.0                    # negative step: every figure is sign-symmetric
     DY = amplitude * np.stack([_second_order(z, w, t) for z, w in zip(zetas, wn)])
-    B = step_metrics_batch(t, DY, amplitude, 0.02)
+    B = step_figures_batch(t, DY, amplitude=amplitude, band=0.02)
 
     for r, (z, w) in enumerate(zip(zetas, wn)):
         def y(s, z=z, w=w):
@@ -173,24 +183,101 @@ def test_second_order_step_matches_the_analytic_figures():
 
 def test_undefined_figures_and_bad_input():
     t = np.linspace(0, 1, 5)
-    B = step_metrics_batch(t, np.array([[1.0, 2, 3, 1, 0], [0, 0.5, 1, 1, 1]]), 0.0)
+    B = step_figures_batch(t, np.array([[1.0, 2, 3, 1, 0], [0, 0.5, 1, 1, 1]]), amplitude=0.0)
     for k in ("settling_time", "overshoot", "undershoot", "rise_time"):
         assert math.isnan(B[k][0]) and not math.isnan(B[k][1])
+        assert B.row(0).why(k) == NO_FINAL and getattr(B.row(0), k) is None
     assert np.isnan(B["steady_state_error"]).all()          # amplitude 0
     assert B["settled"].tolist() == [False, True]
-    assert step_metrics_batch(t, np.empty((0, 5)), 1.0)["settled"].shape == (0,)
+    assert step_figures_batch(t, np.empty((0, 5)), amplitude=1.0)["settled"].shape == (0,)
     with pytest.raises(ValueError):
-        step_metrics_batch(t, np.ones((2, 4)), 1.0)           # grid and rows differ
+        step_figures_batch(t, np.ones((2, 4)), amplitude=1.0)           # grid and rows differ
     with pytest.raises(ValueError):
-        step_metrics_batch(t, np.ones(5), 1.0)                # one run needs a (1, n) array
+        step_figures_batch(t, np.ones(5), amplitude=1.0)                # one run needs a (1, n) array
     with pytest.raises(ValueError):
-        step_metrics_batch(t[:1], np.ones((2, 1)), 1.0)       # fewer than two samples
+        step_figures_batch(t[:1], np.ones((2, 1)), amplitude=1.0)       # fewer than two samples
     for bad in (math.nan, math.inf, -math.inf):
         DY = np.ones((3, 5))
         DY[1, 2] = bad
         with pytest.raises(ValueError):
-            step_metrics_batch(t, DY, 1.0)
+            step_figures_batch(t, DY, amplitude=1.0)
         tb = t.copy()
         tb[3] = bad
         with pytest.raises(ValueError):
-            step_metrics_batch(tb, np.ones((3, 5)), 1.0)
+            step_figures_batch(tb, np.ones((3, 5)), amplitude=1.0)
+
+
+def _stepinfo(t, y, band, final=None):
+    import control as ct
+    return ct.step_info(y, t, yfinal=final, SettlingTimeThreshold=band)
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.6, 1.3])
+@pytest.mark.parametrize("points", [101, 2001])
+def test_matlab_definition_is_python_controls_step_info(zeta, points):
+    """The MATLAB option reproduces step_info (python-control's stepinfo) on the
+    same samples to rounding; the setpoint definition lies within one sample of it."""
+    import control as ct
+    t = np.linspace(0, 30, points)
+    _, y = ct.step_response(ct.tf([-0.5, 1.0], [1.0, 2 * zeta, 1.0]), t)   # an RHP zero
+    ref = _stepinfo(t, y, 0.05)
+    m = step_figures(t, y, amplitude=1.0, band=0.05, definition=MATLAB)
+    s = step_figures(t, y, amplitude=1.0, band=0.05, definition=SETPOINT)
+    assert m.settling_time == pytest.approx(ref["SettlingTime"], abs=1e-12)
+    assert m.rise_time == pytest.approx(ref["RiseTime"], abs=1e-12)
+    assert 100 * m.overshoot == pytest.approx(ref["Overshoot"], abs=1e-9)
+    assert 100 * m.undershoot == pytest.approx(ref["Undershoot"], abs=1e-9)
+    assert m.peak_time == pytest.approx(ref["PeakTime"], abs=1e-12)
+    assert m.final_value == pytest.approx(ref["SteadyStateValue"], abs=0)
+    dt = t[1] - t[0]
+    assert abs(s.settling_time - ref["SettlingTime"]) <= dt
+    assert abs(s.rise_time - ref["RiseTime"]) <= 2 * dt
+    assert s.definition == SETPOINT and m.definition == MATLAB
+    assert m.as_dict()["definition"] == "matlab"
+
+
+def test_settled_needs_the_input_at_rest():
+    """An output inside its band while the input still drifts (a chemostat washing
+    out: the dilution rate creeps on) has not settled."""
+    t = np.linspace(0, 50, 1001)
+    y = 1 - np.exp(-t)
+    still = np.exp(-t)
+    drifting = np.exp(-t) + 0.01 * t                 # 0.5 at the end, 0.1 over the tail
+    assert step_figures(t, y, still, amplitude=1.0).settled
+    f = step_figures(t, y, drifting, amplitude=1.0)
+    assert not f.settled and f.settling_time is not None
+    assert f.peak_control == pytest.approx(float(np.max(drifting)))
+    B = step_figures_batch(t, np.stack([y, y]), np.stack([still, drifting]), amplitude=1.0)
+    assert B["settled"].tolist() == [True, False]
+
+
+def test_a_known_final_value_outside_the_band_leaves_the_settling_time_undefined():
+    t = np.linspace(0, 10, 101)
+    y = 1 - np.exp(-0.1 * t)                         # 63 % at the end: far from 1
+    f = step_figures(t, y, amplitude=1.0, final=1.0)
+    assert f.settling_time is None and f.why("settling_time") == NOT_IN_BAND
+    assert not f.settled and not meets(f, Requirements(settling_time=100.0))
+    assert f.steady_state_error == 0.0
+    nan = step_figures(t, np.where(t > 5, math.nan, y), amplitude=1.0)
+    assert nan.final_value is None and not nan.settled and nan.why("overshoot")
+
+
+def test_refinement_finds_the_peak_between_samples():
+    """A peak that falls between samples (a fast loop read on a coarse grid) is
+    found by evaluating the response around the sampled extremum."""
+    wn, z = 268.0, 0.4
+    exact = ((lambda s: 1 - np.exp(-z * wn * s) * (np.cos(wn * np.sqrt(1 - z * z) * s)
+             + z / np.sqrt(1 - z * z) * np.sin(wn * np.sqrt(1 - z * z) * s))))
+    du = (lambda s: 58066.0 * np.exp(-wn * s) * np.sin(wn * s + 0.3) / np.sin(0.3))
+    t = np.linspace(0, 25, 2001)                     # 12.5 ms per sample, peak after 2 ms
+    coarse = step_figures(t, exact(t), du(t), amplitude=1.0)
+    fine = step_figures(t, exact(t), du(t), amplitude=1.0,
+                        evaluate=lambda s: (exact(s), du(s)))
+    tt = np.linspace(0, 0.05, 200001)
+    assert fine.peak_control == pytest.approx(float(np.max(np.abs(du(tt)))), rel=1e-3)
+    assert coarse.peak_control < 0.99 * fine.peak_control
+    mp = math.exp(-math.pi * z / math.sqrt(1 - z * z))
+    assert fine.overshoot == pytest.approx(mp, rel=1e-3)
+    assert abs(fine.overshoot - mp) < abs(coarse.overshoot - mp)
+    req = Requirements(settling_time=1.0)
+    assert meets(fine, req)
