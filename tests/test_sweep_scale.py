@@ -14,7 +14,7 @@ import setpoint
 from setpoint.sim import api, study
 from setpoint.sim.bands import Bands
 from setpoint.sim.core import Options
-from setpoint.sim.metrics import meets, step_metrics
+from setpoint.response import meets, step_figures
 from setpoint.sim.pipeline import LocalStream
 from setpoint.sim.plan import grid
 
@@ -47,7 +47,7 @@ def test_monte_carlo_samples_do_not_depend_on_the_block_size(distribution, monke
 
 def test_chunked_summaries_equal_the_run_by_run_figures(rov):
     """200 ROV closed-loop samples in chunks of 23 on 2 threads: every figure is
-    exactly metrics.step_metrics of that run's trajectory from BatchPlan.run (the
+    exactly setpoint.response.step_figures of that run's trajectory from BatchPlan.run (the
     path every sweep took before chunking), and so are final and max |x|."""
     plan, report = rov
     runs = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, 200, 3)
@@ -57,9 +57,9 @@ def test_chunked_summaries_equal_the_run_by_run_figures(rov):
     trajs = plan.run([r.parameters for r in runs], t, Options(), references=[1.0] * 200)
     assert len(docs) == 200
     for d, tr in zip(docs, trajs):
-        f = step_metrics(tr.t, tr.outputs["y"] - report.ybar, 1.0, 0.05)
+        f = step_figures(tr.t, tr.outputs["y"] - report.ybar, amplitude=1.0, band=0.05)
         for k in study.FIGURES:
-            assert d[k] == f[k], k
+            assert d[k] == getattr(f, k), k
         assert d["meets"] == meets(f, report.requirements)
         assert d["final"] == {k: v[-1] for k, v in tr.states.items()}
         assert d["max_abs"] == {k: float(np.abs(v).max()) for k, v in tr.states.items()}

@@ -221,7 +221,7 @@ def summarize(layout, t, raw, start: int, runs: list[Run], sets: list[dict],
               failed: dict[int, str], options, report: Report, keep: Keep) -> ChunkResult:
     """A chunk's ChunkResult from the integrator's arrays: the runs that ended
     cleanly (the whole grid, finite) column by column, the others one by one as a
-    Trajectory reports them; the figures exactly those of metrics.step_metrics."""
+    Trajectory reports them; the figures exactly those of setpoint.response.step_figures."""
     n, npl, npts = len(runs), layout.n_plant, len(t)
     X, Y, status = raw.X, raw.Y, raw.status
     res = ChunkResult(start, runs, tuple(layout.state_names[:npl]),
