@@ -89,3 +89,17 @@ def test_step_figures_option_says_which_definition(tmp_path):
     r = _run(str(ROOT / "examples" / "rov.toml"), "--step-figures", "matlab")
     assert r.returncode == 0, r.stderr
     assert "step figures by the matlab definition" in r.stdout
+
+
+def test_disturbance_column_names_its_figures_and_its_step():
+    """The disturbance step's peak deviation and residual have rows of their own (they
+    were printed as "overshoot" and "steady-state error"), and the text says where the
+    step's size comes from (the tanks' leak is 0 at the operating point)."""
+    r = _run(str(ROOT / "examples" / "tanks.toml"))
+    assert r.returncode in (0, 1), r.stderr
+    rows = {line.split("  ")[1].strip(): line for line in r.stdout.splitlines()
+            if line.startswith("  ") and "  " in line[2:]}
+    assert "disturbance (" in r.stdout
+    assert rows["overshoot"].rstrip().endswith("—")          # no overshoot for a disturbance
+    assert rows["peak |δy|"].rstrip()[-1].isdigit()
+    assert "(disturbance step " in r.stdout and "q_leak is 0 at the operating point" in r.stdout

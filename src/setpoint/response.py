@@ -52,9 +52,27 @@ _FLOATS = ("final_value", "settling_time", "overshoot", "undershoot", "steady_st
            "rise_time", "peak_time", "peak_control")
 
 
+class _Figures:
+    """What both figure records share: the reasons, and the JSON view."""
+
+    _KEYS: tuple[str, ...] = ()
+
+    def why(self, figure: str) -> str | None:
+        """Why ``figure`` is undefined (None when it is defined)."""
+        return dict(self.undefined).get(figure)
+
+    def as_dict(self) -> dict:
+        """The JSON view (json-output.md's keys): undefined figures are None."""
+        d = {k: getattr(self, k) for k in self._KEYS}
+        d.update(settling_band=self.band, settled=self.settled, definition=self.definition)
+        return d
+
+
 @dataclass(frozen=True)
-class StepFigures:
+class StepFigures(_Figures):
     """The figures of one step response; None where undefined (``undefined`` says why)."""
+
+    _KEYS = _FLOATS
 
     definition: str
     amplitude: float
@@ -69,16 +87,6 @@ class StepFigures:
     peak_control: float | None
     settled: bool
     undefined: tuple[tuple[str, str], ...] = ()
-
-    def why(self, figure: str) -> str | None:
-        """Why ``figure`` is undefined (None when it is defined)."""
-        return dict(self.undefined).get(figure)
-
-    def as_dict(self) -> dict:
-        """The JSON view (json-output.md's keys): undefined figures are None."""
-        d = {k: getattr(self, k) for k in _FLOATS}
-        d.update(settling_band=self.band, settled=self.settled, definition=self.definition)
-        return d
 
 
 def check_definition(definition: str) -> None:
@@ -186,6 +194,19 @@ def _undefined(definition, amplitude, band, reason) -> StepFigures:
                        tuple((k, reason) for k in _FLOATS))
 
 
+def _samples(t, y, u, definition):
+    """The samples as float arrays (checked for shape), and whether all are finite."""
+    check_definition(definition)
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    u = None if u is None else np.asarray(u, dtype=float)
+    if t.size < 2 or t.shape != y.shape or (u is not None and u.shape != t.shape):
+        raise ValueError("step figures need matching t, δy (and δu) with at least two samples")
+    finite = bool(np.all(np.isfinite(t)) and np.all(np.isfinite(y))
+                  and (u is None or np.all(np.isfinite(u))))
+    return t, y, u, finite
+
+
 def step_figures(t, y, u=None, *, amplitude: float, band: float = 0.02,
                  final: float | None = None, final_input: float | None = None,
                  definition: str = SETPOINT,
@@ -199,14 +220,8 @@ def step_figures(t, y, u=None, *, amplitude: float, band: float = 0.02,
     (δy, δu) at any times inside the run: with the setpoint definition the
     peaks and the settling crossing are then refined between samples.
     """
-    check_definition(definition)
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-    u = None if u is None else np.asarray(u, dtype=float)
-    if t.size < 2 or t.shape != y.shape or (u is not None and u.shape != t.shape):
-        raise ValueError("step_figures needs matching t, δy (and δu) with at least two samples")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))
-            and (u is None or np.all(np.isfinite(u)))):
+    t, y, u, finite = _samples(t, y, u, definition)
+    if not finite:
         return _undefined(definition, amplitude, band, NOT_FINITE)
     yf = float(y[-1]) if final is None else float(final)
     uf = (float(u[-1]) if final_input is None else float(final_input)) if u is not None else 0.0
@@ -258,9 +273,11 @@ def _refined(t, y, u, yf, crossing, evaluate):
 
 # --- Disturbance steps ------------------------------------------------------
 @dataclass(frozen=True)
-class DisturbanceFigures:
+class DisturbanceFigures(_Figures):
     """A disturbance step (regulation): how far the output is pushed, when it is
     back within band·peak of its final value, what remains (residual / peak)."""
+
+    _KEYS = ("settling_time", "peak", "peak_time", "residual", "final_value", "peak_control")
 
     definition: str
     amplitude: float
@@ -274,34 +291,16 @@ class DisturbanceFigures:
     settled: bool
     undefined: tuple[tuple[str, str], ...] = ()
 
-    def why(self, figure: str) -> str | None:
-        return dict(self.undefined).get(figure)
-
-    def as_dict(self) -> dict:
-        return {"settling_time": self.settling_time, "peak": self.peak,
-                "peak_time": self.peak_time, "residual": self.residual,
-                "final_value": self.final_value, "peak_control": self.peak_control,
-                "settled": self.settled, "settling_band": self.band,
-                "definition": self.definition}
-
 
 def disturbance_figures(t, y, u=None, *, amplitude: float, band: float = 0.02,
                         final: float | None = None, final_input: float | None = None,
                         definition: str = SETPOINT, evaluate=None) -> DisturbanceFigures:
     """The figures of a disturbance step; the band is relative to the peak |δy|."""
-    check_definition(definition)
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-    u = None if u is None else np.asarray(u, dtype=float)
-    if t.size < 2 or t.shape != y.shape or (u is not None and u.shape != t.shape):
-        raise ValueError("disturbance_figures needs matching t, δy (and δu), two samples or more")
-    finite = np.all(np.isfinite(y)) and (u is None or np.all(np.isfinite(u)))
+    t, y, u, finite = _samples(t, y, u, definition)
     if not finite:
         return DisturbanceFigures(definition, float(amplitude), float(band), None, None, None,
                                   None, None, None, False,
-                                  tuple((k, NOT_FINITE) for k in
-                                        ("peak", "peak_time", "settling_time", "residual",
-                                         "final_value", "peak_control")))
+                                  tuple((k, NOT_FINITE) for k in DisturbanceFigures._KEYS))
     yf = float(y[-1]) if final is None else float(final)
     uf = (float(u[-1]) if final_input is None else float(final_input)) if u is not None else 0.0
     if evaluate is not None and definition == SETPOINT:

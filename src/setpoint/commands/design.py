@@ -31,7 +31,8 @@ def add_arguments(p) -> None:
                    type=number_type(ranges.MAX_STEP))
     p.add_argument("--disturbance-step", type=number_type(ranges.DISTURBANCE_STEP),
                    help="disturbance step amplitude (default: 10 %% of its nominal value; if that "
-                        "is 0, the step moving the output by 10 %% of the reference open loop)")
+                        "is 0, the step moving the output by 10 %% of the reference open loop; a unit "
+                        "step when that has no finite static gain; the output says which)")
     p.add_argument("--step-figures", choices=["setpoint", "matlab"], default="setpoint",
                    help="how step figures are read: setpoint's (interpolated, refined between "
                         "samples) or MATLAB stepinfo's (docs/step-figures.md)")

@@ -71,6 +71,7 @@ class Design(Presentable):
     linear_disturbance: Check | None = None   # regulation: the linear loop on the disturbance step
     time_unit: str = "s"                      # the model's, for labels
     analysis: object = field(default=None, repr=False, compare=False)   # what was designed on
+    disturbance_basis: str = ""               # where the disturbance step's size comes from
 
     def to_control(self):
         """The controller K(s) as a python-control StateSpace (LinearController.to_control)."""
@@ -105,6 +106,22 @@ def _hidden_unstable(A, G: Tf) -> list[complex]:
         elif lam.real >= -1e-9:
             out.append(complex(lam))
     return out
+
+
+def _disturbance_step(analysis, dist: str, output: str, reference: float,
+                      given: float | None) -> tuple[float, str]:
+    """The disturbance step the verification uses, and where its size comes from."""
+    if given is not None:
+        return given, "--disturbance-step"
+    w0 = analysis.op.values.get(dist, 0.0)
+    if w0:
+        return 0.1 * abs(w0), f"10 % of the nominal {dist} = {w0:.4g}"
+    a = _disturbance_scale(analysis, dist, output, reference)
+    if a == 1.0:
+        return a, (f"a unit step: {dist} is 0 at the operating point and reaches {output} "
+                   "without a finite static gain; set it with --disturbance-step")
+    return a, (f"the step that moves {output} by 10 % of the reference open loop ({dist} is 0 "
+               "at the operating point); set it with --disturbance-step")
 
 
 def _disturbance_scale(analysis, dist: str, output: str, reference: float) -> float:
@@ -228,12 +245,10 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     steps: list[Step] = list(sp_.steps)
     explanation: list[str] = list(sp_.conflicts)
     tracking = sp_.tracking
-    dist_amp = None
+    dist_amp, dist_basis = None, ""
     if dist_names:
-        w0 = analysis.op.values.get(dist_names[0], 0.0)
-        dist_amp = disturbance_step if disturbance_step is not None else (
-            0.1 * abs(w0) if w0 else _disturbance_scale(analysis, dist_names[0], output,
-                                                       req.reference))
+        dist_amp, dist_basis = _disturbance_step(analysis, dist_names[0], output,
+                                                 req.reference, disturbance_step)
     if not tracking and not dist_names:
         raise DesignError("tracking = \"none\" (regulation) needs a disturbance to reject",
                           hint="declare [model] disturbances, or use tracking = \"step\"")
@@ -501,7 +516,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                   lin_check, nl_check, mstep, dist_check, meets, verdict, tuple(explanation),
                   tuple((c.label, c.score, c.worst <= 1.0) for c in candidates), checked_only,
                   plant, tuple(steps), time.perf_counter() - t0, linear_disturbance=lin_dist,
-                  time_unit=unit, analysis=analysis)
+                  time_unit=unit, analysis=analysis, disturbance_basis=dist_basis)
 
 
 def _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude, dist_names,

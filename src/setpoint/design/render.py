@@ -156,10 +156,14 @@ def text(d: Design) -> str:
     L.append("")
     cols = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None]
     heads = [f"{c.kind} ({c.amplitude:.4g})" for c in cols]
-    L.append("Verification".ljust(22) + "".join(h.rjust(20) for h in heads))
+    width = max([20] + [len(h) + 2 for h in heads])
+    L.append("Verification".ljust(22) + "".join(h.rjust(width) for h in heads))
     L.append(f"  (step figures by the {sp_.step_definition} definition, docs/step-figures.md)")
+    dist = [c for c in cols if c.kind == "disturbance"]
+    if dist and d.disturbance_basis:
+        L.append(f"  (disturbance step {dist[0].amplitude:.4g}: {d.disturbance_basis})")
     for name, vals in _verification_rows(cols, u):
-        L.append(f"  {name}".ljust(22) + "".join(v.rjust(20) for v in vals))
+        L.append(f"  {name}".ljust(22) + "".join(v.rjust(width) for v in vals))
     for c in cols:
         for f in c.failures:
             L.append(f"  ✗ {c.kind}: {f}")
