@@ -440,20 +440,46 @@ def _poly_expr(coeffs) -> sp.Expr:
     return sp.Add(*[sp.Float(c, 6) * S ** (n - i) for i, c in enumerate(coeffs) if c])
 
 
+def _number(v: float) -> sp.Expr:
+    """A coefficient for display, 6 significant digits (an integer when it is one)."""
+    r = float(f"{v:.6g}")
+    return sp.Integer(int(r)) if r.is_integer() and abs(r) < 1e15 else sp.Float(r, 6)
+
+
+def _bode_factor(f) -> sp.Expr:
+    """1 + τs, or 1 + 2ζs/ωn + s²/ωn² with ωn and ωn² left standing (never folded into
+    one coefficient: a reader checks ζ and ωn against the table), to its multiplicity."""
+    if f.kind == "real":
+        term = sp.Add(1, sp.Mul(_number(f.tau), S, evaluate=False), evaluate=False)
+    else:
+        wn = _number(f.wn)
+        parts = [1]
+        if f.zeta:
+            parts.append(sp.Mul(sp.Mul(2, _number(f.zeta), S, evaluate=False),
+                                sp.Pow(wn, -1, evaluate=False), evaluate=False))
+        parts.append(sp.Mul(S ** 2, sp.Pow(sp.Pow(wn, 2, evaluate=False), -1, evaluate=False),
+                            evaluate=False))
+        term = sp.Add(*parts, evaluate=False)
+    return sp.Pow(term, f.multiplicity, evaluate=False) if f.multiplicity > 1 else term
+
+
+def bode_expression(tf) -> sp.Expr:
+    """The Bode (time-constant) form K ∏(1 + τ's)∏(1 + 2ζ's/ω'n + s²/ω'n²) /
+    (s^h ∏(1 + τs)∏(...)), unevaluated: the one expression the analysis, the report
+    (LaTeX, MathML, Markdown) and the controller's section print.  ``tf``: anything with
+    ``bode_gain``, ``type`` and ``factors``."""
+    return _bode_expr(tf.bode_gain, tf.type, tf.factors)
+
+
 def _bode_expr(k: float, typ: int, factors) -> sp.Expr:
-    """K ∏(1 + τ's)∏(1 + 2ζs/ωn + s²/ωn²) / (s^h ∏(1 + τs)∏(...)), unevaluated."""
-    num, den = [], []
-    for f in factors:
-        if f.kind == "origin":
-            continue
-        if f.kind == "real":
-            term = 1 + sp.Float(f.tau, 6) * S
-        else:
-            wn, z = sp.Float(f.wn, 6), sp.Float(f.zeta, 6)
-            term = 1 + sp.Mul(2, z, S, sp.Pow(wn, -1), evaluate=False) + sp.Mul(
-                S ** 2, sp.Pow(wn ** 2, -1, evaluate=False), evaluate=False)
-        (num if f.role == "zero" else den).append(sp.Pow(term, f.multiplicity, evaluate=False)
-                                                  if f.multiplicity > 1 else term)
-    den_expr = sp.Mul(*([S ** typ] if typ > 0 else []), *den, evaluate=False) if (den or typ > 0) else 1
-    num_expr = sp.Mul(*([S ** (-typ)] if typ < 0 else []), *num, evaluate=False) if (num or typ < 0) else 1
-    return sp.Mul(sp.Float(k, 6), num_expr, sp.Pow(den_expr, -1, evaluate=False), evaluate=False)
+    num = [_bode_factor(f) for f in factors if f.kind != "origin" and f.role == "zero"]
+    den = [_bode_factor(f) for f in factors if f.kind != "origin" and f.role == "pole"]
+    if typ > 0:
+        den.insert(0, S ** typ if typ > 1 else S)
+    elif typ < 0:
+        num.insert(0, S ** (-typ) if typ < -1 else S)
+    parts = [_number(k), *num]        # flat: K (1 + τ's)(…), no parentheses around them
+    if den:
+        parts.append(sp.Pow(den[0] if len(den) == 1 else sp.Mul(*den, evaluate=False), -1,
+                            evaluate=False))
+    return sp.Mul(*parts, evaluate=False)

@@ -230,27 +230,6 @@ def zpk_expression(tf) -> sp.Expr:
     return sp.Mul(num, sp.Pow(den, -1, evaluate=False), evaluate=False)
 
 
-def bode_expression(tf) -> sp.Expr:
-    num, den = [], []
-    for f in tf.factors:
-        if f.kind == "origin":
-            continue
-        if f.kind == "real":
-            e = sp.Add(1, _f(f.tau) * S, evaluate=False)
-        else:
-            e = sp.Add(1, _f(2 * f.zeta / f.wn) * S, S ** 2 / _f(f.wn ** 2), evaluate=False)
-        e = e if f.multiplicity == 1 else sp.Pow(e, f.multiplicity, evaluate=False)
-        (num if f.role == "zero" else den).append(e)
-    if tf.type > 0:
-        den.insert(0, S ** tf.type)
-    elif tf.type < 0:
-        num.insert(0, S ** (-tf.type))
-    parts = [_f(tf.bode_gain)] + ([sp.Mul(*num, evaluate=False)] if num else [])
-    if den:
-        parts.append(sp.Pow(sp.Mul(*den, evaluate=False), -1, evaluate=False))
-    return sp.Mul(*parts, evaluate=False)
-
-
 def _collected(tf) -> Relation | None:
     """G(s) with the common denominator of the coefficients cleared, collected in s."""
     if tf.num_sym is None:
@@ -267,6 +246,8 @@ def _collected(tf) -> Relation | None:
 
 
 def transfer_section(a, unit: str) -> Section:
+    from ..transfer import bode_expression
+
     subs = []
     for tf in a.transfer:
         blocks: list = []

@@ -89,7 +89,7 @@ def loop_section(a, controller, source: str) -> tuple[Section, loop.Loop]:
         blocks.append(Para("As written in the model file:"))
         blocks.append(Code("C(s) = " + spec.text + ("\nCi(s) = " + spec.inner_text
                                                     if spec.inner_text.strip() not in ("", "0") else "")))
-        from .analysis_sections import bode_expression
+        from ..transfer import bode_expression
         ctf = figures.tf_view(lp.C[0], lp.C[1])
         blocks.append(Step.of("Controller in Bode form", f"Kc = {_txt(ctf.bode_gain)}, type "
                               f"t = {ctf.type}:", Relation(sp.Symbol("C(s)"), bode_expression(ctf))))

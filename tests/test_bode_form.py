@@ -1,0 +1,145 @@
+"""The Bode form as the report prints it (LaTeX, Markdown, HTML's MathML) reads back
+as G(s): each rendering is parsed back here and compared with the ROV's G(jω) at
+several frequencies (seed-reference.md, ROV: K = −2.49306, τ' = 0.662358 and −0.728166,
+τ = 8.01611, ωn = 0.205977, ζ = 0.558316)."""
+
+from __future__ import annotations
+
+import ast
+import re
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+import setpoint
+from setpoint.render import latex as rl
+from setpoint.render import markdown as rmd
+from setpoint.render import mathml as rm
+from setpoint.transfer import bode_expression
+
+_ALLOWED = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Add, ast.Sub, ast.Mult, ast.Div,
+            ast.Pow, ast.USub, ast.UAdd, ast.Constant, ast.Name, ast.Load)
+
+
+def _evaluate(expr: str, s: complex) -> complex:
+    """An arithmetic expression in s (checked to be nothing else) at s."""
+    tree = ast.parse(expr, mode="eval")
+    for node in ast.walk(tree):
+        assert isinstance(node, _ALLOWED), (type(node).__name__, expr)
+        if isinstance(node, ast.Name):
+            assert node.id == "s", expr
+    return complex(eval(compile(tree, "<bode>", "eval"), {"__builtins__": {}}, {"s": s}))
+
+
+def _juxtapose(tokens: list[str]) -> str:
+    """Tokens joined, with the multiplication a juxtaposition means made explicit."""
+    out = []
+    for tok in tokens:
+        if out and (out[-1][-1].isdigit() or out[-1] in (")", "s")) and (
+                tok[0].isdigit() or tok in ("(", "s")):
+            out.append("*")
+        out.append(tok)
+    return "".join(out)
+
+
+def latex_to_python(tex: str) -> str:
+    tex = tex.replace(r"\left(", "(").replace(r"\right)", ")").replace(r"\cdot", "*")
+    tokens: list[str] = []
+    i = 0
+
+    def group(j):            # the {...} starting at j: (its text, the index after it)
+        assert tex[j] == "{", tex[j:]
+        depth, k = 0, j
+        while True:
+            depth += {"{": 1, "}": -1}.get(tex[k], 0)
+            if depth == 0:
+                return tex[j + 1:k], k + 1
+            k += 1
+    while i < len(tex):
+        c = tex[i]
+        if tex.startswith(r"\frac", i):
+            a, i = group(i + 5)
+            b, i = group(i)
+            tokens += ["(", "(", latex_to_python(a), ")", "/", "(", latex_to_python(b), ")", ")"]
+        elif c == "{":
+            a, i = group(i)
+            tokens += ["(", latex_to_python(a), ")"]
+        elif c == "^":
+            a, i = group(i + 1)
+            tokens += ["**", "(", latex_to_python(a), ")"]
+        elif c.isdigit() or c == ".":
+            m = re.match(r"[0-9.]+", tex[i:])
+            tokens.append(m.group())
+            i += len(m.group())
+        elif c in "+-*/()s":
+            tokens.append(c)
+            i += 1
+        elif c.isspace():
+            i += 1
+        else:
+            raise AssertionError(f"unexpected {tex[i:i + 20]!r} in {tex!r}")
+    return _juxtapose(tokens)
+
+
+def mathml_to_python(xml: str) -> str:
+    root = ET.fromstring(xml.replace("&#8290;", "*").replace("\u2062", "*"))
+
+    def walk(e) -> str:
+        tag = e.tag.split("}")[-1]
+        text = (e.text or "").strip()
+        if tag == "mn":
+            return text
+        if tag == "mi":
+            assert text == "s", text
+            return "s"
+        if tag == "mo":
+            return {"−": "-", "⁢": "*", "·": "*"}.get(text, text)
+        kids = [walk(k) for k in e]
+        if tag == "mfrac":
+            return f"(({kids[0]})/({kids[1]}))"
+        if tag == "msup":
+            return f"(({kids[0]})**({kids[1]}))"
+        return "(" + _juxtapose([k for k in kids if k]) + ")"
+    return walk(root)
+
+
+@pytest.fixture(scope="module")
+def rov():
+    a = setpoint.analyze(setpoint.load_model("examples/rov.toml"))
+    return a, a.transfer[0]
+
+
+def _check(python: str, g, what: str) -> None:
+    for w in (0.01, 0.1, 0.2, 0.5, 1.0, 3.0):
+        s = 1j * w
+        exact = np.polyval(g.num, s) / np.polyval(g.den, s)
+        assert _evaluate(python, s) == pytest.approx(exact, rel=2e-5), (what, w, python)
+
+
+def test_every_rendering_of_the_bode_form_reads_back_as_g(rov):
+    _, g = rov
+    e = bode_expression(g)
+    tex = rl.expr_to_latex(e)
+    _check(latex_to_python(tex), g, "latex")
+    md = rmd.math_to_markdown(e)
+    body = re.search(r"\\quad (.*)\n", md) or re.search(r"\$\$?(.*?)\$", md, re.S)
+    _check(latex_to_python(body.group(1).strip()), g, "markdown")
+    _check(mathml_to_python(rm.expr_to_mathml(e)), g, "mathml")
+    # ωn and ζ stand as the table gives them, not folded into 1/ωn² or 2ζ/ωn
+    assert r"{0.205977}^{2}" in tex and "0.558316" in tex and "0.0424264" not in tex
+    assert "4.85492" not in tex and "5.42115" not in tex
+
+
+def test_the_report_prints_that_form(rov, tmp_path):
+    _, g = rov
+    from .conftest import run_cli
+    r = run_cli("report", "examples/rov.toml", "-o", tmp_path / "r")
+    assert r.returncode == 0, r.stderr
+    tex = rl.expr_to_latex(bode_expression(g))
+    assert tex in (tmp_path / "r" / "report.tex").read_text()
+    assert tex in (tmp_path / "r" / "report.md").read_text()
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert rm.expr_to_mathml(bode_expression(g)) in html
+    for text in ((tmp_path / "r" / f).read_text() for f in ("report.tex", "report.md")):
+        assert "s^{2}}{0.0424264}" not in text and "4.85492" not in text
