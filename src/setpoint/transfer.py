@@ -386,8 +386,7 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
         + (" Hidden modes (eigenvalues of A that are not poles): "
            + ", ".join(_fmt(z) for z in cancelled) + "." if cancelled else ""),
         Relation(G, numeric),
-        Relation(sp.Symbol("zeros"), sp.ImmutableMatrix([[_c(z) for z in zeros]]) if zeros else sp.Symbol("none")),
-        Relation(sp.Symbol("poles"), sp.ImmutableMatrix([[_c(p) for p in poles]]) if poles else sp.Symbol("none")),
+        *_root_rows("z", "zeros", zeros), *_root_rows("p", "poles", poles),
         Relation(sp.Symbol("K_0"), sp.Float(gain, 8)),
         Relation(sp.Symbol("K_Bode"), sp.Float(bode, 8)),
         Relation(G, _bode_expr(bode, typ, factors))))
@@ -435,9 +434,18 @@ def _c(z: complex) -> sp.Expr:
     return re if z.imag == 0 else re + sp.Float(z.imag, 8) * sp.I
 
 
+def _root_rows(name: str, what: str, roots) -> list[Relation]:
+    """z_1 = …, z_2 = …: one row per root (a matrix row of complex numbers was cut
+    into placeholder entries by the report's layout); "zeros = none" without any."""
+    if not roots:
+        return [Relation(sp.Symbol(what), sp.Symbol("none"))]
+    return [Relation(sp.Symbol(f"{name}_{i + 1}"), _c(r)) for i, r in enumerate(roots)]
+
+
 def _poly_expr(coeffs) -> sp.Expr:
     n = len(coeffs) - 1
-    return sp.Add(*[sp.Float(c, 6) * S ** (n - i) for i, c in enumerate(coeffs) if c])
+    # a unit coefficient is not written ("s⁴", not "1s⁴")
+    return sp.Add(*[_number(c) * S ** (n - i) for i, c in enumerate(coeffs) if c])
 
 
 def _number(v: float) -> sp.Expr:
