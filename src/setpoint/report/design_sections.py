@@ -111,7 +111,8 @@ def verification_sections(a, d) -> list[Section]:
                        f"(step figures by the {d.specs.step_definition} definition of "
                        "docs/step-figures.md)."),
                   Table(("figure of merit", "linear"), tuple(_figrows([lin], req)))]
-        final = lin.figures.get("final_value", lin.amplitude)
+        final = lin.figures.get("final_value")
+        final = lin.amplitude if final is None else final   # undefined: an unstable loop
         blocks.append(cs.step_figure(lin.t, lin.y, final, band, req, yl, unit, "step_linear",
                                      "Closed-loop step response of the linear model, with the "
                                      "settling band."))
