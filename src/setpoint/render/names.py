@@ -37,6 +37,13 @@ class Part:
     def latex(self) -> str:
         if self.greek:
             return "\\" + self.text
+        if any(ch in GREEK_BY_CHAR for ch in self.text):
+            # a Greek character inside a word (λ1): pdflatex has no glyph for it in
+            # \mathrm{}; each one becomes its command, the runs between stay as they are
+            runs = re.findall("[" + "".join(GREEK_BY_CHAR) + "]|[^" + "".join(GREEK_BY_CHAR)
+                              + "]+", self.text)
+            return "".join("{\\" + GREEK_BY_CHAR[r] + "}" if r in GREEK_BY_CHAR
+                           else Part(r).latex() for r in runs)
         if self.text.isdigit() or len(self.text) == 1:
             return self.text
         return r"\mathrm{" + self.text + "}"
