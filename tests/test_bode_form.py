@@ -143,3 +143,101 @@ def test_the_report_prints_that_form(rov, tmp_path):
     assert rm.expr_to_mathml(bode_expression(g)) in html
     for text in ((tmp_path / "r" / f).read_text() for f in ("report.tex", "report.md")):
         assert "s^{2}}{0.0424264}" not in text and "4.85492" not in text
+
+
+_SUPER = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹", "0123456789")
+
+
+def terminal_to_python(text: str) -> str:
+    """The terminal's one-line Bode form (``pretty.bode``) as Python: juxtaposed factors
+    multiply, ·/− are * and -, superscripts are powers."""
+    tokens: list[str] = []
+    i = 0
+    while i < len(text):
+        c = text[i]
+        if c in "0123456789.":           # not isdigit(): "²" is a digit to Python
+            m = re.match(r"[0-9.]+(e[-+]?[0-9]+)?", text[i:])
+            tokens.append(m.group())
+            i += len(m.group())
+        elif c in "⁰¹²³⁴⁵⁶⁷⁸⁹":
+            m = re.match("[⁰¹²³⁴⁵⁶⁷⁸⁹]+", text[i:])
+            tokens += ["**", m.group().translate(_SUPER)]
+            i += len(m.group())
+        elif c in "+−-*·/()s":
+            tokens.append({"−": "-", "·": "*"}.get(c, c))
+            i += 1
+        elif c.isspace():
+            i += 1
+        else:
+            raise AssertionError(f"unexpected {text[i:i + 20]!r} in {text!r}")
+    return _juxtapose(tokens)
+
+
+def _check_tf(python: str, tf, what: str) -> None:
+    for w in (0.01, 0.1, 0.2, 0.5, 1.0, 3.0, 10.0):
+        s = 1j * w
+        exact = np.polyval(tf.num, s) / np.polyval(tf.den, s)
+        assert _evaluate(python, s) == pytest.approx(exact, rel=2e-5), (what, w, python)
+
+
+def test_the_terminal_bode_form_is_the_readable_one_line(rov):
+    from setpoint.commands.analyze import text_report
+    a, g = rov
+    # seed-reference.md, ROV: the analysis as the README shows it
+    line = ("−2.49306 · (1 + 0.662358 s) (1 − 0.728166 s) / (s (1 + 8.01611 s) "
+            "(1 + 2·0.558316·s/0.205977 + s²/0.205977²))")
+    assert f"    Bode form: {line}\n" in text_report(a)
+    _check_tf(terminal_to_python(line), g, "terminal")
+
+
+@pytest.mark.parametrize("plant", ["examples/rov.toml", "tests/plants/flexible.toml",
+                                   "tests/plants/x_resonance.toml", "tests/plants/rhp_zero.toml",
+                                   "tests/plants/x4_galvo_flexure.toml",
+                                   "tests/plants/pendulum_upright.toml"])
+def test_every_transfer_function_s_terminal_bode_line_reads_back_as_g(plant):
+    from setpoint.commands.analyze import text_report
+    a = setpoint.analyze(setpoint.load_model(plant))
+    lines = [ln.split("Bode form: ", 1)[1] for ln in text_report(a).splitlines()
+             if "Bode form: " in ln]
+    assert len(lines) == len(a.transfer)
+    for line, g in zip(lines, a.transfer):
+        if g.bode_gain:
+            _check_tf(terminal_to_python(line), g, f"{plant} {g.output}/{g.input}")
+
+
+def _controllers():
+    from setpoint.design.tf import Tf
+    return {
+        "PID": Tf.of([2.0, 3.0, 1.0], [1.0, 0.0]),
+        "PI with filter, double integrator": Tf.of([5.0, 1.0], [0.1, 1.0, 0.0, 0.0]),
+        "notch": Tf.of([1.0, 0.5, 4.0], [1.0, 2.0]),
+        "undamped zeros, repeated pole": Tf.of([3.0, 0.0, 12.0], [1.0, 4.0, 4.0]),
+        "derivative": Tf.of([1.0, 0.0], [1.0, 3.0, 2.0]),
+        "RHP zero, unit gain": Tf.of([-1.0, 1.0], [1.0, 0.0]),
+        "static": Tf.of([3.0], [1.0]),
+    }
+
+
+@pytest.mark.parametrize("name", list(_controllers()))
+def test_design_s_controller_bode_text_and_latex_read_back_as_c(name):
+    from setpoint import pretty as pp
+    C = _controllers()[name]
+    e = bode_expression(C)
+    _check_tf(terminal_to_python(pp.bode(e)), C, f"{name}: terminal")
+    _check_tf(latex_to_python(rl.expr_to_latex(e)), C, f"{name}: latex")
+    # no "1 s" for a unit time constant, no "((1 + s))" around a lone factor
+    assert not re.search(r"(?<![0-9.])1 s", pp.bode(e)), pp.bode(e)
+    assert not re.search(r"\(\([^()]*\)\)", pp.bode(e)), pp.bode(e)
+
+
+def test_the_design_report_prints_c_in_that_form():
+    from setpoint.design import render
+    from setpoint.design.designer import analysis_for_design, design
+    from setpoint.controller import from_model
+    from setpoint import pretty as pp
+    base = analysis_for_design(setpoint.load_model("examples/rov.toml"))
+    d = design(base, controller=from_model(base.model, base.op.parameter_values))
+    line = pp.bode(bode_expression(d.C))
+    assert f"        = {line}   (time constants)" in render.text(d)
+    _check_tf(terminal_to_python(line), d.C, "design C(s)")
+    assert rl.expr_to_latex(bode_expression(d.C)) in render.latex(d)

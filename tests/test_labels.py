@@ -51,7 +51,9 @@ def test_design_and_its_check_speak_the_model_unit(cli, write_model):
     for extra in ([], ["--design"]):         # check the model's C(s), then design one
         res = cli("design", path, *extra)
         assert res.returncode == 0, res.stderr
-        assert "rad/s" not in res.stdout and " s)" not in res.stdout
+        # (the controller's Bode form writes "(1 + 4 s)": s is the Laplace variable there)
+        prose = "\n".join(ln for ln in res.stdout.splitlines() if "(time constants)" not in ln)
+        assert "rad/s" not in prose and " s)" not in prose
         assert "rad/min" in res.stdout
         assert "settling time [min]" in res.stdout
         # the settling-time bound: ω_c ≥ ln(1/0.02)/20 = 0.1956 rad/min

@@ -212,3 +212,50 @@ def _terms(coeffs, var) -> str:
     for t in terms[1:]:
         text += f" − {t[1:]}" if t.startswith("−") else f" + {t}"
     return text
+
+
+def bode(expr) -> str:
+    """The Bode form (``transfer.bode_expression``) on one line, as an engineer writes it:
+    "K · (1 + τ's) (1 − τ''s) / (s (1 + τs) (1 + 2·ζ·s/ωn + s²/ωn²))" — factors side by
+    side, the gain set off by "·", the denominator in one pair of parentheses."""
+    gain, num, den = "", [], []
+    for f in sp.Mul.make_args(expr):
+        if f.is_Pow and f.exp == -1:
+            den += [_bode_factor(d) for d in sp.Mul.make_args(f.base)]
+        elif f.is_Number:
+            gain = number(float(f))
+        else:
+            num.append(_bode_factor(f))
+    text = " · ".join(x for x in (gain, " ".join(num)) if x) or "1"
+    if not den:
+        return text
+    return f"{text} / " + (den[0] if len(den) == 1 else f"({' '.join(den)})")
+
+
+def _bode_factor(f) -> str:
+    """s, s², (1 + τ s), (1 + 2·ζ·s/ωn + s²/ωn²), to a power."""
+    if f.is_Pow and f.exp.is_Integer and f.exp > 1 and f.base.is_Add:
+        return _bode_factor(f.base) + str(int(f.exp)).translate(SUPERSCRIPT)
+    if not f.is_Add:
+        return math(f)
+    text = ""
+    for term in f.args:
+        c, rest = term.as_coeff_Mul()
+        body = _bode_term(abs(c), rest)
+        sign = "−" if c < 0 else "+"
+        text = (("−" if sign == "−" else "") + body) if not text else f"{text} {sign} {body}"
+    return f"({text})"
+
+
+def _bode_term(c, rest) -> str:
+    """One term of a Bode factor: "τ s" for a time constant, "2·ζ·s/ωn", "s²/ωn²"."""
+    if rest == 1:
+        return math(c)
+    up = [x for x in sp.Mul.make_args(rest) if not (x.is_Pow and x.exp == -1)]
+    down = [x.base for x in sp.Mul.make_args(rest) if x.is_Pow and x.exp == -1]
+    if c != 1:
+        up.insert(0, c)
+    if len(up) == 2 and up[0].is_Number and not down:
+        return f"{math(up[0])} {math(up[1])}"          # 0.662358 s
+    text = "·".join(math(x) for x in up)
+    return text + "".join(f"/{math(x)}" for x in down)

@@ -366,7 +366,7 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
         bode = float(nlow / dlow)
     else:
         bode = 0.0
-    factors = _bode_factors(zeros, "zero") + _bode_factors(poles, "pole")
+    factors = bode_factors(zeros, "zero") + bode_factors(poles, "pole")
     minimum_phase = all(z.real <= 0 for z in zeros) and all(p.real <= 0 for p in poles)
     steps = []
     if num_sym is not None:
@@ -399,7 +399,7 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
         symbolic_note="" if num_sym is not None else why_not)
 
 
-def _bode_factors(roots: tuple[complex, ...], role: str) -> list[BodeFactor]:
+def bode_factors(roots: tuple[complex, ...], role: str) -> list[BodeFactor]:
     out: list[BodeFactor] = []
     seen: dict[complex, int] = {}
     for r in roots:
@@ -458,7 +458,8 @@ def _bode_factor(f) -> sp.Expr:
     """1 + τs, or 1 + 2ζs/ωn + s²/ωn² with ωn and ωn² left standing (never folded into
     one coefficient: a reader checks ζ and ωn against the table), to its multiplicity."""
     if f.kind == "real":
-        term = sp.Add(1, sp.Mul(_number(f.tau), S, evaluate=False), evaluate=False)
+        tau = _number(f.tau)          # 1 + s, not 1 + 1 s
+        term = sp.Add(1, S if tau == 1 else sp.Mul(tau, S, evaluate=False), evaluate=False)
     else:
         wn = _number(f.wn)
         parts = [1]
@@ -486,7 +487,9 @@ def _bode_expr(k: float, typ: int, factors) -> sp.Expr:
         den.insert(0, S ** typ if typ > 1 else S)
     elif typ < 0:
         num.insert(0, S ** (-typ) if typ < -1 else S)
-    parts = [_number(k), *num]        # flat: K (1 + τ's)(…), no parentheses around them
+    # flat: K (1 + τ's)(…), no parentheses around them; a unit K is not written
+    parts = [_number(k)] if _number(k) != 1 or not (num or den) else []
+    parts += num
     if den:
         parts.append(sp.Pow(den[0] if len(den) == 1 else sp.Mul(*den, evaluate=False), -1,
                             evaluate=False))

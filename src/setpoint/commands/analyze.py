@@ -76,6 +76,7 @@ def run(args) -> int:
 def text_report(a) -> str:
     from .. import pretty as pp
     from ..expr import split_derivative
+    from ..transfer import bode_expression
 
     m, op, lin, free = a.model, a.op, a.linear, a.free
     out: list[str] = []
@@ -195,7 +196,7 @@ def text_report(a) -> str:
         else:
             w(f"    K0 = {pp.number(g.gain, 8)},  type 0 with {-g.type} zero(s) at the origin: "
               f"G(s) ≈ {pp.number(g.bode_gain, 8)}·s{'' if g.type == -1 else str(-g.type).translate(pp.SUPERSCRIPT)} at low frequency")
-        w(f"    Bode form: {bode_form(g)}")
+        w(f"    Bode form: {pp.bode(bode_expression(g))}")
         for f in g.factors:
             if f.kind == "real":
                 w(f"      {f.role} {pp.number(f.root.real)}: τ = {pp.number(f.tau)} {m.time_unit}"
@@ -230,33 +231,6 @@ def latex_report(a) -> str:
         parts.append(f"\\subsection*{{{title}}}")
         parts.extend(step_to_latex(step) for step in steps)
     return "\n\n".join(parts) + "\n"
-
-
-def bode_form(g) -> str:
-    from .. import pretty as pp
-
-    def factor(f) -> str:
-        if f.kind == "origin":
-            return "s" + (str(f.multiplicity).translate(pp.SUPERSCRIPT) if f.multiplicity > 1 else "")
-        if f.kind == "real":
-            sign = "+" if f.tau > 0 else "−"
-            body = f"(1 {sign} {pp.number(abs(f.tau))} s)"
-        elif f.zeta == 0:
-            body = f"(1 + s²/{pp.number(f.wn)}²)"
-        else:
-            body = (f"(1 + 2·{pp.number(f.zeta)}·s/{pp.number(f.wn)} + s²/{pp.number(f.wn)}²)")
-        return body + (str(f.multiplicity).translate(pp.SUPERSCRIPT) if f.multiplicity > 1 else "")
-
-    zeros = [factor(f) for f in g.factors if f.role == "zero"]
-    poles = [factor(f) for f in g.factors if f.role == "pole"]
-    origin_poles = [factor(f) for f in g.factors if f.role == "pole" and f.kind == "origin"]
-    others = [p for p in poles if p not in origin_poles]
-    num = " ".join(zeros) if zeros else "1"
-    den = " ".join(origin_poles + others)
-    text = f"{pp.number(g.bode_gain, 6)} · {num}"
-    if den:
-        text += f" / ({den})"
-    return text
 
 
 def _mode(md) -> str:

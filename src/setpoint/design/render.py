@@ -110,6 +110,8 @@ def _verification_rows(cols, unit: str, fmt=None):
 
 
 def text(d: Design) -> str:
+    from .. import pretty as pp
+    from ..transfer import bode_expression
     L = []
     u = d.time_unit
     sp_ = d.specs
@@ -124,12 +126,12 @@ def text(d: Design) -> str:
     L.append(("Controller checked" if d.checked_only else "Controller designed")
              + f" ({d.structure})")
     if d.C is not None:
-        L.append(f"  C(s)  = {d.C.text('zpk')}")
-        L.append(f"        = {d.C.text('bode')}   (time constants)")
+        L.append(f"  C(s)  = {d.C.text()}")
+        L.append(f"        = {pp.bode(bode_expression(d.C))}   (time constants)")
     if d.Ci is not None:
-        L.append(f"  Ci(s) = {d.Ci.text('zpk')}")
-        L.append(f"        = {d.Ci.text('bode')}")
-        L.append(f"  Gi(s) = {d.Gi.text('zpk')}")
+        L.append(f"  Ci(s) = {d.Ci.text()}")
+        L.append(f"        = {pp.bode(bode_expression(d.Ci))}")
+        L.append(f"  Gi(s) = {d.Gi.text()}")
     if d.C is None and d.Ci is None:
         L.append(f"  K(s): order {d.controller.order}, inputs {list(d.controller.inputs)} → "
                  f"{list(d.controller.outputs)} (JSON for the matrices)")
@@ -183,7 +185,9 @@ def text(d: Design) -> str:
 def latex(d: Design) -> str:
     import sympy as sp
 
+    from ..render.latex import expr_to_latex
     from ..render.quote import latex_text
+    from ..transfer import bode_expression
     unit = latex_text(d.time_unit)
     out = [r"\section*{Controller design: " + latex_text(d.model_name) + "}"]
     out.append(r"\subsection*{Specifications}")
@@ -197,9 +201,9 @@ def latex(d: Design) -> str:
     out.append(r"\end{itemize}")
     out.append(r"\subsection*{Controller}")
     if d.C is not None:
-        out.append(r"\[C(s) = " + d.C.latex("zpk") + " = " + d.C.latex("bode") + r"\]")
+        out.append(r"\[C(s) = " + d.C.latex() + " = " + expr_to_latex(bode_expression(d.C)) + r"\]")
     if d.Ci is not None:
-        out.append(r"\[C_i(s) = " + d.Ci.latex("zpk") + r",\quad G_i(s) = " + d.Gi.latex("zpk") + r"\]")
+        out.append(r"\[C_i(s) = " + d.Ci.latex() + r",\quad G_i(s) = " + d.Gi.latex() + r"\]")
     m = d.margins
     out.append(r"\subsection*{Margins}")
     gm = (f"Gain margin {m.gain_margin:.4g} ({m.gain_margin_db:.3g} dB) at "

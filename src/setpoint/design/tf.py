@@ -63,6 +63,13 @@ class Tf:
         d = np.trim_zeros(np.asarray(self.den), "b")
         return float(n[-1] / d[-1]) if n.size else 0.0
 
+    @property
+    def factors(self):
+        """The Bode factors (1 + τs), (1 + 2ζs/ωn + s²/ωn²), s, as ``transfer`` finds them
+        for G(s): what ``transfer.bode_expression`` writes C(s) from."""
+        from ..transfer import bode_factors
+        return tuple(bode_factors(tuple(self.zeros), "zero") + bode_factors(tuple(self.poles), "pole"))
+
     def __call__(self, s):
         return np.polyval(self.num, s) / np.polyval(self.den, s)
 
@@ -100,53 +107,23 @@ class Tf:
                 den *= fac(p)
         return sp.Mul(num, sp.Pow(den, -1), evaluate=False)
 
-    def bode_expr(self, digits: int = 4) -> sp.Expr:
-        """K/s^t · Π(1 + τ s) Π(1 + 2ζ s/ω_n + s²/ω_n²) / ..."""
-        def fac(r):
-            if abs(r.imag) > 0:
-                wn = abs(r)
-                return 1 + sp.Float(-2 * r.real / wn ** 2, digits) * S + sp.Float(1 / wn ** 2, digits) * S ** 2
-            return 1 + sp.Float(-1 / r.real, digits) * S
-        num = sp.Integer(1)
-        den = sp.Integer(1)
-        for z in self.zeros:
-            if z == 0:
-                num *= S
-            elif z.imag >= 0:
-                num *= fac(z)
-        for p in self.poles:
-            if p == 0:
-                den *= S
-            elif p.imag >= 0:
-                den *= fac(p)
-        return sp.Mul(sp.Float(self.bode_gain, digits), num, sp.Pow(den, -1), evaluate=False)
-
-    def text(self, form: str = "zpk", digits: int = 4) -> str:
-        """k·(s − z)…/(s − p)… or K·(1 + τs)…/(s^t (1 + τs)…), as a student writes them."""
+    def text(self, digits: int = 4) -> str:
+        """k·(s − z)…/(s − p)…, as a student writes it (the Bode form is
+        ``pretty.bode(transfer.bode_expression(tf))``, the one for every transfer function)."""
         g = lambda v: f"{v:.{digits}g}"
         def fac(r):
-            if form == "zpk":
-                if r == 0:
-                    return "s"
-                if abs(r.imag) > 0:
-                    return f"(s^2 {'+' if r.real < 0 else '-'} {g(abs(2 * r.real))}s + {g(abs(r) ** 2)})"
-                return f"(s {'+' if r.real < 0 else '-'} {g(abs(r.real))})"
             if r == 0:
                 return "s"
             if abs(r.imag) > 0:
-                wn = abs(r)
-                c1 = -2 * r.real / wn ** 2
-                return f"(1 {'+' if c1 >= 0 else '-'} {g(abs(c1))}s + {g(1 / wn ** 2)}s^2)"
-            tau = -1 / r.real
-            return f"(1 {'+' if tau >= 0 else '-'} {g(abs(tau))}s)"
+                return f"(s^2 {'+' if r.real < 0 else '-'} {g(abs(2 * r.real))}s + {g(abs(r) ** 2)})"
+            return f"(s {'+' if r.real < 0 else '-'} {g(abs(r.real))})"
         zs = [fac(z) for z in self.zeros if z.imag >= 0]
         ps = [fac(p) for p in self.poles if p.imag >= 0]
-        k = self.gain if form == "zpk" else self.bode_gain
-        num = g(k) + ("·" + "".join(zs) if zs else "")
+        num = g(self.gain) + ("·" + "".join(zs) if zs else "")
         if not ps:
             return num
         den = "".join(ps)
         return f"{num} / " + (den if len(ps) == 1 and not den.startswith("s") else f"({den})" if len(ps) > 1 else den)
 
-    def latex(self, form: str = "zpk", digits: int = 4) -> str:
-        return sp.latex(self.zpk_expr(digits) if form == "zpk" else self.bode_expr(digits))
+    def latex(self, digits: int = 4) -> str:
+        return sp.latex(self.zpk_expr(digits))
