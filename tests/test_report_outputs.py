@@ -153,6 +153,7 @@ def test_octave_script_reproduces_setpoint(rov, rov_numbers):
 
 
 # ---------------------------------------------------------------- LaTeX
+@pytest.mark.latex
 def test_pdflatex_compiles_the_rov_report(rov):
     pdflatex = need("pdflatex")
     work = Path(tempfile.mkdtemp())
