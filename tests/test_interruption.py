@@ -40,7 +40,16 @@ def test_write_atomic_interrupted_leaves_neither_a_half_file_nor_its_temporary(t
     assert os.listdir(tmp_path) == ["runs.json"]
 
 
-def test_ctrl_c_during_a_deferred_write_arrives_after_it(tmp_path):
+def test_ctrl_c_during_a_deferred_write_arrives_after_it():
+    # Python's own Ctrl-C handler, as in the CLI (a pytest-xdist worker ignores SIGINT)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _deferred_write_then_interrupt()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _deferred_write_then_interrupt():
     out = []
     with pytest.raises(KeyboardInterrupt):
         with _files.interrupts_deferred():
