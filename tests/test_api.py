@@ -224,6 +224,8 @@ def test_simulation_arrays_and_dataframe(checked):
     df = sim.to_pandas()
     assert df.index.name == "t" and list(df.columns) == names[1:]
     assert "<Simulation spring: nonlinear closed loop" in repr(sim)
+    assert repr(sim.trajectory) == (f"<Trajectory spring (nonlinear closed loop): "
+                                    f"{len(sim.t)} points to t = 10, ok>")
     assert "<svg" in sim._repr_html_()
 
 

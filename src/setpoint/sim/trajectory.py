@@ -17,7 +17,7 @@ def _ro(a) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Trajectory:
     """Samples on the requested grid, up to the failure time if the run failed.
 
@@ -39,6 +39,12 @@ class Trajectory:
 
     def __len__(self) -> int:
         return len(self.t)
+
+    def __repr__(self) -> str:
+        """One line (a batch holds thousands; the samples are the arrays)."""
+        end = f" to t = {self.t[-1]:g}" if len(self.t) else ""
+        state = "ok" if self.ok else f"FAILED at t = {self.failed_at}: {self.message}"
+        return f"<Trajectory {self.label or 'run'}: {len(self.t)} points{end}, {state}>"
 
     def raise_if_failed(self) -> "Trajectory":
         if not self.ok:
