@@ -90,7 +90,7 @@ class Sweep(Presentable):
 
     ``runs`` are the sets (``setpoint.sim.study.Run``), ``trajectories`` their
     samples, ``summaries`` the entries of the sweep document's "runs" list (step
-    figures and ``meets`` in closed loop, final and max |x|)."""
+    figures and ``meets`` in closed loop, the final and the largest absolute states)."""
 
     model: Any
     mode: str                                   # one-at-a-time, grid or monte-carlo
