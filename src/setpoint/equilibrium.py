@@ -13,8 +13,9 @@ import sympy as sp
 
 from . import expr as ex
 from . import ranges
+from ._stage import of_model, stage
 from ._timelimit import time_limit
-from .errors import EquilibriumError, SolverError, SymbolicTimeout
+from .errors import EquilibriumError, SetpointError, SolverError, SymbolicTimeout
 from .model import Model, sym
 from .steps import Relation, Step
 
@@ -86,6 +87,9 @@ def check_fixed(model: Model, fixed: dict[str, float], option: str = "fixed valu
                    what="a coordinate, input, unknown or parameter", plural="names")
 
 
+@stage("the equilibrium", EquilibriumError, subject=of_model,
+       hint="give a guess near the expected point in [operating_point] guess, or fix "
+            "more values in [operating_point] fixed")
 def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
                          guess: dict[str, float] | None = None) -> OperatingPoint:
     """Solve f(x̄, ū) = 0 under the model's [operating_point] (plus overrides).
@@ -211,8 +215,7 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
                 raise SymbolicTimeout("a polynomial system with too many solutions")
             budget = (MIXED_SOLVE_SECONDS if _exponential_and_algebraic(eqs_to_solve, unknown_set)
                       else SOLVE_SECONDS)
-            with time_limit(budget, "solving for the equilibrium"):
-                raw = _solve(eqs_to_solve, unknown_syms, psubs)
+            raw = _closed_form(eqs_to_solve, unknown_syms, psubs, budget)
             # no real solution (none at all, or only complex ones): the numeric solver
             # below confirms before the command says there is no equilibrium
             solutions = [s for s in raw if _is_real(s, psubs)]
@@ -277,8 +280,9 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
     chosen = 0
     if guesses and len(solutions) > 1:
         def dist(i):
-            return sum((nums[i].get(sym(k), 0.0) - v) ** 2 for k, v in guesses.items()
-                       if sym(k) in nums[i])
+            # math.dist scales before squaring: a guess of -1e308 must not overflow
+            pairs = [(nums[i][sym(k)], v) for k, v in guesses.items() if sym(k) in nums[i]]
+            return math.dist([a for a, _ in pairs], [b for _, b in pairs])
         chosen = min(range(len(solutions)), key=dist)
 
     sol = solutions[chosen]
@@ -437,6 +441,24 @@ def _exponential_and_algebraic(eqs, unknowns: set) -> bool:
     return False
 
 
+def _closed_form(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs, budget: float
+                 ) -> list[dict]:
+    """SymPy's solutions, or NotImplementedError when it finds no closed form: out of
+    time, or failing inside (its Gröbner basis divides by zero on the two-mass chain
+    with cubic springs; solveset calls atan2(u, 0) a nonlinear term).  Either way the
+    numeric search takes over."""
+    try:
+        with time_limit(budget, "solving for the equilibrium"):
+            return _solve(eqs, unknowns, psubs)
+    except SymbolicTimeout:
+        raise NotImplementedError("no closed form in time") from None
+    except SetpointError:
+        raise
+    except (ArithmeticError, ValueError, TypeError, AttributeError, LookupError,
+            NotImplementedError, RecursionError, sp.PolynomialError) as exc:
+        raise NotImplementedError(f"SymPy failed: {type(exc).__name__}") from None
+
+
 def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs) -> list[dict]:
     """All solutions.  Equations linear in the unknowns (the common case: the
     inputs and constant forces that hold a fixed posture) go through Gaussian
@@ -510,7 +532,10 @@ def _numeric_solve(eqs, unknowns, psubs, guesses) -> dict[sp.Symbol, sp.Expr]:
     from scipy.optimize import least_squares, root
 
     F = [e.subs(psubs) for e in eqs]
-    J = ex.sparse_jacobian(sp.Matrix(F), unknowns)
+    # d sign(u)/du is 2·DiracDelta(u): 0 wherever it has a value, which is what a
+    # numeric Jacobian sees too (the math module has no DiracDelta to call).
+    J = ex.sparse_jacobian(sp.Matrix(F), unknowns).replace(
+        sp.DiracDelta, lambda *a: sp.Integer(0))
     f_num = sp.lambdify([unknowns], F, modules="math")     # SymPy objects, not text
     j_num = sp.lambdify([unknowns], J.tolist(), modules="math")
     x0 = np.array([guesses.get(u.name, 0.1) for u in unknowns], dtype=float)

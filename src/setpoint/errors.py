@@ -77,6 +77,13 @@ class EquilibriumError(SetpointError, ArithmeticError):
     exit_code = 2
 
 
+class AnalysisError(SetpointError, ArithmeticError):
+    """The linearization, the modes or the transfer functions cannot be computed
+    for this model at this operating point (a library failed on its mathematics)."""
+
+    exit_code = 2
+
+
 class SolverError(SetpointError, ArithmeticError):
     """A numeric solver or integrator failed (NaN, Inf, no convergence)."""
 

@@ -24,6 +24,12 @@ from .errors import ExpressionError, ModelError
 
 IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 _PRIME = "\u02b9"
+# A number as model-format.md writes them (1, 0.5, 7.2e10), and the run of
+# characters Python would read as one number token (0x10, 1_0, 2e-3, 2x).
+NUMBER = re.compile(r"(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+_NUMBER_TOKEN = re.compile(r"(?<![A-Za-z0-9_.])(\d|\.\d)[0-9A-Za-z_.]*"
+                           r"(?:(?<=[eE])[+-][0-9A-Za-z_.]*)?")
+SMALLEST = 2.2250738585072014e-308      # the smallest normal double
 
 MAX_LENGTH = 4000        # characters in one expression
 MAX_NODES = 2000         # AST nodes in one expression
@@ -136,6 +142,40 @@ def _check_parentheses(text: str) -> None:
             column=stack[-1] + 1, hint="add the matching ')'")
 
 
+def check_number(literal: str, column: int | None = None) -> float:
+    """A number as the format defines it, finite and not below the smallest normal
+    double unless it is 0 (1e-400 would silently be 0, 1e-320 a subnormal with
+    few digits left, 1e309 infinite)."""
+    at = f" at column {column}" if column else ""
+    if not NUMBER.fullmatch(literal):
+        raise ExpressionError(
+            f"{literal!r}{at} is not a number of the model format", column=column,
+            hint="write decimal numbers such as 16, 0.5 or 7.2e10 (no 0x, 0b, 0o or '_'); "
+                 "a '*' may be missing between a number and a name")
+    value = float(literal)
+    if math.isinf(value):
+        raise ExpressionError(f"number {literal}{at} is too large for a double", column=column,
+                              hint="numbers must be finite (below about 1.8e308)")
+    mantissa = NUMBER.fullmatch(literal).group(1)
+    if value < SMALLEST and mantissa.strip("0.") != "":
+        raise ExpressionError(f"number {literal}{at} is below the smallest normal double "
+                              f"({SMALLEST:.1e})", column=column,
+                              hint="rescale the model's units, or write 0 if 0 is meant")
+    return value
+
+
+def _check_numbers(text: str) -> None:
+    for m in _NUMBER_TOKEN.finditer(text):
+        token = m.group()
+        lead = NUMBER.match(token)
+        rest = token[lead.end():]
+        prefixed = lead.group() == "0" and rest[:1] in ("x", "X", "b", "B", "o", "O")
+        if not rest or prefixed or rest[0] in "_.":
+            check_number(token, m.start() + 1)
+        # else "2x", "2sin(x)", "1e5j": Python's parser says what is wrong (a '*'
+        # missing) and the builder refuses complex literals
+
+
 def _mangle(text: str) -> str:
     if _PRIME in text:
         raise ExpressionError("unexpected character U+02B9 in expression",
@@ -152,17 +192,24 @@ def _mangle(text: str) -> str:
     return out
 
 
+_OPERATORS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "^"}
+_GROUP = {"+": "sum", "-": "sum", "*": "product", "/": "product"}
+
+
 class _Builder:
     def __init__(self, resolve: Resolver, allow_step: bool) -> None:
         self.resolve = resolve
         self.allow_step = allow_step
         self.nodes = 0
 
-    def build(self, node: ast.AST, depth: int) -> sp.Expr:
+    def _count(self) -> None:
         self.nodes += 1
         if self.nodes > MAX_NODES:
             raise ExpressionError(f"expression too large (more than {MAX_NODES} terms)",
                                   hint="split it with [model] definitions")
+
+    def build(self, node: ast.AST, depth: int) -> sp.Expr:
+        self._count()
         if depth > MAX_DEPTH:
             raise ExpressionError(f"expression nested deeper than {MAX_DEPTH} levels",
                                   hint="split it with [model] definitions")
@@ -221,27 +268,42 @@ class _Builder:
         return self.resolve(base, order, col)
 
     def _binop(self, node: ast.BinOp, depth: int, col: int) -> sp.Expr:
-        ops = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "^"}
-        kind = ops.get(type(node.op))
+        kind = _OPERATORS.get(type(node.op))
         if kind is None:
             raise ExpressionError(
                 f"operator {type(node.op).__name__} is not allowed (column {col})",
                 column=col, hint="only + - * / and ^ (or **)")
-        left = self.build(node.left, depth + 1)
-        right = self.build(node.right, depth + 1)
+        if kind == "^":
+            return self._power(self.build(node.left, depth + 1),
+                               self.build(node.right, depth + 1), col)
+        # a + b - c + ... is a left-leaning chain of BinOps, one per term: walk it as
+        # one level (a flat sum of 58 terms is not nested 58 deep), without recursion
+        group = _GROUP[kind]
+        chain = [node]
+        while (isinstance(chain[-1].left, ast.BinOp)
+               and _GROUP.get(_OPERATORS.get(type(chain[-1].left.op))) == group):
+            chain.append(chain[-1].left)
+            self._count()
+        value = self.build(chain[-1].left, depth + 1)
+        for link in reversed(chain):
+            right = self.build(link.right, depth + 1)
+            value = self._apply(_OPERATORS[type(link.op)], value, right,
+                                getattr(link, "col_offset", 0) + 1)
+        return value
+
+    @staticmethod
+    def _apply(kind: str, left: sp.Expr, right: sp.Expr, col: int) -> sp.Expr:
         if kind == "+":
             return left + right
         if kind == "-":
             return left - right
         if kind == "*":
             return left * right
-        if kind == "/":
-            if right == 0:
-                raise ExpressionError(f"division by zero at column {col}", column=col,
-                                      hint="the denominator simplifies to 0; check the "
-                                           "expression after the '/'")
-            return left / right
-        return self._power(left, right, col)
+        if right == 0:
+            raise ExpressionError(f"division by zero at column {col}", column=col,
+                                  hint="the denominator simplifies to 0; check the "
+                                       "expression after the '/'")
+        return left / right
 
     def _power(self, base: sp.Expr, exponent: sp.Expr, col: int) -> sp.Expr:
         if exponent.is_number:
@@ -338,6 +400,7 @@ def parse(text: str, resolve: Resolver, *, allow_step: bool = False) -> sp.Expr:
         raise ExpressionError(f"unexpected '=' at column {col} in an expression", column=col,
                               hint="an equation has exactly one '='; comparisons are not allowed")
     _check_characters(text)
+    _check_numbers(text)
     _check_parentheses(text)
     mangled = _mangle(text)
     try:

@@ -14,8 +14,9 @@ import numpy as np
 import sympy as sp
 
 from . import expr as ex
+from ._stage import of_operating_point, stage
 from .equilibrium import OperatingPoint
-from .errors import EquilibriumError
+from .errors import AnalysisError, EquilibriumError
 from .steps import Relation, Step
 
 
@@ -363,6 +364,31 @@ def _abs_products(e: sp.Expr) -> sp.Expr:
     return e.replace(lambda m: m.is_Mul and any(isinstance(a, sp.sign) for a in m.args), fold)
 
 
+def _complex(e: sp.Expr) -> complex:
+    """An evaluated entry as a complex number; nan for what has no number (zoo, nan,
+    DiracDelta(0) from the derivative of sign(x') at x' = 0)."""
+    try:
+        return complex(e)
+    except (TypeError, ValueError):
+        return complex("nan")
+
+
+def _output_value(model, name: str, value: sp.Expr, e: sp.Expr) -> float:
+    """ȳ of one output: a finite real number, or the output cannot be linearized
+    around this point ((-8)^(1/3) is the complex principal root, asin(9) complex)."""
+    v = _complex(sp.N(value, 17))
+    if not (np.isfinite(v) and abs(v.imag) <= 1e-12 * max(1.0, abs(v.real))):
+        raise EquilibriumError(
+            f"output {name} = {ex.to_text(e)} is not a finite real number at the operating "
+            f"point ({ex.to_text(value)})", file=model.source, symbol=name,
+            hint="outputs must be real at the equilibrium: for a real cube root of a "
+                 "negative number write -(8)^(1/3); check asin/acos/log/sqrt arguments")
+    return v.real
+
+
+@stage("the linearization", AnalysisError, subject=of_operating_point,
+       hint="the operating point may sit where the model is not differentiable (sign, abs, min, "
+            "max at their corner; a division by zero): move it, or smooth the model")
 def linearize(op: OperatingPoint) -> LinearModel:
     model = op.model
     x = list(model.states)
@@ -414,15 +440,16 @@ def linearize(op: OperatingPoint) -> LinearModel:
         try:
             out = np.array(M.xreplace(fl).evalf(17).tolist(), dtype=complex)
         except TypeError:           # zoo / nan left symbolic by evalf
-            out = np.array([[complex(sp.N(e)) if e.is_finite else complex("nan")
-                             for e in M.xreplace(fl).evalf(17).row(i)] for i in range(M.rows)])
+            out = np.array([[_complex(e) for e in M.xreplace(fl).evalf(17).row(i)]
+                            for i in range(M.rows)])
         bad = ~np.isfinite(out) | (np.abs(np.nan_to_num(out.imag)) > 1e-12)
         if np.any(bad):
             # The user's operating point sits where f or h is not differentiable
             # (1/x at x = 0, √h at h = 0): a model input error, exit 2, say where.
             i, j = (int(k) for k in np.argwhere(bad)[0])
             v = out[i, j]
-            what = (f"is complex ({v.real:.6g} {'+-'[v.imag < 0]} {abs(v.imag):.6g}j)"
+            what = (f"is complex ({v.real:.6g} {'-' if v.imag < 0 else '+'} "
+                    f"{abs(v.imag):.6g}j)"
                     if np.isfinite(v) else "is infinite or undefined")
             raise EquilibriumError(
                 f"the linearization is not finite and real at this operating point: "
@@ -441,7 +468,8 @@ def linearize(op: OperatingPoint) -> LinearModel:
         (E_s, "E", xs, ws), (F_s, "F", ys, ws)))
     y_bar_full = h.subs({s: vals[s.name] for s in x + u + list(model.unknowns) + w}
                         ).subs(op.parameters)
-    y_bar = tuple(float(sp.N(v)) for v in y_bar_full)
+    y_bar = tuple(_output_value(model, name, v, y) for name, v, y in
+                  zip(model.output_names, y_bar_full, model.h))
 
     steps = [
         Step.of("Deviation variables",

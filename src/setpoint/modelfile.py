@@ -17,6 +17,7 @@ import sympy as sp
 
 from . import expr as ex
 from . import specs
+from ._stage import stage
 from .errors import ExpressionError, ModelError, SetpointError
 from .model import Equation, Model, sym
 from .statespace import build_state_space
@@ -138,10 +139,25 @@ def load_model(path: str | Path) -> Model:
 
 
 def model_from_text(text: str, path: str = "<model>") -> Model:
+    """Validate a model file's text (``path`` names it in errors)."""
+    if not isinstance(text, str):
+        raise ModelError(f"a model is text, got {type(text).__name__}", file=path,
+                         hint="read the file as UTF-8 text, or call load_model(path)")
+    if len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_BYTES:
+        raise ModelError(f"model file larger than {MAX_FILE_BYTES} bytes", file=path,
+                         hint="a model file is a short text; is this the right file?")
     source = Source(text, path)
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        data = tomllib.loads(text, parse_float=_toml_float)
+    except ExpressionError as exc:        # from _toml_float: a number out of range
+        line, col = source.locate(exc.symbol)
+        raise exc.located(file=path, line=line, column=col) from None
+    except ValueError as exc:
+        if not isinstance(exc, tomllib.TOMLDecodeError):
+            # Python refuses to read integers of more than 4300 digits (CVE-2020-10735)
+            raise ModelError("bad TOML: a number is too long to read", file=path,
+                             hint="integers are limited to 300 digits; write a float "
+                                  "such as 1e300 if you mean it") from None
         msg = str(exc)
         m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
         line, col = (int(m.group(1)), int(m.group(2))) if m else (None, None)
@@ -158,6 +174,18 @@ class _Loader:
         self.src = source
         self.kinds: dict[str, str] = {}      # name -> what it is
         self.params: list[tuple[sp.Symbol, sp.Expr]] = []
+        # (section, key, text) of the expression read last: where a failure is
+        self.current: tuple[str | None, str | None, Any] = (None, None, None)
+
+    def where(self) -> tuple[str, int | None, str | None]:
+        """The file, line and text of the expression being read, for a stage error."""
+        section, key, text = self.current
+        if isinstance(text, str):
+            line, _ = self.src.locate(text, section, key)
+        else:
+            line, _ = self.src.key_position(section, key) if key else (None, None)
+        label = f"[{section}] {key}" if section else key
+        return self.src.path, line, (f"{label} = {text}" if label else None)
 
     # ------------------------------------------------------------ helpers
     def fail(self, message: str, *, needle: str | None = None, section: str | None = None,
@@ -224,11 +252,18 @@ class _Loader:
         if len(obj) > MAX_NAMES:
             raise self.fail(f"{where} has more than {MAX_NAMES} names", section=section, key=key,
                             hint="split the model, or check that this list is what you meant")
+        what = where[:-1] if where.endswith("s") else where
+        seen: set[str] = set()
         for name in obj:
             try:
-                ex.check_identifier(name, where[:-1] if where.endswith("s") else where)
+                ex.check_identifier(name, what)
             except ExpressionError as exc:
                 raise self.src.error(exc, name, section, key) from None
+            if name in seen:
+                raise self.fail(f"{name!r} is listed twice in {key}", needle=name,
+                                section=section, key=key, symbol=name,
+                                hint=f"list each name once: remove the second {name!r}")
+            seen.add(name)
         return list(obj)
 
     def declare(self, name: str, kind: str, section: str, key: str | None = None,
@@ -254,6 +289,7 @@ class _Loader:
                             hint="write a number, or an expression in quotes, e.g. \"2*x\"")
         if isinstance(text, (int, float)):
             text = repr(text)
+        self.current = (section, key, text)
         try:
             e = ex.parse(text, resolve, allow_step=allow_step)
         except ExpressionError as exc:
@@ -418,6 +454,9 @@ class _Loader:
                                  "poles at high frequency, e.g. divide by (1 + s/100)")
 
     # ------------------------------------------------------------ sections
+    @stage("reading the model", ModelError, subject=lambda self: self.where(),
+           hint="rewrite the expression (e.g. move a singular point away), or split it "
+                "with [model] definitions")
     def load(self) -> Model:
         d = self.data
         self.check_keys(d, TOP_KEYS, "the model file", None)
@@ -699,11 +738,6 @@ class _Loader:
         self.check_keys(lag, LAGRANGE_KEYS, "[model.lagrangian]", "model.lagrangian")
         coords = self.names(lag.get("coordinates"), "coordinates", "model.lagrangian",
                             "coordinates", required=True)
-        if len(set(coords)) != len(coords):
-            dup = next(c for c in coords if coords.count(c) > 1)
-            raise self.fail(f"coordinate {dup!r} is listed twice", needle=dup,
-                            section="model.lagrangian", key="coordinates", symbol=dup,
-                            hint="list each coordinate once")
         for c in coords:
             if c in self.kinds:
                 raise self.fail(f"name {c!r} is used twice: as a {self.kinds[c]} and as a coordinate",
@@ -791,7 +825,7 @@ class _Loader:
                             section=section, key=key, symbol=key,
                             hint=f"remove the quotes: {key} = {value.strip()}" if quoted else
                             f"write a plain number, without quotes: {example}")
-        v = float(value)
+        v = _float(value)
         if not math.isfinite(v):
             raise self.fail(f"[{section}] {where} must be finite, got {v:g}", section=section,
                             key=key, symbol=key, hint=f"give a finite number: {example}")
@@ -1022,7 +1056,12 @@ class _Loader:
                                     section="study", key="vary", symbol=k,
                                     hint="plain numbers only, without quotes (pi/6 → 0.5236): "
                                          + example)
-                vary.append((k, tuple(float(v) for v in vals)))
+                values = tuple(_float(v) for v in vals)
+                if not all(map(math.isfinite, values)):
+                    raise self.fail(f"[study] vary {k!r}: every value must be a finite number",
+                                    section="study", key="vary", symbol=k,
+                                    hint="numbers are limited to about 1.8e308: " + example)
+                vary.append((k, values))
             mode = st.get("mode", "one-at-a-time")
             if mode not in ("one-at-a-time", "grid"):
                 raise self.fail(f"study mode must be \"one-at-a-time\" or \"grid\", got {mode!r}",
@@ -1202,6 +1241,31 @@ def _time_derivative(e: sp.Expr, order: int, coords: set[str], varying: set[str]
 
 # "45 deg", "-30deg", "(pi/8) deg": a value in degrees (the name must not end in deg)
 _DEGREES = re.compile(r"(.*[0-9.)\s])\s*deg\s*", re.S)
+
+
+def _toml_float(literal: str) -> float:
+    """A TOML float, refused when it is out of the doubles' range the way the
+    expression parser refuses it: 1e-400 would silently be 0, 1e309 infinite."""
+    digits = literal.replace("_", "").lstrip("+-")
+    if digits in ("inf", "nan"):
+        return float(literal.replace("_", ""))    # named by the checks of each value
+    try:
+        ex.check_number(digits)
+    except ExpressionError as exc:
+        exc.symbol = literal
+        raise
+    return float(literal.replace("_", ""))
+
+
+def _float(value: int | float) -> float:
+    """A TOML number as a float; an integer past the largest double is infinite
+    (float() raises OverflowError), so the caller's finiteness check names it."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+
+
 _COMPLEX_HINT = ("values are real numbers: check for the square root or log of a negative "
                  "number, or a division by zero, at the parameters' values")
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")

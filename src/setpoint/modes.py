@@ -17,8 +17,9 @@ import numpy as np
 from sympy.polys.polyroots import roots_linear, roots_quadratic
 import sympy as sp
 
+from ._stage import of_linear, stage
 from ._timelimit import time_limit
-from .errors import SymbolicTimeout
+from .errors import AnalysisError, SymbolicTimeout
 from .linearize import LinearModel
 from .steps import Relation, Step
 
@@ -177,6 +178,9 @@ def cluster_eigenvalues(A: np.ndarray) -> list[tuple[complex, int]]:
     return cluster_roots(lam, max(1.0, float(np.max(np.abs(lam)))))
 
 
+@stage("the free evolution (modes)", AnalysisError, subject=of_linear,
+       hint="extreme parameter values (near 1e308 or 1e-308) make the matrices "
+            "unusable: rescale the model's units")
 def free_evolution(lin: LinearModel) -> FreeEvolution:
     A = np.asarray(lin.A, dtype=float)
     n = A.shape[0]

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from ._stage import of_linear, stage
 from ._timelimit import time_limit
-from .errors import SymbolicTimeout
+from .errors import AnalysisError, SymbolicTimeout
 from .linearize import CharpolyDifferences, LinearModel
 from .steps import Relation, Step
 
@@ -229,6 +230,9 @@ def _tidy_coefficient(c: sp.Expr) -> sp.Expr:
     return sp.factor_terms(sp.cancel(c))
 
 
+@stage("the transfer functions", AnalysisError, subject=of_linear,
+       hint="extreme parameter values (near 1e308 or 1e-308) make the matrices "
+            "unusable: rescale the model's units")
 def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
     n = lin.n
     subs = lin.numeric_subs()

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import ranges
+from .._stage import of_analysis, stage
 from ..controller import LinearController, inner_outer, unity
 from ..errors import DesignError, ModelError
 from ..presentable import Presentable
@@ -207,6 +208,9 @@ def _describe(s) -> str:
     return ", ".join(parts)
 
 
+@stage("the design", DesignError, subject=of_analysis,
+       hint="check the requirements against the plant (e.g. a settling time far from its "
+            "time constants), or give a controller in [controller]")
 def design(analysis, *, requirements: Requirements | None = None, limits: Limits | None = None,
            controller: LinearController | None = None, disturbance_step: float | None = None,
            verify_nonlinear: bool = True, stage=None,

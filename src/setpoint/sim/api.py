@@ -9,7 +9,8 @@ import numpy as np
 import sympy as sp
 
 from .. import ranges
-from ..errors import ModelError
+from .._stage import of_model, of_operating_point, stage
+from ..errors import ModelError, SolverError
 from ..model import Model
 from . import core
 from .codegen import controller_array
@@ -67,6 +68,11 @@ def _constant(v) -> bool:
     return isinstance(v, (int, float)) or not getattr(v, "free_symbols", True)
 
 
+_SIMULATION = dict(error=SolverError, hint="check the initial values and inputs for values where the model has none (a "
+            "division by zero, a log or sqrt of a negative number)")
+
+
+@stage("preparing the simulation", subject=of_model, **_SIMULATION)
 def open_loop_plan(model: Model, *, initial: dict | None = None, inputs: dict | None = None,
                    op=None) -> BatchPlan:
     """The open-loop batch: every input given (constants are runtime slots, so a
@@ -116,6 +122,7 @@ def open_loop_plan(model: Model, *, initial: dict | None = None, inputs: dict | 
                      prep.library).with_engine(prep)
 
 
+@stage("the simulation", subject=of_model, **_SIMULATION)
 def simulate_batch(model: Model, parameter_sets: list[dict] | None = None, *, t_final: float,
                    initial: dict | None = None, inputs: dict | None = None, op=None,
                    t_eval=None, points: int = 1001, rtol: float = 1e-6, atol: float = 1e-9,
@@ -198,6 +205,7 @@ def _op_overrides(op) -> dict[str, float]:
     return fixed
 
 
+@stage("preparing the closed-loop simulation", subject=of_operating_point, **_SIMULATION)
 def closed_loop_plan(op, controller, *, linear=False) -> BatchPlan:
     """The closed-loop batch around ``op``: the nominal controller (ū, ȳ and its
     matrices) on the plant (nonlinear, or its linearization with ``linear``), from
@@ -222,6 +230,7 @@ def closed_loop_plan(op, controller, *, linear=False) -> BatchPlan:
                      prep.library).with_engine(prep)
 
 
+@stage("the closed-loop simulation", subject=of_operating_point, **_SIMULATION)
 def closed_loop_batch(op, controller, *, references: list[float] | None = None,
                       parameter_sets: list[dict] | None = None, reference: float | None = None,
                       t_final: float, disturbance: dict | None = None, points: int = 1001,

@@ -26,7 +26,8 @@ import numpy as np
 
 from .. import _stored as stored
 from .. import ranges
-from ..errors import ModelError
+from .._stage import stage
+from ..errors import ModelError, SolverError
 from . import core
 from .build import ENTRY
 from .trajectory import Trajectory, from_raw
@@ -388,6 +389,10 @@ class BatchPlan:
                 out.append(v)
         return sorted(out)
 
+    @stage("the simulation", SolverError,
+           subject=lambda self, *a, **k: (None, None, f"the model {self.model_name}"),
+           hint="check the parameter values of the runs for values where the model has "
+                "none (a division by zero, a log or sqrt of a negative number)")
     def run(self, sets: list[dict], t: np.ndarray, options: core.Options, *,
             references=None, disturbance: dict | None = None, threads: int | None = None,
             progress=None, stats: dict | None = None) -> list[Trajectory]:
