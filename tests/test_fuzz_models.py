@@ -18,6 +18,7 @@ import random
 import re
 import signal
 import traceback
+import warnings
 from pathlib import Path
 
 import pytest
@@ -185,7 +186,12 @@ def check(corpus: list[Path], seeds: range, bound: float) -> None:
             path, text = case(corpus, seed)
             signal.setitimer(signal.ITIMER_PROF, bound)
             try:
-                drive(text, seed)
+                # the law is about exceptions; pytest records every warning, and a
+                # mutant overflowing in each step of an integration warns thousands
+                # of times (100x slower)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    drive(text, seed)
             except SetpointError as exc:
                 if "\n" in exc.message:
                     failures.append((seed, path, text, f"a message of several lines: "

@@ -29,6 +29,11 @@ BEZOUT_LIMIT = 64
 # A numeric root recognized as exact: 0, or a rational with a denominator this small.
 EXACT_DENOMINATOR = 1000
 EXACT_CHECK_SECONDS = 2.0
+# SymPy's solve expands polynomial equations first: -(x + u + k + 1)^64 = 0 is 47,905
+# terms, and whether it finished within SOLVE_SECONDS depended on the machine's load
+# (2 runs in 6 found x = -k - 1, the others no equilibrium).  Decided by size
+# instead, before trying: every model of the examples and tests stays under 100.
+MAX_SOLVE_TERMS = 500
 
 
 @dataclass(frozen=True)
@@ -339,8 +344,11 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
 
 
 def _beyond_closed_form(eqs, unknowns) -> bool:
-    """Whether the system is polynomial in the unknowns with more than BEZOUT_LIMIT
-    solutions by Bézout's bound: no closed form to wait for, the numeric search at once."""
+    """Whether the system expands to more than MAX_SOLVE_TERMS terms, or is polynomial
+    in the unknowns with more than BEZOUT_LIMIT solutions by Bézout's bound: no closed
+    form to wait for, the numeric search at once."""
+    if sum(expanded_terms(e) for e in eqs) > MAX_SOLVE_TERMS:
+        return True           # before sp.Poly below, which expands them (unbounded)
     bound = 1
     for e in eqs:
         try:
@@ -457,6 +465,23 @@ def _closed_form(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs, budget: f
     except (ArithmeticError, ValueError, TypeError, AttributeError, LookupError,
             NotImplementedError, RecursionError, sp.PolynomialError) as exc:
         raise NotImplementedError(f"SymPy failed: {type(exc).__name__}") from None
+
+
+def expanded_terms(e: sp.Expr, cap: int = 10**9) -> int:
+    """An upper bound on the number of terms of ``e`` expanded (a power of a sum by
+    the multinomial count), computed from its structure without expanding."""
+    if e.is_Add:
+        return min(cap, sum(expanded_terms(a, cap) for a in e.args))
+    if e.is_Mul:
+        n = 1
+        for a in e.args:
+            n = min(cap, n * expanded_terms(a, cap))
+        return n
+    if e.is_Pow and e.exp.is_Integer and e.exp > 0:
+        t = expanded_terms(e.base, cap)
+        k = min(int(e.exp), 10**6)
+        return min(cap, math.comb(k + t - 1, t - 1)) if t < 64 else cap
+    return 1
 
 
 def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs) -> list[dict]:

@@ -13,10 +13,11 @@ name and comes back as the derivative of ``theta`` of order 2.
 from __future__ import annotations
 
 import ast
+import cmath
 import keyword
 import math
 import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 
 import sympy as sp
 
@@ -313,7 +314,10 @@ class _Builder:
                     hint=f"numeric exponents are limited to ±{MAX_EXPONENT}")
             if base.is_number:
                 # Numeric powers evaluate eagerly: bound the size of the result.
-                magnitude = abs(complex(sp.N(base, 15)))
+                try:
+                    magnitude = abs(approximate(base))
+                except OverflowError:
+                    magnitude = math.inf
                 if magnitude > 0 and abs(float(exponent)) * abs(math.log10(magnitude)) > MAX_DIGITS:
                     raise ExpressionError(f"number too large at column {col}", column=col,
                                           hint=f"numeric powers are limited to {MAX_DIGITS} "
@@ -363,13 +367,23 @@ class _Builder:
                 f"give {name}() {want} argument(s)")
         args = [self.build(a, depth + 1) for a in node.args]
         try:
-            return make(*args)
+            value = make(*args)
         except (ValueError, TypeError) as exc:
             # SymPy refuses some argument values outright, e.g. max() of a number
             # that is not real (max(x, sqrt(cos(2)))): that is the user's input.
             raise ExpressionError(f"{name}() cannot take these arguments (column {col}): {exc}",
                                   column=col, symbol=name,
                                   hint=f"check that the arguments of {name}() are real") from None
+        if value.is_number:
+            # a value evalf could not bound later (sin(exp(exp(20))) never returns)
+            try:
+                approximate(value)
+            except OverflowError:
+                raise ExpressionError(f"{name}() at column {col} overflows a double",
+                                      column=col, symbol=name,
+                                      hint="numbers are limited to about 1.8e308, and so are "
+                                           "the values of functions of numbers") from None
+        return value
 
 
 def _describe(node: ast.AST) -> str:
@@ -419,6 +433,92 @@ def parse(text: str, resolve: Resolver, *, allow_step: bool = False) -> sp.Expr:
     except RecursionError:
         raise ExpressionError("expression too deeply nested",
                               hint="split it with [model] definitions") from None
+
+
+# ---------------------------------------------------------------- bounded evaluation
+_CMATH = {sp.sin: cmath.sin, sp.cos: cmath.cos, sp.tan: cmath.tan, sp.asin: cmath.asin,
+          sp.acos: cmath.acos, sp.atan: cmath.atan, sp.sinh: cmath.sinh, sp.cosh: cmath.cosh,
+          sp.tanh: cmath.tanh, sp.exp: cmath.exp, sp.log: cmath.log}
+
+
+def approximate(e: sp.Expr, values: Mapping[sp.Basic, float] | None = None) -> complex:
+    """``e`` in double precision, with ``values`` for its symbols; OverflowError when
+    a value on the way leaves the doubles' range (nan where it has none, 1/0).
+
+    SymPy's evalf works at a precision that grows with the magnitude of what it
+    evaluates: sin(exp(exp(20))) never returns.  When every intermediate value is a
+    finite double, evalf needs a few hundred digits at most, so a model's numbers
+    are checked here first and an overflow is the model's error, not a hang."""
+    values = values or {}
+
+    def ev(x: sp.Basic) -> complex:
+        if x in (sp.nan, sp.zoo):
+            return complex("nan")
+        if x.is_Number or x.is_NumberSymbol:
+            out = complex(float(x))
+        elif x is sp.I:
+            return 1j
+        elif x in values:
+            out = complex(values[x])
+        elif x.is_Add:
+            out = sum((ev(a) for a in x.args), 0j)
+        elif x.is_Mul:
+            out = 1 + 0j
+            for a in x.args:
+                out *= ev(a)
+        elif x.is_Pow:
+            out = _power(ev(x.base), ev(x.exp))
+        else:
+            out = _function(x, [ev(a) for a in x.args])
+        if cmath.isinf(out):
+            raise OverflowError(f"{to_text(x)[:80]} overflows a double")
+        return out
+
+    try:
+        return ev(e)
+    except RecursionError:
+        raise OverflowError("the expression is nested too deeply to evaluate") from None
+
+
+def _power(base: complex, exponent: complex) -> complex:
+    if exponent.imag == 0 and exponent.real == int(exponent.real) and base.imag == 0:
+        try:
+            return complex(math.pow(base.real, exponent.real))
+        except ZeroDivisionError:
+            return complex("nan")
+        except ValueError:
+            pass
+    try:
+        return base ** exponent
+    except ZeroDivisionError:
+        return complex("nan")
+
+
+def _function(x: sp.Basic, args: list[complex]) -> complex:
+    kind = type(x)
+    try:
+        if kind in _CMATH:
+            return _CMATH[kind](*args)
+        re = [a.real for a in args]
+        if isinstance(x, sp.Abs):
+            return complex(abs(args[0]))
+        if isinstance(x, sp.sign):
+            return complex((re[0] > 0) - (re[0] < 0))
+        if isinstance(x, sp.atan2):
+            return complex(math.atan2(re[0], re[1]))
+        if isinstance(x, sp.Min):
+            return complex(min(re))
+        if isinstance(x, sp.Max):
+            return complex(max(re))
+        if isinstance(x, sp.Heaviside):
+            return complex(1.0 if re[0] > 0 else (re[1] if re[0] == 0 else 0.0))
+    except ValueError:              # log(0), a domain error: no value there
+        return complex("nan")
+    raise TypeError(f"no double-precision form for {kind.__name__}")
+
+
+def is_finite_real(z: complex) -> bool:
+    return cmath.isfinite(z) and abs(z.imag) <= 1e-12 * max(1.0, abs(z.real))
 
 
 def derivative_name(base: str, order: int) -> str:

@@ -87,12 +87,14 @@ class Model(Presentable):
     def numeric_parameters(self, overrides: dict[str, float] | None = None) -> dict[sp.Symbol, float]:
         """Parameter values as floats, earlier ones substituted into later ones."""
         values: dict[sp.Symbol, float] = {}
+        floats: dict[sp.Symbol, sp.Float] = {}      # kept as it grows: linear in the file
         over = {sym(k): v for k, v in (overrides or {}).items()}
         for p, expr in self.parameters:
             if p in over:
                 values[p] = float(over[p])
             else:
-                values[p] = float(sp.N(expr.xreplace({k: sp.Float(v) for k, v in values.items()})))
+                values[p] = float(sp.N(expr.xreplace(floats)))
+            floats[p] = sp.Float(values[p])
         return values
 
     def unit(self, name: str) -> str:

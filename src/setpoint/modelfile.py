@@ -174,6 +174,7 @@ class _Loader:
         self.src = source
         self.kinds: dict[str, str] = {}      # name -> what it is
         self.params: list[tuple[sp.Symbol, sp.Expr]] = []
+        self.values: dict[sp.Symbol, float] = {}     # the parameters' values, as doubles
         # (section, key, text) of the expression read last: where a failure is
         self.current: tuple[str | None, str | None, Any] = (None, None, None)
 
@@ -335,6 +336,13 @@ class _Loader:
         self._nominal = (len(self.params), values)
         return values
 
+    def approximate(self, e: sp.Expr) -> complex:
+        """``e`` at the parameters' values in doubles (infinite on an overflow)."""
+        try:
+            return ex.approximate(e, self.values)
+        except OverflowError:
+            return complex("inf")
+
     def real_value(self, e: sp.Expr, text: Any, where: str, section: str, key: str, *,
                    varying: bool = False) -> None:
         """A value (fixed, guess, initial, input) at the nominal parameters must be a
@@ -345,8 +353,7 @@ class _Loader:
         elif varying and v.free_symbols:
             return                       # a function of t: checked as it is simulated
         else:
-            n = sp.N(v)
-            bad = not (n.is_number and n.is_real and math.isfinite(float(n)))
+            bad = not ex.is_finite_real(self.approximate(e))
         if bad:
             raise self.fail(f"{where} is not a finite real number at the parameters' values: "
                             f"{text}", needle=text if isinstance(text, str) else None,
@@ -548,6 +555,9 @@ class _Loader:
 
     def load_parameters(self) -> None:
         table = self.table(self.data.get("parameters"), "parameters", "parameters")
+        # built as the table is read, not per parameter: 5,000 parameters took minutes
+        allowed: dict[str, sp.Symbol] = {}
+        names = set(table)
         for name, value in table.items():
             try:
                 ex.check_identifier(name, "parameter")
@@ -558,20 +568,23 @@ class _Loader:
                 raise self.fail(f"parameter {name!r} must be a number or an expression string, "
                                 f"not {type(value).__name__}", section="parameters", key=name,
                                 symbol=name, hint=f'{name} = 1.5   or   {name} = "pi/6"')
-            allowed = {p.name: p for p, _ in self.params}
             resolve = _in_order(self.resolver(allowed, what="a parameter"), "parameter", name,
-                                allowed, list(table))
+                                allowed, names)
             expr = self.value(value, name, f"parameter {name!r}", resolve,
                               section="parameters", key=name)
-            # subs with a list is sequential: in reverse file order, a parameter of
-            # parameters (c = "b + 1", b = "2*a") is resolved down to numbers
-            numeric = sp.N(expr.subs(self.params[::-1]))
-            if not numeric.is_number or not numeric.is_real or not math.isfinite(float(numeric)):
+            # in doubles, from the earlier parameters' doubles: bounded (evalf of
+            # sin(exp(exp(20))) never returns) and linear in the file (substituting
+            # every earlier parameter into each was quadratic)
+            z = self.approximate(expr)
+            if not ex.is_finite_real(z):
                 raise self.fail(f"parameter {name!r} = {value!r} is not a finite real number",
                                 section="parameters", key=name, symbol=name,
                                 hint="check for a division by zero, sqrt or log of a negative "
                                      "number, or an overflow in its value")
-            self.params.append((sym(name), expr))
+            p = sym(name)
+            self.params.append((p, expr))
+            self.values[p] = z.real
+            allowed[name] = p
 
     def _primed_names(self, texts: Iterable[str]) -> list[str]:
         seen: list[str] = []
@@ -923,7 +936,7 @@ class _Loader:
             val = self.value(v, k, f"guess for {k}", self.resolver(param_syms, what="a guess"),
                              section="operating_point", key="guess")
             self.real_value(val, v, f"guess for {k}", "operating_point", "guess")
-            guesses.append((k, float(sp.N(val.subs(self.params[::-1])))))   # see load_parameters
+            guesses.append((k, self.approximate(val).real))
         operating = specs.OperatingSpec(tuple(fixed), tuple(solve), tuple(guesses))
 
         # requirements

@@ -211,16 +211,32 @@ def parse_number(model, name: str, text: str, option: str) -> float:
     """A constant from the command line (an expression of the parameters), as a
     finite real number at their nominal values."""
     import sympy as sp
-    v = sp.N(parse_value(model, name, text, option=option).subs(model.numeric_parameters()))
+    e = parse_value(model, name, text, option=option)
+    _bounded(model, name, text, e, option)
+    v = sp.N(e.subs(model.numeric_parameters()))
     if not (v.is_number and v.is_real and math.isfinite(float(v))):
         raise ModelError(f"{option} {name}={text} is not a finite real number (it is {v})",
                          symbol=name, hint=_COMPLEX_HINT)
     return float(v)
 
 
+def _bounded(model, name: str, text: str, e, option: str) -> None:
+    """Refuse a value that overflows a double on the way, before SymPy's evalf,
+    which would never return on it (sin(exp(exp(20))))."""
+    from .. import expr as ex
+    try:
+        ex.approximate(e, model.numeric_parameters())
+    except OverflowError:
+        raise ModelError(f"{option} {name}={text} overflows a double", symbol=name,
+                         hint="numbers are limited to about 1.8e308, and so are the values "
+                              "of functions of numbers") from None
+
+
 def _check_real(model, name: str, text: str, e, option: str) -> None:
     """A value that may depend on t: no imaginary unit, and a constant one finite."""
     import sympy as sp
+    if not (e.free_symbols - set(model.parameter_values)):
+        _bounded(model, name, text, e, option)
     v = e.subs(model.numeric_parameters())
     if v.has(sp.I, sp.zoo, sp.nan, sp.oo, -sp.oo) or (not v.free_symbols and not (
             sp.N(v).is_real and math.isfinite(float(sp.N(v))))):
