@@ -75,6 +75,9 @@ class OperatingPoint:
 
 
 def _n(e: sp.Expr, subs: dict) -> complex:
+    if ex.overflows(e, subs):
+        # evalf would work at a precision growing with the magnitude: sin(exp(exp(20)))
+        raise SolverError(f"a value overflows a double evaluating {ex.to_text(e)[:200]}")
     # xreplace with Floats: much cheaper than subs, and exact symbols stay exact until evalf.
     v = complex(e.xreplace({k: sp.Float(x, 20) for k, x in subs.items()}).evalf(17))
     if not (math.isfinite(v.real) and math.isfinite(v.imag)):
@@ -156,6 +159,18 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
         if k in param_syms and k not in dist_names:
             continue
         exact_fixed[sym(k)] = v
+    if exact_fixed:
+        at_fixed = [r.xreplace(exact_fixed) for r in residuals]
+        for i, e in enumerate(at_fixed):
+            # before SymPy touches them: it evaluates numeric parts on its own, and
+            # evalf of sin(exp(exp(20))) never returns
+            if ex.overflows(e, psubs):
+                raise EquilibriumError(
+                    f"equation {i + 1} overflows a double at the fixed values: "
+                    f"0 = {ex.to_text(e)[:200]}", file=model.source,
+                    line=model.equations[i].line,
+                    hint="a value beyond about 1.8e308 (exp of a large number?) at the "
+                         "operating point: check the fixed values, or rescale the model")
     eqs = [sp.expand_mul(r.subs(exact_fixed)) for r in residuals] if exact_fixed else residuals
 
     solve_names = list(spec.solve)

@@ -517,6 +517,20 @@ def _function(x: sp.Basic, args: list[complex]) -> complex:
     raise TypeError(f"no double-precision form for {kind.__name__}")
 
 
+def overflows(e: sp.Expr, values: Mapping[sp.Basic, float]) -> bool:
+    """Whether a part of ``e`` that has a value at ``values`` overflows a double.
+    SymPy evaluates numeric parts on its own (asking whether sin(exp(exp(20))) is
+    positive runs evalf, which never returns), so a part without symbols left counts
+    even when the whole has unknowns."""
+    try:
+        approximate(e, values)
+    except OverflowError:
+        return True
+    except TypeError:       # symbols without values, or a function with no double form
+        return any(overflows(a, values) for a in e.args)
+    return False
+
+
 def is_finite_real(z: complex) -> bool:
     return cmath.isfinite(z) and abs(z.imag) <= 1e-12 * max(1.0, abs(z.real))
 

@@ -437,6 +437,10 @@ def linearize(op: OperatingPoint) -> LinearModel:
             arr.setflags(write=False)
             return arr
         fl = {k: sp.Float(v, 17) for k, v in subs.items()}
+        # an entry that overflows a double (evalf of it may never return) is infinite
+        huge = {e for e in set(M) if ex.overflows(e, subs)}
+        if huge:
+            M = M.xreplace({e: sp.oo for e in huge})
         try:
             out = np.array(M.xreplace(fl).evalf(17).tolist(), dtype=complex)
         except TypeError:           # zoo / nan left symbolic by evalf

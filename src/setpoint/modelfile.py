@@ -864,7 +864,7 @@ class _Loader:
         equilibrium angle and 45 rad is never what was meant."""
         if self.unit_of(name) != "rad" or isinstance(text, str) and _DEGREES.fullmatch(text):
             return
-        v = float(sp.N(value.subs(self.params[::-1])))
+        v = self.approximate(value).real
         if abs(v) > 2 * math.pi:
             raise self.fail(f"fixed value of {name} is {v:g} rad, more than a full turn: "
                             "degrees without their unit?", needle=name,
