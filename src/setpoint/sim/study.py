@@ -236,10 +236,11 @@ def summarize(layout, t, raw, start: int, runs: list[Run], sets: list[dict],
         clean &= np.isfinite(X.reshape(n, -1).sum(axis=1) + Y.reshape(n, -1).sum(axis=1))
         # max |x| over time: a reduction along the middle axis of (runs, points,
         # states) runs at a tenth of the speed of one along a contiguous row (25 ms
-        # against 4 ms for 200 ROV runs), so transpose the plant states first
-        peak = np.ascontiguousarray(X[:, :, :npl].transpose(0, 2, 1))
-        np.abs(peak, out=peak)
-        peak = peak.max(axis=2)
+        # against 4 ms for 200 ROV runs), so transpose the plant states first. np.abs
+        # makes the copy: an in-place abs on ascontiguousarray's result wrote into X
+        # itself when the view was already contiguous (one plant state), and every
+        # final value came out positive (x0 = -1 of x' = x² ended at +0.25)
+        peak = np.abs(X[:, :, :npl].transpose(0, 2, 1), order="C").max(axis=2)
     rows = np.flatnonzero(clean)
     res.ok[rows] = True
     res.t_end[rows] = t[-1]
