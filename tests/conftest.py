@@ -82,3 +82,15 @@ def rov_closed_loop():
     plan = api.closed_loop_plan(op, ctl.from_model(model))
     report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
     return plan, report
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``long`` (tens of minutes of CPU: the 20,000-case fuzz) run only when
+    ``-m`` names them (``sh scripts/test.sh -m long``), so the whole suite, the README's
+    test command, stays within its ten minutes on 2 cores."""
+    if "long" in (config.getoption("markexpr") or ""):
+        return
+    skip = pytest.mark.skip(reason="long: run it with -m long")
+    for item in items:
+        if item.get_closest_marker("long"):
+            item.add_marker(skip)

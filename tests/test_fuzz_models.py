@@ -225,6 +225,7 @@ def test_mutated_model_files_give_a_result_or_a_setpoint_error():
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_twenty_thousand_mutated_model_files_give_a_result_or_a_setpoint_error():
     check(CORPUS, range(10_000, 30_000), bound=60.0)
 
