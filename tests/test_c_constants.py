@@ -93,7 +93,10 @@ equations = ["x' = -x + {c}*u*v"]
 outputs = ["y = x"]
 """
 
-_finite = st.floats(allow_nan=False, allow_infinity=False, allow_subnormal=True).filter(bool)
+# the model format refuses a subnormal literal (expr.check_number: few digits left), so
+# the literals drawn here are normal; computed subnormals reach C through c_double, which
+# the literal test above reads back bit for bit
+_finite = st.floats(allow_nan=False, allow_infinity=False, allow_subnormal=False).filter(bool)
 constants = st.one_of(
     _finite.map(repr),
     st.integers(2**53, 10**300).map(str),
@@ -131,7 +134,7 @@ def _compare(text: str, monkeypatch) -> None:
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @example(text="20000000000000000000")              # the issue's 2e19: wrapped to 1.5e18
 @example(text="10000000000000000000000000")        # 1e25
-@example(text="5e-324")
+@example(text="2.2250738585072014e-308")            # the smallest normal double
 @example(text="-1.7976931348623157e+308")
 @given(text=constants)
 def test_the_c_core_agrees_with_the_scipy_core_on_any_constant(text, monkeypatch):

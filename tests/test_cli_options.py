@@ -41,7 +41,7 @@ CASES = [
     ("simulate", ["--csv", ""], "an empty name"),
     ("simulate", ["--parameter", "A"], "not NAME=VALUE"),
     ("simulate", ["--input", "q=1/0"], "division by zero"),
-    ("simulate", ["--initial", "h=1e400"], "out of range"),
+    ("simulate", ["--initial", "h=1e400"], "too large for a double"),
     ("phase", ["--start", ""], "gives no initial state"),
     ("phase", ["--plot", ""], "an empty name"),
     ("design", ["--max-bandwidth", "inf"], "finite and above 0"),
