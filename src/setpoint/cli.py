@@ -11,10 +11,11 @@ from __future__ import annotations
 import argparse
 import atexit
 import importlib
-import importlib.util
 import os
 import sys
 import threading
+
+from . import __version__
 
 COMMANDS = {
     "analyze": "equilibrium, linearization, modes, stability and transfer functions",
@@ -24,14 +25,6 @@ COMMANDS = {
     "design": "design a controller from the requirements and verify it",
     "report": "write the whole workflow up: HTML, LaTeX, Markdown and a MATLAB script",
 }
-
-
-def _available() -> dict[str, str]:
-    out = {}
-    for name, help_text in COMMANDS.items():
-        if importlib.util.find_spec(f"setpoint.commands.{name}") is not None:
-            out[name] = help_text
-    return out
 
 
 class _Parser(argparse.ArgumentParser):
@@ -47,9 +40,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser = _Parser(
         prog="setpoint",
         description="From the equations of a nonlinear plant to a verified controller.")
-    parser.add_argument("--version", action="version", version="setpoint 0.1.0")
+    parser.add_argument("--version", action="version", version=f"setpoint {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, help_text in _available().items():
+    for name, help_text in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.add_argument("--debug", action="store_true", help="show the traceback on errors")
         # one spelling of the model argument for every command (it reads the same in
