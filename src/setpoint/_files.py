@@ -97,6 +97,19 @@ def open_atomic(path: str | Path, mode: str = "w", *, force: bool = False):
     removed if it raises (Ctrl-C included), so ``path`` is never half written."""
     p = check_writable(path, force)
     p.parent.mkdir(parents=True, exist_ok=True)
+    # mkstemp makes the file 0600; a report is an ordinary file (umask applies).
+    umask = os.umask(0)
+    os.umask(umask)
+    with replaced_atomically(p, mode, 0o666 & ~umask) as fh:
+        yield fh
+
+
+@contextlib.contextmanager
+def replaced_atomically(p: Path, mode: str, file_mode: int):
+    """The one atomic write: a temporary file in ``p``'s folder, flushed, given
+    ``file_mode`` and renamed over ``p``; on any exception it is removed and ``p``
+    is untouched.  Callers decide whether ``p`` may be replaced (``open_atomic``
+    checks --force; the simulation cache replaces its own files)."""
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     try:
         with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8",
@@ -104,10 +117,7 @@ def open_atomic(path: str | Path, mode: str = "w", *, force: bool = False):
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        # mkstemp makes the file 0600; a report is an ordinary file (umask applies).
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        os.chmod(tmp, file_mode)
         os.replace(tmp, p)
     except BaseException:
         try:

@@ -27,6 +27,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .._files import replaced_atomically
 from ..errors import CacheError
 
 _folders: dict[str, Path] = {}        # the location asked for → the folder this process uses
@@ -183,14 +184,5 @@ def open_checked(path: Path) -> int:
 def write(path: Path, data: bytes) -> None:
     """Atomically (a temporary file renamed over ``path``), mode 0600; OSError if the
     folder cannot be written, with nothing left behind."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with replaced_atomically(path, "wb", 0o600) as fh:
+        fh.write(data)
