@@ -10,7 +10,8 @@ with NumPy alone) does not pull in SymPy.
 """
 
 _LAZY = {"simulate": "api", "simulate_batch": "api", "simulate_closed_loop": "api",
-         "closed_loop_batch": "api", "Trajectory": "trajectory"}
+         "closed_loop_batch": "api", "Trajectory": "trajectory",
+         "simulate_sampled": "sampled", "sampled_closed_loop_batch": "sampled"}
 
 
 def __getattr__(name: str):
@@ -21,4 +22,4 @@ def __getattr__(name: str):
 
 
 __all__ = ["simulate", "simulate_batch", "simulate_closed_loop", "closed_loop_batch",
-           "Trajectory"]
+           "Trajectory", "simulate_sampled", "sampled_closed_loop_batch"]

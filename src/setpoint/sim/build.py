@@ -97,6 +97,7 @@ class Library:
         self._model = _Model(self.n, self.ny, self.n_slots, lib.sp_nconstants(),
                              address("sp_setup"), address("sp_rhs"), address("sp_record"))
         self._batch = runtime.sp_batch
+        self._sampled = runtime.sp_sampled
 
     @property
     def sizes(self) -> tuple[int, int, int, int]:
@@ -106,6 +107,10 @@ class Library:
     def batch(self, *args) -> int:
         """dopri5.c's sp_batch for this model (its arguments after the model)."""
         return self._batch(ctypes.byref(self._model), *args)
+
+    def sampled(self, *args) -> int:
+        """sampled.c's sp_sampled for this model (its arguments after the model)."""
+        return self._sampled(ctypes.byref(self._model), *args)
 
 
 def _expecting(expect: tuple | None):
@@ -400,7 +405,10 @@ def _library(source: str, prefix: str, check) -> tuple[ctypes.CDLL, bool]:
 
 
 def _runtime_source() -> str:
-    return resources.files("setpoint.sim").joinpath("dopri5.c").read_text(encoding="utf-8")
+    """The integrator and the sampled-data loop that calls it (one library)."""
+    here = resources.files("setpoint.sim")
+    return "\n".join(here.joinpath(name).read_text(encoding="utf-8")
+                     for name in ("dopri5.c", "sampled.c"))
 
 
 def start_runtime() -> None:
@@ -427,6 +435,7 @@ def runtime() -> ctypes.CDLL:
                                  ctypes.c_int, d, ctypes.c_int, ctypes.c_int, d, d,
                                  ctypes.c_int, ctypes.c_int, d, d, d, i, d, i, i, i]
         lib.sp_batch.restype = ctypes.c_int
+        lib.sp_sampled.restype = ctypes.c_int
         _runtime.append(lib)
     return _runtime[0]
 

@@ -85,7 +85,7 @@ static double sp_hinit(const sp_model *m, double t, const double *x, const doubl
 static int sp_integrate(const sp_model *m, const double *p, const double *k, const double *x0,
                         int npts, const double *tg, const double *brk, int nbrk,
                         const double *opt, double *xout, int *nout, double *tfail,
-                        volatile int *stop) {
+                        volatile int *stop, double *hio) {
     const int n = m->n;
     const double rtol = opt[0], atol = opt[1], blowup = opt[3];
     const long maxsteps = (long)opt[4];
@@ -124,7 +124,9 @@ static int sp_integrate(const sp_model *m, const double *p, const double *k, con
     *nout = 1;
     m->rhs(t, x, p, k, k1);
     if (!sp_finite(n, k1)) return SP_NONFINITE;
-    h = sp_hinit(m, t, x, k1, p, k, rtol, atol, hmax, tbl);
+    /* hio: a step size carried from the previous interval (the sampled loop
+     * restarts at every sample; estimating h afresh cost a right-hand side each) */
+    h = hio && *hio > 0 ? fmin(*hio, hmax) : sp_hinit(m, t, x, k1, p, k, rtol, atol, hmax, tbl);
 
     while (t < tf) {
         if (++nstep > maxsteps) { *tfail = t; return SP_MAXSTEPS; }
@@ -217,6 +219,7 @@ static int sp_integrate(const sp_model *m, const double *p, const double *k, con
             if (reject) hnew = fmin(hnew, h);
             reject = 0;
             h = fmin(hnew, hmax);
+            if (hio) *hio = h;
         } else {
             hnew = h / fmin(SP_FACC1, fac11 / SP_SAFE);
             reject = 1;
@@ -249,7 +252,7 @@ int sp_batch(const sp_model *m, int nrun, const double *P, int pstride, const do
         double *xo = X + (long)r * npts * n, *yo = Y + (long)r * npts * ny;
         status[r] = sp_integrate(m, p, k, X0 + (long)r * xstride, npts, tg,
                                  brk + (long)r * bstride, nbrk, opt, xo, nout + r, tfail + r,
-                                 stop);
+                                 stop, 0);
         for (int i = 0; i < nout[r]; i++)
             m->record(tg[i], xo + (long)i * n, p, k, yo + (long)i * ny);
         if (done) (*done)++;

@@ -1,0 +1,161 @@
+"""The compiled sampled-data loop (setpoint.sim.sampled) against an independent
+SciPy loop written in the tests (tests/sampled_reference.py): the plant by hand,
+solve_ivp between samples, the controller discretized with SciPy's cont2discrete."""
+
+from pathlib import Path
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import cont2discrete
+
+import setpoint
+from setpoint import controller as ctl
+from setpoint.equilibrium import find_operating_point
+from setpoint.errors import ModelError
+from setpoint.hardware import Actuator, DeadTime, Hardware, Sampling, Sensor
+from setpoint.sim.sampled import AntiWindup, DiscreteLaw, simulate_sampled
+
+from .sampled_reference import maglev_plant, reference_loop, rov_plant, tank_plant
+
+ROOT = Path(__file__).resolve().parents[1]
+TIGHT = dict(rtol=1e-12, atol=1e-12)
+
+
+def setup(path, plant):
+    model = setpoint.load_model(path)
+    op = find_operating_point(model)
+    K = ctl.from_model(model)
+    return model, op, K, plant(op.values)
+
+
+@pytest.fixture(scope="module")
+def rov():
+    return setup(ROOT / "examples" / "rov.toml", rov_plant)
+
+
+@pytest.fixture(scope="module")
+def tank():
+    return setup(ROOT / "tests" / "plants" / "hardware" / "pi_tank.toml", tank_plant)
+
+
+def scipy_law(K, Ts) -> DiscreteLaw:
+    Ad, Bd, Cd, Dd, _ = cont2discrete((K.A, K.B, K.C, K.D), Ts, method="bilinear")
+    return DiscreteLaw(Ad, Bd, Cd, Dd, K.inputs, K.outputs, Ts)
+
+
+def compare(model, op, K, plant, hw, *, t_final, reference, law=None, aw=None, **ref_kw):
+    law = law or scipy_law(K, hw.sampling.sample_time)
+    run = simulate_sampled(op, law, hw, reference=reference, t_final=t_final,
+                           points=int(t_final / law.dt) + 1, anti_windup=aw, **TIGHT)
+    assert run.ok, run.trajectory.message
+    u, y = model.input_names[0], model.output_names[0]
+    x0 = [op.values[s] for s in model.state_names]
+    ybar = plant[1](x0, [op.values[u]])[0]
+    times, cmds, raws = reference_loop(*plant, x0, law, t_final=t_final, ubar=op.values[u],
+                                       ybar=ybar, reference=reference, **ref_kw)
+    assert run.sample_times == pytest.approx(times, abs=1e-12)
+    return run, cmds, raws
+
+
+def test_rov_sampled_equals_scipy_loop(rov):
+    model, op, K, plant = rov
+    hw = Hardware(sampling=Sampling(0.1))
+    run, cmds, _ = compare(model, op, K, plant, hw, t_final=30, reference=1.0)
+    scale = np.max(np.abs(cmds))
+    assert np.max(np.abs(run.commands[:, 0] - cmds)) < 1e-8 * scale
+    # the held command is what the plant got: the recorded input at each sample
+    assert run.trajectory.inputs["F"] == pytest.approx(run.commands[:, 0], rel=0, abs=1e-9)
+
+
+def test_rov_with_delays_quantization_and_rate_equals_scipy_loop(rov):
+    model, op, K, plant = rov
+    hw = Hardware(actuators=(Actuator("F", rate=20000.0, resolution=0.5),),
+                  sensors=(Sensor("y", 1e-3),), sampling=Sampling(0.1, computation_delay=1),
+                  delays=(DeadTime("F", 0.037), DeadTime("y", 0.25)))
+    run, cmds, _ = compare(model, op, K, plant, hw, t_final=20, reference=1.0, rate=20000.0,
+                           ures=0.5, yres=1e-3, comp_delay=1, udelay=0.037, ydelay=0.25)
+    assert np.max(np.abs(run.commands[:, 0] - cmds)) < 1e-8 * np.max(np.abs(cmds))
+    # the rate limit held: |u[k] - u[k-1]| <= rate*Ts (plus half a quantization step)
+    assert np.max(np.abs(np.diff(run.commands[:, 0]))) <= 20000.0 * 0.1 + 0.5
+    assert np.allclose(run.commands[:, 0] / 0.5, np.round(run.commands[:, 0] / 0.5))
+
+
+@pytest.mark.parametrize("aw", [None, "back-calculation", "conditional"])
+def test_saturating_pi_tank_equals_scipy_loop(tank, aw):
+    model, op, K, plant = tank
+    hw = Hardware(actuators=(Actuator("q", min=0.0, max=0.6),), sampling=Sampling(0.05))
+    law = scipy_law(K, 0.05)
+    gain = np.full((law.order, 1), 0.5) if aw == "back-calculation" else None
+    windup = AntiWindup(aw, gain) if aw else None
+    run, cmds, raws = compare(model, op, K, plant, hw, t_final=30, reference=0.5, law=law,
+                              aw=windup, umin=0.0, umax=0.6, antiwindup=aw, gain=gain)
+    assert run.saturated
+    assert np.max(np.abs(run.commands[:, 0] - cmds)) < 1e-8
+    assert np.max(np.abs(run.unlimited[:, 0] - raws)) < 1e-8 * np.max(np.abs(raws))
+    assert run.commands.max() == 0.6
+
+
+def test_anti_windup_shortens_the_saturated_step(tank):
+    # without it the integrator winds up while the pump is at 0.6 and the level
+    # overshoots; both anti-windup methods overshoot less
+    model, op, K, _ = tank
+    hw = Hardware(actuators=(Actuator("q", min=0.0, max=0.6),), sampling=Sampling(0.05))
+    law = scipy_law(K, 0.05)
+
+    def overshoot(aw):
+        run = simulate_sampled(op, law, hw, reference=0.5, t_final=40, points=801,
+                               anti_windup=aw)
+        return run.trajectory.outputs["y"].max() - 1.5
+    plain = overshoot(None)
+    assert plain > 0.05
+    assert overshoot(AntiWindup("conditional")) < 0.5 * plain
+    assert overshoot(AntiWindup("back-calculation", np.full((law.order, 1), 1.0))) < 0.5 * plain
+
+
+def test_maglev_sampled_equals_scipy_loop():
+    model, op, K, plant = setup(ROOT / "tests" / "plants" / "hardware" / "maglev_lead.toml",
+                                maglev_plant)
+    hw = Hardware(sampling=Sampling(0.001))
+    run, cmds, _ = compare(model, op, K, plant, hw, t_final=0.3, reference=0.001)
+    assert np.max(np.abs(run.commands[:, 0] - cmds)) < 1e-8 * np.max(np.abs(cmds))
+    y = run.trajectory.outputs["y"]
+    # it holds the ball (a type-0 loop, off the reference by its static error)
+    assert 0.009 < y.min() and y.max() < 0.016
+
+
+def test_a_continuous_controller_is_discretized_at_the_hardware_sample_time(rov):
+    model, op, K, _ = rov
+    hw = Hardware(sampling=Sampling(0.1))
+    a = simulate_sampled(op, K, hw, reference=1.0, t_final=5, points=51)
+    b = simulate_sampled(op, scipy_law(K, 0.1), hw, reference=1.0, t_final=5, points=51)
+    assert np.array_equal(a.commands, b.commands)
+
+
+def test_a_law_at_another_sample_time_is_refused(rov):
+    model, op, K, _ = rov
+    with pytest.raises(ModelError, match="samples every"):
+        simulate_sampled(op, scipy_law(K, 0.1), Hardware(sampling=Sampling(0.05)),
+                         reference=1.0, t_final=1)
+    with pytest.raises(ModelError, match="needs a sample time"):
+        simulate_sampled(op, K, Hardware(), reference=1.0, t_final=1)
+
+
+def test_a_delay_on_a_signal_outside_the_loop_is_refused(rov):
+    model, op, K, _ = rov
+    hw = Hardware(sampling=Sampling(0.1), delays=(DeadTime("F_L", 0.2),))
+    with pytest.raises(ModelError, match="neither drives nor measures"):
+        simulate_sampled(op, K, hw, reference=1.0, t_final=1)
+
+
+def test_the_integrator_stops_at_every_sample(rov):
+    # a sample instant between two output points: the recorded input switches
+    # exactly there (the grid point right after it holds the new command)
+    model, op, K, _ = rov
+    hw = Hardware(sampling=Sampling(0.1))
+    run = simulate_sampled(op, K, hw, reference=1.0, t_final=1.0, t_eval=np.linspace(0, 1, 31))
+    t, F = run.trajectory.t, run.trajectory.inputs["F"]
+    for j, tj in enumerate(t):
+        k = int(math.floor(tj / 0.1 + 1e-9))
+        assert F[j] == run.commands[k, 0]
