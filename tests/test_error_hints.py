@@ -120,7 +120,7 @@ CASES = [
     model("study-mode", "sweep", "vary = { k = [1, 2, 3] }",
           'vary = { k = [1] }\nmode = "all"', "study mode", '"grid"'),
     model("controller-in-z", "analyze", '"2*(1 + s)/s"', '"2*(1 + z)/z"',
-          "unknown name 'z' in the controller", "Laplace variable is s"),
+          "z in a controller without a sample time", "[controller] sample_time"),
     model("controller-in-t", "analyze", '"2*(1 + s)/s"', '"2*(1 + t)/s"',
           "time 't' cannot appear in the controller", "Laplace variable s"),
     model("controller-improper", "design", '"2*(1 + s)/s"', '"s^2 + 1"',

@@ -7,7 +7,7 @@ is K(s) from [r; δy] to δu:  ẋk = Ak xk + Bk [r; δy],  δu = Ck xk + Dk [r;
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import sympy as sp
@@ -38,6 +38,9 @@ class LinearController:
     den: tuple[float, ...] | None = None
     inner_num: tuple[float, ...] | None = None
     inner_den: tuple[float, ...] | None = None
+    # None: continuous (ẋ = A x + B v); Ts: discrete, x[k+1] = A x[k] + B v[k] every Ts,
+    # and num/den are then C(z)
+    sample_time: float | None = None
 
     def __post_init__(self):
         n = self.A.shape[0]
@@ -51,6 +54,13 @@ class LinearController:
         for name in shapes:
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"controller {name} has non-finite entries")
+        ts = self.sample_time
+        if ts is not None and not (isinstance(ts, (int, float)) and 0 < ts < float("inf")):
+            raise ValueError(f"controller sample time must be a positive number, got {ts!r}")
+
+    @property
+    def discrete(self) -> bool:
+        return self.sample_time is not None
 
     @property
     def order(self) -> int:
@@ -61,11 +71,13 @@ class LinearController:
         (``outputs``), the names kept: ``K[0, 1]`` is the feedback path."""
         from .interop import state_space
         return state_space(self.A, self.B, self.C, self.D, inputs=self.inputs,
-                           outputs=self.outputs, name=f"K ({self.structure})")
+                           outputs=self.outputs, name=f"K ({self.structure})",
+                           dt=self.sample_time or 0)
 
     def to_json(self) -> dict:
         return {"A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
-                "D": self.D.tolist(), "inputs": list(self.inputs), "outputs": list(self.outputs)}
+                "D": self.D.tolist(), "inputs": list(self.inputs), "outputs": list(self.outputs),
+                "sample_time": self.sample_time}
 
     @staticmethod
     def from_json(doc: dict) -> "LinearController":
@@ -76,10 +88,12 @@ class LinearController:
             B = _frozen(doc["B"], (n, len(inputs)))
             C = _frozen(doc["C"], (len(outputs), n))
             D = _frozen(doc["D"], (len(outputs), len(inputs)))
+            ts = doc.get("sample_time")
+            ts = None if ts is None else float(ts)
+            return LinearController(A, B, C, D, inputs, outputs, "state-space", sample_time=ts)
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"bad controller document: {exc}",
                              hint="give the 'controller' object of `setpoint design --json`") from None
-        return LinearController(A, B, C, D, inputs, outputs, "state-space")
 
 
 def check_fits(model, K: LinearController, path: str | None = None) -> None:
@@ -175,11 +189,15 @@ def from_model(model, parameters: dict[sp.Symbol, float] | None = None) -> Linea
                               "or pass --controller FILE")
     values = parameters if parameters is not None else model.numeric_parameters()
     output, input_ = loop_signals(model)
-    num, den = rational_coefficients(spec.transfer_function, values)
+    # C(z) has the same realization as C(s) (a ratio of polynomials in one variable)
+    in_s = {sp.Symbol("z"): S} if spec.discrete else {}
+    num, den = rational_coefficients(spec.transfer_function.xreplace(in_s), values)
     if spec.inner_transfer_function is not None and spec.inner_transfer_function != 0:
-        inum, iden = rational_coefficients(spec.inner_transfer_function, values)
-        return inner_outer(num, den, inum, iden, output, input_)
-    return unity(num, den, output, input_)
+        inum, iden = rational_coefficients(spec.inner_transfer_function.xreplace(in_s), values)
+        K = inner_outer(num, den, inum, iden, output, input_)
+    else:
+        K = unity(num, den, output, input_)
+    return replace(K, sample_time=spec.sample_time) if spec.discrete else K
 
 
 # ---------------------------------------------------------------- conversions

@@ -22,8 +22,10 @@ def control():
 
 
 def state_space(A, B, C, D, *, inputs: Sequence[str], outputs: Sequence[str],
-                states: Sequence[str] | None = None, name: str | None = None):
-    """control.StateSpace of (A, B, C, D) with named inputs, outputs and states."""
+                states: Sequence[str] | None = None, name: str | None = None,
+                dt: float = 0):
+    """control.StateSpace of (A, B, C, D) with named inputs, outputs and states
+    (``dt`` > 0: discrete, python-control's convention)."""
     ct = control()
     A, B, C, D = (np.asarray(M, float) for M in (A, B, C, D))
     n = A.shape[0]
@@ -33,7 +35,7 @@ def state_space(A, B, C, D, *, inputs: Sequence[str], outputs: Sequence[str],
         kw["name"] = name
     if n == 0:                       # a static gain: python-control wants 0×0 A
         A, B, C = np.zeros((0, 0)), np.zeros((0, B.shape[1])), np.zeros((C.shape[0], 0))
-    return ct.ss(A, B, C, D, **kw)
+    return ct.ss(A, B, C, D, dt, **kw)
 
 
 def transfer_function(num, den, *, input: str, output: str, name: str | None = None):

@@ -16,7 +16,7 @@ from typing import Any
 import sympy as sp
 
 from . import expr as ex
-from . import specs
+from . import hardware_keys, specs
 from ._stage import stage
 from .errors import ExpressionError, ModelError, SetpointError
 from .model import Equation, Model, sym
@@ -30,14 +30,14 @@ MAX_TEXT = {"name": 200, "description": 2000, "time_unit": 32, "unit": 64}
 
 TOP_KEYS = {"name", "description", "time_unit", "format", "parameters", "model",
             "operating_point", "requirements", "controller", "simulation", "study",
-            "plot", "phase", "units"}
+            "plot", "phase", "units", "actuator", "sensor"}
 MODEL_KEYS = {"inputs", "unknowns", "disturbances", "definitions", "equations",
-              "outputs", "lagrangian"}
+              "outputs", "lagrangian", "delay"}
 LAGRANGE_KEYS = {"coordinates", "kinetic", "potential", "dissipation", "forces"}
 OPERATING_KEYS = {"fixed", "solve", "guess"}
 REQUIREMENT_KEYS = {"settling_time", "settling_band", "overshoot", "tracking", "reference",
                     "output", "input", "max_control", "max_bandwidth", "max_step"}
-CONTROLLER_KEYS = {"transfer_function", "inner_transfer_function"}
+CONTROLLER_KEYS = {"transfer_function", "inner_transfer_function"} | hardware_keys.SAMPLING_KEYS
 SIMULATION_KEYS = {"t_final", "initial", "input", "rtol", "atol", "points"}
 PHASE_KEYS = {"planes", "initial", "input", "t_final"}
 # where each key of a section belongs, for a key written in the wrong one
@@ -45,12 +45,15 @@ SECTIONS = {"the model file": TOP_KEYS - {"parameters", "units"}, "[model]": MOD
             "[model.lagrangian]": LAGRANGE_KEYS, "[operating_point]": OPERATING_KEYS,
             "[requirements]": REQUIREMENT_KEYS, "[controller]": CONTROLLER_KEYS,
             "[simulation]": SIMULATION_KEYS, "[study]": {"vary", "mode"}, "[plot]": {"paths"},
-            "[phase]": PHASE_KEYS}
+            "[phase]": PHASE_KEYS, "[actuator.NAME]": hardware_keys.ACTUATOR_KEYS,
+            "[sensor.NAME]": hardware_keys.SENSOR_KEYS}
 
 # A value to show in the hint when a number is wrong (what a typical model writes).
 EXAMPLES = {"settling_time": "7", "settling_band": "0.02", "overshoot": "0.05",
             "reference": "1.0", "max_control": "100", "max_bandwidth": "10", "max_step": "5",
-            "t_final": "20", "rtol": "1e-6", "atol": "1e-9", "points": "1001"}
+            "t_final": "20", "rtol": "1e-6", "atol": "1e-9", "points": "1001",
+            "sample_time": "0.1", "min": "-400", "max": "400", "rate": "1000",
+            "resolution": "0.5", "delay": "{ F = 0.2 }"}
 
 
 class Source:
@@ -406,11 +409,14 @@ class _Loader:
 
         return resolve
 
-    def laplace_resolver(self, params: dict[str, sp.Expr]) -> ex.Resolver:
-        """Names in a transfer function: s and the parameters.  A wrong variable
-        (z, p, w, t) is the likely mistake, so the hint says which one to use."""
+    def laplace_resolver(self, params: dict[str, sp.Expr], *, discrete: bool = False
+                         ) -> ex.Resolver:
+        """Names in a transfer function: s and the parameters, and z when the
+        controller has a sample time (``discrete``).  A wrong variable (z, p, w, t)
+        is the likely mistake, so the hint says which one to use."""
         laplace = dict(params)
-        laplace["s"] = sp.Symbol("s")
+        for v in ("s", "z") if discrete else ("s",):
+            laplace[v] = sp.Symbol(v)
         example = 'transfer_function = "2*(1 + s)/s"'
 
         def resolve(name: str, order: int, col: int) -> sp.Expr:
@@ -424,6 +430,11 @@ class _Loader:
                 raise ExpressionError(
                     "time 't' cannot appear", column=col, symbol="t",
                     hint=f"C(s) is in the Laplace variable s: {example}")
+            if name == "z" and "z" not in params:
+                raise ExpressionError(
+                    "z in a controller without a sample time", column=col, symbol="z",
+                    hint="a controller in z needs [controller] sample_time = Ts (a number: "
+                         "the Ts its coefficients were computed for); or write C(s) in s")
             guess = ex.suggest(name, laplace)
             kind = self.kinds.get(name)
             raise ExpressionError(
@@ -434,10 +445,10 @@ class _Loader:
                 f"{name} in [parameters]")
         return resolve
 
-    def check_proper(self, e: sp.Expr, key: str) -> None:
-        """Improper or zero-denominator C(s) at the nominal parameters, named here
-        rather than when a command realizes it (without a file and line)."""
-        s = sp.Symbol("s")
+    def check_proper(self, e: sp.Expr, key: str, variable: str = "s") -> None:
+        """Improper (in z: non-causal) or zero-denominator C at the nominal parameters,
+        named here rather than when a command realizes it (without a file and line)."""
+        s = sp.Symbol(variable)
         e = e.xreplace(self.nominal())
         if e.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
             raise self.fail(f"controller {key} divides by zero with the parameters' values",
@@ -453,6 +464,12 @@ class _Loader:
                             "values", section="controller", key=key, symbol=key,
                             hint="check the parameters in its denominator")
         dn, dd = (sp.degree(x, s) if x != 0 else 0 for x in (num, den))
+        if dn > dd and variable == "z":
+            raise self.fail(f"controller {key} is not causal: numerator of degree {dn} in z "
+                            f"over a denominator of degree {dd}", section="controller",
+                            key=key, symbol=key,
+                            hint="u[k] cannot depend on e[k+1]: multiply the denominator by "
+                                 "z (one sample of delay) per extra degree")
         if dn > dd:
             raise self.fail(f"controller {key} is improper: numerator of degree {dn} in s over "
                             f"a denominator of degree {dd}", section="controller", key=key,
@@ -828,6 +845,51 @@ class _Loader:
         return names, exprs
 
     # ------------------------------------------------------------ optional
+    def load_controller(self, param_syms: dict[str, sp.Expr], sampling
+                        ) -> specs.ControllerSpec | None:
+        """[controller]: C (and Ci) in s, or in z when the section gives a sample time;
+        a section with only the sampling keys asks design for a discrete controller."""
+        d = self.data
+        if "controller" not in d:
+            return None
+        c = self.table(d["controller"], "controller", "controller")
+        self.check_keys(c, CONTROLLER_KEYS, "[controller]", "controller")
+        if "transfer_function" not in c:
+            if sampling is not None and "inner_transfer_function" not in c:
+                return None
+            raise self.fail("[controller] needs transfer_function", section="controller",
+                            hint='transfer_function = "2*(1 + s)/s"')
+        ts = sampling.sample_time if sampling is not None else None
+        resolve = self.laplace_resolver(param_syms, discrete=ts is not None)
+        exprs = {}
+        for key, what in (("transfer_function", "the controller"),
+                          ("inner_transfer_function", "the inner controller")):
+            if key in c:
+                exprs[key] = self.parse(c[key], what, resolve, section="controller", key=key)
+        variable = self.controller_variable(exprs)
+        for name, e in exprs.items():
+            if not _is_rational_in(e, variable):
+                raise self.fail(f"controller {name} is not a ratio of polynomials in {variable}",
+                                section="controller", key=name, symbol=name,
+                                hint=f"use products and sums of {variable}, numbers and "
+                                     "parameters")
+            self.check_proper(e, name, variable)
+        return specs.ControllerSpec(exprs["transfer_function"],
+                                    exprs.get("inner_transfer_function"),
+                                    str(c["transfer_function"]),
+                                    str(c.get("inner_transfer_function", "")),
+                                    variable=variable, sample_time=ts if variable == "z" else None)
+
+    def controller_variable(self, exprs: dict[str, sp.Expr]) -> str:
+        """"s" or "z": the one variable the controller's expressions are written in."""
+        used = {v for e in exprs.values() for v in ("s", "z") if e.has(sp.Symbol(v))}
+        if used == {"s", "z"}:
+            key = next(k for k, e in exprs.items() if e.has(sp.Symbol("z")))
+            raise self.fail("the controller mixes s and z", section="controller", key=key,
+                            symbol="z", hint="write C(s) in s (setpoint discretizes it with "
+                                             "[controller] discretization), or C(z) all in z")
+        return used.pop() if used else "s"
+
     def number(self, value: Any, where: str, section: str, key: str, *,
                positive: bool = False, fraction: bool = False, minimum: float | None = None,
                integer: bool = False) -> float:
@@ -988,32 +1050,9 @@ class _Loader:
                     kw[key] = r[key]
             requirements = specs.Requirements(**kw)
 
-        # controller
-        controller = None
-        if "controller" in d:
-            c = self.table(d["controller"], "controller", "controller")
-            self.check_keys(c, CONTROLLER_KEYS,
-                            "[controller]", "controller")
-            if "transfer_function" not in c:
-                raise self.fail("[controller] needs transfer_function", section="controller",
-                                hint='transfer_function = "2*(1 + s)/s"')
-            resolve = self.laplace_resolver(param_syms)
-            tf = self.parse(c["transfer_function"], "the controller", resolve,
-                            section="controller", key="transfer_function")
-            inner = None
-            if "inner_transfer_function" in c:
-                inner = self.parse(c["inner_transfer_function"], "the inner controller",
-                                   resolve, section="controller", key="inner_transfer_function")
-            for name, e in (("transfer_function", tf), ("inner_transfer_function", inner)):
-                if e is None:
-                    continue
-                if not _is_rational_in_s(e):
-                    raise self.fail(f"controller {name} is not a ratio of polynomials in s",
-                                    section="controller", key=name, symbol=name,
-                                    hint="use products and sums of s, numbers and parameters")
-                self.check_proper(e, name)
-            controller = specs.ControllerSpec(tf, inner, str(c["transfer_function"]),
-                                              str(c.get("inner_transfer_function", "")))
+        # hardware (before the controller: a sample time lets C be written in z)
+        hardware = hardware_keys.load_hardware(self, inputs, outputs)
+        controller = self.load_controller(param_syms, hardware.sampling)
 
         # simulation
         sim = self.table(d.get("simulation"), "simulation", "simulation")
@@ -1145,7 +1184,8 @@ class _Loader:
                                               positive=True)
             phase = specs.PhaseSpec(tuple(planes), init_specs,
                                     self.input_values(ph.get("input"), inputs, "phase"), **phkw)
-        return specs.Sections(operating, requirements, controller, simulation, study, plot, phase)
+        return specs.Sections(operating, requirements, controller, simulation, study, plot, phase,
+                              hardware)
 
     def initial_values(self, table: Any, section: str):
         out = []
@@ -1284,7 +1324,7 @@ _COMPLEX_HINT = ("values are real numbers: check for the square root or log of a
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 
 
-def _is_rational_in_s(e: sp.Expr) -> bool:
-    s = sp.Symbol("s")
+def _is_rational_in(e: sp.Expr, variable: str) -> bool:
+    s = sp.Symbol(variable)
     num, den = sp.fraction(sp.together(e))
     return bool(num.is_polynomial(s) and den.is_polynomial(s))

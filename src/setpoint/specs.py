@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 from typing import TYPE_CHECKING
 
+from .hardware import Hardware
+
 if TYPE_CHECKING:       # annotations only: a cached sweep rebuilds Requirements without SymPy
     import sympy as sp
 
@@ -41,10 +43,18 @@ class Requirements:
 
 @dataclass(frozen=True)
 class ControllerSpec:
+    """A controller the file gives: C (and Ci) in ``variable`` — "s", or "z" for one
+    written directly in discrete time, whose coefficients hold for ``sample_time``."""
     transfer_function: sp.Expr | None = None
     inner_transfer_function: sp.Expr | None = None
     text: str = ""
     inner_text: str = ""
+    variable: str = "s"
+    sample_time: float | None = None
+
+    @property
+    def discrete(self) -> bool:
+        return self.variable == "z"
 
 
 @dataclass(frozen=True)
@@ -86,3 +96,5 @@ class Sections:
     study: StudySpec | None = None
     plot: PlotSpec = field(default_factory=PlotSpec)
     phase: PhaseSpec | None = None
+    # the actuator limits, sensor resolutions, sampling and dead times of the file
+    hardware: Hardware = field(default_factory=Hardware)
