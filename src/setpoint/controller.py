@@ -13,16 +13,10 @@ import numpy as np
 import sympy as sp
 
 from .errors import ModelError
+from .lti.arrays import read_only
+from .lti.transfer_function import canonical_realization
 
 S = sp.Symbol("s")
-
-
-def _frozen(a, shape=None) -> np.ndarray:
-    arr = np.array(a, dtype=float)
-    if shape is not None:
-        arr = arr.reshape(shape)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True)
@@ -84,10 +78,10 @@ class LinearController:
         try:
             inputs, outputs = tuple(doc["inputs"]), tuple(doc["outputs"])
             n = len(doc["A"])
-            A = _frozen(doc["A"], (n, n))
-            B = _frozen(doc["B"], (n, len(inputs)))
-            C = _frozen(doc["C"], (len(outputs), n))
-            D = _frozen(doc["D"], (len(outputs), len(inputs)))
+            A = read_only(doc["A"], (n, n))
+            B = read_only(doc["B"], (n, len(inputs)))
+            C = read_only(doc["C"], (len(outputs), n))
+            D = read_only(doc["D"], (len(outputs), len(inputs)))
             ts = doc.get("sample_time")
             ts = None if ts is None else float(ts)
             return LinearController(A, B, C, D, inputs, outputs, "state-space", sample_time=ts)
@@ -114,32 +108,6 @@ def check_fits(model, K: LinearController, path: str | None = None) -> None:
                                   "model?")
 
 
-def tf_to_ss(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Controllable canonical realization of a proper SISO num/den (descending)."""
-    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
-    if den.size == 0:
-        raise ModelError("controller denominator is zero")
-    if num.size == 0:
-        num = np.array([0.0])
-    if num.size > den.size:
-        raise ModelError("the controller is improper (more zeros than poles)",
-                         hint="add poles at high frequency, e.g. divide by (1 + s/100)")
-    num, den = num / den[0], den / den[0]
-    n = den.size - 1
-    num = np.concatenate([np.zeros(den.size - num.size), num])
-    d = num[0]
-    if n == 0:
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[d]])
-    A = np.zeros((n, n))
-    A[0, :] = -den[1:]
-    A[1:, :-1] = np.eye(n - 1)
-    B = np.zeros((n, 1))
-    B[0, 0] = 1.0
-    C = (num[1:] - d * den[1:]).reshape(1, n)
-    return A, B, C, np.array([[d]])
-
-
 def rational_coefficients(expr: sp.Expr, values: dict[sp.Symbol, float]) -> tuple[np.ndarray, np.ndarray]:
     """num, den coefficients (descending) of a rational function of s."""
     # numbers for symbols: xreplace is the same substitution as subs, ~6x faster
@@ -155,10 +123,10 @@ def rational_coefficients(expr: sp.Expr, values: dict[sp.Symbol, float]) -> tupl
 
 def unity(num, den, output: str = "y", input: str = "u") -> LinearController:
     """δu = C(s)·(r − δy)."""
-    A, B, C, D = tf_to_ss(num, den)
+    A, B, C, D = canonical_realization(num, den)
     nden = np.asarray(den, float)
     return LinearController(
-        _frozen(A), _frozen(np.hstack([B, -B])), _frozen(C), _frozen(np.hstack([D, -D])),
+        read_only(A), read_only(np.hstack([B, -B])), read_only(C), read_only(np.hstack([D, -D])),
         ("r", output), (input,), "unity",
         tuple(np.asarray(num, float) / nden[np.flatnonzero(nden)[0]]),
         tuple(nden / nden[np.flatnonzero(nden)[0]]))
@@ -166,14 +134,14 @@ def unity(num, den, output: str = "y", input: str = "u") -> LinearController:
 
 def inner_outer(num, den, inum, iden, output: str = "y", input: str = "u") -> LinearController:
     """δu = v − Ci(s)·δy,  v = C(s)·(r − δy)."""
-    A1, B1, C1, D1 = tf_to_ss(num, den)
-    A2, B2, C2, D2 = tf_to_ss(inum, iden)
+    A1, B1, C1, D1 = canonical_realization(num, den)
+    A2, B2, C2, D2 = canonical_realization(inum, iden)
     n1, n2 = A1.shape[0], A2.shape[0]
     A = np.block([[A1, np.zeros((n1, n2))], [np.zeros((n2, n1)), A2]])
     B = np.block([[B1, -B1], [np.zeros((n2, 1)), B2]])
     C = np.hstack([C1, -C2])
     D = np.hstack([D1, -D1 - D2])
-    return LinearController(_frozen(A), _frozen(B), _frozen(C), _frozen(D), ("r", output),
+    return LinearController(read_only(A), read_only(B), read_only(C), read_only(D), ("r", output),
                             (input,), "inner-outer",
                             tuple(map(float, num)), tuple(map(float, den)),
                             tuple(map(float, inum)), tuple(map(float, iden)))
@@ -292,8 +260,8 @@ def _from_lti(sys, output: str, input_: str) -> LinearController:
     m, p = D.shape
     if (m, p) == (1, 1):
         B, C = B.reshape(n, 1), C.reshape(1, n)
-        return LinearController(_frozen(A), _frozen(np.hstack([B, -B])), _frozen(C),
-                                _frozen(np.hstack([D, -D])), ("r", output), (input_,),
+        return LinearController(read_only(A), read_only(np.hstack([B, -B])), read_only(C),
+                                read_only(np.hstack([D, -D])), ("r", output), (input_,),
                                 "state-space")
     ins = tuple(getattr(sys, "input_labels", ()) or ())
     outs = tuple(getattr(sys, "output_labels", ()) or ())
@@ -302,5 +270,5 @@ def _from_lti(sys, output: str, input_: str) -> LinearController:
                          "measured outputs, outputs the plant inputs",
                          hint="control.ss(A, B, C, D, inputs=['r', 'theta', 'z'], "
                               "outputs=['F'])")
-    return LinearController(_frozen(A), _frozen(B.reshape(n, p)), _frozen(C.reshape(m, n)),
-                            _frozen(D), ins, outs, "state-space")
+    return LinearController(read_only(A), read_only(B.reshape(n, p)), read_only(C.reshape(m, n)),
+                            read_only(D), ins, outs, "state-space")

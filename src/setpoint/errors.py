@@ -131,3 +131,15 @@ class MissingDependencyError(SetpointError, ImportError):
     """An optional package a function needs is not installed (pandas, python-control)."""
 
     exit_code = 2
+
+
+class LinearSystemError(SetpointError, ValueError):
+    """A linear system that is malformed (matrix shapes, non-finite entries, a signal
+    name it does not have) or two that cannot be connected (setpoint.lti)."""
+
+    exit_code = 2
+
+
+class TimeBaseError(LinearSystemError):
+    """Two linear systems on different time bases (continuous and discrete, or two
+    sample times) asked to be connected or compared."""

@@ -38,10 +38,11 @@ def state_space(A, B, C, D, *, inputs: Sequence[str], outputs: Sequence[str],
     return ct.ss(A, B, C, D, dt, **kw)
 
 
-def transfer_function(num, den, *, input: str, output: str, name: str | None = None):
-    """control.TransferFunction num/den (descending powers of s) from input to output."""
+def transfer_function(num, den, *, input: str, output: str, name: str | None = None, dt=0):
+    """control.TransferFunction num/den (descending powers of s, or z when ``dt`` is a
+    sample time) from input to output."""
     ct = control()
     kw = {"inputs": [input], "outputs": [output]}
     if name is not None:
         kw["name"] = name
-    return ct.tf(np.asarray(num, float), np.asarray(den, float), **kw)
+    return ct.tf(np.asarray(num, float), np.asarray(den, float), dt, **kw)

@@ -34,14 +34,6 @@ def bar(name: str) -> sp.Symbol:
     return sp.Symbol(name + "_bar", real=True)
 
 
-def _frozen(a) -> np.ndarray:
-    arr = np.array(a, dtype=float)
-    if arr.ndim == 1:
-        arr = arr.reshape(-1, 1) if arr.size else arr.reshape(0, 0)
-    arr.setflags(write=False)
-    return arr
-
-
 @dataclass(frozen=True)
 class LinearModel:
     op: OperatingPoint

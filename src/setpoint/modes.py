@@ -21,9 +21,9 @@ from ._stage import of_linear, stage
 from ._timelimit import time_limit
 from .errors import AnalysisError, SymbolicTimeout
 from .linearize import LinearModel
+from .lti.roots import cluster_roots
 from .steps import Relation, Step
 
-CLUSTER_TOL = 1e-5   # relative: the least split of a multiple eigenvalue that is merged (cluster_roots)
 
 
 @dataclass(frozen=True)
@@ -138,36 +138,6 @@ def _rank(M: np.ndarray, scale: float) -> int:
 def _null_basis(M: np.ndarray, dim: int) -> np.ndarray:
     _, _, vh = np.linalg.svd(M)
     return vh[-dim:].conj().T
-
-
-def cluster_roots(values, scale: float) -> list[tuple[complex, int]]:
-    """Group numerically split copies of a multiple root: (mean, multiplicity).
-
-    A k-fold root (Jordan block, or (s + 1)^3) comes back from eigvals/roots split
-    into k values ~eps^(1/k)·scale apart (6e-6 for k = 3), so a fixed tolerance
-    either misses triples or merges genuinely distinct doubles.  A value joins a
-    group when every member stays within max(CLUSTER_TOL, 10·eps^(1/k))·scale of
-    the new mean, k the new group size.  The mean of the split copies is accurate
-    to rounding (the sum of roots is well conditioned), so it is what is reported."""
-    eps = float(np.finfo(float).eps)
-    groups: list[list[complex]] = []
-    for z in sorted((complex(v) for v in values), key=lambda z: (z.real, z.imag)):
-        for g in groups:
-            k = len(g) + 1
-            mean = (sum(g) + z) / k
-            tol = max(CLUSTER_TOL, 10 * eps ** (1.0 / k)) * scale
-            if all(abs(v - mean) <= tol for v in g + [z]):
-                g.append(z)
-                break
-        else:
-            groups.append([z])
-    out = []
-    for g in groups:
-        c = complex(sum(g) / len(g))
-        re = 0.0 if abs(c.real) < 1e-10 * scale else c.real
-        im = 0.0 if abs(c.imag) < 1e-10 * scale else c.imag
-        out.append((complex(re, im), len(g)))
-    return sorted(out, key=lambda e: (e[0].real, e[0].imag))
 
 
 def cluster_eigenvalues(A: np.ndarray) -> list[tuple[complex, int]]:

@@ -18,23 +18,15 @@ from ._stage import of_linear, stage
 from ._timelimit import time_limit
 from .errors import AnalysisError, SymbolicTimeout
 from .linearize import CharpolyDifferences, LinearModel
+from .lti.roots import polynomial_roots, sorted_roots
+from .lti.state_space import LARGE_STATES, siso_coefficients, siso_pair
+from .lti.transfer_function import BodeFactor, bode_factors
 from .steps import Relation, Step
 
 S = sp.Symbol("s")
 CANCEL_TOL = 1e-6
 SYMBOLIC_SECONDS = 6.0
 TIDY_OPS = 300
-
-
-@dataclass(frozen=True)
-class BodeFactor:
-    role: str                 # "zero" or "pole"
-    kind: str                 # "origin", "real", "complex"
-    multiplicity: int
-    root: complex
-    tau: float | None = None  # 1 + τ s  (real)
-    wn: float | None = None   # 1 + 2ζ s/ωn + s²/ωn²  (complex pair)
-    zeta: float | None = None
 
 
 @dataclass(frozen=True)
@@ -78,76 +70,6 @@ class TransferFunction:
                                  name=f"{self.output}/{self.input}")
 
 
-def _sort(z) -> tuple[complex, ...]:
-    return tuple(sorted((complex(v) for v in z), key=lambda v: (round(v.real, 12), v.imag)))
-
-
-def _roots(coeffs: np.ndarray) -> tuple[list[complex], int]:
-    """Roots, with the trailing zero coefficients as exact roots at 0."""
-    c = np.trim_zeros(np.asarray(coeffs, dtype=float), "f")
-    origin = 0
-    while c.size > 1 and c[-1] == 0:
-        c = c[:-1]
-        origin += 1
-    roots = list(np.roots(c)) if c.size > 1 else []
-    return _cleaned(roots) + [0j] * origin, origin
-
-
-def _cleaned(roots) -> list[complex]:
-    """A multiple root ((s + 1)^3) comes back split by ~eps^(1/k): report the mean;
-    an imaginary part at rounding level is 0."""
-    from .modes import cluster_roots
-    scale = max([1.0] + [abs(complex(r)) for r in roots])
-    cleaned = []
-    for r, k in cluster_roots(roots, scale):
-        if abs(r.imag) < 1e-10 * max(1.0, abs(r)):
-            r = complex(r.real, 0.0)
-        cleaned += [r] * k
-    return cleaned
-
-
-# Above this many states the roots of det(sI − A)'s coefficients are noise (an
-# 80-state chain of masses: "poles" at +0.76 ± 3.6j for a stable A, 56 zeros of 78):
-# poles and zeros come from eigenvalue problems of the state space instead.
-LARGE_STATES = 12
-
-
-def _state_space_pair(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float):
-    """(num, den, zeros, poles) of c·(sI − A)⁻¹·b + d: the poles are A's eigenvalues,
-    the zeros the finite generalized eigenvalues of the Rosenbrock pencil
-    ([A b; c d], [I 0; 0 0]) — as many as the relative degree leaves — and the
-    leading coefficient the first nonzero Markov parameter (d, c·b, c·A·b, ...).
-    None when the pencil is singular (a mode neither reachable nor seen), for the
-    coefficient route to handle."""
-    from scipy.linalg import eigvals
-    n = A.shape[0]
-    poles = list(np.linalg.eigvals(A))
-    k0, rel = (d, 0) if d != 0 else (0.0, None)
-    v = b.astype(float)
-    for k in range(n if rel is None else 0):
-        m = float(c @ v)
-        if abs(m) > 1e-12 * np.linalg.norm(c) * np.linalg.norm(v):
-            k0, rel = m, k + 1
-            break
-        v = A @ v
-    den = np.real(np.poly(poles))
-    if rel is None:
-        return np.array([0.0]), den, [], poles
-    M = np.block([[A, b[:, None]], [c[None, :], np.array([[d]])]])
-    N = np.zeros_like(M)
-    N[:n, :n] = np.eye(n)
-    w = eigvals(M, N)
-    if np.isnan(w).any():
-        return None
-    size = np.where(np.isfinite(w), np.abs(w), np.inf)
-    zeros = [complex(w[i]) for i in np.argsort(size)[:n - rel]]
-    if not all(np.isfinite(z) for z in zeros):
-        return None
-    zeros, poles = _cleaned(zeros), _cleaned(poles)
-    num = k0 * np.real(np.poly(zeros)) if zeros else np.array([k0])
-    return num, den, zeros, poles
-
-
 def _numeric_coeffs(poly: sp.Poly, subs: dict) -> np.ndarray:
     fl = {k: sp.Float(v, 17) for k, v in subs.items()}
     out = []
@@ -157,24 +79,6 @@ def _numeric_coeffs(poly: sp.Poly, subs: dict) -> np.ndarray:
         else:
             out.append(float(sp.N(c.xreplace(fl), 17)))
     return np.array(out, dtype=float)
-
-
-def _numeric_pair(lin: LinearModel, Bcol: np.ndarray, Crow: np.ndarray, d: float):
-    """Fallback without symbols: c·adj(sI−A)·b = det(sI−A+bc) − det(sI−A)."""
-    A = np.asarray(lin.A)
-    den = np.real(np.poly(A)) if A.size else np.array([1.0])
-    if A.size:
-        moved = np.real(np.poly(A - np.outer(Bcol, Crow)))
-        num = moved - den
-        # Each coefficient is a difference of two rounded ones: below their rounding
-        # level it is 0.  An exact s³ factor came back as 1e-12 trailing terms, i.e.
-        # three zeros at ~1e-4 (one in the RHP: "non-minimum phase") and a Bode
-        # gain of 1e-15 instead of 0 with the wrong power of s.
-        num = np.where(np.abs(num) <= 1e-10 * np.maximum(np.abs(moved), np.abs(den)), 0.0, num)
-    else:
-        num = np.array([0.0])
-    num = num + d * den
-    return num, den
 
 
 def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, sp.Poly]:
@@ -281,9 +185,9 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
             else:
                 b, c = np.asarray(Bn)[:, j], np.asarray(lin.C)[i, :]
                 d = float(np.asarray(Dn)[i, j])
-                large = _state_space_pair(np.asarray(lin.A), b, c, d) if n > LARGE_STATES \
+                large = siso_pair(np.asarray(lin.A), b, c, d) if n > LARGE_STATES \
                     else None
-                num, den = large[:2] if large else _numeric_pair(lin, b, c, d)
+                num, den = large[:2] if large else siso_coefficients(np.asarray(lin.A), b, c, d)
                 num_sym = den_sym = None
             out.append(_finish(name, oname, kind, num, den, num_sym, den_sym, eig,
                                why_not, roots=large[2:] if large else None))
@@ -322,8 +226,8 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
     if roots is not None:
         zeros, poles = (list(roots[0]) if np.any(num) else []), list(roots[1])
     else:
-        zeros, _ = _roots(num) if np.any(num) else ([], 0)
-        poles, _ = _roots(den)
+        zeros = polynomial_roots(num) if np.any(num) else []
+        poles = polynomial_roots(den)
     # Pole–zero cancellations (hidden modes).
     cancelled = []
     zs = list(zeros)
@@ -344,8 +248,8 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
             why_not = ("a pole–zero cancellation found numerically at the operating "
                        "point, which the closed form in the parameters does not show")
         num_sym = den_sym = None
-    zeros = _sort(zs)
-    poles = _sort(ps)
+    zeros = sorted_roots(zs)
+    poles = sorted_roots(ps)
     # Eigenvalues of A that are not poles of this G(s): hidden modes (cancelled
     # symbolically or numerically; uncontrollable or unobservable from this pair).
     hidden = []
@@ -399,32 +303,8 @@ def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,
         num=tuple(float(c) for c in num), den=tuple(float(c) for c in den),
         zeros=zeros, poles=poles, gain=gain, type=typ, bode_gain=bode,
         factors=tuple(factors), minimum_phase=minimum_phase,
-        cancelled=_sort(cancelled), steps=tuple(steps),
+        cancelled=sorted_roots(cancelled), steps=tuple(steps),
         symbolic_note="" if num_sym is not None else why_not)
-
-
-def bode_factors(roots: tuple[complex, ...], role: str) -> list[BodeFactor]:
-    out: list[BodeFactor] = []
-    seen: dict[complex, int] = {}
-    for r in roots:
-        if r.imag < 0:
-            continue
-        key = complex(round(r.real, 10), round(r.imag, 10))
-        seen[key] = seen.get(key, 0) + 1
-    firsts: dict[complex, complex] = {}
-    for r in roots:
-        if r.imag >= 0:
-            firsts.setdefault(complex(round(r.real, 10), round(r.imag, 10)), r)
-    for key, k in seen.items():
-        r = firsts[key]
-        if r == 0:
-            out.append(BodeFactor(role, "origin", k, r))
-        elif r.imag == 0:
-            out.append(BodeFactor(role, "real", k, r, tau=float(-1.0 / r.real)))
-        else:
-            wn = abs(r)
-            out.append(BodeFactor(role, "complex", k, r, wn=float(wn), zeta=float(-r.real / wn)))
-    return out
 
 
 def _fmt(z: complex) -> str:

@@ -21,7 +21,8 @@ import math
 
 import numpy as np
 
-from ..controller import LinearController, _frozen
+from ..controller import LinearController
+from ..lti import read_only
 from ..errors import DesignError
 from ..steps import Step
 from .tf import Tf
@@ -44,8 +45,8 @@ def _lqr(A, B, Q, R):
 
 def observer_compensator(G: Tf, weight: float = 1e-2) -> Tf:
     """C_i(s) = K (sI − A + BK + LC)⁻¹ L on the controllable canonical realization."""
-    from ..controller import tf_to_ss
-    A, B, C, D = tf_to_ss(G.num, G.den)
+    from ..lti.transfer_function import canonical_realization
+    A, B, C, D = canonical_realization(G.num, G.den)
     n = A.shape[0]
     K = _lqr(A, B, weight * C.T @ C + 1e-6 * np.eye(n), np.eye(1))
     L = _lqr(A.T, C.T, weight * B @ B.T + 1e-6 * np.eye(n), np.eye(1)).T
@@ -171,6 +172,6 @@ class StateFeedback:
             Bk = np.hstack([np.zeros((n, 1)), L])
             Ck = -Kx
         Dk = np.zeros((1, 1 + p))
-        return LinearController(_frozen(Ak), _frozen(Bk), _frozen(Ck), _frozen(Dk),
+        return LinearController(read_only(Ak), read_only(Bk), read_only(Ck), read_only(Dk),
                                 ("r",) + tuple(self.plant.outputs), (self.plant.input,),
                                 "state-feedback")

@@ -4,9 +4,8 @@ loop with any LinearController, step responses, frequency responses, margins.
 Everything is done on state-space matrices (never by multiplying transfer
 function polynomials of the closed loop), so cancelled poles stay in the
 closed-loop A and internal stability is checked on all of them.  The
-frequency-domain margins are computed here with a dense grid and a root
-refinement: python-control agrees to 1e-6 (tests/test_design_lti.py) but
-costs ~4 s to import, which the CLI cannot afford on every run.
+frequency-domain margins are setpoint.lti.margins on the loop broken at the
+plant input (``loop``).
 """
 
 from __future__ import annotations
@@ -17,12 +16,9 @@ import numpy as np
 
 from ..controller import LinearController
 from ..errors import DesignError, SolverError
-
-
-def _ro(a) -> np.ndarray:
-    arr = np.array(a, dtype=float)
-    arr.setflags(write=False)
-    return arr
+from ..lti import Margins, StateSpace, read_only, series
+from ..lti import margins as loop_margins
+from ..lti.margins import frequency_grid as _grid
 
 
 @dataclass(frozen=True)
@@ -54,11 +50,11 @@ class Plant:
         A = np.asarray(lin.A, float)
         E = np.asarray(lin.E, float) if len(lin.disturbances) else None
         F = np.asarray(lin.F, float)[rows, :] if len(lin.disturbances) else None
-        return Plant(_ro(A), _ro(np.asarray(lin.B, float)[:, [j]]),
-                     _ro(np.asarray(lin.C, float)[rows, :]),
-                     _ro(np.asarray(lin.D, float)[rows][:, [j]]),
-                     input, measured, 0, None if E is None else _ro(E),
-                     None if F is None else _ro(F), tuple(lin.disturbances))
+        return Plant(read_only(A), read_only(np.asarray(lin.B, float)[:, [j]]),
+                     read_only(np.asarray(lin.C, float)[rows, :]),
+                     read_only(np.asarray(lin.D, float)[rows][:, [j]]),
+                     input, measured, 0, None if E is None else read_only(E),
+                     None if F is None else read_only(F), tuple(lin.disturbances))
 
     def response(self, w: np.ndarray) -> np.ndarray:
         """G_m(jω): shape (len(w), p)."""
@@ -224,130 +220,20 @@ def loop_response(plant: Plant, K: LinearController, w: np.ndarray) -> np.ndarra
     return -np.sum(Ky * G, axis=1)
 
 
-@dataclass(frozen=True)
-class Margins:
-    gain_margin: float          # factor (inf when the phase never crosses −180°)
-    gain_margin_db: float
-    phase_crossover: float      # rad/s (nan when none)
-    phase_margin: float         # degrees
-    crossover: float            # gain crossover, rad/s (nan when none)
-    sensitivity_peak: float     # max |1/(1+L)|
-    sensitivity_peak_at: float
-    delay_margin: float         # s
-    highest_crossover: float = float("nan")   # the last |L| = 1, rad/s: the loop's bandwidth
-
-    def to_json(self) -> dict:
-        def f(v):
-            return None if not np.isfinite(v) else float(v)
-        return {"gain_margin": f(self.gain_margin), "gain_margin_db": f(self.gain_margin_db),
-                "phase_crossover_rad_s": f(self.phase_crossover),
-                "phase_margin_deg": f(self.phase_margin), "crossover_rad_s": f(self.crossover),
-                "sensitivity_peak": f(self.sensitivity_peak),
-                "sensitivity_peak_rad_s": f(self.sensitivity_peak_at),
-                "delay_margin_s": f(self.delay_margin),
-                "highest_crossover_rad_s": f(self.highest_crossover)}
+def loop(plant: Plant, K: LinearController) -> StateSpace:
+    """L(s) with the loop broken at the plant input: L = −K_y(s) G_m(s), a SISO
+    StateSpace from δu to δu (for unity feedback δu = C(r − δy) this is C·G)."""
+    G = StateSpace(plant.A, plant.B, plant.C, plant.D, (plant.input,), plant.outputs)
+    Ky = StateSpace(K.A, K.B[:, 1:], K.C, K.D[:, 1:], plant.outputs, K.outputs)
+    return series(G, -Ky).renamed(outputs=(plant.input,))
 
 
 def frequency_grid(plant: Plant, K: LinearController | None = None, points: int = 3000) -> np.ndarray:
     roots = list(np.linalg.eigvals(plant.A)) if plant.n else []
     if K is not None and K.order:
         roots += list(np.linalg.eigvals(K.A))
-    mags = [abs(r) for r in roots if abs(r) > 1e-9]
-    lo = min(mags + [1.0]) / 1000.0
-    hi = max(mags + [1.0]) * 1000.0
-    return np.logspace(np.log10(lo), np.log10(hi), points)
-
-
-def _refine(fun, a, b, iters=60):
-    fa = fun(a)
-    for _ in range(iters):
-        m = np.sqrt(a * b)
-        fm = fun(m)
-        if np.sign(fm) == np.sign(fa):
-            a, fa = m, fm
-        else:
-            b = m
-    return np.sqrt(a * b)
-
-
-def gain_crossovers(Lat, w, L) -> tuple[list[float], list[float]]:
-    """Every |L(jω)| = 1 (refined from the grid's sign changes of log|L|), with the
-    phase margin there, 180° + ∠L wrapped into [−180°, 180°)."""
-    wcs, pms = [], []
-    for i in np.flatnonzero(np.diff(np.sign(np.log(np.abs(L)))) != 0):
-        wc = _refine(lambda x: np.log(abs(Lat(x))), w[i], w[i + 1])
-        pm = 180.0 + np.degrees(np.angle(Lat(wc)))
-        wcs.append(float(wc))
-        pms.append(float((pm + 180.0) % 360.0 - 180.0))
-    return wcs, pms
-
-
-def phase_crossovers(Lat, w, L, dc_finite: bool = True) -> tuple[list[float], list[float]]:
-    """Every crossing of the negative real axis, Im L = 0 with Re L < 0, with the gain
-    margin 1/|L| there; ω = 0 included when L(0) is finite, real and negative (a loop
-    with a negative DC gain starts on the axis: the grid's sign changes miss it)."""
-    wps, gms = [], []
-    L0 = Lat(0.0) if dc_finite else complex("nan")
-    if np.isfinite(L0) and L0.real < 0 and abs(L0.imag) <= 1e-9 * abs(L0):
-        wps.append(0.0)
-        gms.append(float(1.0 / abs(L0)))
-    im = L.imag
-    for i in np.flatnonzero(np.diff(np.sign(im)) != 0):
-        if L[i].real >= 0 and L[i + 1].real >= 0:
-            continue
-        wp = _refine(lambda x: Lat(x).imag, w[i], w[i + 1])
-        Lp = Lat(wp)
-        if Lp.real < 0:
-            wps.append(float(wp))
-            gms.append(float(1.0 / abs(Lp)))
-    return wps, gms
-
-
-def _no_pole_at_origin(plant: Plant, K: LinearController) -> bool:
-    """Whether L(0) is finite: neither the plant nor the controller has a pole at s = 0."""
-    poles = np.concatenate([np.linalg.eigvals(M) for M in (plant.A, K.A) if M.size] or
-                           [np.zeros(0)])
-    scale = max(1.0, float(np.max(np.abs(poles)))) if poles.size else 1.0
-    return not np.any(np.abs(poles) < 1e-9 * scale)
-
-
-def delay_margin(wcs, pms) -> float:
-    """The smallest delay that brings some gain crossover onto −180°: a delay τ lags
-    the phase by ωτ, so crossover i needs τ_i = (PM_i mod 360°)/ω_i; a crossover with
-    a negative wrapped phase margin on a stable loop needs 360° + PM_i, not 0."""
-    taus = [np.radians(p % 360.0) / x for p, x in zip(pms, wcs) if x > 0]
-    return float(min(taus)) if taus else float("inf")
+    return _grid(roots, points)
 
 
 def margins(plant: Plant, K: LinearController) -> Margins:
-    w = frequency_grid(plant, K)
-    L = loop_response(plant, K, w)
-    if not np.all(np.isfinite(L)):
-        raise SolverError("loop frequency response is not finite (a pole on the imaginary axis "
-                          "at a grid frequency)")
-
-    def Lat(x):
-        return loop_response(plant, K, np.array([x]))[0]
-
-    wcs, pms = gain_crossovers(Lat, w, L)
-    if pms:
-        k = int(np.argmin(np.abs(pms)))
-        pm, wc = pms[k], wcs[k]
-        dm = delay_margin(wcs, pms)
-    else:
-        pm, wc, dm = np.inf, np.nan, np.inf
-    wps, gms = phase_crossovers(Lat, w, L, _no_pole_at_origin(plant, K))
-    if gms:
-        k = int(np.argmin(np.abs(np.log(gms))))
-        gm, wp = gms[k], wps[k]
-    else:
-        gm, wp = np.inf, np.nan
-    S = 1.0 / np.abs(1.0 + L)
-    i = int(np.argmax(S))
-    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
-    wf = np.logspace(np.log10(lo), np.log10(hi), 200)
-    Sf = 1.0 / np.abs(1.0 + loop_response(plant, K, wf))
-    j = int(np.argmax(Sf))
-    return Margins(float(gm), float(20 * np.log10(gm)) if np.isfinite(gm) else np.inf,
-                   float(wp), float(pm), float(wc), float(Sf[j]), float(wf[j]), float(dm),
-                   float(max(wcs)) if wcs else float("nan"))
+    return loop_margins(loop(plant, K))

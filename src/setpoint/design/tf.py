@@ -67,7 +67,7 @@ class Tf:
     def factors(self):
         """The Bode factors (1 + τs), (1 + 2ζs/ωn + s²/ωn²), s, as ``transfer`` finds them
         for G(s): what ``transfer.bode_expression`` writes C(s) from."""
-        from ..transfer import bode_factors
+        from ..lti.transfer_function import bode_factors
         return tuple(bode_factors(tuple(self.zeros), "zero") + bode_factors(tuple(self.poles), "pole"))
 
     def __call__(self, s):
