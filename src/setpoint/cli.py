@@ -24,6 +24,7 @@ COMMANDS = {
     "phase": "phase portraits in 2D and 3D",
     "design": "design a controller from the requirements and verify it",
     "report": "write the whole workflow up: HTML, LaTeX, Markdown and a MATLAB script",
+    "studio": "shape the controller by hand in the browser, linear and nonlinear views",
 }
 
 

@@ -68,39 +68,64 @@ def _within(v, bound) -> bool:
     return v is not None and v <= bound
 
 
-def judge(fig: dict, sp_: Specifications, *, tracking: bool, ok: bool = True,
-          message: str = "") -> tuple[bool, tuple[str, ...]]:
-    fails = []
-    if not ok:
-        fails.append(f"the simulation failed: {message}")
+@dataclass(frozen=True)
+class Requirement:
+    """One requirement judged on one response: its name ("settling_time", "settled",
+    "overshoot", "steady_state_error", "residual", "peak_control", "simulation"),
+    whether it holds, and the failure's text when it does not."""
+
+    name: str
+    holds: bool
+    failure: str = ""
+
+
+def requirements_judged(fig: dict, sp_: Specifications, *, tracking: bool, ok: bool = True,
+                        message: str = "") -> tuple[Requirement, ...]:
+    """Each requirement that applies, judged on the figures ``fig`` of one step response
+    (the one definition judge() and the studio's table read)."""
+    out: list[Requirement] = []
+
+    def add(name: str, failure: str | None) -> None:
+        out.append(Requirement(name, failure is None, failure or ""))
+    add("simulation", None if ok else f"the simulation failed: {message}")
     ts = fig.get("settling_time")
-    if sp_.settling_time is not None and not _within(ts, sp_.settling_time):
-        fails.append(f"settling time {_over(ts, sp_.settling_time)} > {sp_.settling_time:g}"
-                     if ts is not None and math.isfinite(ts)
-                     else "it does not settle")
-    if not fig.get("settled", True) and not any("settle" in f for f in fails):
-        fails.append("it has not settled at the end of the horizon (output outside the "
-                     "band, or the input still moving)")
+    if sp_.settling_time is not None:
+        add("settling_time", None if _within(ts, sp_.settling_time) else (
+            f"settling time {_over(ts, sp_.settling_time)} > {sp_.settling_time:g}"
+            if ts is not None and math.isfinite(ts) else "it does not settle"))
+    settle_failed = any(not r.holds for r in out if r.name == "settling_time")
+    add("settled", None if fig.get("settled", True) or settle_failed else
+        "it has not settled at the end of the horizon (output outside the "
+        "band, or the input still moving)")
     if tracking:
         os_ = fig.get("overshoot")
-        if sp_.overshoot is not None and not _within(os_, sp_.overshoot + 1e-9):
-            fails.append(f"overshoot {_over(100 * os_, 100 * sp_.overshoot)} % > "
-                         f"{100 * sp_.overshoot:g} %" if os_ is not None
-                         else "overshoot undefined (final value 0)")
+        if sp_.overshoot is not None:
+            add("overshoot", None if _within(os_, sp_.overshoot + 1e-9) else (
+                f"overshoot {_over(100 * os_, 100 * sp_.overshoot)} % > "
+                f"{100 * sp_.overshoot:g} %" if os_ is not None
+                else "overshoot undefined (final value 0)"))
         e = fig.get("steady_state_error")
-        if not _within(e, 0.1 * sp_.band):
-            fails.append(f"steady-state error {100 * e:.3g} % of the step" if e is not None
-                         else "steady-state error undefined")
+        add("steady_state_error", None if _within(e, 0.1 * sp_.band) else (
+            f"steady-state error {100 * e:.3g} % of the step" if e is not None
+            else "steady-state error undefined"))
     else:
         e = fig.get("residual", 0.0)
-        if not _within(e, sp_.band):
-            fails.append(f"residual deviation {100 * e:.3g} % of the peak" if e is not None
-                         else "residual deviation undefined")
+        add("residual", None if _within(e, sp_.band) else (
+            f"residual deviation {100 * e:.3g} % of the peak" if e is not None
+            else "residual deviation undefined"))
     mc = sp_.limits.max_control
     pc = fig.get("peak_control")
-    if mc is not None and pc is not None and pc > mc:
-        fails.append(f"peak |δu| {_over(pc, mc, 4)} > max_control {mc:g}")
-    return not fails, tuple(fails)
+    if mc is not None:
+        add("peak_control", None if pc is None or pc <= mc else
+            f"peak |δu| {_over(pc, mc, 4)} > max_control {mc:g}")
+    return tuple(out)
+
+
+def judge(fig: dict, sp_: Specifications, *, tracking: bool, ok: bool = True,
+          message: str = "") -> tuple[bool, tuple[str, ...]]:
+    fails = tuple(r.failure for r in requirements_judged(fig, sp_, tracking=tracking, ok=ok,
+                                                         message=message) if not r.holds)
+    return not fails, fails
 
 
 def _horizon(sp_: Specifications, cl: lti.ClosedLoop | None = None) -> float:

@@ -169,6 +169,22 @@ def html_text(text: str) -> str:
     return html.escape(_CONTROL.sub(" ", _ANSI.sub(" ", text)), quote=True)
 
 
+# ------------------------------------------------------------------ TOML
+def toml_string(text: str) -> str:
+    """A TOML basic string, quotes included: backslash and double quote escaped, every
+    control character (line breaks, tab, DEL, C1, U+2028/9) as \\uXXXX, so the value stays on
+    its line and reads back (tomllib) as ``text``."""
+    out = []
+    for ch in text:
+        if ch in ('"', "\\"):
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or 0x7f <= ord(ch) <= 0x9f or ch in "\u2028\u2029":
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
 # ------------------------------------------------------------------ LaTeX
 _LATEX = {
     "−": "-", "–": r"\textendash{}", "—": r"\textemdash{}", "’": "'", "‘": "`", "“": "``", "”": "''",

@@ -1,0 +1,235 @@
+"""The studio's one door to the linear layer and the verification.
+
+Every number the page shows comes from here, and everything here is a call of
+the library functions ``setpoint design`` itself uses: the loop is closed with
+design.lti.close, the margins are design.lti.margins, the linear and the
+nonlinear steps are design.verify's linear_check / Nonlinear.check (the
+compiled closed-loop simulation), the largest step is verify.max_step and the
+saved document is workflow.design_controller's.  When the linear layer moves
+(the lti package), this module is the one to change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controller import LinearController, inner_outer, unity
+from ..design import lti, verify
+from ..design.tf import Tf
+from ..errors import DesignError
+
+LOCUS_SPAN = 3.0          # the root locus from 10^-3 to 10^3 times the current gain
+LOCUS_POINTS = 241
+BODE_POINTS = 600
+
+
+@dataclass(frozen=True)
+class Shaped:
+    """C(s) = gain·Π(s − zᵢ)/Π(s − pⱼ), the part of the controller the user edits;
+    each complex root is listed with its conjugate."""
+
+    zeros: tuple[complex, ...]
+    poles: tuple[complex, ...]
+    gain: float
+
+    @staticmethod
+    def of(tf: Tf) -> "Shaped":
+        return Shaped(tuple(tf.zeros), tuple(tf.poles), float(tf.gain))
+
+    @staticmethod
+    def unit() -> "Shaped":
+        return Shaped((), (), 1.0)
+
+    def tf(self) -> Tf:
+        return Tf.zpk(self.zeros, self.poles, self.gain)
+
+    def scaled(self, k: float) -> "Shaped":
+        return Shaped(self.zeros, self.poles, self.gain * k)
+
+
+def _series(shaped: Shaped, K0: LinearController) -> LinearController:
+    """δu = C(s)·(K0(s)·[r; δy]): the edited C(s) after a fixed controller (state feedback)."""
+    from ..controller import tf_to_ss
+    tf = shaped.tf()
+    Ae, Be, Ce, De = tf_to_ss(tf.num, tf.den)
+    n0, ne = K0.order, Ae.shape[0]
+    A = np.block([[K0.A, np.zeros((n0, ne))], [Be @ K0.C, Ae]])
+    B = np.vstack([K0.B, Be @ K0.D])
+    C = np.hstack([De @ K0.C, Ce])
+    D = De @ K0.D
+    return LinearController(A, B, C, D, K0.inputs, K0.outputs, K0.structure)
+
+
+class Loop:
+    """One model's loop: the plant, the requirements' specifications and the fixed part
+    of the controller, from a first check (or design) as ``setpoint design`` makes it."""
+
+    def __init__(self, model, analysis, start):
+        self.model, self.analysis, self.start_design = model, analysis, start
+        self.plant, self.specs = start.plant, start.specs
+        self.output, self.input = start.output, start.input
+        lin = analysis.linear
+        self.ybar = float(lin.y_bar[list(lin.outputs).index(self.output)])
+        self.tracking = self.specs.tracking
+        self.disturbance = None if self.tracking else lin.disturbances[0]
+        self.amplitude = float(start.nonlinear.amplitude)
+        self._locus = None         # (roots, gain, locus) of the last root locus
+        if start.structure == "unity" and start.C is not None:
+            self.kind, self.start = "unity", Shaped.of(start.C)
+        elif start.structure == "inner-outer" and start.C is not None:
+            self.kind, self.start = "inner-outer", Shaped.of(start.C)
+        else:           # state feedback, or a state space: a C(s) after it, 1 to begin with
+            self.kind, self.start = "series", Shaped.unit()
+
+    @staticmethod
+    def open(path: str) -> "Loop":
+        """The model's [controller] checked, else the automatic design (no largest-step
+        search: the page asks for it)."""
+        from ..controller import from_model
+        from ..design.designer import analysis_for_design, design
+        from ..workflow import load_model
+        model = load_model(path)
+        analysis = analysis_for_design(model)
+        K = (from_model(model, analysis.op.parameter_values)
+             if model.sections.controller is not None else None)
+        return Loop(model, analysis, design(analysis, controller=K, verify_nonlinear=False))
+
+    # ------------------------------------------------------------ the controller
+    def controller(self, shaped: Shaped) -> LinearController:
+        tf = shaped.tf()
+        if self.kind == "unity":
+            return unity(tf.num, tf.den, self.output, self.input)
+        if self.kind == "inner-outer":
+            Ci = self.start_design.Ci
+            return inner_outer(tf.num, tf.den, Ci.num, Ci.den, self.output, self.input)
+        return _series(shaped, self.start_design.controller)
+
+    def inner(self) -> Tf | None:
+        return self.start_design.Ci if self.kind == "inner-outer" else None
+
+    # ------------------------------------------------------------ linear views
+    def linear(self, shaped: Shaped, amplitude: float) -> dict:
+        """Bode of L(jω), margins, closed-loop poles, root locus and the linear step."""
+        K = self.controller(shaped)
+        m = lti.margins(self.plant, K)
+        w = lti.frequency_grid(self.plant, K, BODE_POINTS)
+        L = lti.loop_response(self.plant, K, w)
+        cl = lti.close(self.plant, K)
+        check = self._linear_check(K, cl, amplitude)
+        return {"margins": m.to_json(), "bode": _bode(w, L),
+                "closed_loop_poles": _roots(cl.poles),
+                "stable": bool(cl.spectral_abscissa() < -1e-9),
+                "locus": self.locus(shaped),
+                "bandwidth": self._bandwidth(m),
+                "linear": None if check is None else self._check(check)}
+
+    def _linear_check(self, K, cl, amplitude: float):
+        if self.tracking:
+            return verify.linear_check(self.plant, K, self.specs, amplitude)[0]
+        if cl.E is None or cl.spectral_abscissa() >= -1e-9:
+            return None
+        return verify.linear_disturbance_check(cl, self.specs, amplitude)
+
+    def _bandwidth(self, m: lti.Margins) -> dict | None:
+        bound = self.specs.limits.max_bandwidth
+        if bound is None:
+            return None
+        return {"bound": bound, "crossover": _finite(m.highest_crossover),
+                "holds": not (m.highest_crossover > bound)}
+
+    def locus(self, shaped: Shaped) -> dict:
+        """Closed-loop poles for the gain times 10^-3 … 10^3, each with its factor (relative
+        to ``shaped.gain``).  A change of the gain alone keeps the locus: the last one is
+        reused with its factors rescaled (a drag of the gain costs no eigenvalues)."""
+        key = (shaped.zeros, shaped.poles)
+        if self._locus is not None and self._locus[0] == key:
+            r = self._locus[1] / shaped.gain
+            if 0.1 < r < 10:             # the current gain still well inside the range
+                return {**self._locus[2], "factor": self._locus[2]["factor"] * r}
+        loc = self._locus_of(shaped)
+        self._locus = (key, shaped.gain, loc)
+        return loc
+
+    def _locus_of(self, shaped: Shaped) -> dict:
+        factors = np.logspace(-LOCUS_SPAN, LOCUS_SPAN, LOCUS_POINTS)
+        A1 = lti.close(self.plant, self.controller(shaped)).A
+        A2 = lti.close(self.plant, self.controller(shaped.scaled(2.0))).A
+        Ah = lti.close(self.plant, self.controller(shaped.scaled(0.5))).A
+        dA = A2 - A1
+        # the closed-loop A is affine in the gain when the plant has no feedthrough
+        # (the loop's algebraic part does not depend on it): eigenvalues of A1 + (k−1)·dA
+        affine = np.allclose(A1 - 0.5 * dA, Ah, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(A1).max()))
+        poles = []
+        for k in factors:
+            A = A1 + (k - 1.0) * dA if affine else lti.close(
+                self.plant, self.controller(shaped.scaled(k))).A
+            poles.append(np.linalg.eigvals(A) if A.size else np.zeros(0, complex))
+        p = np.concatenate(poles)
+        return {"re": p.real, "im": p.imag,
+                "factor": np.repeat(factors, [q.size for q in poles])}
+
+    # ------------------------------------------------------------ nonlinear
+    def _nonlinear(self, K: LinearController) -> verify.Nonlinear:
+        return verify.Nonlinear(self.analysis.op, K, self.specs, self.output, self.input,
+                                self.ybar)
+
+    def nonlinear(self, shaped: Shaped, amplitude: float) -> dict:
+        nl = self._nonlinear(self.controller(shaped))
+        if self.tracking:
+            c = nl.check(amplitude)
+        else:
+            c = nl.check(amplitude, disturbance=self.disturbance, kind="disturbance")
+        return {"nonlinear": self._check(c)}
+
+    def largest_step(self, shaped: Shaped, amplitude: float) -> dict:
+        nl = self._nonlinear(self.controller(shaped))
+        if self.tracking:
+            s = verify.max_step(nl, amplitude, self.specs.limits.max_step, self.model)
+        else:
+            s = verify.max_step(nl, amplitude, None, self.model, disturbance=self.disturbance)
+        return {"amplitude": s.amplitude, "failing": s.failing, "bound": s.bound,
+                "reason": s.reason, "runs": s.runs}
+
+    def _check(self, c: verify.Check) -> dict:
+        reqs = verify.requirements_judged(c.figures, self.specs, tracking=self.tracking, ok=c.ok,
+                                          message=c.message)
+        return {**c.to_json(), "kind": c.kind,
+                "requirements": [{"name": r.name, "holds": r.holds, "failure": r.failure}
+                                 for r in reqs],
+                "t": _list(c.t), "y": _list(c.y), "u": _list(c.u)}
+
+    # ------------------------------------------------------------ the whole check
+    def design(self, shaped: Shaped):
+        """The controller checked as ``setpoint design --controller`` checks it."""
+        from ..workflow import design_controller
+        return design_controller(self.analysis, controller=self.controller(shaped))
+
+    def requirements(self) -> dict:
+        sp_ = self.specs
+        return {"settling_time": sp_.settling_time, "overshoot": sp_.overshoot,
+                "band": sp_.band, "max_control": sp_.limits.max_control,
+                "max_bandwidth": sp_.limits.max_bandwidth, "tracking": sp_.tracking}
+
+
+def _finite(v) -> float | None:
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
+def _list(a) -> np.ndarray:
+    """A sampled signal, as doubles (the server sends arrays as binary: NaN marks a gap)."""
+    return np.zeros(0) if a is None else np.asarray(a, float)
+
+
+def _roots(r) -> list[list[float]]:
+    return [[float(z.real), float(z.imag)] for z in np.asarray(r, complex)]
+
+
+def _bode(w, L) -> dict:
+    if not np.all(np.isfinite(L)) or np.any(L == 0):
+        raise DesignError("the loop's frequency response is zero or not finite on the grid",
+                          hint="move the pole or zero off the imaginary axis")
+    return {"w": np.asarray(w, float), "mag_db": 20 * np.log10(np.abs(L)),
+            "phase_deg": np.degrees(np.unwrap(np.angle(L))), "re": L.real, "im": L.imag}
