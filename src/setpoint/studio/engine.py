@@ -93,8 +93,15 @@ class Loop:
         from ..workflow import load_model
         model = load_model(path)
         analysis = analysis_for_design(model)
+        spec = model.sections.controller
         K = (from_model(model, analysis.op.parameter_values)
-             if model.sections.controller is not None else None)
+             if spec is not None and spec.transfer_function is not None else None)
+        if K is not None and getattr(K, "sample_time", None) is not None:
+            from ..errors import ModelError
+            raise ModelError("the model's [controller] is written in z: the studio shapes a "
+                             "continuous C(s)", file=model.source,
+                             hint="start the studio on a copy without the [controller] "
+                                  "section, or with the controller written in s")
         return Loop(model, analysis, design(analysis, controller=K, verify_nonlinear=False))
 
     # ------------------------------------------------------------ the controller
