@@ -2,14 +2,14 @@
 computed here without setpoint (hand-written f/h, scipy.optimize for the equilibrium,
 central differences for A..F, numpy eigenvalues, python-control ss2tf + minreal).
 
-What the batch stresses that tests/test_analysis_crosscheck.py does not: parameters
+What the batch stresses that tests/test_analysis_textbook_plants.py does not: parameters
 derived three deep with sqrt/atan2/exp feeding the equations and the fixed values;
 a three-coordinate Lagrangian with forces on two coordinates; an input entering as
 u², sin u, u·x with two equilibria; a nonlinear feedthrough output of two states and
 the input; two parameter-like unknowns solved at once with the inputs fixed and a
 time unit other than s; three equilibria of a rational system picked by `guess`; a
 marginally stable plant with a pure integrator and a pair on the imaginary axis; an
-exact pole–zero cancellation of an unstable pole.  Plants: tests/plants/analysis/.
+exact pole–zero cancellation of an unstable pole.  Plants: tests/plants/.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from setpoint.analysis import analyze
 from setpoint.modelfile import load_model
 
 from .conftest import run_cli
-from .test_analysis_crosscheck import (
+from .test_analysis_textbook_plants import (
     PLANTS, RTOL, Plant, check_document, _allclose, _fixed_but_free, _second_order, close_roots, close_sets,
     expected_stability, jacobians, origin_count, reference_equilibrium, reference_tf)
 
@@ -135,7 +135,7 @@ CASES = {
     "chain3": _chain3,
     "lagrange3": _lagrange3,
     "nonlinear_input": _nonlinear_input,
-    "heated_tank": _heated_tank,
+    "heated_draining_tank": _heated_tank,
     "toggle": _toggle,
     "marginal": _marginal,
     "cancel": _cancel,
@@ -184,7 +184,7 @@ def test_two_roots_of_a_nonlinear_input_are_both_reported(documents):
 
 
 def test_two_unknowns_solved_with_the_inputs_fixed(documents):
-    doc = _doc(documents, "heated_tank")
+    doc = _doc(documents, "heated_draining_tank")
     # by hand: kv = q/√L, h = (P − cp q (T − T_in))/(T − T_a)
     eq = doc["equilibrium"]
     assert eq["kv"] == pytest.approx(0.05 / math.sqrt(1.2), rel=1e-12)
@@ -198,16 +198,16 @@ def test_two_unknowns_solved_with_the_inputs_fixed(documents):
 def test_time_unit_other_than_seconds_changes_no_number(tmp_path, documents):
     # time_unit is for labels (model-format.md): the same plant in seconds gives the
     # same matrices, eigenvalues and transfer functions
-    text = (PLANTS / "heated_tank.toml").read_text().replace('time_unit = "min"\n', "")
+    text = (PLANTS / "heated_draining_tank.toml").read_text().replace('time_unit = "min"\n', "")
     path = tmp_path / "heated_tank_s.toml"
     path.write_text(text)
     res = run_cli("analyze", path, "--json")
     assert res.returncode == 0, res.stderr
-    a, b = _doc(documents, "heated_tank"), json.loads(res.stdout)
+    a, b = _doc(documents, "heated_draining_tank"), json.loads(res.stdout)
     for key in ("A", "B", "C", "D", "E", "F", "eigenvalues", "equilibrium"):
         assert a[key] == b[key], key
     assert [g["num"] for g in a["transfer_functions"]] == [g["num"] for g in b["transfer_functions"]]
-    assert load_model(PLANTS / "heated_tank.toml").time_unit == "min"
+    assert load_model(PLANTS / "heated_draining_tank.toml").time_unit == "min"
 
 
 def test_guess_picks_among_three_equilibria(documents):

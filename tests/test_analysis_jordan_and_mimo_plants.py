@@ -17,7 +17,7 @@ Sources of the reference values (nothing below imports setpoint):
   steps, the closed loop with a controller realized here (controllable canonical
   form of the [controller] transfer function).
 
-Plant files: tests/plants/analysis4/.  What they stress: a Lagrangian with a
+Plant files: tests/plants/.  What they stress: a Lagrangian with a
 state-dependent Rayleigh function and a state-dependent generalized force, 2×2 MIMO
 with a feedthrough output nonlinear in states and both inputs; a repeated damped
 complex pair with one Jordan chain (modes t·e^{σt}cos ωt); a triple real eigenvalue
@@ -48,7 +48,7 @@ import scipy.optimize
 import sympy as sp
 
 ROOT = Path(__file__).resolve().parents[1]
-PLANTS = ROOT / "tests" / "plants" / "analysis4"
+PLANTS = ROOT / "tests" / "plants"
 TOL = ["--rtol", "1e-10", "--atol", "1e-12"]
 RTOL = 1e-7          # linear quantities
 SIM_REL = 2e-7       # trajectories, relative to each signal's size

@@ -1,4 +1,4 @@
-"""Regressions found by the second batch of cross-check plants (tests/plants/analysis)."""
+"""Regressions found by the second batch of cross-check plants (tests/test_analysis_textbook_plants.py)."""
 
 from __future__ import annotations
 
@@ -115,7 +115,7 @@ def test_abs_derivative_reads_as_twice_the_absolute_value():
     from setpoint.analysis import analyze
     from setpoint.modelfile import load_model
 
-    a = analyze(load_model(Path(__file__).parent / "plants" / "analysis" / "thruster.toml"))
+    a = analyze(load_model(Path(__file__).parent / "plants" / "thruster.toml"))
     A = a.linear.A_sym
     assert not A.has(sp.sign)
     n_bar = next(s for s in A.free_symbols if s.name == "n_bar")

@@ -6,7 +6,7 @@ each plant's f(x, u, w) and h(x, u, w) are written here by hand from the physics
 equilibrium is found with scipy.optimize, A..F are central finite differences of
 those functions, eigenvalues come from numpy, transfer functions from
 python-control (ss2tf + minreal), the free evolution from scipy.linalg.expm.
-The model files are in tests/plants/analysis/.
+The model files are in tests/plants/.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from setpoint.modelfile import load_model
 
 from .conftest import run_cli
 
-PLANTS = Path(__file__).resolve().parent / "plants" / "analysis"
+PLANTS = Path(__file__).resolve().parent / "plants"
 RTOL = 1e-6
 
 
@@ -404,11 +404,11 @@ def _maglev():
 
 CASES = {
     "msd": _msd,
-    "dc_motor": _dc_motor,
+    "dc_motor_position": _dc_motor,
     "double_integrator": _double_integrator,
     "oscillator": _oscillator,
     "pendulum_hanging": _pendulum_hanging,
-    "pendulum_upright": _pendulum_upright,
+    "pendulum_upright_lagrange": _pendulum_upright,
     "double_pendulum": _double_pendulum,
     "tanks": _tanks,
     "feedthrough": _feedthrough,
@@ -631,7 +631,7 @@ def test_cli_json_matches_reference(name, documents):
 
 def check_document(name: str, p: Plant, doc: dict) -> None:
     """`setpoint analyze --json` against the plant's independent reference (also used by
-    the later batches of plants, test_analysis_crosscheck3.py)."""
+    the later batches of plants, test_analysis_equilibrium_edge_cases.py)."""
     assert doc["schema"] == "setpoint.analysis/1"
     assert doc["states"] == p.states
     assert doc["inputs"] == p.inputs and doc["outputs"] == p.outputs

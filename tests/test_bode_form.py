@@ -191,8 +191,8 @@ def test_the_terminal_bode_form_is_the_readable_one_line(rov):
 
 
 @pytest.mark.parametrize("plant", ["examples/rov.toml", "tests/plants/flexible.toml",
-                                   "tests/plants/x_resonance.toml", "tests/plants/rhp_zero.toml",
-                                   "tests/plants/x4_galvo_flexure.toml",
+                                   "tests/plants/flexible_shaft.toml", "tests/plants/rhp_zero.toml",
+                                   "tests/plants/galvo_flexure.toml",
                                    "tests/plants/pendulum_upright.toml"])
 def test_every_transfer_function_s_terminal_bode_line_reads_back_as_g(plant):
     from setpoint.commands.analyze import text_report

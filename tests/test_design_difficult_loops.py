@@ -1,5 +1,5 @@
 """Independent check of `setpoint design MODEL --json` on six more plants
-(tests/plants/x4_*.toml): a slow reactor in minutes with a hand PI in its
+(tests/plants/, listed in PLANT_FUNCS below): a slow reactor in minutes with a hand PI in its
 [controller], a lightly damped galvanometer (zeta 0.05), an unstable exothermic
 CSTR with two measured outputs, a hydro turbine (right-half-plane zero), a
 quadrotor whose input enters as w*|w| (type 2), and a third-order antenna servo
@@ -162,7 +162,7 @@ IDS = [n + "".join(f) for n, f in CASES]
 
 
 # the step figures and the verdict, re-coded from the spec's text (shared with batch 3)
-from .test_design_crosscheck3 import figures, meets  # noqa: E402
+from .test_design_strongly_nonlinear_plants import figures, meets  # noqa: E402
 
 
 # ---------------------------------------------------------------- the claim
@@ -178,7 +178,7 @@ def run(*args):
 def claim(name, flags=()):
     key = (name, tuple(flags))
     if key not in _CACHE:
-        r = run("design", str(PLANTS / f"x4_{name}.toml"), "--json", *flags)
+        r = run("design", str(PLANTS / f"{name}.toml"), "--json", *flags)
         assert r.returncode in (0, 1) and r.stdout.strip(), r.stderr[-3000:]
         doc = json.loads(r.stdout)      # stdout is one JSON document, nothing else
         # the exit status follows the verdict
@@ -292,7 +292,7 @@ _ANALYSIS = {}
 
 def analysis(name):
     if name not in _ANALYSIS:
-        r = run("analyze", str(PLANTS / f"x4_{name}.toml"), "--json")
+        r = run("analyze", str(PLANTS / f"{name}.toml"), "--json")
         assert r.returncode == 0, r.stderr
         _ANALYSIS[name] = json.loads(r.stdout)
     return _ANALYSIS[name]
@@ -495,7 +495,7 @@ def test_an_infeasible_settling_time_is_explained(tmp_path):
     # water-hammer zero at 1/(G0 Tw) = 0.625 rad/s (derived in hydro()) caps it near z/2 =
     # 0.3125 rad/s, i.e. a settling time of about ln(50)/0.3125 = 12.5 s.  The design must
     # say so (the reason and what to change), and its verdict must be right on our loop.
-    src = (PLANTS / "x4_hydro_turbine.toml").read_text()
+    src = (PLANTS / "hydro_turbine.toml").read_text()
     assert "settling_time = 20\n" in src
     f = tmp_path / "hydro_fast.toml"
     f.write_text(src.replace("settling_time = 20\n", "settling_time = 3\n"))

@@ -1,4 +1,4 @@
-"""Designs for plants a user might bring (tests/plants/x_*.toml), each checked by
+"""Designs for plants a user might bring (tests/plants/), each checked by
 simulating the NONLINEAR model in closed loop with the designed controller; the
 designer's own verdict is not trusted."""
 
@@ -41,10 +41,10 @@ def _step(a, d, amplitude=None):
 
 
 def test_cart_position_is_controlled_with_the_angle_measured_too():
-    # x_pendulum_cart_position.toml: from F to the cart position a pole at +6.74 and a
+    # cartpole_position.toml: from F to the cart position a pole at +6.74 and a
     # zero at +5.72; a loop on p alone cannot stabilize robustly, but the angle (also
     # measured) does not share the zero.  The controller must read both.
-    a = _prep("x_pendulum_cart_position")
+    a = _prep("cartpole_position")
     d = design(a, verify_nonlinear=False)
     assert d.specs.feasible, d.specs.conflicts
     assert d.controller.inputs == ("r", "p", "th")
@@ -68,10 +68,10 @@ def _recovery(a, d, name, amount):
 
 
 def test_dc_motor_rejects_a_load_torque_within_the_settling_time():
-    # x_dc_motor.toml: a PI zero on the slow mechanical pole (-1.31 rad/s) tracks the
+    # dc_motor_speed.toml: a PI zero on the slow mechanical pole (-1.31 rad/s) tracks the
     # speed in 0.19 s but leaves that pole in the load-torque response: 3.2 s to recover
     # where 0.3 s is required.  The design has to weigh the declared disturbance.
-    a = _prep("x_dc_motor")
+    a = _prep("dc_motor_speed")
     d = design(a, verify_nonlinear=False)
     _step(a, d)
     assert _recovery(a, d, "T_L", 0.02) <= 0.3       # 10 % of the running torque 0.2 N m
@@ -86,13 +86,13 @@ def test_tanks_reject_the_leak_within_the_settling_time():
 
 
 def test_a_control_bound_too_tight_for_the_settling_time_is_explained():
-    # x_dc_motor.toml with max_control = 5 V: the fastest bounded input (here V̄ + 5 V
+    # dc_motor_speed.toml with max_control = 5 V: the fastest bounded input (here V̄ + 5 V
     # held, the motor's impulse response being positive) cannot bring the speed within
     # 2 % of a 20 rad/s step in 0.3 s: the designer must say so, not claim a design.
     from dataclasses import replace
 
     from setpoint.controller import LinearController
-    a = _prep("x_dc_motor")
+    a = _prep("dc_motor_speed")
     req = replace(a.model.sections.requirements, max_control=5.0)
     d = design(a, requirements=req, verify_nonlinear=False)
     assert not d.specs.feasible and not d.meets
@@ -106,9 +106,9 @@ def test_a_control_bound_too_tight_for_the_settling_time_is_explained():
 
 
 def test_steady_effort_beyond_max_control_is_a_conflict():
-    # x_heated_tank.toml: 5 °C more at steady state needs r/|G(0)| = 814 W of heating
+    # heated_tank.toml: 5 °C more at steady state needs r/|G(0)| = 814 W of heating
     from setpoint.design.specs import Limits, specifications
-    a = _prep("x_heated_tank")
+    a = _prep("heated_tank")
     req = a.model.sections.requirements
     sp_ = specifications(req, a.tf(), Limits(max_control=500.0))
     assert not sp_.feasible
@@ -117,11 +117,11 @@ def test_steady_effort_beyond_max_control_is_a_conflict():
 
 
 def test_meeting_beyond_a_rule_of_thumb_conflict_says_so():
-    # x_vandevusse.toml asked to settle in 0.015 h: ln(1/b)/T_s = 200 rad/h against the
+    # van_de_vusse.toml asked to settle in 0.015 h: ln(1/b)/T_s = 200 rad/h against the
     # z/2 = 125 rad/h estimate of the zero at +250 — a conflict by the rules of thumb,
     # yet a controller meets.  Meeting and "infeasible" must not stand uncommented.
     from dataclasses import replace
-    a = _prep("x_vandevusse")
+    a = _prep("van_de_vusse")
     req = replace(a.model.sections.requirements, settling_time=0.015)
     d = design(a, requirements=req, verify_nonlinear=False)
     assert d.specs.conflicts and d.meets
@@ -134,11 +134,11 @@ def test_meeting_beyond_a_rule_of_thumb_conflict_says_so():
 
 
 def test_regulating_against_a_constant_disturbance_gets_integral_action():
-    # x_heated_tank.toml with tracking = "none": hold 60 °C against a colder inlet.  A
+    # heated_tank.toml with tracking = "none": hold 60 °C against a colder inlet.  A
     # loop without an integrator leaves 95 % of the peak deviation for ever, which the
     # verification (output back within the band of its peak) rightly refuses.
     from dataclasses import replace
-    a = _prep("x_heated_tank")
+    a = _prep("heated_tank")
     req = replace(a.model.sections.requirements, tracking="none")
     d = design(a, requirements=req, verify_nonlinear=False)
     assert d.specs.controller_type == 1
@@ -147,11 +147,11 @@ def test_regulating_against_a_constant_disturbance_gets_integral_action():
 
 
 def test_max_bandwidth_holds_on_the_loop_itself():
-    # x_dc_motor.toml with max_bandwidth = 24 rad/s (settling needs about 13): the
+    # dc_motor_speed.toml with max_bandwidth = 24 rad/s (settling needs about 13): the
     # refinement read the crossover off a coarse grid (6 % low) and the verification did
     # not look, so a loop crossing at 25.1 rad/s was called MEETS.
     from dataclasses import replace
-    a = _prep("x_dc_motor")
+    a = _prep("dc_motor_speed")
     req = replace(a.model.sections.requirements, max_bandwidth=24.0)
     d = design(a, requirements=req, verify_nonlinear=False)
     # L(jω) = −K_y(jω) G_m(jω) from the controller matrices and the linearization
@@ -188,13 +188,13 @@ def test_a_disturbance_that_misses_the_output_does_not_blind_the_search():
 
 
 def test_a_resonance_near_the_crossover_gets_a_notch():
-    # x_resonance.toml: a load speed through a flexible shaft, resonance at
+    # flexible_shaft.toml: a load speed through a flexible shaft, resonance at
     # −0.65 ± 20.17j (ζ = 0.032, from the file's comment and eig(A)), ten times the
     # crossover the 2 s settling time needs.  The plain loop-shaping family cannot reach
     # it (worst ratio 3: the resonance's peak limits the gain); a notch (zeros on the
     # resonance, poles at the same ω_n with ζ = 0.7) gives a classical C(s) that meets,
     # where before only observer-based state feedback did.
-    a = _prep("x_resonance")
+    a = _prep("flexible_shaft")
     d = design(a)
     assert d.meets and d.structure == "unity", d.verdict
     zeros = sorted(d.C.zeros, key=lambda z: z.imag)
@@ -210,10 +210,10 @@ def test_a_resonance_near_the_crossover_gets_a_notch():
 
 
 def test_a_notch_that_fails_on_the_nonlinear_plant_falls_back_to_state_feedback():
-    # x4_galvo_flexure.toml: ζ = 0.052 at 9.586 rad/s; the notched C(s) meets on the
+    # galvo_flexure.toml: ζ = 0.052 at 9.586 rad/s; the notched C(s) meets on the
     # linear model but the softening flexure shifts the resonance under a step
     # (nonlinear settling past 1 s), so the designer tries state feedback, which meets.
-    a = _prep("x4_galvo_flexure")
+    a = _prep("galvo_flexure")
     d = design(a)
     assert d.meets and d.structure == "state-feedback", d.verdict
     choice = next(s.text for s in d.steps if s.title == "Choice")
@@ -222,11 +222,11 @@ def test_a_notch_that_fails_on_the_nonlinear_plant_falls_back_to_state_feedback(
 
 
 def test_when_every_candidate_fails_on_the_nonlinear_plant_the_weights_are_retuned_on_it():
-    # x5_ball_beam_lagrange.toml: every candidate of the linear objective met on the
+    # ball_beam_point_mass.toml: every candidate of the linear objective met on the
     # linear model and failed on the nonlinear one (the best throws the ball off the
     # beam: a blow-up); the coarse scan of state-feedback weights, checked on the
     # nonlinear model in the objective's order, finds one that meets on both
-    a = _prep("x5_ball_beam_lagrange")
+    a = _prep("ball_beam_point_mass")
     d = design(a)
     assert d.meets and d.structure == "state-feedback", d.verdict
     choice = next(s.text for s in d.steps if s.title == "Choice")

@@ -1,5 +1,5 @@
 """Independent check of `setpoint design MODEL --json` on five plants
-(tests/plants/x3_*.toml).  The CLI's JSON is the claim; everything it is
+(tests/plants/, listed in PLANT_FUNCS below).  The CLI's JSON is the claim; everything it is
 compared with is computed here WITHOUT setpoint's code: the equations are
 written out by hand below (with their own equilibrium and Jacobians), the
 linear loop is closed with python-control, the nonlinear one is integrated
@@ -137,7 +137,7 @@ def claim(name):
     if name not in _CACHE:
         env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
         r = subprocess.run([sys.executable, "-m", "setpoint", "design",
-                            str(PLANTS / f"x3_{name}.toml"), "--json"],
+                            str(PLANTS / f"{name}.toml"), "--json"],
                            capture_output=True, text=True, env=env, timeout=300)
         assert r.returncode in (0, 1), r.stderr
         _CACHE[name] = json.loads(r.stdout)

@@ -34,8 +34,8 @@ CORPUS = sorted(EXAMPLES.glob("*.toml")) + sorted((ROOT / "tests" / "plants").rg
 QUICK = [p for p in CORPUS if p.stem in {
     "cartpole", "maglev", "rov", "cancel", "critical", "duffing", "msd", "oscillator",
     "pendulum_hanging", "van_der_pol", "rov_like", "sqrt_negative", "step_inputs",
-    "blowup", "x_dc_motor", "two_mass", "x5_ball_beam_lagrange", "feedthrough",
-    "hidden_mode", "x3_pendulum_motor", "disturbed", "x4_antenna_azimuth"}]
+    "blowup", "dc_motor_speed", "two_mass", "ball_beam_point_mass", "feedthrough",
+    "hidden_mode", "pendulum_motor", "disturbed", "antenna_azimuth"}]
 
 NUMBERS = ["0", "-0", "0.0", "-1", "1e308", "-1e308", "1.8e308", "1e-320", "-1e-320",
            "1e-400", "1e19", "2e19", "18446744073709551616", "9" * 320, "9" * 4301,

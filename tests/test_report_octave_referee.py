@@ -7,18 +7,18 @@ numbers setpoint computed for that same report (Built.numbers: the analysis' pol
 zeros, the design's margins, closed-loop poles, linear settling time and overshoot, and
 the figures of its nonlinear check).  Two plants exposed bugs of the script:
 
-* x4_quad_altitude: a type-2 loop with two phase crossovers.  Octave's margin() prefers
+* quad_altitude: a type-2 loop with two phase crossovers.  Octave's margin() prefers
   the gain margin above 1 (11.5 at 41.2 rad/s); setpoint (and MATLAB's margin) report
   the one nearest instability, 0.2112 at 1.215 rad/s.  The script now finds every
   crossover and applies setpoint's rule.
-* x3_thermal_tanh: the nonlinear check runs 1000 s, the linear one 500 s; the script
+* thermal_tanh: the nonlinear check runs 1000 s, the linear one 500 s; the script
   ran ode45 over the linear horizon, so its nonlinear final value (5.0086 against
   5.0007) and settling time (58.2 s against 57.5 s) were not setpoint's.
 
 Plus a time unit other than seconds with the model's own [controller]
-(x4_reactor_minutes), a declared disturbance under state feedback with abs() in f
-(x4_antenna_azimuth), and a plant with neither [requirements] nor [controller]
-(analysis4/tunnel_diode), whose symbolic eigenvalues were 537 pt wider than the page
+(reactor_minutes), a declared disturbance under state feedback with abs() in f
+(antenna_azimuth), and a plant with neither [requirements] nor [controller]
+(tunnel_diode), whose symbolic eigenvalues were 537 pt wider than the page
 in report.tex.
 
 Octave and pdflatex skip when absent locally and FAIL when absent in CI (CI=true).
@@ -41,11 +41,11 @@ ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 PLANTS = ROOT / "tests" / "plants"
 CASES = {
-    "quad": PLANTS / "x4_quad_altitude.toml",
-    "thermal": PLANTS / "x3_thermal_tanh.toml",
-    "reactor": PLANTS / "x4_reactor_minutes.toml",
-    "antenna": PLANTS / "x4_antenna_azimuth.toml",
-    "diode": PLANTS / "analysis4" / "tunnel_diode.toml",
+    "quad": PLANTS / "quad_altitude.toml",
+    "thermal": PLANTS / "thermal_tanh.toml",
+    "reactor": PLANTS / "reactor_minutes.toml",
+    "antenna": PLANTS / "antenna_azimuth.toml",
+    "diode": PLANTS / "tunnel_diode.toml",
 }
 
 
@@ -68,7 +68,7 @@ def built(tmp_path_factory):
     assert Path(setpoint.__file__).resolve().is_relative_to(SRC.resolve()), (
         f"setpoint is imported from {setpoint.__file__}, not this checkout: run with "
         f"PYTHONPATH={SRC}")
-    base = tmp_path_factory.mktemp("crosscheck4")
+    base = tmp_path_factory.mktemp("octave_referee")
     jobs = [(str(p), str(base / key)) for key, p in CASES.items()]
     with ProcessPoolExecutor(max_workers=2) as pool:
         return {key: (base / key, *r) for key, r in zip(CASES, pool.map(_report, jobs))}
@@ -144,7 +144,7 @@ def test_script_reproduces_the_loop(reports, key):
 
 
 def test_type_two_loop_margin_is_the_one_nearest_instability(reports):
-    """x4_quad_altitude: conditionally stable (two phase crossovers).  Octave's own
+    """quad_altitude: conditionally stable (two phase crossovers).  Octave's own
     margin() keeps the gain margin above 1; the script reports setpoint's."""
     d, n, res = reports["quad"]
     assert res["gain_margin"][0][0] < 1 < res["gain_margin_toolbox"][0][0]
@@ -155,7 +155,7 @@ def test_time_unit_minutes(reports):
     d, n, res = reports["reactor"]
     md = (d / "report.md").read_text()
     assert "rad/min" in md
-    # x4_reactor_minutes.toml: a settling time of 40 min is required; the hand PI's
+    # reactor_minutes.toml: a settling time of 40 min is required; the hand PI's
     # zero cancels the 8-minute pole, leaving (s + 0.125) among the closed-loop poles
     assert res["settling_time"][0][0] <= 40
     assert any(abs(complex(*v) + 0.125) < 1e-6 for v in res["closed_pole"])

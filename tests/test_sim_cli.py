@@ -140,7 +140,7 @@ def test_phase_of_a_larger_model_names_its_states_in_the_hint(tmp_path):
 def test_closed_loop_plot_draws_the_reference_on_the_controlled_output_only(tmp_path):
     # servo_friction: outputs speed (controlled, the [controller] loop) and power = V·i;
     # the reference ȳ + r and its band belong to speed's panel alone
-    res = run("simulate", ROOT / "tests" / "plants" / "analysis4" / "servo_friction.toml",
+    res = run("simulate", ROOT / "tests" / "plants" / "servo_friction.toml",
               "--closed-loop", "--plot", tmp_path / "cl.svg")
     svg = (tmp_path / "cl.svg").read_text()
     assert svg.count("reference ȳ + r") == 1 and svg.count("±2% band") == 1, res.stderr
