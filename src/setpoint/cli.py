@@ -25,6 +25,7 @@ COMMANDS = {
     "design": "design a controller from the requirements and verify it",
     "report": "write the whole workflow up: HTML, LaTeX, Markdown and a MATLAB script",
     "studio": "shape the controller by hand in the browser, linear and nonlinear views",
+    "export": "write the controller as C99 for the target (setpoint_controller.h/.c)",
 }
 
 

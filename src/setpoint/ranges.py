@@ -85,6 +85,7 @@ THREADS = Range("threads", f"at least 1 and at most {MAX_THREADS}", "2",
                 lambda v: 1 <= v <= MAX_THREADS, integer=True)
 FRACTION = Range("fraction", "finite and at least 0 (a fraction of the nominal value)", "0.1",
                  lambda v: v >= 0)
+SAMPLE_TIME = Range("sample_time", "finite and above 0", "0.01", lambda v: v > 0)
 MAX_BANDWIDTH = Range("max_bandwidth", "finite and above 0", "10", lambda v: v > 0)
 MAX_CONTROL = Range("max_control", "finite and above 0", "100", lambda v: v > 0)
 MAX_STEP = Range("max_step", "finite and above 0", "5", lambda v: v > 0)

@@ -46,7 +46,7 @@ def finite_double(value: int | float | Fraction) -> float:
     is given: Python divides int / int correctly rounded); a value no double
     holds is a ModelError, never inf or nan in generated code."""
     if isinstance(value, float):
-        x = value
+        x = float(value)              # a NumPy float's repr is "np.float64(...)"
     else:
         q = Fraction(value)
         try:

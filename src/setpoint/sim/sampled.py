@@ -108,8 +108,9 @@ def as_law(controller, hardware: Hardware) -> DiscreteLaw:
                              f"samples every {ts:g}", symbol="sample_time",
                              hint="discretize the controller at the hardware's sample time")
         return controller
-    dt = getattr(controller, "dt", None)
-    if dt:                          # a discrete lti controller
+    # a discrete controller: an lti system's dt, a LinearController's sample_time
+    dt = getattr(controller, "dt", None) or getattr(controller, "sample_time", None)
+    if dt:
         A, B, C, D, ins, outs = controller_matrices(controller)
         return as_law(DiscreteLaw(A, B, C, D, ins, outs, float(dt)), hardware)
     if ts is None:
