@@ -14,7 +14,7 @@ import pytest
 
 from tests.conftest import EXAMPLES, ROOT
 
-from setpoint.design.tf import Tf
+from setpoint.lti import TransferFunction as Tf
 from setpoint.studio import modelsave, protocol
 
 ROV = (EXAMPLES / "rov.toml").read_text()
@@ -68,7 +68,7 @@ def test_transfer_text_reads_back_as_the_same_controller():
     from setpoint.controller import transfer_function_from_text
     tf = Tf.zpk([complex(-0.11, 0.17), complex(-0.11, -0.17), -0.1266, 0.0],
                 [-10.99, -10.53, -1.389, complex(-2, 3), complex(-2, -3)], -5826.5)
-    back = Tf.of(*transfer_function_from_text(modelsave.transfer_text(tf)))
+    back = Tf(*transfer_function_from_text(modelsave.transfer_text(tf)))
     for a, b in ((tf.num, back.num), (tf.den, back.den)):
         assert len(a) == len(b) and all(math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12)
                                         for x, y in zip(a, b))
@@ -216,6 +216,55 @@ def test_the_figures_are_those_of_setpoint_design_for_the_same_controller(studio
         assert math.isclose(lin["linear"][key], doc["linear"][key], rel_tol=1e-4), key
         assert math.isclose(nl[key], doc["nonlinear"][key], rel_tol=1e-4), key
     assert (lin["linear"]["meets"], nl["meets"]) == (doc["linear"]["meets"], doc["nonlinear"]["meets"])
+
+
+def test_the_largest_step_is_the_one_setpoint_design_finds(studio, cli):
+    status, state = _request(_base(studio) + "/api/state",
+                             headers={"X-Setpoint-Token": studio.studio.token})
+    ctl = json.loads(state)["controller"]
+    got = _post(studio, "/api/largest-step", {"controller": ctl, "amplitude": 1.0})
+    doc = json.loads(cli("design", EXAMPLES / "rov.toml", "--json").stdout)["nonlinear"]
+    assert math.isclose(got["amplitude"], doc["max_amplitude_meeting"], rel_tol=1e-4)
+    assert got["reason"] == doc["beyond"]
+
+
+def test_the_design_document_is_that_of_setpoint_design_controller(studio):
+    status, state = _request(_base(studio) + "/api/state",
+                             headers={"X-Setpoint-Token": studio.studio.token})
+    doc = _post(studio, "/api/design", {"controller": json.loads(state)["controller"]})
+    assert doc["schema"] == "setpoint.design/1" and doc["structure"] == "unity"
+    assert math.isclose(doc["margins"]["phase_margin_deg"], 63.46, abs_tol=0.01)  # seed-reference.md
+
+
+@pytest.mark.slow
+def test_the_report_of_the_current_controller_comes_as_a_zip(studio):
+    import io
+    import zipfile
+    status, state = _request(_base(studio) + "/api/state",
+                             headers={"X-Setpoint-Token": studio.studio.token})
+    status, body = _request(_base(studio) + "/api/report",
+                            json.dumps({"controller": json.loads(state)["controller"]}).encode(),
+                            {"X-Setpoint-Token": studio.studio.token})
+    assert status == 200, body[:500]
+    names = zipfile.ZipFile(io.BytesIO(body)).namelist()
+    assert "report/report.html" in names and "report/report.tex" in names
+
+
+def test_in_a_notebook_the_studio_shows_as_an_iframe_of_its_url(studio):
+    html = studio._repr_html_()
+    assert html.startswith("<iframe") and studio.studio.token in html
+
+
+@pytest.mark.slow
+def test_the_cartpole_opens_with_its_state_feedback_kept_and_a_series_c_editable():
+    from setpoint.studio.engine import Loop
+    loop = Loop.open(str(EXAMPLES / "cartpole.toml"))
+    assert loop.kind == "series" and loop.start_design.structure == "state-feedback"
+    assert (loop.start.zeros, loop.start.poles, loop.start.gain) == ((), (), 1.0)
+    lin = loop.linear(loop.start, loop.amplitude)
+    assert math.isclose(lin["margins"]["phase_margin_deg"],
+                        loop.start_design.margins.phase_margin, rel_tol=1e-9)
+    assert not loop.tracking and lin["linear"]["kind"] == "linear"
 
 
 # ------------------------------------------------------------------ the command

@@ -2,11 +2,13 @@
 
 Every number the page shows comes from here, and everything here is a call of
 the library functions ``setpoint design`` itself uses: the loop is closed with
-design.lti.close, the margins are design.lti.margins, the linear and the
-nonlinear steps are design.verify's linear_check / Nonlinear.check (the
-compiled closed-loop simulation), the largest step is verify.max_step and the
-saved document is workflow.design_controller's.  When the linear layer moves
-(the lti package), this module is the one to change.
+design.lti.close (``loop`` here), the margins are design.lti.margins (the lti
+package's on the loop broken at the plant input), the linear and the nonlinear
+steps are design.verify's linear_check / Nonlinear.check (the compiled
+closed-loop simulation), the largest step is verify.max_step and the saved
+document is workflow.design_controller's.  C(s) is an lti.TransferFunction, a
+C(s) after a state feedback is lti.series.  When the linear layer moves, this
+module is the one to change.
 """
 
 from __future__ import annotations
@@ -16,10 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import lti
 from ..controller import LinearController, inner_outer, unity
-from ..design import lti, verify
-from ..design.tf import Tf
+from ..design import lti as loop, verify
 from ..errors import DesignError
+from ..lti import TransferFunction as Tf
 
 LOCUS_SPAN = 3.0          # the root locus from 10^-3 to 10^3 times the current gain
 LOCUS_POINTS = 241
@@ -52,15 +55,11 @@ class Shaped:
 
 def _series(shaped: Shaped, K0: LinearController) -> LinearController:
     """δu = C(s)·(K0(s)·[r; δy]): the edited C(s) after a fixed controller (state feedback)."""
-    from ..controller import tf_to_ss
-    tf = shaped.tf()
-    Ae, Be, Ce, De = tf_to_ss(tf.num, tf.den)
-    n0, ne = K0.order, Ae.shape[0]
-    A = np.block([[K0.A, np.zeros((n0, ne))], [Be @ K0.C, Ae]])
-    B = np.vstack([K0.B, Be @ K0.D])
-    C = np.hstack([De @ K0.C, Ce])
-    D = De @ K0.D
-    return LinearController(A, B, C, D, K0.inputs, K0.outputs, K0.structure)
+    u = K0.outputs[0]
+    first = lti.StateSpace(K0.A, K0.B, K0.C, K0.D, inputs=K0.inputs, outputs=K0.outputs)
+    after = lti.TransferFunction(shaped.tf().num, shaped.tf().den, input=u, output=u)
+    s = lti.series(first, after.to_state_space())
+    return LinearController(s.A, s.B, s.C, s.D, K0.inputs, K0.outputs, K0.structure)
 
 
 class Loop:
@@ -77,6 +76,7 @@ class Loop:
         self.disturbance = None if self.tracking else lin.disturbances[0]
         self.amplitude = float(start.nonlinear.amplitude)
         self._locus = None         # (roots, gain, locus) of the last root locus
+        self._full = None          # the whole analysis, for a report
         if start.structure == "unity" and start.C is not None:
             self.kind, self.start = "unity", Shaped.of(start.C)
         elif start.structure == "inner-outer" and start.C is not None:
@@ -121,10 +121,10 @@ class Loop:
     def linear(self, shaped: Shaped, amplitude: float) -> dict:
         """Bode of L(jω), margins, closed-loop poles, root locus and the linear step."""
         K = self.controller(shaped)
-        m = lti.margins(self.plant, K)
-        w = lti.frequency_grid(self.plant, K, BODE_POINTS)
-        L = lti.loop_response(self.plant, K, w)
-        cl = lti.close(self.plant, K)
+        m = loop.margins(self.plant, K)
+        w = loop.frequency_grid(self.plant, K, BODE_POINTS)
+        L = loop.loop_response(self.plant, K, w)
+        cl = loop.close(self.plant, K)
         check = self._linear_check(K, cl, amplitude)
         return {"margins": m.to_json(), "bode": _bode(w, L),
                 "closed_loop_poles": _roots(cl.poles),
@@ -140,7 +140,7 @@ class Loop:
             return None
         return verify.linear_disturbance_check(cl, self.specs, amplitude)
 
-    def _bandwidth(self, m: lti.Margins) -> dict | None:
+    def _bandwidth(self, m) -> dict | None:
         bound = self.specs.limits.max_bandwidth
         if bound is None:
             return None
@@ -162,16 +162,16 @@ class Loop:
 
     def _locus_of(self, shaped: Shaped) -> dict:
         factors = np.logspace(-LOCUS_SPAN, LOCUS_SPAN, LOCUS_POINTS)
-        A1 = lti.close(self.plant, self.controller(shaped)).A
-        A2 = lti.close(self.plant, self.controller(shaped.scaled(2.0))).A
-        Ah = lti.close(self.plant, self.controller(shaped.scaled(0.5))).A
+        A1 = loop.close(self.plant, self.controller(shaped)).A
+        A2 = loop.close(self.plant, self.controller(shaped.scaled(2.0))).A
+        Ah = loop.close(self.plant, self.controller(shaped.scaled(0.5))).A
         dA = A2 - A1
         # the closed-loop A is affine in the gain when the plant has no feedthrough
         # (the loop's algebraic part does not depend on it): eigenvalues of A1 + (k−1)·dA
         affine = np.allclose(A1 - 0.5 * dA, Ah, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(A1).max()))
         poles = []
         for k in factors:
-            A = A1 + (k - 1.0) * dA if affine else lti.close(
+            A = A1 + (k - 1.0) * dA if affine else loop.close(
                 self.plant, self.controller(shaped.scaled(k))).A
             poles.append(np.linalg.eigvals(A) if A.size else np.zeros(0, complex))
         p = np.concatenate(poles)
@@ -213,6 +213,14 @@ class Loop:
         """The controller checked as ``setpoint design --controller`` checks it."""
         from ..workflow import design_controller
         return design_controller(self.analysis, controller=self.controller(shaped))
+
+    def report_design(self, shaped: Shaped):
+        """As design(), on the whole analysis (the report writes the free evolution up
+        too, which the designer's stages leave out): computed once, on first use."""
+        from ..workflow import analyze, design_controller
+        if self._full is None:
+            self._full = analyze(self.model)
+        return design_controller(self._full, controller=self.controller(shaped))
 
     def requirements(self) -> dict:
         sp_ = self.specs

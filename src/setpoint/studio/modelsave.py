@@ -19,7 +19,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from ..design.tf import Tf
+from ..lti import TransferFunction as Tf
 from ..errors import ModelError
 from ..render.quote import toml_string
 

@@ -114,7 +114,7 @@ class Studio:
         import tempfile
         from ..workflow import write_report
         shaped, _ = protocol.request(body, amplitude=False)
-        d = self.loop.design(shaped)
+        d = self.loop.report_design(shaped)
         with tempfile.TemporaryDirectory(prefix="setpoint-studio-") as tmp:
             out = Path(tmp) / "report"
             files = write_report(d, out)
