@@ -10,6 +10,7 @@ import sympy as sp
 
 from setpoint import equilibrium
 from setpoint.analysis import analyze
+from setpoint.budget import Budget
 from setpoint.errors import EquilibriumError, ExpressionError, ModelError
 from setpoint.expr import approximate
 from setpoint.modelfile import model_from_text
@@ -75,21 +76,20 @@ outputs = ["y = x"]
 """
 
 
-def _outcome() -> str:
+def _outcome(budget: Budget) -> str:
     try:
-        return analyze(model_from_text(POWER_64)).op.method
+        return analyze(model_from_text(POWER_64), budget=budget).op.method
     except EquilibriumError as exc:
         return f"EquilibriumError: {exc.message}"
 
 
-def test_the_equilibrium_does_not_depend_on_how_fast_the_machine_is(monkeypatch):
+def test_the_equilibrium_does_not_depend_on_how_fast_the_machine_is():
     # -(x + u + k + 1)^64 = 0 expands to 47,905 terms: SymPy finishing within its time
     # budget or not decided the outcome (2 runs in 6 succeeded).  With the budget
     # from almost none to far more than it needs, the outcome is the same.
     outcomes = set()
     for seconds in (1e-3, 1000.0):
-        monkeypatch.setattr(equilibrium, "SOLVE_SECONDS", seconds)
-        outcomes.add(_outcome())
+        outcomes.add(_outcome(Budget(equilibrium=seconds)))
     assert len(outcomes) == 1, outcomes
     assert equilibrium.expanded_terms(sp.expand_mul(
         (sp.Symbol("x") + sp.Symbol("u") + sp.Symbol("k") + 1) ** 64)) == 47905

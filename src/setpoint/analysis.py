@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from . import budget as budgets
+from .budget import Budget
 from .equilibrium import OperatingPoint, find_operating_point
 from .linearize import LinearModel, linearize
 from .model import Model
@@ -40,7 +42,12 @@ class Analysis(Presentable):
                 + tuple(s for g in self.transfer for s in g.steps))
 
 
-def analyze(model: Model, *, fixed: dict | None = None, guess: dict | None = None) -> Analysis:
-    op = find_operating_point(model, fixed=fixed, guess=guess)
+def analyze(model: Model, *, fixed: dict | None = None, guess: dict | None = None,
+            budget: Budget | None = None) -> Analysis:
+    """Every stage in turn; ``budget`` (default setpoint.budget's) is sized for the
+    model once and bounds every closed-form attempt of the stages."""
+    budget = budgets.of(budget, model)
+    op = find_operating_point(model, fixed=fixed, guess=guess, budget=budget)
     lin = linearize(op)
-    return Analysis(model, op, lin, free_evolution(lin), transfer_functions(lin))
+    return Analysis(model, op, lin, free_evolution(lin, budget),
+                    transfer_functions(lin, budget))

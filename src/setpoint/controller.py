@@ -184,7 +184,7 @@ def transfer_function_from_text(text: str, model=None,
     through setpoint's whitelist parser (never eval or sympify); the model's
     parameters may appear, at ``parameters`` (default their nominal values)."""
     from . import expr as ex
-    from ._timelimit import time_limit
+    from .budget import DEFAULT
     known = {p.name: p for p, _ in (model.parameters if model is not None else ())}
     known["s"] = S
 
@@ -199,7 +199,7 @@ def transfer_function_from_text(text: str, model=None,
     expr = ex.parse(text, resolve)
     values = parameters if parameters is not None else (
         model.numeric_parameters() if model is not None else {})
-    with time_limit(2.0, "expanding the controller's transfer function"):
+    with DEFAULT.limit("controller", "expanding the controller's transfer function"):
         return rational_coefficients(expr, values)
 
 

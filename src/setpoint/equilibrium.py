@@ -14,26 +14,24 @@ import sympy as sp
 from . import expr as ex
 from . import ranges
 from ._stage import of_model, stage
+from . import budget as budgets
 from ._timelimit import time_limit
+from .budget import Budget
 from .errors import EquilibriumError, SetpointError, SolverError, SymbolicTimeout
 from .model import Model, sym
 from .steps import Relation, Step
 
-SOLVE_SECONDS = 4.0
-MIXED_SOLVE_SECONDS = 1.0
 IMAG_TOL = 1e-9
-# A polynomial system with more solutions than this (Bézout's bound, the product of
-# the equations' degrees) is beyond SymPy's solve in any budget: a chain of 5 masses
-# with cubic springs (3⁵ = 243) spent its 4 s there and then went numeric anyway.
-BEZOUT_LIMIT = 64
+# The closed form's limits (setpoint.budget): a polynomial system with more solutions
+# than Budget.bezout (Bézout's bound, the product of the equations' degrees) is beyond
+# SymPy's solve in any time: a chain of 5 masses with cubic springs (3⁵ = 243) spent
+# its 4 s there and then went numeric anyway.  SymPy's solve expands polynomial
+# equations first: -(x + u + k + 1)^64 = 0 is 47,905 terms, and whether it finished
+# in time depended on the machine's load (2 runs in 6 found x = -k - 1, the others
+# no equilibrium); past Budget.solve_terms it is decided by size instead, before
+# trying: every model of the examples and tests stays under 100.
 # A numeric root recognized as exact: 0, or a rational with a denominator this small.
 EXACT_DENOMINATOR = 1000
-EXACT_CHECK_SECONDS = 2.0
-# SymPy's solve expands polynomial equations first: -(x + u + k + 1)^64 = 0 is 47,905
-# terms, and whether it finished within SOLVE_SECONDS depended on the machine's load
-# (2 runs in 6 found x = -k - 1, the others no equilibrium).  Decided by size
-# instead, before trying: every model of the examples and tests stays under 100.
-MAX_SOLVE_TERMS = 500
 
 
 @dataclass(frozen=True)
@@ -99,14 +97,18 @@ def check_fixed(model: Model, fixed: dict[str, float], option: str = "fixed valu
        hint="give a guess near the expected point in [operating_point] guess, or fix "
             "more values in [operating_point] fixed")
 def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
-                         guess: dict[str, float] | None = None) -> OperatingPoint:
+                         guess: dict[str, float] | None = None,
+                         budget: Budget | None = None) -> OperatingPoint:
     """Solve f(x̄, ū) = 0 under the model's [operating_point] (plus overrides).
 
     Inputs that are neither fixed nor listed in ``solve`` are first taken at 0 (the
     plant at rest with nothing applied, as a simulation starts); when that is no
     equilibrium, they are solved for instead (holding a fixed posture needs them),
-    and the steps say so.  Coordinates and unknowns not fixed are always solved for."""
+    and the steps say so.  Coordinates and unknowns not fixed are always solved for.
+    ``budget`` bounds the closed-form attempts (default: setpoint.budget's, sized for
+    the model)."""
     check_fixed(model, fixed or {})
+    budget = budgets.of(budget, model)
     spec = model.sections.operating
     for name, value in (fixed or {}).items():
         ranges.VALUE.check(value, what=f"the fixed value of {name}")
@@ -114,12 +116,12 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
     given.update(fixed or {})
     idle = [u.name for u in model.inputs if u.name not in given and u.name not in spec.solve]
     if not idle:
-        return _find(model, fixed, guess, {})
+        return _find(model, fixed, guess, {}, budget)
     try:
-        return _find(model, fixed, guess, {n: 0 for n in idle})
+        return _find(model, fixed, guess, {n: 0 for n in idle}, budget)
     except EquilibriumError as first:
         try:
-            op = _find(model, fixed, guess, {})
+            op = _find(model, fixed, guess, {}, budget)
         except EquilibriumError:
             raise first from None
         note = Step.of("Inputs solved for",
@@ -129,7 +131,7 @@ def find_operating_point(model: Model, *, fixed: dict[str, float] | None = None,
 
 
 def _find(model: Model, fixed: dict | None, guess: dict | None,
-          idle_inputs: dict[str, int]) -> OperatingPoint:
+          idle_inputs: dict[str, int], budget: Budget) -> OperatingPoint:
     spec = model.sections.operating
     fixed_exprs: dict[str, sp.Expr] = spec.fixed_map
     for k, v in (fixed or {}).items():
@@ -231,11 +233,12 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
     recognized: tuple[str, ...] = ()
     if unknown_syms:
         try:
-            if _beyond_closed_form(eqs_to_solve, unknown_syms):
+            if _beyond_closed_form(eqs_to_solve, unknown_syms, budget):
                 raise SymbolicTimeout("a polynomial system with too many solutions")
-            budget = (MIXED_SOLVE_SECONDS if _exponential_and_algebraic(eqs_to_solve, unknown_set)
-                      else SOLVE_SECONDS)
-            raw = _closed_form(eqs_to_solve, unknown_syms, psubs, budget)
+            seconds = budget.seconds(
+                "equilibrium_mixed" if _exponential_and_algebraic(eqs_to_solve, unknown_set)
+                else "equilibrium")
+            raw = _closed_form(eqs_to_solve, unknown_syms, psubs, seconds, budget)
             # no real solution (none at all, or only complex ones): the numeric solver
             # below confirms before the command says there is no equilibrium
             solutions = [s for s in raw if _is_real(s, psubs)]
@@ -263,7 +266,7 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
                 method = "numeric"
             try:
                 found = _numeric_solve(eqs_to_solve, unknown_syms, psubs, guesses)
-                exact = _recognize_exact(eqs_to_solve, found, psubs)
+                exact = _recognize_exact(eqs_to_solve, found, psubs, budget)
                 if exact is not None:
                     found, recognized = exact, tuple(u.name for u in unknown_syms)
                 solutions = [found]
@@ -358,11 +361,11 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
         method=method, steps=tuple(steps), recognized=recognized)
 
 
-def _beyond_closed_form(eqs, unknowns) -> bool:
-    """Whether the system expands to more than MAX_SOLVE_TERMS terms, or is polynomial
-    in the unknowns with more than BEZOUT_LIMIT solutions by Bézout's bound: no closed
-    form to wait for, the numeric search at once."""
-    if sum(expanded_terms(e) for e in eqs) > MAX_SOLVE_TERMS:
+def _beyond_closed_form(eqs, unknowns, budget: Budget = budgets.DEFAULT) -> bool:
+    """Whether the system expands to more than ``budget.solve_terms`` terms, or is
+    polynomial in the unknowns with more than ``budget.bezout`` solutions by Bézout's
+    bound: no closed form to wait for, the numeric search at once."""
+    if sum(expanded_terms(e) for e in eqs) > budget.solve_terms:
         return True           # before sp.Poly below, which expands them (unbounded)
     bound = 1
     for e in eqs:
@@ -373,7 +376,7 @@ def _beyond_closed_form(eqs, unknowns) -> bool:
         if any(c.has(*unknowns) for c in p.coeffs()):      # e.g. sin(x) as a generator
             return False
         bound *= max(p.total_degree(), 1)
-        if bound > BEZOUT_LIMIT:
+        if bound > budget.bezout:
             return True
     return False
 
@@ -388,7 +391,8 @@ def _exact_candidate(v: float, scale: float) -> sp.Rational | None:
     return sp.Rational(f.numerator, f.denominator) if abs(float(f) - v) <= tol else None
 
 
-def _recognize_exact(eqs, found: dict, psubs) -> dict | None:
+def _recognize_exact(eqs, found: dict, psubs, budget: Budget = budgets.DEFAULT
+                     ) -> dict | None:
     """The numeric root as exact numbers, when each value sits next to 0 or a simple
     rational and substituting them makes every equation vanish exactly (in the
     parameters as symbols, else at their values as exact binary fractions), under
@@ -400,7 +404,7 @@ def _recognize_exact(eqs, found: dict, psubs) -> dict | None:
         return None
     at_values = {k: sp.Rational(v) for k, v in psubs.items()}
     try:
-        with time_limit(EXACT_CHECK_SECONDS, "checking an exact equilibrium"):
+        with budget.limit("exact_check", "checking an exact equilibrium"):
             for e in eqs:
                 r = sp.expand(e.xreplace(exact))
                 if r != 0 and sp.expand(r.xreplace(at_values)) != 0:
@@ -464,15 +468,15 @@ def _exponential_and_algebraic(eqs, unknowns: set) -> bool:
     return False
 
 
-def _closed_form(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs, budget: float
-                 ) -> list[dict]:
+def _closed_form(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs, seconds: float,
+                 budget: Budget) -> list[dict]:
     """SymPy's solutions, or NotImplementedError when it finds no closed form: out of
     time, or failing inside (its Gröbner basis divides by zero on the two-mass chain
     with cubic springs; solveset calls atan2(u, 0) a nonlinear term).  Either way the
     numeric search takes over."""
     try:
-        with time_limit(budget, "solving for the equilibrium"):
-            return _solve(eqs, unknowns, psubs)
+        with time_limit(seconds, "solving for the equilibrium"):
+            return _solve(eqs, unknowns, psubs, budget)
     except SymbolicTimeout:
         raise NotImplementedError("no closed form in time") from None
     except SetpointError:
@@ -499,7 +503,8 @@ def expanded_terms(e: sp.Expr, cap: int = 10**9) -> int:
     return 1
 
 
-def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs) -> list[dict]:
+def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs, budget: Budget
+           ) -> list[dict]:
     """All solutions.  Equations linear in the unknowns (the common case: the
     inputs and constant forces that hold a fixed posture) go through Gaussian
     elimination, which is much cheaper than SymPy's general ``solve``."""
@@ -507,7 +512,7 @@ def _solve(eqs: list[sp.Expr], unknowns: list[sp.Symbol], psubs) -> list[dict]:
     linear = all(not (sp.diff(e, u).free_symbols & uset) for e in eqs for u in unknowns)
     if linear:
         A, b = sp.linear_eq_to_matrix(eqs, unknowns)
-        if A.shape[0] == A.shape[1] and A.shape[0] and not _identically_zero(A.det()):
+        if A.shape[0] == A.shape[1] and A.shape[0] and not _identically_zero(A.det(), budget):
             x = A.LUsolve(b)
             return [{u: sp.factor_terms(sp.cancel(v)) for u, v in zip(unknowns, x)}]
     # check=False: SymPy's own check of each solution (checksol, simplifying every
@@ -542,10 +547,10 @@ def _holds(eqs: list[sp.Expr], sol: dict, psubs) -> bool:
     return True
 
 
-def _identically_zero(e: sp.Expr) -> bool:
+def _identically_zero(e: sp.Expr, budget: Budget) -> bool:
     from .statespace import _identically_zero as zero
 
-    return zero(e)
+    return zero(e, budget)
 
 
 def _scale(e: sp.Expr, psubs) -> float:

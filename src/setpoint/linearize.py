@@ -15,19 +15,18 @@ import sympy as sp
 
 from . import expr as ex
 from ._stage import of_operating_point, stage
+from .budget import DEFAULT, Budget
 from .equilibrium import OperatingPoint
 from .errors import AnalysisError, EquilibriumError
 from .steps import Relation, Step
 
 
 S = sp.Symbol("s")
-CLOSED_FORM_OPS = 250
-# Closed forms in the parameters for coupled blocks of A up to this many states: a
-# larger block's characteristic polynomial (degree > 8 in s, coefficients in the
-# parameters) has no factors SymPy finds in its budget, eigenvalues in closed form
+# Closed forms in the parameters for coupled blocks of A up to Budget.closed_form_block
+# states: a larger block's characteristic polynomial (degree > 8 in s, coefficients in
+# the parameters) has no factors SymPy finds in its budget, eigenvalues in closed form
 # need degree ≤ 2, and G(s) runs to pages (a chain of 10 masses: 14 s of factoring
 # for nothing).  Every example and test plant has at most 6 states.
-CLOSED_FORM_BLOCK = 8
 
 
 def bar(name: str) -> sp.Symbol:
@@ -76,10 +75,10 @@ class LinearModel:
             object.__setattr__(self, "_charpoly", cached)
         return cached
 
-    def closed_forms_skipped(self) -> str:
+    def closed_forms_skipped(self, budget: Budget = DEFAULT) -> str:
         """Why the closed forms in the parameters (det(sI − A) factored, symbolic
         eigenvalues and G(s)) are not attempted, or "" when they are.  Their size
-        grows like (entries of A)^n: past CLOSED_FORM_OPS operations in A they run
+        grows like (entries of A)^n: past budget.closed_form_ops operations in A they run
         to thousands of terms nobody reads, and computing them only waits out the
         time limits (the double pendulum at a tilted posture: 509 operations,
         about 8 s for nothing)."""
@@ -91,22 +90,23 @@ class LinearModel:
         if block is None:
             block = _largest_block(self.A)
             object.__setattr__(self, "_block", block)
-        if block > CLOSED_FORM_BLOCK:
-            return (f"A couples {block} states in one block (limit {CLOSED_FORM_BLOCK}): "
-                    "no closed form to find at that degree; numeric values below")
-        if ops > CLOSED_FORM_OPS:
-            return (f"the symbolic A has {ops} operations (limit {CLOSED_FORM_OPS}): a closed "
+        if block > budget.closed_form_block:
+            return (f"A couples {block} states in one block (limit {budget.closed_form_block}"
+                    "): no closed form to find at that degree; numeric values below")
+        if ops > budget.closed_form_ops:
+            return (f"the symbolic A has {ops} operations (limit {budget.closed_form_ops}): a closed "
                     f"form would run to thousands of terms")
         return ""
 
-    def characteristic_factors(self) -> tuple[sp.Expr, tuple[tuple[sp.Expr, int], ...]]:
+    def characteristic_factors(self, budget: Budget = DEFAULT
+                               ) -> tuple[sp.Expr, tuple[tuple[sp.Expr, int], ...]]:
         """det(sI − A) = lead · Π fᵢ(s)^kᵢ with each fᵢ monic and irreducible over the
         parameters.  A is first split into the strongly connected blocks of its
         sparsity graph (block-triangular form), so each factorization is small: for
         the ROV that is z, z' and (θ, θ'), instead of one quartic with symbols."""
         cached = self.__dict__.get("_charfactors")
         if cached is None:
-            cached = _block_factors(sp.Matrix(self.at_point(self.A_sym)))
+            cached = _block_factors(sp.Matrix(self.at_point(self.A_sym)), budget)
             object.__setattr__(self, "_charfactors", cached)
         return cached
 
@@ -303,8 +303,7 @@ def _irreducible_by_specialization(p: sp.Poly) -> bool:
     return False
 
 
-def _block_factors(A: sp.Matrix):
-    from ._timelimit import time_limit
+def _block_factors(A: sp.Matrix, budget: Budget):
     from .errors import SymbolicTimeout
 
     n = A.shape[0]
@@ -317,7 +316,7 @@ def _block_factors(A: sp.Matrix):
         (block,), back = atomize(A.extract(comp, comp))
         cp = block.charpoly(S)
         try:
-            with time_limit(3.0, "factoring the characteristic polynomial"):
+            with budget.limit("factor", "factoring the characteristic polynomial"):
                 pcp = sp.Poly.new(cp.rep, S)   # the PurePoly as it is (no expression round trip)
                 if _irreducible_by_specialization(pcp):
                     c, parts = pcp.LC(), [(pcp.monic(), 1)]

@@ -20,6 +20,7 @@ from . import hardware_keys, specs
 from ._stage import stage
 from .errors import ExpressionError, ModelError, SetpointError
 from .model import Equation, Model, sym
+from .budget import DEFAULT, Budget
 from .statespace import build_state_space
 
 MAX_FILE_BYTES = 1_000_000
@@ -116,8 +117,9 @@ class Source:
         return exc.located(file=self.path, line=line, column=col)
 
 
-def load_model(path: str | Path) -> Model:
-    """Read and validate a model file; raise ModelError naming file and line."""
+def load_model(path: str | Path, *, budget: Budget | None = None) -> Model:
+    """Read and validate a model file; raise ModelError naming file and line.
+    ``budget`` bounds the symbolic steps of the state form (setpoint.budget)."""
     p = Path(path)
     try:
         raw = p.read_bytes()
@@ -138,10 +140,11 @@ def load_model(path: str | Path) -> Model:
     except UnicodeDecodeError as exc:
         raise ModelError(f"model file is not UTF-8 text (byte {exc.start})", file=str(p),
                          hint="save it as UTF-8 (plain text), or give the .toml file") from None
-    return model_from_text(text, str(p))
+    return model_from_text(text, str(p), budget=budget)
 
 
-def model_from_text(text: str, path: str = "<model>") -> Model:
+def model_from_text(text: str, path: str = "<model>", *,
+                    budget: Budget | None = None) -> Model:
     """Validate a model file's text (``path`` names it in errors)."""
     if not isinstance(text, str):
         raise ModelError(f"a model is text, got {type(text).__name__}", file=path,
@@ -168,13 +171,14 @@ def model_from_text(text: str, path: str = "<model>") -> Model:
                          line=line, column=col,
                          hint="check quotes, '=' and brackets on that line; "
                               "expressions must be quoted strings") from None
-    return _Loader(data, source).load()
+    return _Loader(data, source, budget or DEFAULT).load()
 
 
 class _Loader:
-    def __init__(self, data: dict[str, Any], source: Source) -> None:
+    def __init__(self, data: dict[str, Any], source: Source, budget: Budget) -> None:
         self.data = data
         self.src = source
+        self.budget = budget
         self.kinds: dict[str, str] = {}      # name -> what it is
         self.params: list[tuple[sp.Symbol, sp.Expr]] = []
         self.values: dict[sp.Symbol, float] = {}     # the parameters' values, as doubles
@@ -532,7 +536,7 @@ class _Loader:
         model_syms.update({c: sym(c) for c in coord_order})
         try:
             built = build_state_space(equations, coord_order, [sym(n) for n in inputs],
-                                      h_exprs, base_order=coord_order)
+                                      h_exprs, base_order=coord_order, budget=self.budget)
         except SetpointError as exc:
             line = exc.values.get("equation_line")
             if line is None:   # too few equations, a coordinate without derivative: the list

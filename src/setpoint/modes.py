@@ -17,8 +17,9 @@ import numpy as np
 from sympy.polys.polyroots import roots_linear, roots_quadratic
 import sympy as sp
 
+from . import budget as budgets
 from ._stage import of_linear, stage
-from ._timelimit import time_limit
+from .budget import Budget
 from .errors import AnalysisError, SymbolicTimeout
 from .linearize import LinearModel
 from .lti.roots import cluster_roots
@@ -151,7 +152,10 @@ def cluster_eigenvalues(A: np.ndarray) -> list[tuple[complex, int]]:
 @stage("the free evolution (modes)", AnalysisError, subject=of_linear,
        hint="extreme parameter values (near 1e308 or 1e-308) make the matrices "
             "unusable: rescale the model's units")
-def free_evolution(lin: LinearModel) -> FreeEvolution:
+def free_evolution(lin: LinearModel, budget: Budget | None = None) -> FreeEvolution:
+    """Eigenvalues, modes and stability of δẋ = A δx; ``budget`` bounds the closed
+    forms in the parameters (setpoint.budget)."""
+    budget = budgets.of(budget, lin.model)
     A = np.asarray(lin.A, dtype=float)
     n = A.shape[0]
     scale = max(1.0, float(np.linalg.norm(A)))
@@ -214,15 +218,15 @@ def free_evolution(lin: LinearModel) -> FreeEvolution:
         reason = "every eigenvalue has negative real part"
     attractive = stability == "asymptotically stable"
 
-    sym_eigs, charpoly = _symbolic_eigenvalues(lin)
+    sym_eigs, charpoly = _symbolic_eigenvalues(lin, budget)
     lam = sp.Symbol("lambda")
     steps = []
     if charpoly is not None:
         steps.append(Step.of("Characteristic polynomial", "",
                              Relation(sp.Symbol("det(λI − A)"), charpoly)))
-    elif lin.closed_forms_skipped():
+    elif lin.closed_forms_skipped(budget):
         steps.append(Step.of("Characteristic polynomial",
-                             f"Not in closed form: {lin.closed_forms_skipped()}."))
+                             f"Not in closed form: {lin.closed_forms_skipped(budget)}."))
     if sym_eigs:
         steps.append(Step.of("Eigenvalues (symbolic)", "",
                              *[Relation(sp.Symbol(f"λ{i + 1}"), e) for i, e in enumerate(sym_eigs)]))
@@ -269,13 +273,13 @@ def _sym_c(z: complex) -> sp.Expr:
     return re + sp.Float(z.imag, 10) * sp.I
 
 
-def _quadratic_roots(pf: sp.Poly) -> list[sp.Expr]:
+def _quadratic_roots(pf: sp.Poly, budget: Budget = budgets.DEFAULT) -> list[sp.Expr]:
     """SymPy's closed forms, whose simplification of the discriminant can run for
     seconds when the coefficients hold functions of the operating point (tanh of a
     numeric speed: 4 s, then no closed form at all, measured on a servo with
     friction); past a second, the same formula unsimplified."""
     try:
-        with time_limit(1.0, "simplifying a quadratic's roots"):
+        with budget.limit("quadratic", "simplifying a quadratic's roots"):
             return roots_quadratic(pf)
     except SymbolicTimeout:
         a, b, c = pf.all_coeffs()
@@ -283,16 +287,16 @@ def _quadratic_roots(pf: sp.Poly) -> list[sp.Expr]:
         return [mid - half, mid + half]
 
 
-def _symbolic_eigenvalues(lin: LinearModel):
+def _symbolic_eigenvalues(lin: LinearModel, budget: Budget):
     """Eigenvalues in the parameters, when the characteristic polynomial factors
     into pieces of degree ≤ 2 in reasonable time."""
     lam = sp.Symbol("lambda")
     s = sp.Symbol("s")
-    if lin.closed_forms_skipped():
+    if lin.closed_forms_skipped(budget):
         return None, None
     try:
-        with time_limit(4.0, "the eigenvalues in closed form"):
-            lead, factors = lin.characteristic_factors()
+        with budget.limit("eigenvalues", "the eigenvalues in closed form"):
+            lead, factors = lin.characteristic_factors(budget)
             product = lead * sp.Mul(*[f.xreplace({s: lam}) ** k for f, k in factors])
             roots: list[sp.Expr] = []
             for factor, mult in factors:
@@ -305,7 +309,7 @@ def _symbolic_eigenvalues(lin: LinearModel):
                 # without roots()'s own factoring and decomposition pass (a third of
                 # the eigenvalue time for the ROV).
                 pf = sp.Poly(factor, s)
-                for r in (roots_linear(pf) if deg == 1 else _quadratic_roots(pf)):
+                for r in (roots_linear(pf) if deg == 1 else _quadratic_roots(pf, budget)):
                     roots.extend([r] * mult)
             # Same order as the numeric list (by real, then imaginary part), so λ1 is λ1 in both.
             fl = {k: sp.Float(v, 20) for k, v in lin.numeric_subs().items()}

@@ -93,6 +93,9 @@ DISTURBANCE_STEP = Range("disturbance_step", "a finite step other than 0", "20",
                          lambda v: v != 0)
 DASK_TIMEOUT = Range("dask_timeout", "a finite number of seconds above 0", "60",
                      lambda v: v > 0)
+SYMBOLIC_BUDGET = Range("symbolic_budget", "finite, above 0 and at most 1000 (a factor on "
+                        "every symbolic time limit)", "2", lambda v: 0 < v <= 1000)
+SECONDS = Range("seconds", "a finite number of CPU seconds above 0", "4", lambda v: v > 0)
 
 
 def check_optional(rng: Range, value):

@@ -11,12 +11,10 @@ from dataclasses import dataclass
 import sympy as sp
 
 from . import expr as ex
-from ._timelimit import time_limit
+from .budget import DEFAULT, Budget, Size
 from .errors import ModelError, SymbolicTimeout
 from .model import Equation, sym
 from .steps import Relation, Step
-
-SIMPLIFY_SECONDS = 5.0
 
 
 @dataclass(frozen=True)
@@ -39,10 +37,10 @@ def _orders(exprs, coords: list[str]) -> dict[str, int]:
     return order
 
 
-def tidy(e: sp.Expr) -> sp.Expr:
+def tidy(e: sp.Expr, budget: Budget = DEFAULT) -> sp.Expr:
     """A compact, cheap normal form for a solved derivative (bounded in time)."""
     try:
-        with time_limit(SIMPLIFY_SECONDS, "simplifying the equations of motion"):
+        with budget.limit("simplify", "simplifying the equations of motion"):
             t = sp.factor_terms(sp.cancel(sp.together(e)))
             if sp.count_ops(t) > 4 * sp.count_ops(e) + 10:
                 return e
@@ -68,7 +66,7 @@ def _fewer_minus(e: sp.Expr) -> sp.Expr:
     return num / sp.Mul(*factors) if flips else e
 
 
-def _identically_zero(e: sp.Expr) -> bool:
+def _identically_zero(e: sp.Expr, budget: Budget = DEFAULT) -> bool:
     """Zero for every value of its symbols?  Random points decide "no" cheaply;
     only an expression that vanishes at all of them is simplified to be sure."""
     if e == 0:
@@ -86,16 +84,29 @@ def _identically_zero(e: sp.Expr) -> bool:
         if abs(v) > 1e-12:
             return False
     try:
-        with time_limit(SIMPLIFY_SECONDS, "checking the mass matrix"):
+        with budget.limit("mass_matrix", "checking the mass matrix"):
             return sp.simplify(e) == 0
     except SymbolicTimeout:
         return True
 
 
+def _size(residuals, order: dict[str, int], inputs) -> Size:
+    """The model's size before its state form exists: the states the orders give, the
+    other symbols as parameters, the equations' operations."""
+    names = {ex.split_derivative(s.name)[0] for r in residuals for s in r.free_symbols}
+    others = names - set(order) - {u.name for u in inputs}
+    return Size(sum(order.values()), len(others), int(sum(sp.count_ops(r) for r in residuals)))
+
+
 def build_state_space(equations: list[Equation], coords: list[str], inputs: list[sp.Symbol],
-                      h_exprs: list[sp.Expr], base_order: list[str]) -> Built:
+                      h_exprs: list[sp.Expr], base_order: list[str],
+                      budget: Budget = DEFAULT) -> Built:
+    """ẋ = f(x, u) from the equations; ``budget`` bounds the symbolic steps, sized
+    here for the equations when it is not sized yet (setpoint.budget)."""
     residuals = [eq.residual for eq in equations]
     order = _orders(residuals, coords)
+    if budget.size is None:
+        budget = budget.for_size(_size(residuals, order, inputs))
     highest = [sym(ex.derivative_name(c, order[c])) for c in coords]
     for c in coords:
         if order[c] == 0:
@@ -143,7 +154,7 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
     zero = {hq: sp.Integer(0) for hq in highest}
     rest = sp.Matrix([-r.xreplace(zero) for r in residuals])
     det = Mm.det(method="berkowitz")
-    if _identically_zero(det):
+    if _identically_zero(det, budget):
         raise ModelError(
             "singular mass matrix: the equations cannot be solved for "
             + ", ".join(h.name for h in highest),
@@ -161,7 +172,7 @@ def build_state_space(equations: list[Equation], coords: list[str], inputs: list
         sol = [rest[i] / Mm[i, i] for i in range(n_q)]
     else:
         sol = list(Mm.LUsolve(rest))
-    sol = [tidy(s) for s in sol]
+    sol = [tidy(s, budget) for s in sol]
 
     # States: coordinates, then their first derivatives, then second, ...
     states: list[sp.Symbol] = []

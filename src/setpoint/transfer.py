@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from . import budget as budgets
 from ._stage import of_linear, stage
-from ._timelimit import time_limit
+from .budget import Budget
 from .errors import AnalysisError, SymbolicTimeout
 from .linearize import CharpolyDifferences, LinearModel
 from .lti.roots import polynomial_roots, sorted_roots
@@ -25,7 +26,6 @@ from .steps import Relation, Step
 
 S = sp.Symbol("s")
 CANCEL_TOL = 1e-6
-SYMBOLIC_SECONDS = 6.0
 TIDY_OPS = 300
 
 
@@ -81,7 +81,8 @@ def _numeric_coeffs(poly: sp.Poly, subs: dict) -> np.ndarray:
     return np.array(out, dtype=float)
 
 
-def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, sp.Poly]:
+def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict, budget: Budget
+                  ) -> tuple[sp.Poly, sp.Poly]:
     """num / det(sI − A) in lowest terms, monic denominator.
 
     det(sI − A) is known factored (irreducible factors over the parameters), so a
@@ -89,7 +90,7 @@ def _lowest_terms(num: sp.Expr, lin: LinearModel, subs: dict) -> tuple[sp.Poly, 
     are (numerically) roots of num at the operating point and the symbolic
     division then leaves no remainder.  This replaces a multivariate gcd over every
     parameter (``cancel``), which dominated the analysis time."""
-    lead, factors = lin.characteristic_factors()
+    lead, factors = lin.characteristic_factors(budget)
     pn = num if isinstance(num, sp.Poly) else sp.Poly(num, S)
     num_c = _numeric_coeffs(pn, subs) if not pn.is_zero else np.array([0.0])
     kept: list[tuple[sp.Expr, int]] = []
@@ -137,18 +138,22 @@ def _tidy_coefficient(c: sp.Expr) -> sp.Expr:
 @stage("the transfer functions", AnalysisError, subject=of_linear,
        hint="extreme parameter values (near 1e308 or 1e-308) make the matrices "
             "unusable: rescale the model's units")
-def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
+def transfer_functions(lin: LinearModel, budget: Budget | None = None
+                       ) -> tuple[TransferFunction, ...]:
+    """Every G(s) from an input or disturbance to an output; ``budget`` bounds the
+    closed forms in the parameters (setpoint.budget)."""
+    budget = budgets.of(budget, lin.model)
     n = lin.n
     subs = lin.numeric_subs()
     pairs = [(j, name, "input", lin.B_sym, lin.D_sym, lin.B, lin.D)
              for j, name in enumerate(lin.inputs)]
     pairs += [(j, name, "disturbance", lin.E_sym, lin.F_sym, lin.E, lin.F)
               for j, name in enumerate(lin.disturbances)]
-    why_not = lin.closed_forms_skipped()
+    why_not = lin.closed_forms_skipped(budget)
     CadjB = {}
     if not why_not:
         try:
-            with time_limit(SYMBOLIC_SECONDS, "the symbolic transfer functions"):
+            with budget.limit("transfer", "the symbolic transfer functions"):
                 A_at = sp.Matrix(lin.at_point(lin.A_sym))
                 differences = CharpolyDifferences(A_at)
                 for j, _, kind, Bs, Ds, _, _ in pairs:
@@ -160,7 +165,7 @@ def transfer_functions(lin: LinearModel) -> tuple[TransferFunction, ...]:
                         core = differences(A_at - b * c)
                         dij = lin.at_point(Ds)[i, j]
                         num = core + lin.characteristic_polynomial() * dij if dij != 0 else core
-                        pn, pd = _lowest_terms(num, lin, subs)
+                        pn, pd = _lowest_terms(num, lin, subs, budget)
                         CadjB[(kind, j, i)] = (pn, pd)
         except SymbolicTimeout as exc:
             why_not = str(exc)

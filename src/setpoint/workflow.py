@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 if TYPE_CHECKING:                      # for the annotations only: keep the import light
     from .analysis import Analysis
+    from .budget import Budget
     from .controller import LinearController
     from .design.designer import Design
     from .model import Model
@@ -27,12 +28,14 @@ if TYPE_CHECKING:                      # for the annotations only: keep the impo
 
 
 
-def load_model(path: str | Path) -> "Model":
+def load_model(path: str | Path, *, budget: "Budget | None" = None) -> "Model":
     """Read, validate and derive a model file (TOML, ``docs`` model-format).
 
     Parameters
     ----------
     path : the model file.
+    budget : CPU-time limits of the symbolic steps (setpoint.budget.Budget; default
+        sized for the model).
 
     Returns
     -------
@@ -49,11 +52,12 @@ def load_model(path: str | Path) -> "Model":
     ['theta', "theta'", 'z']
     """
     from .modelfile import load_model as load
-    return load(str(path))
+    return load(str(path), budget=budget)
 
 
 def analyze(model: "Model", *, fixed: Mapping[str, float] | None = None,
-            guess: Mapping[str, float] | None = None) -> "Analysis":
+            guess: Mapping[str, float] | None = None,
+            budget: "Budget | None" = None) -> "Analysis":
     """Equilibrium, linearization, free evolution, stability and transfer functions,
     each stage with its derivation steps (``setpoint analyze``).
 
@@ -62,6 +66,8 @@ def analyze(model: "Model", *, fixed: Mapping[str, float] | None = None,
     model : from load_model.
     fixed : operating-point values overriding the file's, by name (``--fix``).
     guess : starting values for a numeric equilibrium search.
+    budget : CPU-time limits of the closed forms, ``Budget(scale=2)`` doubles them all
+        (setpoint.budget; default: its limits sized for the model).
 
     Returns
     -------
@@ -79,7 +85,7 @@ def analyze(model: "Model", *, fixed: Mapping[str, float] | None = None,
     """
     from .analysis import analyze as run
     return run(model, fixed=dict(fixed) if fixed else None,
-               guess=dict(guess) if guess else None)
+               guess=dict(guess) if guess else None, budget=budget)
 
 
 def design_controller(analysis: "Analysis", *, controller: Any = None, design: bool = False,

@@ -7,6 +7,8 @@ import sys
 
 import sympy as sp
 
+from .. import ranges
+from . import _simcli as cli
 from ._analyze_summary import SUMMARY_STATES, heading, summary_report
 
 
@@ -21,6 +23,10 @@ def add_arguments(p) -> None:
                         "model (above 12 states the terminal gets a summary per section)")
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                    help="override a fixed operating-point value (repeatable)")
+    p.add_argument("--symbolic-budget", metavar="FACTOR", default=None,
+                   type=cli.number_type(ranges.SYMBOLIC_BUDGET),
+                   help="multiply every CPU-time limit of the closed forms (default 1: "
+                        "the limits of setpoint.budget, sized for the model)")
 
 
 def _pairs(items: list[str]) -> dict[str, float]:
@@ -50,13 +56,15 @@ def run(args) -> int:
     # until exit: keep the cyclic collector from re-scanning it on every full pass.
     gc.freeze()
     from ..analysis import analyze
+    from ..budget import Budget
     from ..equilibrium import check_fixed
     from ..modelfile import load_model
 
     fixed = _pairs(args.fix)
-    model = load_model(args.model)
+    budget = Budget(scale=args.symbolic_budget) if args.symbolic_budget else None
+    model = load_model(args.model, budget=budget)
     check_fixed(model, fixed, "--fix")      # before the symbolic work, named as typed
-    result = analyze(model, fixed=fixed or None)
+    result = analyze(model, fixed=fixed or None, budget=budget)
     if args.json:
         import json
 
