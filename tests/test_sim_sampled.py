@@ -159,3 +159,14 @@ def test_the_integrator_stops_at_every_sample(rov):
     for j, tj in enumerate(t):
         k = int(math.floor(tj / 0.1 + 1e-9))
         assert F[j] == run.commands[k, 0]
+
+
+def test_the_evaluator_reads_the_same_run_between_points(rov):
+    from setpoint.sim.sampled import sampled_evaluator
+    model, op, K, _ = rov
+    hw = Hardware(sampling=Sampling(0.1))
+    run = simulate_sampled(op, K, hw, reference=1.0, t_final=10, points=101)
+    ybar = run.trajectory.outputs["y"][0]
+    dy, du = sampled_evaluator(op, K, hw, 1.0, "y", ybar, "F")(run.trajectory.t[1:51])
+    assert dy == pytest.approx(run.trajectory.outputs["y"][1:51] - ybar, abs=1e-12)
+    assert du == pytest.approx(run.trajectory.inputs["F"][1:51] - op.values["F"], abs=1e-9)

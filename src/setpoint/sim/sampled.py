@@ -344,7 +344,8 @@ def sampled_closed_loop_batch(op, controller, hardware: Hardware, *,
                        float(t[-1] - t[0]), anti_windup)
     P, _, X0, _ = plan.arrays(sets, disturbance=disturbance)
     opts = options or core.Options(rtol=rtol, atol=atol)
-    lay = plan.layout
+    from dataclasses import replace
+    lay = replace(plan.layout, label=f"{model.name} (sampled closed loop, Ts = {law.dt:g})")
     out = []
     for r, s in enumerate(sets):
         nref = int(np.sum(loop.src < 0))
@@ -393,3 +394,25 @@ def simulate_sampled(op, controller, hardware: Hardware, *, reference: float,
                                      parameter_sets=[parameters or {}], t_final=t_final,
                                      disturbance=disturbance, points=points, t_eval=t_eval,
                                      rtol=rtol, atol=atol, anti_windup=anti_windup)[0]
+
+
+def sampled_evaluator(op, controller, hardware: Hardware, reference: float, output: str,
+                      ybar: float, input_: str, *, anti_windup: AntiWindup | None = None,
+                      disturbance: dict | None = None, **options):
+    """δy, δu of a sampled-data run at any times inside it (the same run, read there),
+    for refining step figures between output points (response.step_figures'
+    ``evaluate``), as sim.api.closed_loop_evaluator does for the continuous loop.
+    NaN where the run fails."""
+    ubar = op.values[input_]
+
+    def evaluate(times):
+        te = np.concatenate([[0.0], np.asarray(times, float)])
+        run = simulate_sampled(op, controller, hardware, reference=reference,
+                               t_final=float(te[-1]), t_eval=te, disturbance=disturbance,
+                               anti_windup=anti_windup, **options)
+        tr = run.trajectory
+        if not tr.ok or tr.t.size != te.size:
+            nan = np.full(te.size - 1, math.nan)
+            return nan, nan
+        return tr.outputs[output][1:] - ybar, tr.inputs[input_][1:] - ubar
+    return evaluate
