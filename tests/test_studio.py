@@ -165,7 +165,7 @@ def test_a_request_without_the_token_is_refused(studio, path):
 
 def test_a_post_needs_the_token_in_its_header_not_in_the_url(studio):
     base, token = _base(studio), studio.studio.token
-    status, _ = _request(f"{base}/api/linear?token={token}", _msg())
+    status, _ = _request(f"{base}/api/views?token={token}", _msg())
     assert status == 403
     status, _ = _request(f"{base}/api/save?token={token}", json.dumps({"controller": OK}).encode())
     assert status == 403 and studio.studio.path.read_text() == ROV
@@ -180,7 +180,7 @@ def test_the_page_and_its_scripts_come_from_the_package(studio):
     assert _request(f"{_base(studio)}/static/../server.py?token={token}")[0] == 404
 
 
-@pytest.mark.parametrize("path", ["/api/linear", "/api/nonlinear", "/api/save", "/api/design"])
+@pytest.mark.parametrize("path", ["/api/views", "/api/steps", "/api/save", "/api/design"])
 @pytest.mark.parametrize("name", ["not JSON", "NaN", "an improper C(s)", "an unknown key", "too large"])
 def test_a_hostile_message_gets_an_error_reply_and_writes_nothing(studio, path, name):
     status, body = _request(_base(studio) + path, HOSTILE[name],
@@ -205,17 +205,18 @@ def test_the_figures_are_those_of_setpoint_design_for_the_same_controller(studio
     assert status == 200 and json.loads(state)["kind"] == "unity"
     ctl = {"zeros": [[-0.15, 0], [-0.11, 0.17]], "poles": [[-11, 0], [-10.5, 0], [-1.4, 0]],
            "gain": -5000.0}
-    lin = _post(studio, "/api/linear", {"controller": ctl, "amplitude": 1.0})
-    nl = _post(studio, "/api/nonlinear", {"controller": ctl, "amplitude": 1.0})["nonlinear"]
+    views = _post(studio, "/api/views", {"controller": ctl})
+    steps = _post(studio, "/api/steps", {"controller": ctl, "amplitude": 1.0})
+    lin, nl = steps["linear"], steps["nonlinear"]
     text = modelsave.transfer_text(protocol.shaped(ctl).tf())
     r = cli("design", EXAMPLES / "rov.toml", "--controller", text, "--json")
     doc = json.loads(r.stdout)
     for key in ("crossover_rad_s", "phase_margin_deg", "gain_margin_db", "delay_margin_s"):
-        assert math.isclose(lin["margins"][key], doc["margins"][key], rel_tol=1e-4), key
+        assert math.isclose(views["margins"][key], doc["margins"][key], rel_tol=1e-4), key
     for key in ("settling_time", "overshoot", "undershoot", "peak_control"):
-        assert math.isclose(lin["linear"][key], doc["linear"][key], rel_tol=1e-4), key
+        assert math.isclose(lin[key], doc["linear"][key], rel_tol=1e-4), key
         assert math.isclose(nl[key], doc["nonlinear"][key], rel_tol=1e-4), key
-    assert (lin["linear"]["meets"], nl["meets"]) == (doc["linear"]["meets"], doc["nonlinear"]["meets"])
+    assert (lin["meets"], nl["meets"]) == (doc["linear"]["meets"], doc["nonlinear"]["meets"])
 
 
 def test_the_largest_step_is_the_one_setpoint_design_finds(studio, cli):
@@ -261,10 +262,10 @@ def test_the_cartpole_opens_with_its_state_feedback_kept_and_a_series_c_editable
     loop = Loop.open(str(EXAMPLES / "cartpole.toml"))
     assert loop.kind == "series" and loop.start_design.structure == "state-feedback"
     assert (loop.start.zeros, loop.start.poles, loop.start.gain) == ((), (), 1.0)
-    lin = loop.linear(loop.start, loop.amplitude)
-    assert math.isclose(lin["margins"]["phase_margin_deg"],
+    views = loop.views(loop.start)
+    assert math.isclose(views["margins"]["phase_margin_deg"],
                         loop.start_design.margins.phase_margin, rel_tol=1e-9)
-    assert not loop.tracking and lin["linear"]["kind"] == "linear"
+    assert not loop.tracking and loop.disturbance == "w"
 
 
 # ------------------------------------------------------------------ the command

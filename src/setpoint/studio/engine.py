@@ -118,20 +118,30 @@ class Loop:
         return self.start_design.Ci if self.kind == "inner-outer" else None
 
     # ------------------------------------------------------------ linear views
-    def linear(self, shaped: Shaped, amplitude: float) -> dict:
-        """Bode of L(jω), margins, closed-loop poles, root locus and the linear step."""
+    def views(self, shaped: Shaped) -> dict:
+        """The loop's views: Bode of L(jω), margins, closed-loop poles, root locus."""
         K = self.controller(shaped)
         m = loop.margins(self.plant, K)
         w = loop.frequency_grid(self.plant, K, BODE_POINTS)
         L = loop.loop_response(self.plant, K, w)
         cl = loop.close(self.plant, K)
-        check = self._linear_check(K, cl, amplitude)
         return {"margins": m.to_json(), "bode": _bode(w, L),
                 "closed_loop_poles": _roots(cl.poles),
                 "stable": bool(cl.spectral_abscissa() < -1e-9),
-                "locus": self.locus(shaped),
-                "bandwidth": self._bandwidth(m),
-                "linear": None if check is None else self._check(check)}
+                "locus": self.locus(shaped), "bandwidth": self._bandwidth(m)}
+
+    def steps(self, shaped: Shaped, amplitude: float) -> dict:
+        """The step (of the reference, or of the disturbance for a regulation) on the
+        linear and on the nonlinear closed loop, judged as the verification judges."""
+        K = self.controller(shaped)
+        lin = self._linear_check(K, loop.close(self.plant, K), amplitude)
+        nl = self._nonlinear(K)
+        if self.tracking:
+            c = nl.check(amplitude)
+        else:
+            c = nl.check(amplitude, disturbance=self.disturbance, kind="disturbance")
+        return {"linear": None if lin is None else self._check(lin),
+                "nonlinear": self._check(c)}
 
     def _linear_check(self, K, cl, amplitude: float):
         if self.tracking:
@@ -169,27 +179,19 @@ class Loop:
         # the closed-loop A is affine in the gain when the plant has no feedthrough
         # (the loop's algebraic part does not depend on it): eigenvalues of A1 + (k−1)·dA
         affine = np.allclose(A1 - 0.5 * dA, Ah, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(A1).max()))
-        poles = []
-        for k in factors:
-            A = A1 + (k - 1.0) * dA if affine else loop.close(
-                self.plant, self.controller(shaped.scaled(k))).A
-            poles.append(np.linalg.eigvals(A) if A.size else np.zeros(0, complex))
-        p = np.concatenate(poles)
-        return {"re": p.real, "im": p.imag,
-                "factor": np.repeat(factors, [q.size for q in poles])}
+        n = A1.shape[0]
+        if affine:           # one batched eigenvalue call for every gain
+            As = A1[None] + (factors - 1.0)[:, None, None] * dA[None]
+        else:
+            As = np.array([loop.close(self.plant, self.controller(shaped.scaled(k))).A
+                           for k in factors]).reshape(factors.size, n, n)
+        p = np.linalg.eigvals(As) if n else np.zeros((factors.size, 0), complex)
+        return {"re": p.real.ravel(), "im": p.imag.ravel(), "factor": np.repeat(factors, n)}
 
     # ------------------------------------------------------------ nonlinear
     def _nonlinear(self, K: LinearController) -> verify.Nonlinear:
         return verify.Nonlinear(self.analysis.op, K, self.specs, self.output, self.input,
                                 self.ybar)
-
-    def nonlinear(self, shaped: Shaped, amplitude: float) -> dict:
-        nl = self._nonlinear(self.controller(shaped))
-        if self.tracking:
-            c = nl.check(amplitude)
-        else:
-            c = nl.check(amplitude, disturbance=self.disturbance, kind="disturbance")
-        return {"nonlinear": self._check(c)}
 
     def largest_step(self, shaped: Shaped, amplitude: float) -> dict:
         nl = self._nonlinear(self.controller(shaped))

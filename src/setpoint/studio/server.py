@@ -75,13 +75,13 @@ class Studio:
                           "poles": [[p.real, p.imag] for p in G.poles]},
                 "saves_to_model": lp.kind != "series"}
 
-    def linear(self, body: bytes) -> dict:
-        shaped, a = protocol.request(body)
-        return self.loop.linear(shaped, a)
+    def views(self, body: bytes) -> dict:
+        shaped, _ = protocol.request(body, amplitude=False)
+        return self.loop.views(shaped)
 
-    def nonlinear(self, body: bytes) -> dict:
+    def steps(self, body: bytes) -> dict:
         shaped, a = protocol.request(body)
-        return self.loop.nonlinear(shaped, a)
+        return self.loop.steps(shaped, a)
 
     def largest_step(self, body: bytes) -> dict:
         shaped, a = protocol.request(body)
@@ -129,7 +129,7 @@ class Studio:
         return html.replace("{{TOKEN}}", self.token).encode("utf-8")
 
 
-_POSTS = {"/api/linear": Studio.linear, "/api/nonlinear": Studio.nonlinear,
+_POSTS = {"/api/views": Studio.views, "/api/steps": Studio.steps,
           "/api/largest-step": Studio.largest_step, "/api/design": Studio.design_document,
           "/api/save": Studio.save}
 

@@ -7,7 +7,7 @@ const TOKEN = document.querySelector('meta[name="setpoint-token"]').content;
 const $ = (id) => document.getElementById(id);
 const S = {
   info: null, ctl: null, amplitude: 1, history: [], future: [], selected: null,
-  linear: null, nonlinear: null, pending: false, inflight: false, eventTime: 0,
+  views: null, linear: null, nonlinear: null, pending: false, inflight: false, eventTime: 0,
   dragging: false, locusGain: 1,
 };
 window.studio = S;                // read by the tests and the benchmark
@@ -66,14 +66,14 @@ async function cycle() {
     const t0 = S.eventTime, msg = message();
     const timing = { event: t0 };
     try {
-      const lin = await api("/api/linear", msg);
+      S.views = await api("/api/views", msg);
       timing.received = performance.now();
-      S.linear = lin; S.locusGain = msg.controller.gain;
-      drawLinear();
+      S.locusGain = msg.controller.gain;
+      drawViews();
       await Promise.resolve();
       timing.linear = performance.now();
-      const nl = await api("/api/nonlinear", msg);
-      S.nonlinear = nl.nonlinear;
+      const steps = await api("/api/steps", msg);
+      S.linear = steps.linear; S.nonlinear = steps.nonlinear;
       drawStep(); drawFigures();
       await Promise.resolve();
       timing.nonlinear = performance.now();
@@ -135,7 +135,7 @@ function withRoot(list, index, root) {
 }
 
 function crossover() {
-  const w = S.linear && S.linear.margins.crossover_rad_s;
+  const w = S.views && S.views.margins.crossover_rad_s;
   return w && isFinite(w) ? w : 1;
 }
 
@@ -219,7 +219,7 @@ function makePlots() {
     axes: [{}, { label: "dB", size: 50 }],
     hooks: { draw: [(u) => {
       hline(u, 0, "#444", []);
-      const m = S.linear && S.linear.margins;
+      const m = S.views && S.views.margins;
       if (!m) return;
       vline(u, m.crossover_rad_s, "#c60");
       vline(u, m.phase_crossover_rad_s, "#080");
@@ -231,7 +231,7 @@ function makePlots() {
     hooks: { draw: [(u) => {
       const [lo, hi] = [u.scales.y.min, u.scales.y.max];
       for (let k = Math.ceil((lo + 180) / 360); -180 + 360 * k <= hi; k++) hline(u, -180 + 360 * k, "#444", []);
-      const m = S.linear && S.linear.margins;
+      const m = S.views && S.views.margins;
       if (m) { vline(u, m.crossover_rad_s, "#c60"); vline(u, m.phase_crossover_rad_s, "#080"); }
     }] } }, [[1], [0]], $("bode-phase"));
   stepPlot = new uPlot({ ...common, height: 220, scales: { x: { time: false } },
@@ -267,7 +267,7 @@ function drawRegions(u) {
 }
 
 function joined(kind, key) {
-  const l = S.linear && S.linear.linear, n = S.nonlinear;
+  const l = S.linear, n = S.nonlinear;
   const parts = [l, n].map((c) => (c && c.t.length ? [c.t, c[key]] : [[0], [null]]));
   return uPlot.join(parts);
 }
@@ -277,13 +277,12 @@ function drawStep() {
   effortPlot.setData(joined("effort", "u"));
 }
 
-function drawLinear() {
-  const L = S.linear, b = L.bode;
+function drawViews() {
+  const b = S.views.bode;
   bodeMag.setData([b.w, b.mag_db]);
   bodePhase.setData([b.w, b.phase_deg]);
   drawPlanes();
   drawNyquist();
-  drawStep();
   drawFigures();
 }
 
@@ -299,7 +298,7 @@ function rootHandles(p, color) {
 }
 
 function drawPlanes() {
-  const L = S.linear, pl = S.info.plant;
+  const L = S.views, pl = S.info.plant;
   const cl = L.closed_loop_poles;
   const ctlPts = S.ctl.zeros.concat(S.ctl.poles).flatMap((r) => [r, [r[0], -r[1]]]);
   if (!S.dragging && !locus.zoomed) locus.fit(cl.concat(pl.poles, pl.zeros, ctlPts), 0.25);
@@ -315,7 +314,7 @@ function drawPlanes() {
 }
 
 function drawNyquist() {
-  const b = S.linear.bode;
+  const b = S.views.bode;
   nyquist.clear();
   const t = [...Array(121).keys()].map((i) => (2 * Math.PI * i) / 120);
   nyquist.line(t.map(Math.cos), t.map(Math.sin), "#bbb", 1, [3, 3]);
@@ -388,7 +387,7 @@ function dragAlongLocus() {
   };
   locus.onMove = (h, x, y, e) => {
     if (h.type !== "cl") return prev.move(h, x, y, e);
-    const L = S.linear.locus, [px, py] = locus.px(x, y);
+    const L = S.views.locus, [px, py] = locus.px(x, y);
     let best = -1, bd = Infinity;
     for (let i = 0; i < L.re.length; i++) {
       const [qx, qy] = locus.px(L.re[i], L.im[i]);
@@ -426,7 +425,7 @@ function marginRow(body, label, key, value) {
   const tr = document.createElement("tr");
   cell(tr, label);
   const td = cell(tr, fmt(value), { id: `fig-margins-${key}`, "data-value": value === null ? "" : String(value) });
-  td.colSpan = 2;
+  td.colSpan = 2; td.className = "span";
   body.appendChild(tr);
 }
 
@@ -457,9 +456,9 @@ function verdictRows(body, linear, nonlinear) {
 }
 
 function drawFigures() {
-  const L = S.linear;
+  const L = S.views;
   if (!L) return;
-  const m = L.margins, unit = S.info.time_unit, lin = L.linear, nl = S.nonlinear;
+  const m = L.margins, unit = S.info.time_unit, lin = S.linear, nl = S.nonlinear;
   const body = $("figures").tBodies[0];
   body.textContent = "";
   marginRow(body, `ω_c [rad/${unit}]`, "crossover_rad_s", m.crossover_rad_s);
@@ -470,13 +469,13 @@ function drawFigures() {
   const tr = document.createElement("tr");
   cell(tr, "closed loop");
   const td = cell(tr, L.stable ? "stable" : "UNSTABLE", { id: "fig-stable" });
-  td.colSpan = 2; td.className = L.stable ? "meets" : "fails";
+  td.colSpan = 2; td.className = "span " + (L.stable ? "meets" : "fails");
   body.appendChild(tr);
   if (L.bandwidth) {
     const b = document.createElement("tr");
     cell(b, `bandwidth ≤ ${fmt(L.bandwidth.bound)}`);
     const c = cell(b, L.bandwidth.holds ? "meets" : "fails", { id: "req-bandwidth" });
-    c.colSpan = 2; c.className = L.bandwidth.holds ? "meets" : "fails";
+    c.colSpan = 2; c.className = "span " + (L.bandwidth.holds ? "meets" : "fails");
     body.appendChild(b);
   }
   figureRow(body, `settling time [${unit}]`, "settling_time", lin, nl);
