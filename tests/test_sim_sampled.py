@@ -170,3 +170,38 @@ def test_the_evaluator_reads_the_same_run_between_points(rov):
     dy, du = sampled_evaluator(op, K, hw, 1.0, "y", ybar, "F")(run.trajectory.t[1:51])
     assert dy == pytest.approx(run.trajectory.outputs["y"][1:51] - ybar, abs=1e-12)
     assert du == pytest.approx(run.trajectory.inputs["F"][1:51] - op.values["F"], abs=1e-9)
+
+
+def test_continuous_loop_saturates_inside_the_rhs_like_scipy(tank):
+    # a continuous PI on the tank, the pump within [0, 0.6]: setpoint's compiled closed
+    # loop against solve_ivp of the plant and the controller's states, u clipped
+    from scipy.integrate import solve_ivp
+    from setpoint.sim import simulate_closed_loop
+    model, op, K, (f, h) = tank
+    hw = Hardware(actuators=(Actuator("q", min=0.0, max=0.6),))
+    tr = simulate_closed_loop(op, K, reference=0.5, t_final=30, points=301, hardware=hw,
+                              rtol=1e-10, atol=1e-12)
+    assert tr.ok and tr.inputs["q"].max() == 0.6
+    ubar, ybar, n = op.values["q"], 1.0, K.order
+
+    def u_of(z):
+        v = np.array([0.5, h(z[:1], None)[0] - ybar])
+        return min(max(ubar + float((K.C @ z[1:] + K.D @ v)[0]), 0.0), 0.6), v
+
+    def rhs(t, z):
+        u, v = u_of(z)
+        return np.concatenate([f(t, z[:1], [u]), K.A @ z[1:] + K.B @ v])
+    sol = solve_ivp(rhs, (0, 30), np.r_[1.0, np.zeros(n)], method="DOP853", rtol=1e-11,
+                    atol=1e-12, t_eval=tr.t)
+    assert np.max(np.abs(sol.y[0] - tr.outputs["y"])) < 1e-7
+    free = simulate_closed_loop(op, K, reference=0.5, t_final=30, points=301)
+    assert free.inputs["q"].max() > 0.7           # without the limit it asks for more
+
+
+def test_continuous_loop_refuses_what_only_a_sampled_loop_runs(tank):
+    from setpoint.sim import simulate_closed_loop
+    model, op, K, _ = tank
+    for hw in (Hardware(actuators=(Actuator("q", rate=1.0),)), Hardware(sampling=Sampling(0.1)),
+               Hardware(sensors=(Sensor("y", 0.01),))):
+        with pytest.raises(ModelError, match="sampled-data loop"):
+            simulate_closed_loop(op, K, reference=0.5, t_final=1, hardware=hw)

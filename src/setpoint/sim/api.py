@@ -205,14 +205,38 @@ def _op_overrides(op) -> dict[str, float]:
     return fixed
 
 
+def continuous_limits(hardware, controller) -> dict[str, tuple[float, float]] | None:
+    """The actuator ranges a continuous closed loop saturates its commands to
+    ({input: (min, max)}), from a Hardware; what only a sampled loop can run (a
+    rate limit, a quantization, a sensor's resolution, a dead time, a sample time)
+    is refused with the way to run it."""
+    if hardware is None:
+        return None
+    sampled = [what for what, given in (
+        ("a sample time", hardware.sampling is not None),
+        ("a rate limit", any(a.rate for a in hardware.actuators)),
+        ("a command resolution", any(a.resolution for a in hardware.actuators)),
+        ("a sensor resolution", bool(hardware.sensors)),
+        ("a dead time", any(d.seconds for d in hardware.delays))) if given]
+    if sampled:
+        raise ModelError(f"the continuous closed loop saturates commands only; {sampled[0]} "
+                         "needs the sampled-data loop",
+                         hint="run setpoint.sim.sampled.simulate_sampled with a sample time")
+    limits = {a.input: (a.min, a.max) for a in hardware.actuators
+              if a.saturates and a.input in controller.outputs}
+    return limits or None
+
+
 @stage("preparing the closed-loop simulation", subject=of_operating_point, **_SIMULATION)
-def closed_loop_plan(op, controller, *, linear=False) -> BatchPlan:
+def closed_loop_plan(op, controller, *, linear=False, hardware=None) -> BatchPlan:
     """The closed-loop batch around ``op``: the nominal controller (ū, ȳ and its
     matrices) on the plant (nonlinear, or its linearization with ``linear``), from
-    x̄ with the controller state at 0."""
+    x̄ with the controller state at 0; each command saturated to ``hardware``'s
+    actuator range, if given."""
     model = op.model
     lin = _linear_model(op, linear)
-    system = closed_loop(model, controller, linear=lin)
+    system = closed_loop(model, controller, linear=lin,
+                         limits=continuous_limits(hardware, controller))
     prep = prepare(system)
     opv = op.values
     params = parameter_values(model, _op_overrides(op))
@@ -236,12 +260,13 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
                       t_final: float, disturbance: dict | None = None, points: int = 1001,
                       t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, linear=False,
                       threads: int | None = None, progress=None,
-                      options: core.Options | None = None, stats: dict | None = None
-                      ) -> list[Trajectory]:
+                      options: core.Options | None = None, stats: dict | None = None,
+                      hardware=None) -> list[Trajectory]:
     """Closed-loop step responses from the operating point, one per reference and/or
     parameter set.  The controller (ū, ȳ and its matrices) is the nominal one; the
     plant takes each set's parameter values (unknowns stay at the operating point's)
-    and starts at x̄ with the controller state at 0; the reference steps at t = 0."""
+    and starts at x̄ with the controller state at 0; the reference steps at t = 0.
+    ``hardware``: its actuators' ranges saturate the commands (continuous_limits)."""
     model = op.model
     lin = _linear_model(op, linear)
     if lin is not None and parameter_sets and any(parameter_sets):
@@ -260,7 +285,8 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
     sets = [dict(s or {}) for s in (parameter_sets or [{}] * n_runs)]
     _check_names(model, disturbance or {}, set(model.disturbance_names), "a disturbance")
     t_prep = time.perf_counter()
-    plan = closed_loop_plan(op, controller, linear=lin if lin is not None else False)
+    plan = closed_loop_plan(op, controller, linear=lin if lin is not None else False,
+                            hardware=hardware)
     t_start = time.perf_counter()
     t = grid(t_final, t_eval, points)
     opts = options or core.Options(rtol=rtol, atol=atol)
@@ -273,14 +299,14 @@ def closed_loop_batch(op, controller, *, references: list[float] | None = None,
 def simulate_closed_loop(op, controller, *, reference: float, t_final: float,
                          parameters: dict | None = None, disturbance: dict | None = None,
                          points: int = 1001, t_eval=None, rtol: float = 1e-6,
-                         atol: float = 1e-9, linear=False) -> Trajectory:
+                         atol: float = 1e-9, linear=False, hardware=None) -> Trajectory:
     """One closed-loop step response: nonlinear plant from x̄ (op.values), u = ū + δu,
     δy = y − ȳ, controller state from 0, reference step of ``reference`` at t = 0.
     ``linear=True`` uses the op's linearization (A, B, C, D) with the same controller."""
     return closed_loop_batch(op, controller, references=[reference],
                              parameter_sets=[parameters or {}], t_final=t_final,
                              disturbance=disturbance, points=points, t_eval=t_eval, rtol=rtol,
-                             atol=atol, linear=linear, threads=1)[0]
+                             atol=atol, linear=linear, threads=1, hardware=hardware)[0]
 
 
 def closed_loop_evaluator(op, controller, reference: float, output: str, ybar: float,

@@ -9,6 +9,7 @@ matrix loop over the runtime array k.
 
 from __future__ import annotations
 
+import math
 import re
 
 import sympy as sp
@@ -145,6 +146,17 @@ def _joint(h, f, late=()) -> tuple[list[str], list[str], list[str]]:
     return pre, [], rest + post
 
 
+def _saturated(value: str, lay, i: int) -> str:
+    """``value`` within the actuator's range of the controller's i-th output, if any
+    (a continuous controller's command saturated inside the right-hand side)."""
+    lo, hi = lay.limits[i] if lay.limits else (-math.inf, math.inf)
+    if math.isfinite(lo):
+        value = f"fmax({value}, {c_double(lo)})"
+    if math.isfinite(hi):
+        value = f"fmin({value}, {c_double(hi)})"
+    return value
+
+
 def c_source(system: System) -> str:
     n, npl = system.n, system.n_plant
     nu, ny = len(system.inputs), len(system.outputs)
@@ -179,7 +191,7 @@ def c_source(system: System) -> str:
             if nk:
                 body.append(f"      for (int c = 0; c < {nk}; c++) du += k[{oc} + {i * nk} + c] * xk[c];")
             body.append(f"      for (int c = 0; c < {ne}; c++) du += k[{od} + {i * ne} + c] * e[c];")
-            body.append(f"      u[{j}] = p[{ubar}] + du; }}")
+            body.append(f"      u[{j}] = {_saturated(f'p[{ubar}] + du', lay, i)}; }}")
     body += mid
     body.append("    if (out) {")
     body += [f"        out[{i}] = y[{i}];" for i in range(ny)]

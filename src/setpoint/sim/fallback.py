@@ -58,7 +58,8 @@ class PythonCore:
         xk = np.asarray(z[s.n_plant:])
         du = C @ xk + D @ e
         for i, (j, ubar) in enumerate(lay.targets):
-            u[j] = p[ubar] + du[i]
+            lo, hi = lay.limits[i] if lay.limits else (-np.inf, np.inf)
+            u[j] = min(max(p[ubar] + du[i], lo), hi)
         if s.late_outputs:      # outputs with feedthrough of a controlled input
             y = self.h(t, x, u, p)
         return u, y, A @ xk + B @ e, e

@@ -37,6 +37,8 @@ class ControllerLayout:
     order: int
     sources: tuple[tuple[str, int, int], ...]   # ("r", slot, -1) or ("y", output index, ȳ slot)
     targets: tuple[tuple[int, int], ...]        # (input index, ū slot)
+    # per target (min, max) of the actuator, absolute units (±inf: none); () no limits
+    limits: tuple[tuple[float, float], ...] = ()
 
     @property
     def n_in(self) -> int:
@@ -181,7 +183,8 @@ def open_loop(model: Model, inputs: dict[str, object]) -> System:
                   None, bps)
 
 
-def _layout(model: Model, controller, inputs, slots: list[sp.Symbol], h) -> ControllerLayout:
+def _layout(model: Model, controller, inputs, slots: list[sp.Symbol], h,
+            limits: dict[str, tuple[float, float]] | None = None) -> ControllerLayout:
     outs = model.output_names
     sources = []
     nref = 0
@@ -213,21 +216,27 @@ def _layout(model: Model, controller, inputs, slots: list[sp.Symbol], h) -> Cont
                              "input (an algebraic loop through the controller)",
                              hint="the closed loop needs a measured output without "
                                   "feedthrough")
-    return ControllerLayout(controller.order, tuple(sources), tuple(targets))
+    bounds = ()
+    if limits:
+        bounds = tuple((float(lo), float(hi)) for lo, hi in
+                       (limits.get(name, (-np.inf, np.inf)) for name in controller.outputs))
+    return ControllerLayout(controller.order, tuple(sources), tuple(targets), bounds)
 
 
-def closed_loop(model: Model, controller, *, linear=None, held: dict[str, float] | None = None
-                ) -> System:
+def closed_loop(model: Model, controller, *, linear=None, held: dict[str, float] | None = None,
+                limits: dict[str, tuple[float, float]] | None = None) -> System:
     """Plant and controller: u = ū + Ck xk + Dk [r; y − ȳ] on the controlled inputs,
     the other inputs held at runtime slots.  ``linear`` (a LinearModel) replaces the
-    plant by its linearization around the operating point (numeric matrices)."""
+    plant by its linearization around the operating point (numeric matrices).
+    ``limits`` ({input: (min, max)}, absolute) saturates a command inside the
+    right-hand side (an actuator's range, for a continuous controller)."""
     slots = model_slots(model)
     inputs = tuple(model.inputs)
     if linear is None:
         f, h = list(model.f), list(model.h)
     else:
         f, h = _linear_plant(model, linear)
-    layout = _layout(model, controller, inputs, slots, h)
+    layout = _layout(model, controller, inputs, slots, h, limits)
     driven = {i for i, _ in layout.targets}
     exprs: list[sp.Expr | None] = []
     for i, u in enumerate(inputs):
