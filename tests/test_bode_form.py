@@ -11,11 +11,13 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+import sympy as sp
 
 import setpoint
 from setpoint.render import latex as rl
 from setpoint.render import markdown as rmd
 from setpoint.render import mathml as rm
+from setpoint.steps import Relation
 from setpoint.transfer import bode_expression
 
 _ALLOWED = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Add, ast.Sub, ast.Mult, ast.Div,
@@ -156,8 +158,8 @@ def terminal_to_python(text: str) -> str:
     while i < len(text):
         c = text[i]
         if c in "0123456789.":           # not isdigit(): "²" is a digit to Python
-            m = re.match(r"[0-9.]+(e[-+]?[0-9]+)?", text[i:])
-            tokens.append(m.group())
+            m = re.match(r"[0-9.]+(e[-+−]?[0-9]+)?", text[i:])
+            tokens.append(m.group().replace("−", "-"))
             i += len(m.group())
         elif c in "⁰¹²³⁴⁵⁶⁷⁸⁹":
             m = re.match("[⁰¹²³⁴⁵⁶⁷⁸⁹]+", text[i:])
@@ -241,3 +243,86 @@ def test_the_design_report_prints_c_in_that_form():
     assert f"        = {line}   (time constants)" in render.text(d)
     _check_tf(terminal_to_python(line), d.C, "design C(s)")
     assert rl.expr_to_latex(bode_expression(d.C)) in render.latex(d)
+
+
+# Plants with what the Bode form must get right: complex pairs (also of zeros, undamped,
+# negative ζ, ωn = 1), poles and zeros at the origin (s³ over, s² above), right-half-plane
+# zeros and poles, repeated factors, tiny time constants (3.5e−05), K = −1.
+FORM_PLANTS = ["examples/rov.toml", "tests/plants/analysis/marginal.toml",
+               "tests/plants/analysis/critical.toml", "tests/plants/analysis/lagrange3.toml",
+               "tests/plants/analysis/furuta.toml", "tests/plants/analysis/van_der_pol.toml",
+               "tests/plants/analysis/resonant_chain.toml", "tests/plants/analysis/pvtol.toml",
+               "tests/plants/analysis/pure_gain.toml", "tests/plants/analysis/boost.toml",
+               "tests/plants/analysis/triple.toml", "tests/plants/analysis/double_pendulum.toml",
+               "tests/plants/x_resonance.toml", "tests/plants/rhp_zero.toml"]
+
+
+def _frequencies(tf) -> list[float]:
+    """Around every corner of G (0.3×, 1×·1.7, 3×), away from undamped resonances, where
+    6 printed digits of ωn cannot give G(jω) to 1e-4."""
+    corners = [abs(r) for r in tuple(tf.zeros) + tuple(tf.poles) if r != 0] or [1.0]
+    near = [abs(r) for r in tuple(tf.zeros) + tuple(tf.poles) if r != 0 and abs(r.real) < 0.1 * abs(r)]
+    ws = sorted({round(c * k, 12) for c in corners for k in (0.3, 1.7, 3.0)})
+    return [w for w in ws if all(abs(w - c) > 0.15 * c for c in near)]
+
+
+def _agrees(python: str, tf, what: str) -> None:
+    for w in _frequencies(tf):
+        s = 1j * w
+        exact = np.polyval(tf.num, s) / np.polyval(tf.den, s)
+        assert _evaluate(python, s) == pytest.approx(exact, rel=1e-4), (what, w, python)
+
+
+def _factors_in_order(text: str, what: str) -> None:
+    """Every parenthesised factor is 1 + …: 1 + τs, 1 + 2ζs/ωn + s²/ωn², in that order;
+    no factor in doubled parentheses, no unit coefficient written (1 s, 1s⁴)."""
+    inner = re.findall(r"\(([^()]*)\)", text)
+    for f in inner:
+        if f.strip():
+            terms = re.split(r" [-+−] ", f.strip())
+            assert terms[0] == "1" and 2 <= len(terms) <= 3, (what, f, text)
+            # 1, then the s term, then the s² term
+            assert [("s²" in x or "s^{2}" in x or "s**(2)" in x) for x in terms] == \
+                sorted("s²" in x or "s^{2}" in x or "s**(2)" in x for x in terms), (what, f)
+    assert not re.search(r"\(\([^()]*\)\)", text), (what, text)
+    assert not re.search(r"(?<![0-9.])1 ?s", text), (what, text)
+
+
+@pytest.mark.parametrize("plant", FORM_PLANTS, ids=lambda p: p.rsplit("/", 1)[-1][:-5])
+def test_every_printer_s_bode_form_reads_back_as_g_and_in_the_engineer_s_order(plant):
+    from setpoint import pretty as pp
+    a = setpoint.analyze(setpoint.load_model(plant))
+    checked = 0
+    for g in a.transfer:
+        if not g.bode_gain:
+            continue                      # G = 0: no Bode form to print
+        e = bode_expression(g)
+        what = f"{plant} {g.output}/{g.input}"
+        tex = rl.expr_to_latex(e)
+        md = rmd.math_to_markdown(Relation(sp.Symbol("G"), e))
+        md_body = re.search(r"G &= (.*)\n", md).group(1)
+        for name, python in (("terminal", terminal_to_python(pp.bode(e))),
+                             ("latex", latex_to_python(tex)),
+                             ("markdown", latex_to_python(md_body)),
+                             ("mathml", mathml_to_python(rm.expr_to_mathml(e)))):
+            _agrees(python, g, f"{what}: {name}")
+        plain = tex.replace(r"\left(", "(").replace(r"\right)", ")")
+        _factors_in_order(pp.bode(e), what + " terminal")
+        _factors_in_order(plain, what + " latex")
+        checked += 1
+    assert checked
+
+
+def test_the_rov_s_bode_form_is_the_hand_in_s():
+    """issue 11's wording, in each printer: (1 + 0.662358 s)(1 − 0.728166 s) over
+    s (1 + 8.01611 s)(1 + 2·0.558316 s/0.205977 + s²/0.205977²)."""
+    a = setpoint.analyze(setpoint.load_model("examples/rov.toml"))
+    e = bode_expression(a.transfer[0])
+    assert rl.expr_to_latex(e) == (
+        r"- \frac{2.49306 \left(1 + 0.662358 s\right) \left(1 - 0.728166 s\right)}"
+        r"{s \left(1 + 8.01611 s\right) \left(1 + 2 \cdot 0.558316 s/0.205977 "
+        r"+ s^{2}/{0.205977}^{2}\right)}")
+    ml = rm.expr_to_mathml(e)
+    tokens = [t for t in ET.fromstring(ml).itertext() if t != "\u2062"]    # invisible times
+    assert " ".join(tokens) == ("− 2.49306 ( 1 + 0.662358 s ) ( 1 − 0.728166 s ) s ( 1 + 8.01611 "
+                                "s ) ( 1 + 2 · 0.558316 s / 0.205977 + s 2 / 0.205977 2 )")

@@ -8,6 +8,8 @@ import numpy as np
 import sympy as sp
 from sympy.printing.str import StrPrinter
 
+from .bodeform import Origin
+
 GREEK = {
     "alpha": "α", "beta": "β", "gamma": "γ", "delta": "δ", "epsilon": "ε", "zeta": "ζ",
     "eta": "η", "theta": "θ", "iota": "ι", "kappa": "κ", "lambda": "λ", "mu": "μ", "nu": "ν",
@@ -61,6 +63,9 @@ class UnicodePrinter(StrPrinter):
 
     def _print_Abs(self, expr):
         return f"|{self._print(expr.args[0])}|"
+
+    def _print_BodeForm(self, form):
+        return bode(form)
 
 
 def math(expr) -> str:
@@ -214,48 +219,46 @@ def _terms(coeffs, var) -> str:
     return text
 
 
-def bode(expr) -> str:
-    """The Bode form (``transfer.bode_expression``) on one line, as an engineer writes it:
-    "K · (1 + τ's) (1 − τ''s) / (s (1 + τs) (1 + 2·ζ·s/ωn + s²/ωn²))" — factors side by
-    side, the gain set off by "·", the denominator in one pair of parentheses."""
-    gain, num, den = "", [], []
-    for f in sp.Mul.make_args(expr):
-        if f.is_Pow and f.exp == -1:
-            den += [_bode_factor(d) for d in sp.Mul.make_args(f.base)]
-        elif f.is_Number:
-            gain = number(float(f))
-        else:
-            num.append(_bode_factor(f))
-    text = " · ".join(x for x in (gain, " ".join(num)) if x) or "1"
+def bode(form) -> str:
+    """The Bode form (``transfer.bode_expression``, a ``bodeform.BodeForm``) on one line,
+    as an engineer writes it: "K · (1 + τ's) (1 − τ''s) / (s (1 + τs) (1 + 2·ζ·s/ωn +
+    s²/ωn²))" — factors side by side, the gain set off by "·", the denominator in one
+    pair of parentheses, every factor's terms in the order 1, s, s²."""
+    gain, num, den = bode_parts(form)
+    # "−s / (1 + s)" for K = −1, "−2 · s / …" otherwise
+    text = gain + num if gain == "−" else " · ".join(x for x in (gain, num) if x) or "1"
     if not den:
         return text
-    return f"{text} / " + (den[0] if len(den) == 1 else f"({' '.join(den)})")
+    return f"{text} / " + (den if len(form.denominator) == 1 else f"({den})")
+
+
+def bode_parts(form) -> tuple[str, str, str]:
+    """The signed gain ("" when it is +1), the numerator's and the denominator's factors."""
+    k = form.coefficient
+    gain = ("−" if form.negative else "") + (math(k) if k is not None else "")
+    return (gain, " ".join(_bode_factor(f) for f in form.numerator),
+            " ".join(_bode_factor(f) for f in form.denominator))
 
 
 def _bode_factor(f) -> str:
     """s, s², (1 + τ s), (1 + 2·ζ·s/ωn + s²/ωn²), to a power."""
-    if f.is_Pow and f.exp.is_Integer and f.exp > 1 and f.base.is_Add:
-        return _bode_factor(f.base) + str(int(f.exp)).translate(SUPERSCRIPT)
-    if not f.is_Add:
-        return math(f)
+    power = lambda k: str(k).translate(SUPERSCRIPT) if k > 1 else ""
+    if isinstance(f, Origin):
+        return "s" + power(f.power)
     text = ""
-    for term in f.args:
-        c, rest = term.as_coeff_Mul()
-        body = _bode_term(abs(c), rest)
-        sign = "−" if c < 0 else "+"
-        text = (("−" if sign == "−" else "") + body) if not text else f"{text} {sign} {body}"
-    return f"({text})"
+    for t in f.terms():
+        body = _bode_term(t)
+        text = ("−" if t.negative else "") + body if not text else \
+            f"{text} {'−' if t.negative else '+'} {body}"
+    return f"({text}){power(f.power)}"
 
 
-def _bode_term(c, rest) -> str:
-    """One term of a Bode factor: "τ s" for a time constant, "2·ζ·s/ωn", "s²/ωn²"."""
-    if rest == 1:
-        return math(c)
-    up = [x for x in sp.Mul.make_args(rest) if not (x.is_Pow and x.exp == -1)]
-    down = [x.base for x in sp.Mul.make_args(rest) if x.is_Pow and x.exp == -1]
-    if c != 1:
-        up.insert(0, c)
-    if len(up) == 2 and up[0].is_Number and not down:
-        return f"{math(up[0])} {math(up[1])}"          # 0.662358 s
-    text = "·".join(math(x) for x in up)
-    return text + "".join(f"/{math(x)}" for x in down)
+def _bode_term(t) -> str:
+    """One term of a Bode factor: "1", "τ s" for a time constant, "2·ζ·s/ωn", "s²/ωn²"."""
+    s = ("s" + (str(t.power).translate(SUPERSCRIPT) if t.power > 1 else "")) if t.power else ""
+    numbers = "·".join(math(x) for x in t.numbers)
+    if t.over is None:
+        return " ".join(x for x in (numbers, s) if x) or "1"     # "0.662358 s", "2·0.63 s"
+    up = "·".join(x for x in (numbers, s) if x)
+    return f"{up}/{math(t.over)}" + (str(t.over_power).translate(SUPERSCRIPT)
+                                      if t.over_power > 1 else "")

@@ -22,6 +22,7 @@ from .linearize import CharpolyDifferences, LinearModel
 from .lti.roots import polynomial_roots, sorted_roots
 from .lti.state_space import LARGE_STATES, siso_coefficients, siso_pair
 from .lti.transfer_function import BodeFactor, bode_factors
+from .bodeform import BodeForm, BodeTerm
 from .steps import Relation, Step
 
 S = sp.Symbol("s")
@@ -343,43 +344,24 @@ def _number(v: float) -> sp.Expr:
     return sp.Integer(int(r)) if r.is_integer() and abs(r) < 1e15 else sp.Float(r, 6)
 
 
-def _bode_factor(f) -> sp.Expr:
-    """1 + τs, or 1 + 2ζs/ωn + s²/ωn² with ωn and ωn² left standing (never folded into
-    one coefficient: a reader checks ζ and ωn against the table), to its multiplicity."""
+def _bode_term(f) -> BodeTerm:
+    """1 + τs, or 1 + 2ζs/ωn + s²/ωn², to its multiplicity, with the printed numbers."""
     if f.kind == "real":
-        tau = _number(f.tau)          # 1 + s, not 1 + 1 s
-        term = sp.Add(1, S if tau == 1 else sp.Mul(tau, S, evaluate=False), evaluate=False)
-    else:
-        wn = _number(f.wn)
-        parts = [1]
-        if f.zeta:
-            parts.append(sp.Mul(sp.Mul(2, _number(f.zeta), S, evaluate=False),
-                                sp.Pow(wn, -1, evaluate=False), evaluate=False))
-        parts.append(sp.Mul(S ** 2, sp.Pow(sp.Pow(wn, 2, evaluate=False), -1, evaluate=False),
-                            evaluate=False))
-        term = sp.Add(*parts, evaluate=False)
-    return sp.Pow(term, f.multiplicity, evaluate=False) if f.multiplicity > 1 else term
+        return BodeTerm(tau=_number(f.tau), power=f.multiplicity)
+    return BodeTerm(wn=_number(f.wn), zeta=_number(f.zeta) if f.zeta else None,
+                    power=f.multiplicity)
 
 
-def bode_expression(tf) -> sp.Expr:
+def bode_expression(tf) -> BodeForm:
     """The Bode (time-constant) form K ∏(1 + τ's)∏(1 + 2ζ's/ω'n + s²/ω'n²) /
-    (s^h ∏(1 + τs)∏(...)), unevaluated: the one expression the analysis, the report
-    (LaTeX, MathML, Markdown) and the controller's section print.  ``tf``: anything with
-    ``bode_gain``, ``type`` and ``factors``."""
+    (s^h ∏(1 + τs)∏(...)) as a ``BodeForm``, the terms in that order: the one value the
+    analysis, the report (LaTeX, MathML, Markdown), the terminal and the controller's
+    section print.  ``tf``: anything with ``bode_gain``, ``type`` and ``factors``."""
     return _bode_expr(tf.bode_gain, tf.type, tf.factors)
 
 
-def _bode_expr(k: float, typ: int, factors) -> sp.Expr:
-    num = [_bode_factor(f) for f in factors if f.kind != "origin" and f.role == "zero"]
-    den = [_bode_factor(f) for f in factors if f.kind != "origin" and f.role == "pole"]
-    if typ > 0:
-        den.insert(0, S ** typ if typ > 1 else S)
-    elif typ < 0:
-        num.insert(0, S ** (-typ) if typ < -1 else S)
-    # flat: K (1 + τ's)(…), no parentheses around them; a unit K is not written
-    parts = [_number(k)] if _number(k) != 1 or not (num or den) else []
-    parts += num
-    if den:
-        parts.append(sp.Pow(den[0] if len(den) == 1 else sp.Mul(*den, evaluate=False), -1,
-                            evaluate=False))
-    return sp.Mul(*parts, evaluate=False)
+def _bode_expr(k: float, typ: int, factors) -> BodeForm:
+    return BodeForm(
+        gain=_number(k), h=typ,
+        zeros=tuple(_bode_term(f) for f in factors if f.kind != "origin" and f.role == "zero"),
+        poles=tuple(_bode_term(f) for f in factors if f.kind != "origin" and f.role == "pole"))

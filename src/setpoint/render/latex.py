@@ -13,6 +13,7 @@ import unicodedata
 import sympy as sp
 from sympy.printing.latex import LatexPrinter
 
+from ..bodeform import Origin
 from ..steps import Relation, Step
 from .layout import Row, rows
 from .names import GREEK, label, nice
@@ -33,6 +34,42 @@ class _Printer(LatexPrinter):
         if float(expr).is_integer() and abs(float(expr)) < 1e15:
             return str(int(expr))
         return super()._print_Float(expr)
+
+    def _print_BodeForm(self, form):
+        """K (1 + τ's)… over s^h (1 + τs)(1 + 2·ζ s/ωn + s²/ωn²)…, in that order."""
+        k = form.coefficient
+        den = form.denominator
+        # a lone factor above or below the bar needs no parentheses: \frac{0.5}{1 + 0.5 s}
+        num = " ".join(([self._print(k)] if k is not None else [])
+                       + [self._bode_factor(f, bare=bool(den) and k is None
+                                            and len(form.numerator) == 1)
+                          for f in form.numerator])
+        den = " ".join(self._bode_factor(f, bare=len(den) == 1) for f in den)
+        return ("- " if form.negative else "") + (r"\frac{" + num + "}{" + den + "}" if den else num)
+
+    def _bode_factor(self, f, bare: bool = False) -> str:
+        power = lambda k: "^{" + str(k) + "}" if k > 1 else ""
+        if isinstance(f, Origin):
+            return "s" + power(f.power)
+        body = ""
+        for t in f.terms():
+            sign = "- " if t.negative else ("+ " if body else "")
+            body += (" " if body else "") + sign + self._bode_term(t)
+        if bare and f.power == 1:
+            return body
+        return r"\left(" + body + r"\right)" + power(f.power)
+
+    def _bode_term(self, t) -> str:
+        s = ("s" + ("^{" + str(t.power) + "}" if t.power > 1 else "")) if t.power else ""
+        up = r" \cdot ".join(self._print(x) for x in t.numbers)
+        up = (up + " " + s if up and s else up or s) or "1"
+        if t.over is None:
+            return up
+        # s/(1.5·10⁻⁵) needs its parentheses, a plain number under a power its braces
+        over = self._print(t.over)
+        over = r"\left(" + over + r"\right)" if " " in over else \
+            "{" + over + "}" if t.over_power > 1 else over
+        return up + "/" + over + ("^{" + str(t.over_power) + "}" if t.over_power > 1 else "")
 
 
 _PRINTER = _Printer()

@@ -12,6 +12,8 @@ from dataclasses import dataclass, replace
 
 import sympy as sp
 
+from ..bodeform import BodeForm
+from ..pretty import bode_parts
 from ..steps import Relation
 from .names import label, nice
 
@@ -63,6 +65,10 @@ def width(e) -> float:
         return len(type(e).__name__) + sum(width(a) for a in e.args) + 2
     if isinstance(e, Relation):
         return width(e.lhs) + width(e.rhs) + 3
+    if isinstance(e, BodeForm):
+        # printed as a fraction: the wider of its numerator and denominator
+        gain, num, den = bode_parts(e)
+        return max(len(gain) + len(num), len(den)) + 1
     if e is sp.I:
         return 1
     return len(str(e))
@@ -113,7 +119,8 @@ def rows(item, limit: float = LIMIT, _depth: int = 0) -> list[Row]:
     """The rows one math item prints as."""
     rel = _as_relation(item)
     lhs, rhs, op = rel.lhs, rel.rhs, rel.op
-    if width(rhs) + (width(lhs) + 3 if lhs is not None else 0) <= limit or _depth > 2:
+    if width(rhs) + (width(lhs) + 3 if lhs is not None else 0) <= limit or _depth > 2 \
+            or isinstance(rhs, BodeForm):
         return [Row(lhs, op, (rhs,))]
     name = _short(lhs)
     if isinstance(rhs, sp.MatrixBase):

@@ -15,6 +15,7 @@ from xml.dom.minidom import parseString
 import sympy as sp
 from sympy.printing.mathml import MathMLPresentationPrinter
 
+from ..bodeform import Origin
 from ..steps import Relation, Step
 from .latex import math_tokens
 from .layout import Row, rows
@@ -87,6 +88,45 @@ class _Printer(MathMLPresentationPrinter):
             return mrow
         return super()._print_Mul(expr)
 
+    def _print_BodeForm(self, form):
+        """K (1 + τ's)… over s^h (1 + τs)(1 + 2·ζ s/ωn + s²/ωn²)…, in that order (the
+        factors joined by an invisible times, so that a reader's tool multiplies them)."""
+        k = form.coefficient
+        den = form.denominator
+        # a lone factor above or below the bar needs no parentheses
+        num = _TIMES.join(([self._print(k).toxml()] if k is not None else [])
+                          + [self._bode_factor(f, bare=bool(den) and k is None
+                                               and len(form.numerator) == 1)
+                             for f in form.numerator])
+        den = _TIMES.join(self._bode_factor(f, bare=len(den) == 1) for f in den)
+        body = f"<mfrac><mrow>{num}</mrow><mrow>{den}</mrow></mfrac>" if den else num
+        return self._fragment(("<mo>-</mo>" if form.negative else "") + body)
+
+    def _bode_factor(self, f, bare: bool = False) -> str:
+        if isinstance(f, Origin):
+            return _power("<mi>s</mi>", f.power)
+        body = ""
+        for t in f.terms():
+            if t.negative or body:
+                body += "<mo>-</mo>" if t.negative else "<mo>+</mo>"
+            body += self._bode_term(t)
+        if bare and f.power == 1:
+            return body
+        return _power("<mrow><mo>(</mo>" + body + "<mo>)</mo></mrow>", f.power)
+
+    def _bode_term(self, t) -> str:
+        parts = [self._print(x).toxml() for x in t.numbers]
+        up = "<mo>·</mo>".join(parts)
+        if t.power:
+            up += (_TIMES if up else "") + _power("<mi>s</mi>", t.power)
+        up = up or "<mn>1</mn>"
+        if t.over is None:
+            return up
+        over = self._print(t.over).toxml()
+        if not over.startswith("<mn>"):
+            over = "<mrow><mo>(</mo>" + over + "<mo>)</mo></mrow>"   # s/(1.5·10⁻⁵)
+        return up + "<mo>/</mo>" + _power(over, t.over_power)
+
     def _plain_product(self, expr):
         from sympy.printing.precedence import PRECEDENCE
         coeff, terms = expr.as_coeff_mul()
@@ -102,6 +142,13 @@ class _Printer(MathMLPresentationPrinter):
         return mrow
 
 
+_TIMES = "<mo>\u2062</mo>"     # invisible times
+
+
+def _power(base: str, k: int) -> str:
+    return f"<msup>{base}<mn>{k}</mn></msup>" if k > 1 else base
+
+
 _PRINTER = _Printer()
 _NEG_MN = re.compile(r"<mn>-([0-9.]+)</mn>")
 
@@ -110,7 +157,8 @@ def _p(e) -> str:
     """Print, with a real minus sign (U+2212) instead of the hyphen."""
     out = _PRINTER.doprint(e)
     out = out.replace("<mo>-</mo>", "<mo>−</mo>")
-    return _NEG_MN.sub(r"<mo>−</mo><mn>\1</mn>", out)
+    # one child (an msup's exponent −5 stays its second child)
+    return _NEG_MN.sub(r"<mrow><mo>−</mo><mn>\1</mn></mrow>", out)
 _OPS = {"=": "=", "<=": "≤", ">=": "≥", "≈": "≈", "->": "→", "!=": "≠", ":=": "≔"}
 
 
