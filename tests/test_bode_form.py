@@ -248,13 +248,13 @@ def test_the_design_report_prints_c_in_that_form():
 # Plants with what the Bode form must get right: complex pairs (also of zeros, undamped,
 # negative ζ, ωn = 1), poles and zeros at the origin (s³ over, s² above), right-half-plane
 # zeros and poles, repeated factors, tiny time constants (3.5e−05), K = −1.
-FORM_PLANTS = ["examples/rov.toml", "tests/plants/analysis/marginal.toml",
-               "tests/plants/analysis/critical.toml", "tests/plants/analysis/lagrange3.toml",
-               "tests/plants/analysis/furuta.toml", "tests/plants/analysis/van_der_pol.toml",
-               "tests/plants/analysis/resonant_chain.toml", "tests/plants/analysis/pvtol.toml",
-               "tests/plants/analysis/pure_gain.toml", "tests/plants/analysis/boost.toml",
-               "tests/plants/analysis/triple.toml", "tests/plants/analysis/double_pendulum.toml",
-               "tests/plants/x_resonance.toml", "tests/plants/rhp_zero.toml"]
+FORM_PLANTS = ["examples/rov.toml", "tests/plants/marginal.toml",
+               "tests/plants/critical.toml", "tests/plants/lagrange3.toml",
+               "tests/plants/furuta.toml", "tests/plants/van_der_pol.toml",
+               "tests/plants/resonant_chain.toml", "tests/plants/pvtol.toml",
+               "tests/plants/pure_gain.toml", "tests/plants/boost.toml",
+               "tests/plants/triple.toml", "tests/plants/double_pendulum.toml",
+               "tests/plants/flexible_shaft.toml", "tests/plants/rhp_zero.toml"]
 
 
 def _frequencies(tf) -> list[float]:
