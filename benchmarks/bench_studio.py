@@ -90,7 +90,7 @@ def main():
             print(f"load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
             over = d.find_element("css selector", "#bode-mag .u-over")
             n0 = d.execute_script("return window.studioTimings.length")
-            _moves(d, over, 200, 60, [(0, 1), (0, -1)] * (moves // 2))
+            _moves(d, over, 30, 30, [(0, 1), (0, -1)] * (moves // 2))
             gain = d.execute_script("return window.studioTimings.slice(arguments[0])", n0)
             canvas = d.find_element("id", "pzmap")
             x, y = d.execute_script(

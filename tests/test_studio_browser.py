@@ -110,7 +110,7 @@ def test_drag_a_zero_and_the_gain_then_save_shows_what_setpoint_design_finds(
     assert moved["zeros"] != start["zeros"] and moved["poles"] == start["poles"]
     # the gain: the Bode magnitude dragged 6 px down
     over = page.find_element("css selector", "#bode-mag .u-over")
-    _drag(page, over, 200, 60, [(0, 2)] * 3)
+    _drag(page, over, 30, 30, [(0, 2)] * 3)         # far from the corner handles
     _settle(page, done)
     ctl = page.execute_script("return JSON.parse(JSON.stringify(window.studio.ctl))")
     assert ctl["gain"] != moved["gain"] and ctl["zeros"] == moved["zeros"]
@@ -156,3 +156,17 @@ def test_undo_returns_to_the_controller_before_the_last_edit(page):
     page.find_element("id", "undo").click()
     _settle(page, done)
     assert page.execute_script("return JSON.stringify(window.studio.ctl)") == before
+
+
+def test_a_pole_dragged_along_the_bode_moves_its_corner_frequency(page):
+    over = page.find_element("css selector", "#bode-mag .u-over")
+    done = page.execute_script("return window.studioTimings.length")
+    before = json.loads(page.execute_script("return JSON.stringify(window.studio.ctl)"))
+    c = page.execute_script("return corners.find(h => h.list === 'poles' && "
+                            "!window.studio.ctl.poles[h.index][1])")
+    _drag(page, over, c["x"], c["y"], [(-5, 0)] * 4)
+    _settle(page, done)
+    after = json.loads(page.execute_script("return JSON.stringify(window.studio.ctl)"))
+    p0, p1 = before["poles"][c["index"]], after["poles"][c["index"]]
+    assert p1[1] == 0 and p0[0] < p1[0] < 0          # a slower pole, still real and stable
+    assert after["zeros"] == before["zeros"]

@@ -223,6 +223,7 @@ function makePlots() {
       if (!m) return;
       vline(u, m.crossover_rad_s, "#c60");
       vline(u, m.phase_crossover_rad_s, "#080");
+      drawCorners(u);
     }] } }, [[1], [0]], $("bode-mag"));
   bodePhase = new uPlot({ ...common, height: 170,
     scales: { x: { distr: 3, time: false } },
@@ -237,10 +238,12 @@ function makePlots() {
   stepPlot = new uPlot({ ...common, height: 220, scales: { x: { time: false } },
     series: [{ label: `t [${unit}]` }, { label: `linear δ${S.info.output}`, stroke: "#1f5fbf", width: 1.5, spanGaps: true },
              { label: `nonlinear δ${S.info.output}`, stroke: "#d33", width: 1.5, spanGaps: true }],
+    axes: [{}, { size: 60, values: (u, vals) => vals.map((v) => fmt(v, 3)) }],
     hooks: { drawClear: [(u) => drawRegions(u)] } }, [[0], [0], [0]], $("step"));
   effortPlot = new uPlot({ ...common, height: 170, scales: { x: { time: false } },
     series: [{ label: `t [${unit}]` }, { label: `linear δ${S.info.input}`, stroke: "#1f5fbf", width: 1.5, spanGaps: true },
              { label: `nonlinear δ${S.info.input}`, stroke: "#d33", width: 1.5, spanGaps: true }],
+    axes: [{}, { size: 60, values: (u, vals) => vals.map((v) => fmt(v, 3)) }],
     hooks: { draw: [(u) => { const mc = S.info.requirements.max_control;
       if (mc) { hline(u, mc, "#b00"); hline(u, -mc, "#b00"); } }] } }, [[0], [0], [0]], $("effort"));
   locus = new Plane($("locus"));
@@ -270,6 +273,28 @@ function joined(kind, key) {
   const l = S.linear, n = S.nonlinear;
   const parts = [l, n].map((c) => (c && c.t.length ? [c.t, c[key]] : [[0], [null]]));
   return uPlot.join(parts);
+}
+
+// The corner frequency |r| of each controller root, on the drawn magnitude curve (the
+// sample nearest it): a handle to drag along ω.
+let corners = [];
+function drawCorners(u) {
+  corners = [];
+  const b = S.views.bode, c = u.ctx;
+  for (const list of ["zeros", "poles"]) {
+    S.ctl[list].forEach((r, index) => {
+      const w = Math.hypot(r[0], r[1]);
+      if (!(w > 0) || w < b.w[0] || w > b.w[b.w.length - 1]) return;
+      let i = b.w.findIndex((v) => v >= w);
+      const x = u.valToPos(w, "x"), y = u.valToPos(b.mag_db[i], "y");
+      corners.push({ list, index, x, y });
+      c.save(); c.strokeStyle = "#7a2ec0"; c.lineWidth = 2; c.beginPath();
+      const px = x * devicePixelRatio + u.bbox.left, py = y * devicePixelRatio + u.bbox.top, d = 5 * devicePixelRatio;
+      if (list === "zeros") c.arc(px, py, d, 0, 2 * Math.PI);
+      else { c.moveTo(px - d, py - d); c.lineTo(px + d, py + d); c.moveTo(px - d, py + d); c.lineTo(px + d, py - d); }
+      c.stroke(); c.restore();
+    });
+  }
 }
 
 function drawStep() {
@@ -326,8 +351,15 @@ function drawNyquist() {
 // ------------------------------------------------------------------ dragging
 function dragGainOnBode() {
   const over = bodeMag.over;
-  let start = null;
+  let start = null, corner = null;
   over.addEventListener("pointerdown", (e) => {
+    corner = corners.find((h) => Math.hypot(h.x - e.offsetX, h.y - e.offsetY) < 8) || null;
+    if (corner) {
+      over.setPointerCapture(e.pointerId);
+      S.history.push(clone(S.ctl)); S.future = [];
+      S.dragging = true;
+      return;
+    }
     // dB per pixel as the axis is now: the axis re-ranges as the curve moves, so the
     // drag reads pixels, not the axis under the pointer
     const perPx = bodeMag.posToVal(e.offsetY + 1, "y") - bodeMag.posToVal(e.offsetY, "y");
@@ -337,13 +369,27 @@ function dragGainOnBode() {
     S.dragging = true;
   });
   over.addEventListener("pointermove", (e) => {
+    if (corner) {       // a corner along ω: the root keeps its angle (a pair its damping)
+      const old = S.ctl[corner.list][corner.index], w = bodeMag.posToVal(e.offsetX, "x");
+      const k = w / Math.hypot(old[0], old[1]);
+      if (!(k > 0) || !isFinite(k)) return;
+      const c = clone(S.ctl), root = [old[0] * k, old[1] * k];
+      rescale(c, corner.list, old, root);
+      c[corner.list][corner.index] = root;
+      S.ctl = c;
+      refreshEditors();
+      schedule(e.timeStamp);
+      return;
+    }
     if (!start) return;
     const db = (e.clientY - start.y) * start.perPx;
     S.ctl.gain = start.gain * Math.pow(10, db / 20);
     refreshEditors();
     schedule(e.timeStamp);
   });
-  const up = () => { if (start) { start = null; S.dragging = false; schedule(); } };
+  const up = () => {
+    if (start || corner) { start = null; corner = null; S.dragging = false; schedule(); }
+  };
   over.addEventListener("pointerup", up);
   over.addEventListener("pointercancel", up);
 }
