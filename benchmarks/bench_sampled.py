@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -36,16 +35,10 @@ from setpoint.sim import closed_loop_batch  # noqa: E402
 from setpoint.sim.api import closed_loop_evaluator, y_bar  # noqa: E402
 from setpoint.sim.sampled import discretize, sampled_closed_loop_batch, sampled_evaluator  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench_sim import best  # noqa: E402  (best of n wall times)
+
 T_FINAL, POINTS, TS, REFS = 30.0, 3001, 0.01, [0.5, 1.0, 2.0, 5.0]
-
-
-def best(fn, repeat: int = 7) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:
@@ -64,7 +57,7 @@ def main() -> None:
                                          points=POINTS)
     c_runs, s_runs = continuous(), sampled()          # compile both, once
     assert all(r.ok for r in c_runs) and all(r.ok for r in s_runs)
-    tc, ts = best(continuous), best(sampled)
+    tc, ts = best(continuous, 7), best(sampled, 7)
     gap = max(float(np.max(np.abs(c.outputs["y"] - s.trajectory.outputs["y"])))
               for c, s in zip(c_runs, s_runs))
     print(f"ROV, {len(REFS)} reference steps {REFS}, {T_FINAL:g} s, {POINTS} points, "
