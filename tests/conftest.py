@@ -94,3 +94,11 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("long"):
             item.add_marker(skip)
+
+
+def pytest_itemcollected(item):
+    """The ``cli``, ``octave``, ``latex`` and ``browser`` marks, read from the test's code
+    by the rule of tests/marks.py (tested in tests/test_marks.py)."""
+    from .marks import marks_of_item
+    for name in sorted(marks_of_item(item) - {m.name for m in item.iter_markers()}):
+        item.add_marker(name)
