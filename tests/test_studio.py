@@ -268,6 +268,18 @@ def test_the_cartpole_opens_with_its_state_feedback_kept_and_a_series_c_editable
     assert not loop.tracking and loop.disturbance == "w"
 
 
+def test_an_unstable_loop_gets_its_linear_check_and_no_nonlinear_run(studio):
+    """A gain 50 times the exam's: the linear loop is unstable (the ROV's gain margin
+    is 2.8), so the nonlinear step is not run (it would grow for 10-20 s)."""
+    status, state = _request(_base(studio) + "/api/state",
+                             headers={"X-Setpoint-Token": studio.studio.token})
+    ctl = json.loads(state)["controller"]
+    ctl["gain"] *= 50
+    steps = _post(studio, "/api/steps", {"controller": ctl, "amplitude": 1.0})
+    assert not steps["linear"]["meets"] and "unstable" in steps["linear"]["failures"][0]
+    assert not steps["nonlinear"]["meets"] and "unstable" in steps["nonlinear"]["skipped"]
+
+
 # ------------------------------------------------------------------ the command
 def test_setpoint_studio_prints_the_url_first_and_stops_cleanly_on_ctrl_c(tmp_path):
     p = tmp_path / "rov.toml"

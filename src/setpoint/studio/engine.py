@@ -134,7 +134,11 @@ class Loop:
         """The step (of the reference, or of the disturbance for a regulation) on the
         linear and on the nonlinear closed loop, judged as the verification judges."""
         K = self.controller(shaped)
-        lin = self._linear_check(K, loop.close(self.plant, K), amplitude)
+        cl = loop.close(self.plant, K)
+        lin = self._linear_check(K, cl, amplitude)
+        if cl.spectral_abscissa() >= 0:
+            return {"linear": None if lin is None else self._check(lin),
+                    "nonlinear": _not_run(cl)}
         nl = self._nonlinear(K)
         if self.tracking:
             c = nl.check(amplitude)
@@ -229,6 +233,19 @@ class Loop:
         return {"settling_time": sp_.settling_time, "overshoot": sp_.overshoot,
                 "band": sp_.band, "max_control": sp_.limits.max_control,
                 "max_bandwidth": sp_.limits.max_bandwidth, "tracking": sp_.tracking}
+
+
+def _not_run(cl) -> dict:
+    """The nonlinear step left out: the linearization of the closed loop at the
+    operating point has a pole with Re ≥ 0, so (Lyapunov's indirect method) the
+    nonlinear loop's equilibrium is not asymptotically stable either, and its run
+    would only grow until the integrator gives up (5 million steps: 10-20 s on the
+    ROV, with the page waiting).  ``setpoint design`` runs it and reports the failure."""
+    p = max(np.asarray(cl.poles, complex), key=lambda z: z.real)
+    return {"skipped": f"not run: the linear closed loop is unstable (pole at {p:.4g}), so "
+                       "the nonlinear one is unstable at the operating point too",
+            "meets": False, "kind": "nonlinear", "requirements": [],
+            "t": np.zeros(0), "y": np.zeros(0), "u": np.zeros(0)}
 
 
 def _finite(v) -> float | None:

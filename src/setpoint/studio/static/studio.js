@@ -75,10 +75,11 @@ async function cycle() {
       const steps = await api("/api/steps", msg);
       S.linear = steps.linear; S.nonlinear = steps.nonlinear;
       drawStep(); drawFigures();
+      if (steps.nonlinear.skipped) status(steps.nonlinear.skipped, true);
       await Promise.resolve();
       timing.nonlinear = performance.now();
       window.studioTimings.push(timing);
-      status("");
+      if (!steps.nonlinear.skipped) status("");
     } catch (err) {
       status(err.message, true);
     }
@@ -495,8 +496,9 @@ function verdictRows(body, linear, nonlinear) {
   const tr = document.createElement("tr");
   cell(tr, "meets all");
   for (const [col, c] of [["linear", linear], ["nonlinear", nonlinear]]) {
-    const td = cell(tr, c ? (c.meets ? "MEETS" : "FAILS") : "—", { id: `meets-${col}` });
-    if (c) td.className = c.meets ? "meets" : "fails";
+    const td = cell(tr, c ? (c.skipped ? "not run" : c.meets ? "MEETS" : "FAILS") : "—",
+                    { id: `meets-${col}` });
+    if (c) { td.className = c.meets ? "meets" : "fails"; td.title = c.skipped || ""; }
   }
   body.appendChild(tr);
 }
