@@ -78,6 +78,7 @@ def analysis_document(a: Analysis) -> dict:
                  **({"tau": _f(f.tau)} if f.tau is not None else {}),
                  **({"wn": _f(f.wn), "zeta": _f(f.zeta)} if f.wn is not None else {})}
                 for f in g.factors],
+            "delay_s": g.delay,
             "symbolic": None if g.num_sym is None else
             {"num": ex.to_text(g.num_sym), "den": ex.to_text(g.den_sym)},
             # Why "symbolic" is null (a time limit, an oversized closed form).

@@ -9,7 +9,7 @@ exactly zero (the ROV's pole at the origin) stays exactly zero.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import sympy as sp
@@ -49,6 +49,10 @@ class TransferFunction:
     cancelled: tuple[complex, ...]    # hidden modes: eigenvalues of A that are not poles
     steps: tuple[Step, ...] = field(default_factory=tuple)
     symbolic_note: str = ""           # why num_sym is None, when it is
+    # a dead time on the input or the output ([model] delay): G(s) = N/D · e^{−s·delay}.
+    # num, den, zeros and poles are the rational part's (a rational root locus or pole
+    # list needs a Padé approximant, design.sampling.PADE_ORDER, said where used)
+    delay: float = 0.0
 
     @property
     def expression(self) -> sp.Expr | None:
@@ -62,7 +66,8 @@ class TransferFunction:
         return num / den
 
     def __call__(self, s: complex) -> complex:
-        return complex(np.polyval(self.num, s) / np.polyval(self.den, s))
+        g = complex(np.polyval(self.num, s) / np.polyval(self.den, s))
+        return g * complex(np.exp(-s * self.delay)) if self.delay else g
 
     def to_control(self):
         """G(s) as a python-control TransferFunction from ``input`` to ``output``."""
@@ -195,9 +200,20 @@ def transfer_functions(lin: LinearModel, budget: Budget | None = None
                     else None
                 num, den = large[:2] if large else siso_coefficients(np.asarray(lin.A), b, c, d)
                 num_sym = den_sym = None
-            out.append(_finish(name, oname, kind, num, den, num_sym, den_sym, eig,
-                               why_not, roots=large[2:] if large else None))
+            g = _finish(name, oname, kind, num, den, num_sym, den_sym, eig,
+                        why_not, roots=large[2:] if large else None)
+            out.append(_delayed(g, lin))
     return tuple(out)
+
+
+def _delayed(g: TransferFunction, lin: LinearModel) -> TransferFunction:
+    """G with the model's dead times on its input and output (an input channel only:
+    a disturbance enters where the model's equations put it)."""
+    hw = getattr(lin.model.sections, "hardware", None)
+    if hw is None or g.kind != "input":
+        return g
+    T = hw.delay(g.input) + hw.delay(g.output)
+    return replace(g, delay=T) if T else g
 
 
 def from_coefficients(num, den, *, input: str = "u", output: str = "y") -> TransferFunction:

@@ -92,7 +92,8 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
                       max_bandwidth: float | None = None, max_control: float | None = None,
                       max_step: float | None = None, disturbance_step: float | None = None,
                       stage: Callable[[str], None] | None = None,
-                      step_definition: str = "setpoint") -> "Design":
+                      step_definition: str = "setpoint",
+                      sample_time: float | str | None = None) -> "Design":
     """Requirements → specifications → controller → verification on the linear and the
     nonlinear model (``setpoint design``).  As the command does, a model with a
     ``[controller]`` section has that controller checked; designing is asked for.
@@ -104,6 +105,8 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
         or SciPy LTI object, a transfer function in s as text ("12*(s+0.5)/(s*(s+5))"),
         or a ``setpoint design --json`` document (see setpoint.controller.as_controller).
     design : design a new controller even when the model has a ``[controller]``.
+    sample_time : a discrete controller every this many time units, or "auto" (propose
+        one from the loop's bandwidth); overrides ``[controller] sample_time``.
     max_bandwidth, max_control, max_step : bounds overriding ``[requirements]``.
     disturbance_step : the disturbance step amplitude (default: 10 % of its nominal value).
     stage : called with each stage's name as it begins (a progress display).
@@ -148,7 +151,29 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
     limits = Limits(bound(max_bandwidth, "max_bandwidth"), bound(max_control, "max_control"),
                     bound(max_step, "max_step"))
     return run(analysis, limits=limits, controller=K, disturbance_step=disturbance_step,
-               stage=stage, step_definition=step_definition)
+               stage=stage, step_definition=step_definition,
+               hardware=with_sample_time(model.sections.hardware, sample_time))
+
+
+def with_sample_time(hardware, sample_time: float | str | None):
+    """The model's hardware with the sample time asked for (a number, or "auto"); the
+    discretization and computation delay stay the file's."""
+    from dataclasses import replace
+
+    from .errors import ModelError
+    from .hardware import Sampling
+    if sample_time is None:
+        return hardware
+    if sample_time == "auto":
+        ts = None
+    elif isinstance(sample_time, (int, float)) and not isinstance(sample_time, bool):
+        ts = float(sample_time)
+    else:
+        raise ModelError(f"sample_time must be a number or \"auto\", got {sample_time!r}",
+                         symbol="sample_time", hint="--sample-time 0.1, or --sample-time auto")
+    s = hardware.sampling
+    return replace(hardware, sampling=Sampling(ts, s.method if s else "tustin",
+                                               s.computation_delay if s else 0))
 
 
 # ------------------------------------------------------------------ simulation

@@ -191,10 +191,15 @@ def text_report(a) -> str:
           + ("  (disturbance)" if g.kind == "disturbance" else "") + ":")
         if g.num_sym is not None:
             s_var = sp.Symbol("s")
-            w(f"    G(s) = {pp.ratio_symbolic(g.num_sym, g.den_sym, s_var)}")
+            w(f"    G(s) = {pp.ratio_symbolic(g.num_sym, g.den_sym, s_var)}"
+              + (f" · e^(−{pp.number(g.delay)}·s)" if g.delay else ""))
         elif g.symbolic_note:
             w(f"    G(s) in the parameters: not computed ({g.symbolic_note})")
-        w(f"    G(s) = ({pp.polynomial(g.num)}) / ({pp.polynomial(g.den)})")
+        w(f"    G(s) = ({pp.polynomial(g.num)}) / ({pp.polynomial(g.den)})"
+          + (f" · e^(−{pp.number(g.delay)}·s)" if g.delay else ""))
+        if g.delay:
+            w(f"    dead time {pp.number(g.delay)} {m.time_unit} ([model] delay): margins and "
+              "Bode with the exact e^(−jωT); the zeros and poles below are the rational part's")
         w("    zeros: " + (", ".join(pp.complex_number(z) + (" (RHP)" if z.real > 0 else "")
                                     for z in g.zeros) or "none"))
         w("    poles: " + (", ".join(pp.complex_number(p) + (" (RHP)" if p.real > 0 else "")

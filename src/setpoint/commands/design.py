@@ -22,6 +22,10 @@ def add_arguments(p) -> None:
                    help="design a controller even when the model has a [controller] section")
     from .. import ranges
     from ._simcli import number_type, path_type
+    p.add_argument("--sample-time", metavar="Ts|auto", type=_sample_time,
+                   help="design and verify a discrete controller every Ts (the model's time "
+                        "unit), or 'auto' to have one proposed from the loop's bandwidth; "
+                        "overrides [controller] sample_time")
     p.add_argument("--max-bandwidth",
                    help="upper bound on the crossover [rad per the model's time unit]",
                    type=number_type(ranges.MAX_BANDWIDTH))
@@ -90,7 +94,7 @@ def run(args) -> int:
             analysis, controller=K, design=args.design, max_bandwidth=args.max_bandwidth,
             max_control=args.max_control, max_step=args.max_step,
             disturbance_step=args.disturbance_step, stage=stages,
-            step_definition=args.step_figures)
+            step_definition=args.step_figures, sample_time=args.sample_time)
         if args.latex:
             write_atomic(args.latex, latex(d), force=args.force)
         if figures:
@@ -107,6 +111,20 @@ def run(args) -> int:
         if d.checked_only and not args.controller:
             print("(the model's [controller] was checked; pass --design to design a new one)")
     return 0 if d.meets else 1
+
+
+def _sample_time(text: str):
+    """--sample-time: 'auto' or a positive number (argparse reports the error)."""
+    import math
+    if text == "auto":
+        return text
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'auto', got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"the sample time must be a positive number, got {text!r}")
+    return v
 
 
 def _figure_names(args) -> tuple[str, str, str] | None:

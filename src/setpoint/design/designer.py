@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,6 +23,11 @@ from .refine import MS_BOUND, TARGET, Evaluator, refine
 from .specs import Limits, Specifications, specifications
 from .tf import Tf
 from .verify import Check, MaxStep, Nonlinear, linear_check, linear_disturbance_check, max_step
+from .hardware_loop import (HardwareReport, LoopHardware, SampledNonlinear, design_plant,
+                            design_step, design_transfer, emulated, loop_hardware, realize,
+                            verification_plants, what_would_meet, with_sample_time)
+from .sampling import PADE_ORDER, SampleTimeChoice, propose_sample_time
+from ..hardware import Hardware
 
 
 @dataclass(frozen=True)
@@ -73,6 +78,7 @@ class Design(Presentable):
     time_unit: str = "s"                      # the model's, for labels
     analysis: object = field(default=None, repr=False, compare=False)   # what was designed on
     disturbance_basis: str = ""               # where the disturbance step's size comes from
+    hardware: HardwareReport | None = None    # sampled, delayed or limited: what it changed
 
     def to_control(self):
         """The controller K(s) as a python-control StateSpace (LinearController.to_control)."""
@@ -214,11 +220,42 @@ def _describe(s) -> str:
 def design(analysis, *, requirements: Requirements | None = None, limits: Limits | None = None,
            controller: LinearController | None = None, disturbance_step: float | None = None,
            verify_nonlinear: bool = True, stage=None,
-           step_definition: str = "setpoint") -> Design:
+           step_definition: str = "setpoint", hardware: Hardware | None = None) -> Design:
     """``stage(name)``, when given, is called as each part begins (a progress line):
     the specifications, the controller search (not when a controller is checked),
     the verification and the largest-step search.  ``step_definition``: how the
-    step figures are read (setpoint.response: "setpoint", or "matlab" for stepinfo's)."""
+    step figures are read (setpoint.response: "setpoint", or "matlab" for stepinfo's).
+    ``hardware`` (default: the model's [actuator]/[sensor]/sample_time/delay): the
+    loop is designed for it and verified as it runs (design.hardware_loop); a
+    sample time of None ("auto") is proposed from a continuous design's crossover."""
+    model = analysis.model
+    req = requirements or model.sections.requirements
+    hardware = hardware if hardware is not None else model.sections.hardware
+    hw = None
+    if req is not None:
+        hw = loop_hardware(model, hardware, req.input or model.input_names[0],
+                           req.output or model.output_names[0])
+    kw = dict(requirements=requirements, limits=limits, controller=controller,
+              disturbance_step=disturbance_step, verify_nonlinear=verify_nonlinear,
+              stage=stage, step_definition=step_definition)
+    if hw is not None and hw.discrete and hw.sample_time is None:
+        if controller is not None and controller.discrete:
+            hw = with_sample_time(hw, SampleTimeChoice(
+                controller.sample_time, float("nan"), float("nan"),
+                "the controller's own sample time"))
+        else:
+            first = _design(analysis, hw=replace(hw, sampling=None), **{
+                **kw, "verify_nonlinear": False})
+            choice = propose_sample_time(first.margins.crossover,
+                                         hw.sampling.computation_delay, model.time_unit or "s")
+            hw = with_sample_time(hw, choice)
+    return _design(analysis, hw=hw, **kw)
+
+
+def _design(analysis, *, requirements: Requirements | None = None,
+            limits: Limits | None = None, controller: LinearController | None = None,
+            disturbance_step: float | None = None, verify_nonlinear: bool = True, stage=None,
+            step_definition: str = "setpoint", hw: LoopHardware | None = None) -> Design:
     t0 = time.perf_counter()
     ranges.check_optional(ranges.DISTURBANCE_STEP, disturbance_step)
     stage = stage or (lambda name: None)
@@ -237,6 +274,13 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     lin = analysis.linear
     single = lti.Plant.from_linear(lin, input_, output)
     full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
+    single0, full0 = single, full              # without the dead time's approximant
+    hw_steps: list[Step] = []
+    if hw is not None and hw.design_lag() > 0:
+        single, full = (design_plant(p, hw.design_lag()) for p in (single, full))
+        Gt = design_transfer(Gt, hw.design_lag())
+        G = Tf.of(Gt.num, Gt.den)
+        hw_steps.append(design_step(hw, model.time_unit or "s"))
     kept = None
     if len(full.outputs) > 1:
         kept = lti.zeros_kept(full, [z for z in G.zeros if z.real > 1e-9])
@@ -246,7 +290,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
     sp_ = specifications(req, Gt, limits, loop_zeros=kept, plant=single,
                          disturbance=None if dtype is None else (dist_names[0], dtype),
                          time_unit=unit, step_definition=step_definition)
-    steps: list[Step] = list(sp_.steps)
+    steps: list[Step] = list(sp_.steps) + hw_steps
     explanation: list[str] = list(sp_.conflicts)
     tracking = sp_.tracking
     dist_amp, dist_basis = None, ""
@@ -367,7 +411,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                     continue
                 tried += 1
                 chk = _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude,
-                                       dist_names, dist_amp)
+                                       dist_names, dist_amp, hw, plant_sf)
                 if not chk.meets:
                     continue
                 gains = sf.gains(x)
@@ -404,7 +448,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         # a single candidate is checked too: its check is the verification's (pre_checked)
         for c in ranked:
             chk = _nonlinear_check(analysis, c.controller, sp_, output, input_, tracking,
-                                   amplitude, dist_names, dist_amp)
+                                   amplitude, dist_names, dist_amp, hw, single)
             verdicts.append((c, chk.meets))
             if chk.meets:
                 chosen, pre_checked = c, chk
@@ -413,7 +457,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             c = state_feedback()
             if c is not None:
                 chk = _nonlinear_check(analysis, c.controller, sp_, output, input_,
-                                       tracking, amplitude, dist_names, dist_amp)
+                                       tracking, amplitude, dist_names, dist_amp, hw, full)
                 candidates.append(c)
                 ranked.append(c)
                 verdicts.append((c, chk.meets))
@@ -443,18 +487,28 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
         plant = full if tuple(K.inputs[1:]) == full.outputs else single
     # ---------------------------------------------------------------- verification
     stage("verification on the linear and the nonlinear model")
+    mplant = plant
+    K_cont, cont_margins = K, None
+    if hw is not None:
+        cont_margins = lti.margins(plant, K) if not K.discrete else None
+        K = realize(K, hw, cont_margins.crossover if cont_margins else float("nan"))
+        vs, vf, ms, mf = verification_plants(hw, single0, full0)
+        if tuple(K.inputs[1:]) != vf.outputs and tuple(K.inputs[1:]) != vs.outputs:
+            vs, vf, ms, mf = verification_plants(hw, *(2 * [lti.Plant.from_linear(
+                lin, input_, output, tuple(K.inputs[1:]))]))
+        plant, mplant = (vf, mf) if tuple(K.inputs[1:]) == vf.outputs else (vs, ms)
     lin_check, cl = (linear_check(plant, K, sp_, amplitude) if tracking else (None, lti.close(plant, K)))
     poles = tuple(sorted((complex(p) for p in cl.poles), key=lambda z: (round(z.real, 9), z.imag)))
-    stable = all(p.real < -1e-9 for p in poles)
+    stable = cl.spectral_abscissa() < -1e-9
     if not stable:
         explanation.append("the closed loop is not internally stable: pole(s) "
                            + ", ".join(f"{p:.4g}" for p in poles if p.real >= -1e-9))
     lin_dist = (linear_disturbance_check(cl, sp_, dist_amp) if not tracking and stable
                 and cl.E is not None else None)
-    margins = lti.margins(plant, K)
+    margins = lti.margins(mplant, K)
     ybar = float(lin.y_bar[list(lin.outputs).index(output)])
-    nl = Nonlinear(analysis.op, K, sp_, output, input_, ybar)
-    if not checked_only and pre_checked is not None:
+    nl = _nonlinear(analysis, K, sp_, output, input_, ybar, hw, plant)
+    if not checked_only and pre_checked is not None and hw is None:
         nl_check = pre_checked
     elif tracking:
         nl_check = nl.check(amplitude)
@@ -470,6 +524,20 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
             mstep = max_step(nl, amplitude, limits.max_step, model)
         else:   # regulation: how large a disturbance step the nonlinear loop rejects
             mstep = max_step(nl, dist_amp, None, model, disturbance=dist_names[0])
+    report = None
+    if hw is not None:
+        def retry(ts: float) -> bool:
+            """Does the same continuous design meet when sampled every ts?"""
+            h = with_sample_time(hw, SampleTimeChoice(ts, float("nan"), float("nan"), ""))
+            Kt = realize(K_cont, h, cont_margins.crossover if cont_margins else float("nan"))
+            ps, pf, _, _ = verification_plants(h, single0, full0)
+            pt = pf if tuple(Kt.inputs[1:]) == pf.outputs else ps
+            ok = linear_check(pt, Kt, sp_, amplitude)[0].meets if tracking else True
+            return ok and _nonlinear_check(analysis, Kt, sp_, output, input_, tracking,
+                                           amplitude, dist_names, dist_amp, h, pt).meets
+        report = _hardware_report(hw, nl, K, cont_margins, nl_check, lin_check, retry,
+                                  unit, checked_only or K_cont.discrete)
+        explanation.extend(report.notes)
     bw = limits.max_bandwidth
     bw_fail = (f"crossover {margins.highest_crossover:.4g} rad/{unit} > max_bandwidth {bw:g}"
                if bw is not None and margins.highest_crossover > bw else None)
@@ -520,18 +588,64 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                   lin_check, nl_check, mstep, dist_check, meets, verdict, tuple(explanation),
                   tuple((c.label, c.score, c.worst <= 1.0) for c in candidates), checked_only,
                   plant, tuple(steps), time.perf_counter() - t0, linear_disturbance=lin_dist,
-                  time_unit=unit, analysis=analysis, disturbance_basis=dist_basis)
+                  time_unit=unit, analysis=analysis, disturbance_basis=dist_basis,
+                  hardware=report)
+
+
+def _hardware_report(hw, nl, K, cont_margins, nl_check, lin_check, retry, unit: str,
+                     given: bool) -> HardwareReport:
+    """What the hardware changed: the sampling, the anti-windup chosen, and — when
+    the loop fails — what Ts or actuator range would meet."""
+    notes = []
+    emu = None
+    if isinstance(nl, SampledNonlinear) and not hw.discrete:
+        emu = nl.law.dt
+        notes.append(f"the continuous controller was verified against the actuator and the "
+                     f"dead time as a fast sampled loop (Ts = {emu:g} {unit}, Tustin): the "
+                     "sampled-data core is where the limits and the exact delay live")
+    lin_ok = lin_check is None or lin_check.meets
+    if not (nl_check.meets and lin_ok):
+        notes += what_would_meet(hw, nl, nl_check, lin_ok, None if given else retry, unit)
+    aw = getattr(nl, "anti_windup", None)
+    if aw is not None:
+        notes.append(f"the actuator saturates and the controller integrates: anti-windup by "
+                     f"{nl.why}")
+    a = hw.hardware.actuator(hw.input)
+    return HardwareReport(
+        hw.sample_time, hw.sampling.method if hw.discrete else None,
+        hw.sampling.computation_delay if hw.discrete else 0, hw.delay,
+        PADE_ORDER if hw.design_lag() > 0 else None, hw.choice, emu,
+        aw.method if aw is not None else None, nl.why if aw is not None else "",
+        None if aw is None or aw.gain is None else tuple(map(tuple, np.asarray(aw.gain))),
+        nl.without if aw is not None else None, cont_margins, tuple(notes),
+        {} if a is None else {"input": a.input, "min": a.min, "max": a.max, "rate": a.rate,
+                              "resolution": a.resolution})
 
 
 def _nonlinear_check(analysis, K, sp_, output, input_, tracking, amplitude, dist_names,
-                     dist_amp) -> Check:
-    """The verification's nonlinear step (or disturbance step) for one controller."""
+                     dist_amp, hw=None, plant=None) -> Check:
+    """The verification's nonlinear step (or disturbance step) for one controller
+    (on ``hw``: realized as the hardware runs it, ``plant`` giving the crossover)."""
     lin = analysis.linear
     ybar = float(lin.y_bar[list(lin.outputs).index(output)])
-    nl = Nonlinear(analysis.op, K, sp_, output, input_, ybar)
+    nl = _nonlinear(analysis, K, sp_, output, input_, ybar, hw, plant)
     if tracking:
         return nl.check(amplitude)
     return nl.check(dist_amp, disturbance=dist_names[0], kind="disturbance")
+
+
+def _nonlinear(analysis, K, sp_, output, input_, ybar, hw, plant) -> Nonlinear:
+    """The nonlinear check's runner: the continuous closed loop, or on hardware the
+    sampled-data loop with the controller as the hardware runs it."""
+    if hw is None:
+        return Nonlinear(analysis.op, K, sp_, output, input_, ybar)
+    wc = float("nan")
+    if not K.discrete:
+        p = plant if len(K.inputs) - 1 == len(plant.outputs) else lti.Plant.from_linear(
+            analysis.linear, input_, output, tuple(K.inputs[1:]))
+        wc = lti.margins(p, K).crossover
+    hardware, Kr = emulated(hw, realize(K, hw, wc), wc)
+    return SampledNonlinear(analysis.op, Kr, sp_, output, input_, ybar, hardware)
 
 
 def _with(sp_i: Specifications, sp_: Specifications) -> Specifications:

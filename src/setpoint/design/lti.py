@@ -16,7 +16,7 @@ import numpy as np
 
 from ..controller import LinearController
 from ..errors import DesignError, SolverError
-from ..lti import Margins, StateSpace, read_only, series
+from ..lti import Margins, StateSpace, TimeBase, read_only, series
 from ..lti import margins as loop_margins
 from ..lti.margins import frequency_grid as _grid
 
@@ -35,10 +35,22 @@ class Plant:
     E: np.ndarray | None = None   # n × q disturbances
     F: np.ndarray | None = None
     disturbances: tuple[str, ...] = ()
+    # discrete (sampled through a ZOH every dt, design.sampling.zoh_plant): the
+    # matrices are x[k+1] = A x[k] + B u[k]; delay: an exact dead time (seconds) in
+    # the loop, in the frequency response only (poles and steps use a Padé
+    # approximant built into A, B, C, D: design.sampling.with_pade)
+    dt: float | None = None
+    delay: float = 0.0
+    # closed-loop poles at least this fast are a Padé approximant's (0: none)
+    approximant: float = 0.0
 
     @property
     def n(self) -> int:
         return self.A.shape[0]
+
+    @property
+    def timebase(self) -> TimeBase:
+        return TimeBase(self.dt)
 
     @staticmethod
     def from_linear(lin, input: str, output: str, measured: tuple[str, ...] | None = None) -> "Plant":
@@ -57,8 +69,12 @@ class Plant:
                      None if F is None else read_only(F), tuple(lin.disturbances))
 
     def response(self, w: np.ndarray) -> np.ndarray:
-        """G_m(jω): shape (len(w), p)."""
-        return ss_response(self.A, self.B, self.C, self.D, w)[:, :, 0]
+        """G_m(jω) (at z = e^{jω·dt} when discrete, times e^{−jωT} with a delay):
+        shape (len(w), p)."""
+        G = ss_response(self.A, self.B, self.C, self.D, w, self.dt)[:, :, 0]
+        if self.delay:
+            G = G * np.exp(-1j * np.asarray(w, float) * self.delay)[:, None]
+        return G
 
 
 def zeros_kept(plant: Plant, candidates) -> tuple[complex, ...]:
@@ -76,13 +92,15 @@ def zeros_kept(plant: Plant, candidates) -> tuple[complex, ...]:
     return tuple(out)
 
 
-def ss_response(A, B, C, D, w) -> np.ndarray:
-    """C (jωI − A)^{-1} B + D for each ω: shape (len(w), p, m)."""
+def ss_response(A, B, C, D, w, dt: float | None = None) -> np.ndarray:
+    """C (λI − A)^{-1} B + D for each ω, λ = jω (e^{jω·dt} when discrete): shape
+    (len(w), p, m)."""
     w = np.asarray(w, float)
     n = A.shape[0]
     if n == 0:
         return np.broadcast_to(D.astype(complex), (w.size,) + D.shape).copy()
-    M = 1j * w[:, None, None] * np.eye(n)[None] - A[None]
+    lam = np.exp(1j * w * dt) if dt else 1j * w
+    M = lam[:, None, None] * np.eye(n)[None] - A[None]
     X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (w.size,) + B.shape))
     return np.einsum("pn,wnm->wpm", C, X) + D[None]
 
@@ -100,6 +118,7 @@ class ClosedLoop:
     E: np.ndarray | None = None
     Dyw: np.ndarray | None = None
     Duw: np.ndarray | None = None
+    dt: float | None = None          # discrete: z[k+1] = A z[k] + B r[k]
 
     @property
     def poles(self) -> np.ndarray:
@@ -108,12 +127,21 @@ class ClosedLoop:
     def dc_gain(self, channel: str = "r", which: int = 0) -> tuple[float, float]:
         """Final values of δy_c and δu for a unit step (the loop must be stable)."""
         Bi, Dy, Du = _channel(self, channel, which)
-        z = -np.linalg.solve(self.A, Bi) if self.A.size else np.zeros((0, 1))
+        n = self.A.shape[0]
+        A = self.A - np.eye(n) if self.dt else self.A      # z = A z + B: (I − A) z = B
+        z = -np.linalg.solve(A, Bi) if self.A.size else np.zeros((0, 1))
         return float((self.Cy @ z + Dy)[0, 0]), float((self.Cu @ z + Du)[0, 0])
 
     def spectral_abscissa(self) -> float:
+        """The slowest decay rate, max Re p; discrete: ln(max |p|)/dt, the same rate of
+        the sampled loop (negative: stable), so one test serves both."""
         p = self.poles
-        return float(np.max(p.real)) if p.size else -np.inf
+        if not p.size:
+            return -np.inf
+        if self.dt:
+            r = float(np.max(np.abs(p)))
+            return float(np.log(r) / self.dt) if r > 0 else -np.inf
+        return float(np.max(p.real))
 
 
 def close(plant: Plant, K: LinearController) -> ClosedLoop:
@@ -122,6 +150,7 @@ def close(plant: Plant, K: LinearController) -> ClosedLoop:
     p = C.shape[0]
     if len(K.inputs) != 1 + p:
         raise DesignError(f"controller reads {len(K.inputs) - 1} outputs, the plant measures {p}")
+    _same_timebase(plant, K)
     Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
     Bkr, Bky = Bk[:, :1], Bk[:, 1:]
     Dkr, Dky = Dk[:, :1], Dk[:, 1:]
@@ -148,15 +177,25 @@ def close(plant: Plant, K: LinearController) -> ClosedLoop:
         Dyw = plant.F[plant.controlled:plant.controlled + 1] + d @ Uw
     if not np.all(np.isfinite(Acl)):
         raise SolverError("closed-loop matrix has non-finite entries")
-    return ClosedLoop(Acl, Bcl, Cy, Dy, Cu, Du, E, Dyw, Duw)
+    return ClosedLoop(Acl, Bcl, Cy, Dy, Cu, Du, E, Dyw, Duw, plant.dt)
+
+
+def _same_timebase(plant: Plant, K: LinearController) -> None:
+    a, b = plant.dt, K.sample_time
+    if (a is None) != (b is None) or (a is not None and not np.isclose(a, b, rtol=1e-12)):
+        raise DesignError(f"the controller's sample time ({b}) is not the plant's ({a})",
+                          hint="discretize the plant and the controller at the same Ts")
 
 
 def step(cl: ClosedLoop, amplitude: float, t_final: float, points: int = 1501,
          channel: str = "r", which: int = 0):
-    """Exact (zero-order-hold) samples of the step response: t, δy_c, δu."""
+    """Exact (zero-order-hold) samples of the step response: t, δy_c, δu (a discrete
+    loop: its samples k·dt up to t_final, whatever ``points``)."""
     from scipy.linalg import expm
 
     Bi, Dy, Du = _channel(cl, channel, which)
+    if cl.dt:
+        return _discrete_step(cl, Bi, Dy, Du, amplitude, t_final)
     t = np.linspace(0.0, t_final, points)
     dt = t[1] - t[0]
     n = cl.A.shape[0]
@@ -188,12 +227,33 @@ def step(cl: ClosedLoop, amplitude: float, t_final: float, points: int = 1501,
     return t, y, u
 
 
+def _discrete_step(cl: ClosedLoop, Bi, Dy, Du, amplitude: float, t_final: float):
+    """z[k+1] = A z[k] + B·a from z[0] = 0: the samples t = k·dt ≤ t_final."""
+    k = int(np.floor(t_final / cl.dt * (1 + 1e-12))) + 1
+    n = cl.A.shape[0]
+    Z = np.zeros((k, n))
+    g = (Bi * amplitude)[:, 0]
+    for i in range(1, k):
+        Z[i] = cl.A @ Z[i - 1] + g
+        if not np.all(np.isfinite(Z[i])):
+            Z[i:] = np.nan
+            break
+    t = cl.dt * np.arange(k)
+    return t, Z @ cl.Cy[0] + Dy[0, 0] * amplitude, Z @ cl.Cu[0] + Du[0, 0] * amplitude
+
+
 def step_at(cl: ClosedLoop, amplitude: float, times, channel: str = "r", which: int = 0):
     """The exact step response at any times (for refining figures between samples):
-    δy_c and δu, each of len(times)."""
+    δy_c and δu, each of len(times); a discrete loop's held samples (what a sampled
+    output shows between its instants)."""
     from scipy.linalg import expm
 
     Bi, Dy, Du = _channel(cl, channel, which)
+    if cl.dt:
+        times = np.asarray(times, float)
+        t, y, u = _discrete_step(cl, Bi, Dy, Du, amplitude, float(np.max(times, initial=0)))
+        i = np.clip(np.floor(times / cl.dt * (1 + 1e-12)).astype(int), 0, t.size - 1)
+        return y[i], u[i]
     n = cl.A.shape[0]
     times = np.asarray(times, float)
     M = np.zeros((n + 1, n + 1))
@@ -216,15 +276,18 @@ def loop_response(plant: Plant, K: LinearController, w: np.ndarray) -> np.ndarra
 
     For unity feedback δu = C(r − δy) this is C·G, the exam's loop."""
     G = plant.response(w)                                      # (N, p)
-    Ky = ss_response(K.A, K.B[:, 1:], K.C, K.D[:, 1:], w)[:, 0, :]   # (N, p)
+    Ky = ss_response(K.A, K.B[:, 1:], K.C, K.D[:, 1:], w, K.sample_time)[:, 0, :]   # (N, p)
     return -np.sum(Ky * G, axis=1)
 
 
 def loop(plant: Plant, K: LinearController) -> StateSpace:
     """L(s) with the loop broken at the plant input: L = −K_y(s) G_m(s), a SISO
     StateSpace from δu to δu (for unity feedback δu = C(r − δy) this is C·G)."""
-    G = StateSpace(plant.A, plant.B, plant.C, plant.D, (plant.input,), plant.outputs)
-    Ky = StateSpace(K.A, K.B[:, 1:], K.C, K.D[:, 1:], plant.outputs, K.outputs)
+    _same_timebase(plant, K)
+    tb = plant.timebase
+    G = StateSpace(plant.A, plant.B, plant.C, plant.D, (plant.input,), plant.outputs,
+                   timebase=tb, input_delay=(plant.delay,))
+    Ky = StateSpace(K.A, K.B[:, 1:], K.C, K.D[:, 1:], plant.outputs, K.outputs, timebase=tb)
     return series(G, -Ky).renamed(outputs=(plant.input,))
 
 
@@ -232,6 +295,9 @@ def frequency_grid(plant: Plant, K: LinearController | None = None, points: int 
     roots = list(np.linalg.eigvals(plant.A)) if plant.n else []
     if K is not None and K.order:
         roots += list(np.linalg.eigvals(K.A))
+    if plant.dt:        # z-plane roots as the rates they sample; up to Nyquist
+        roots = [np.log(complex(r)) / plant.dt for r in roots if abs(r) > 1e-12]
+        return _grid(roots, points, nyquist=(1 - 1e-6) * np.pi / plant.dt)
     return _grid(roots, points)
 
 

@@ -156,7 +156,10 @@ class Evaluator:
         if sp_.limits.max_bandwidth and math.isfinite(m[1]):
             r["bandwidth"] = m[1] / sp_.limits.max_bandwidth
         if self.max_pole:
-            r["pole_speed"] = float(np.max(np.abs(cl.poles))) / self.max_pole
+            mags = np.abs(cl.poles)
+            if self.plant.approximant:      # a dead time's Padé poles are no design
+                mags = mags[mags < self.plant.approximant]
+            r["pole_speed"] = float(np.max(mags, initial=0.0)) / self.max_pole
         if self.effort_scale is None and math.isfinite(peak) and peak > 0:
             self.effort_scale = peak
         effort = peak / self.effort_scale if self.effort_scale else math.nan

@@ -22,6 +22,22 @@ def _f(v):
     return v
 
 
+def _hardware_json(d: Design) -> dict:
+    """The hardware blocks: "sampling" (Ts, method, the proposal, anti-windup, the
+    continuous design's margins), "actuator" and "delay" where given, and C(z)."""
+    h = d.hardware
+    out = {"sampling": h.to_json()}
+    if h.actuator:
+        out["actuator"] = {k: _f(v) for k, v in h.actuator.items()}
+    if h.delay:
+        out["delay"] = {"seconds": h.delay, "pade_order": h.pade_order}
+    K = d.controller
+    if K.discrete and K.num is not None:
+        out["discrete_transfer_function"] = {"variable": "z", "sample_time": K.sample_time,
+                                             "num": list(K.num), "den": list(K.den)}
+    return out
+
+
 def to_json(d: Design) -> dict:
     sp_ = d.specs
     doc = {
@@ -35,7 +51,8 @@ def to_json(d: Design) -> dict:
         "controller": d.controller.to_json(),
         "margins": {k: _f(v) for k, v in d.margins.to_json().items()},
         "closed_loop_poles": [_c(p) for p in d.poles],
-        "internally_stable": all(p.real < -1e-9 for p in d.poles),
+        "internally_stable": all((abs(p) < 1 - 1e-12) if d.controller.discrete
+                                 else (p.real < -1e-9) for p in d.poles),
         "specifications": {
             "controller_type": sp_.controller_type, "plant_type": sp_.plant_type,
             "zeta": sp_.zeta, "phase_margin_deg": sp_.phase_margin,
@@ -53,6 +70,8 @@ def to_json(d: Design) -> dict:
                                     "zeros": [_c(z) for z in d.C.zeros],
                                     "poles": [_c(p) for p in d.C.poles],
                                     "gain": d.C.gain, "bode_gain": d.C.bode_gain}
+    if d.hardware is not None:
+        doc.update(_hardware_json(d))
     if d.Ci is not None:
         doc["inner_transfer_function"] = {"num": list(d.Ci.num), "den": list(d.Ci.den)}
         doc["inner_plant"] = {"num": list(d.Gi.num), "den": list(d.Gi.den),
@@ -109,6 +128,40 @@ def _verification_rows(cols, unit: str, fmt=None):
     return out
 
 
+def _hardware_lines(d: Design) -> list[str]:
+    """The sampling, the discrete controller and the anti-windup, for ``text``."""
+    h, K, u = d.hardware, d.controller, d.time_unit
+    L = [""]
+    if h.sample_time is not None:
+        L.append(f"Sampled every Ts = {h.sample_time:g} {u} ({h.method}"
+                 + (", prewarped at the crossover" if h.method == "tustin" else "")
+                 + (f", computation delay {h.computation_delay} sample" if h.computation_delay
+                    else "") + ")")
+        if h.choice is not None and h.choice.reason:
+            L.append(f"  · proposed: {h.choice.reason}")
+        if K.discrete and K.num is not None:
+            num = " ".join(f"{c:+.6g}" for c in K.num)
+            den = " ".join(f"{c:+.6g}" for c in K.den)
+            L.append(f"  C(z) = [{num}] / [{den}]  (descending powers of z)")
+        if h.continuous_margins is not None:
+            cm = h.continuous_margins
+            L.append(f"  continuous design: phase margin {_fmt(cm.phase_margin)}° at "
+                     f"{_fmt(cm.crossover)} rad/{u}, delay margin {_fmt(cm.delay_margin)} {u}")
+    if h.delay:
+        L.append(f"Dead time {h.delay:g} {u} in the loop: margins with the exact e^(−sT); "
+                 f"the rational models (poles, linear step) with a Padé approximant of order "
+                 f"{h.pade_order}" + (" (the discrete loop: exact, in samples)"
+                                      if h.sample_time is not None else ""))
+    if h.anti_windup is not None:
+        L.append(f"Anti-windup: {h.anti_windup}")
+        w = h.without_anti_windup
+        if w is not None:
+            L.append(f"  without it: settling time {_fmt(w.figures.get('settling_time'))} {u}, "
+                     f"overshoot {_fmt(100 * (w.figures.get('overshoot') or 0))} %, "
+                     + ("meets" if w.meets else "fails: " + "; ".join(w.failures)))
+    return L
+
+
 def text(d: Design) -> str:
     from .. import pretty as pp
     from ..transfer import bode_expression
@@ -139,9 +192,14 @@ def text(d: Design) -> str:
         for s in d.steps:
             if s.title.startswith(("First cut", "Refinement", "Inner", "State", "Choice", "Hidden")):
                 L.append(f"  · {s.title}: {s.text}")
+    if d.hardware is not None:
+        L.extend(_hardware_lines(d))
     m = d.margins
     L.append("")
-    L.append("Margins (loop broken at the plant input)")
+    L.append("Margins (loop broken at the plant input"
+             + (", discrete: z = e^{jωTs}" if d.controller.discrete else "")
+             + (f", the exact delay e^(−s·{d.hardware.delay:g})" if d.hardware is not None
+                and d.hardware.delay and not d.controller.discrete else "") + ")")
     if math.isfinite(m.gain_margin):
         L.append(f"  gain margin   {_fmt(m.gain_margin)} ({_fmt(m.gain_margin_db)} dB) at "
                  f"{_fmt(m.phase_crossover)} rad/{u}"

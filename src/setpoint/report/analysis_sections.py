@@ -270,6 +270,15 @@ def transfer_section(a, unit: str) -> Section:
                                   "coefficients:", col))
         blocks.append(Step.of("Numeric", "With the parameter values and the operating point:",
                               Relation(lhs, numeric_tf(tf.num, tf.den))))
+        if tf.delay:
+            from ..design.sampling import PADE_ORDER
+            blocks.append(Step.of(
+                "Dead time", f"[model] delay puts {_txt(tf.delay)} {unit} of dead time on this "
+                "channel: G(s) is the rational part times e^(−sT). Margins and the Bode "
+                "diagram use the exact delay (a phase of −ωT); the zeros and poles below are "
+                f"the rational part's, and a root locus uses a Padé approximant of order "
+                f"{PADE_ORDER}.", Relation(lhs, sp.Mul(numeric_tf(tf.num, tf.den), sp.exp(
+                    -sp.Float(tf.delay, 6) * S), evaluate=False))))
         blocks.append(Step.of("Zero–pole–gain form", "G(s) = K0·∏(s − z_i)/∏(s − p_i), K0 = "
                               + _txt(tf.gain) + ":", Relation(lhs, zpk_expression(tf))))
         rows = []

@@ -174,6 +174,8 @@ def bode(tfs, name: str, caption: str, labels=None, asymptotic: bool = True,
     fig, (am, ap) = plt.subplots(2, 1, figsize=(6.4, 5.4), sharex=True)
     for i, t in enumerate(tfs):
         G = freqresp(t.num, t.den, w)
+        if getattr(t, "delay", 0.0):         # the exact dead time: a phase of −ωT
+            G = G * np.exp(-1j * w * t.delay)
         a_mag, a_ph = asymptotes(t, w)
         lab = (labels[i] if labels else None)
         line, = am.semilogx(w, 20 * np.log10(np.abs(G)), label=lab)
