@@ -35,11 +35,17 @@ def model_file(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def page(model_file):
+def running(model_file):
+    from setpoint.studio import start
+    server = start(str(model_file))
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def page(running):
     from selenium.webdriver.chrome.options import Options
     from selenium.webdriver.chrome.service import Service
-    from setpoint.studio import start
-    running = start(str(model_file))
     opts = Options()
     opts.binary_location = CHROMIUM
     for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1700,1150"):
@@ -51,7 +57,6 @@ def page(model_file):
         yield driver
     finally:
         driver.quit()
-        running.stop()
 
 
 def _settle(driver, done: int, timeout: float = 60.0) -> int:
@@ -170,3 +175,95 @@ def test_a_pole_dragged_along_the_bode_moves_its_corner_frequency(page):
     p0, p1 = before["poles"][c["index"]], after["poles"][c["index"]]
     assert p1[1] == 0 and p0[0] < p1[0] < 0          # a slower pole, still real and stable
     assert after["zeros"] == before["zeros"]
+
+
+class _Firefox:
+    """Firefox driven through its built-in WebDriver BiDi (no geckodriver: Debian
+    packages none), over websocket-client, which Selenium depends on."""
+
+    def __init__(self, binary):
+        import itertools
+        import socket
+        import subprocess
+        import tempfile
+        import websocket
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        self.profile = tempfile.TemporaryDirectory()
+        self.proc = subprocess.Popen([binary, "--headless", "--no-remote", "-profile",
+                                      self.profile.name, f"--remote-debugging-port={port}",
+                                      "--window-size=1740,1240"],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        t0 = time.time()
+        while "WebDriver BiDi listening" not in self.proc.stderr.readline():
+            if time.time() - t0 > 60:
+                raise RuntimeError("Firefox did not start its WebDriver BiDi server")
+        self.ws = websocket.create_connection(f"ws://127.0.0.1:{port}/session", timeout=60,
+                                              suppress_origin=True)
+        self.ids = itertools.count(1)
+        self.call("session.new", capabilities={})
+        self.context = self.call("browsingContext.getTree")["contexts"][0]["context"]
+
+    def call(self, method, **params):
+        i = next(self.ids)
+        self.ws.send(json.dumps({"id": i, "method": method, "params": params}))
+        while True:
+            m = json.loads(self.ws.recv())
+            if m.get("id") == i:
+                assert m.get("type") != "error", m
+                return m["result"]
+
+    def js(self, expression):
+        r = self.call("script.evaluate", expression=expression, awaitPromise=True,
+                      target={"context": self.context})
+        return r["result"].get("value")
+
+    def close(self):
+        try:
+            self.call("session.end")
+        finally:
+            self.ws.close()
+            self.proc.terminate()
+            self.proc.wait(timeout=30)
+            self.profile.cleanup()
+
+
+def test_firefox_shows_the_same_figures_and_follows_a_typed_gain(running, tmp_path, cli):
+    import base64
+    binary = shutil.which("firefox-esr") or shutil.which("firefox")
+    if binary is None:
+        pytest.skip("needs Firefox (apt-get install firefox-esr)")
+    ff = _Firefox(binary)
+    try:
+        ff.call("browsingContext.navigate", context=ff.context, url=running.url, wait="complete")
+        ready = ("window.studio && window.studioTimings.length > {n} && !window.studio.inflight "
+                 "&& !window.studio.pending")
+        t0 = time.time()
+        while not ff.js(ready.format(n=0)) and time.time() - t0 < 60:
+            time.sleep(0.1)
+        value = "Number(document.getElementById('fig-{}').dataset.value)"
+        shown = {k: ff.js(value.format(k)) for k in
+                 ("margins-phase_margin_deg", "margins-crossover_rad_s", "nonlinear-settling_time")}
+        doc = json.loads(cli("design", EXAMPLES / "rov.toml", "--json").stdout)
+        assert math.isclose(shown["margins-phase_margin_deg"], doc["margins"]["phase_margin_deg"],
+                            rel_tol=1e-4)
+        assert math.isclose(shown["margins-crossover_rad_s"], doc["margins"]["crossover_rad_s"],
+                            rel_tol=1e-4)
+        assert math.isclose(shown["nonlinear-settling_time"], doc["nonlinear"]["settling_time"],
+                            rel_tol=1e-4)
+        n = ff.js("window.studioTimings.length")
+        ff.js("const g = document.getElementById('gain'); g.value = String(Number(g.value) / 2);"
+              "g.dispatchEvent(new Event('change'))")
+        t0 = time.time()
+        while not ff.js(ready.format(n=n)) and time.time() - t0 < 60:
+            time.sleep(0.1)
+        halved = ff.js(value.format("margins-gain_margin_db"))
+        # half the gain: 20·log10(2) = 6.02 dB more gain margin (the phase is the same)
+        assert math.isclose(halved, doc["margins"]["gain_margin_db"] + 20 * math.log10(2),
+                            rel_tol=1e-4)
+        shot = ff.call("browsingContext.captureScreenshot", context=ff.context)["data"]
+        (tmp_path / "studio-rov-firefox.png").write_bytes(base64.b64decode(shot))
+        print("screenshot:", tmp_path / "studio-rov-firefox.png")
+    finally:
+        ff.close()
