@@ -293,8 +293,8 @@ def _swap_into_place(tmp: Path, out: Path) -> None:
 
 
 def _manifest(sums: dict[str, str]) -> str:
-    import json
-    return json.dumps({"schema": "setpoint.report-manifest/1",
+    from .jsonencode import dumps
+    return dumps({"schema": "setpoint.report-manifest/1",
                        "note": "written by setpoint: a rerun replaces this directory while "
                                "every file listed here is unchanged and nothing else is in it",
                        "files": dict(sorted(sums.items()))}, indent=1) + "\n"

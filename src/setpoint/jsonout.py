@@ -1,18 +1,16 @@
-"""The public JSON documents (``docs/reference/json-output.md``), schema 1."""
+"""The public JSON documents (``docs/reference/json-output.md``), schema 1; every one
+under the one policy for numbers that are not finite (``jsonencode.finite``: null)."""
 
 from __future__ import annotations
 
-import math
-
 from . import expr as ex
 from .analysis import Analysis
+from .jsonencode import finite
 
 
 def _f(v: float) -> float:
     v = float(v)
-    if not math.isfinite(v):
-        raise ValueError(f"non-finite number {v} in a JSON document")
-    return 0.0 if v == 0 else v
+    return 0.0 if v == 0 else v        # −0.0 reads as 0.0
 
 
 def cplx(z: complex) -> list[float]:
@@ -85,18 +83,12 @@ def analysis_document(a: Analysis) -> dict:
             **({"symbolic_note": g.symbolic_note} if g.num_sym is None and g.symbolic_note
                else {}),
         })
-    return doc
+    return finite(doc)
 
 
 # ------------------------------------------------------------- simulation runs
-# Samples and figures: a non-finite value (an undefined figure) is null.
-def _or_null(v):
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
 def _samples(a) -> list:
-    return [_or_null(v) for v in a]
+    return [float(v) for v in a]
 
 
 def simulation_document(sim) -> dict:
@@ -121,9 +113,8 @@ def simulation_document(sim) -> dict:
     if sim.closed_loop:
         doc["reference"] = sim.reference
         doc["controller_states"] = [_samples(v) for v in run.controller_states]
-        doc["step"] = {k: (_or_null(v) if isinstance(v, float) else v)
-                       for k, v in sim.figures.items()}
-    return doc
+        doc["step"] = dict(sim.figures)    # an undefined figure (NaN) is null
+    return finite(doc)
 
 
 def phase_document(portrait, files: list | None = None) -> dict:
@@ -131,14 +122,15 @@ def phase_document(portrait, files: list | None = None) -> dict:
     setpoint.results.PhasePortrait; ``files``: where each plane's figure went."""
     import numpy as np
     files = list(files) if files is not None else [None] * len(portrait.planes)
-    return {"schema": "setpoint.phase/1", "model": portrait.model.name,
-            "time_unit": portrait.model.time_unit or "s", "inputs": portrait.inputs,
-            "t_final": portrait.t_final,
-            "planes": [{"axes": list(pl.axes), "file": None if f is None else str(f),
-                        "equilibria": [list(map(float, e)) for e in pl.equilibria],
-                        "isolated": pl.isolated}
-                       for pl, f in zip(portrait.planes, files)],
-            "runs": [{"initial": s, "ok": r.ok, "failed_at": r.failed_at,
-                      "range": {k: [float(np.min(v)), float(np.max(v))]
-                                for k, v in r.states.items()} if len(r.t) else {}}
-                     for s, r in zip(portrait.starts, portrait.runs)]}
+    doc = {"schema": "setpoint.phase/1", "model": portrait.model.name,
+           "time_unit": portrait.model.time_unit or "s", "inputs": portrait.inputs,
+           "t_final": portrait.t_final,
+           "planes": [{"axes": list(pl.axes), "file": None if f is None else str(f),
+                       "equilibria": [list(map(float, e)) for e in pl.equilibria],
+                       "isolated": pl.isolated}
+                      for pl, f in zip(portrait.planes, files)],
+           "runs": [{"initial": s, "ok": r.ok, "failed_at": r.failed_at,
+                     "range": {k: [float(np.min(v)), float(np.max(v))]
+                               for k, v in r.states.items()} if len(r.t) else {}}
+                    for s, r in zip(portrait.starts, portrait.runs)]}
+    return finite(doc)     # a run that blew up ranges over ±inf: null

@@ -3,29 +3,29 @@ from a stored plan starts without it."""
 
 from __future__ import annotations
 
-import json
+from .jsonencode import dumps
 
 
 class StreamedDocument:
     """A JSON object written as it is made: the keys known first, then one list
     an entry at a time, then the keys known only at the end (a sweep's counts).
-    The text is exactly ``json.dumps`` of the whole object with the keys in that
+    The text is exactly ``jsonencode.dumps`` of the whole object with the keys in that
     order, but only one entry is ever in memory: a study of 10⁶ runs writes its
     runs list as they finish."""
 
     def __init__(self, out, head: dict, key: str):
         self.out, self._first = out, True
-        text = json.dumps(head, allow_nan=False)
-        self.out.write(text[:-1] + (", " if head else "") + json.dumps(key) + ": [")
+        text = dumps(head)
+        self.out.write(text[:-1] + (", " if head else "") + dumps(key) + ": [")
 
     def entries(self, items) -> None:
         parts = []
         for item in items:
-            parts.append(("" if self._first else ", ") + json.dumps(item, allow_nan=False))
+            parts.append(("" if self._first else ", ") + dumps(item))
             self._first = False
         self.out.write("".join(parts))
 
     def close(self, tail: dict) -> None:
-        text = json.dumps(tail, allow_nan=False)
+        text = dumps(tail)
         self.out.write("]" + (", " + text[1:] if tail else "}") + "\n")
         self.out.flush()

@@ -66,12 +66,11 @@ def run(args) -> int:
     check_fixed(model, fixed, "--fix")      # before the symbolic work, named as typed
     result = analyze(model, fixed=fixed or None, budget=budget)
     if args.json:
-        import json
-
+        from ..jsonencode import dumps
         from ..jsonout import analysis_document
 
         from .._files import write_stdout
-        write_stdout(json.dumps(analysis_document(result), indent=2) + "\n")
+        write_stdout(dumps(analysis_document(result), indent=2) + "\n")
     elif args.latex:
         sys.stdout.write(latex_report(result))
     elif result.linear.n > SUMMARY_STATES and not args.full:

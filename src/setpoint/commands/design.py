@@ -54,12 +54,12 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from ._simcli import compile_ahead
-    import json
 
     from .. import load_model, workflow
     from .._files import check_output, check_outputs, write_atomic
     from ..design.designer import analysis_for_design
     from ..design.render import latex, text, to_json
+    from ..jsonencode import dumps
     from ..errors import ModelError
     from ._simcli import load_controller
 
@@ -105,7 +105,7 @@ def run(args) -> int:
         stages.close()
     if args.json:
         from .._files import write_stdout
-        write_stdout(json.dumps(to_json(d), indent=2) + "\n")
+        write_stdout(dumps(to_json(d), indent=2) + "\n")
     else:
         print(text(d), end="")
         if d.checked_only and not args.controller:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from . import _simcli as cli
@@ -63,5 +62,6 @@ def run(args) -> int:
         files.append(save(fig, path, force=args.force))
         cli.note(f"wrote {files[-1]}")
     if args.json:
-        write_stdout(json.dumps(portrait.to_json(files)) + "\n")
+        from ..jsonencode import dumps
+        write_stdout(dumps(portrait.to_json(files)) + "\n")
     return 0 if portrait.ok else 1

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import json
 import sys
 
 from . import _simcli as cli
@@ -59,7 +58,8 @@ def run(args) -> int:
     run = result.trajectory
     if args.json:
         from .._files import write_stdout
-        write_stdout(json.dumps(result.to_json(), allow_nan=False) + "\n")
+        from ..jsonencode import dumps
+        write_stdout(dumps(result.to_json()) + "\n")
     elif args.csv:
         from .._files import write_atomic
         write_atomic(args.csv, _csv(result), force=args.force)

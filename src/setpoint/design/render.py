@@ -4,22 +4,12 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
+from ..jsonencode import finite
 from .designer import Design
 
 
 def _c(z: complex) -> list[float]:
     return [float(z.real), float(z.imag)]
-
-
-def _f(v):
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, float, np.floating)):
-        v = float(v)
-        return v if math.isfinite(v) else None
-    return v
 
 
 def _hardware_json(d: Design) -> dict:
@@ -28,7 +18,7 @@ def _hardware_json(d: Design) -> dict:
     h = d.hardware
     out = {"sampling": h.to_json()}
     if h.actuator:
-        out["actuator"] = {k: _f(v) for k, v in h.actuator.items()}
+        out["actuator"] = dict(h.actuator)
     if h.delay:
         out["delay"] = {"seconds": h.delay, "pade_order": h.pade_order}
     K = d.controller
@@ -49,14 +39,14 @@ def to_json(d: Design) -> dict:
         "structure": d.structure,
         "designed": not d.checked_only,
         "controller": d.controller.to_json(),
-        "margins": {k: _f(v) for k, v in d.margins.to_json().items()},
+        "margins": d.margins.to_json(),
         "closed_loop_poles": [_c(p) for p in d.poles],
         "internally_stable": all((abs(p) < 1 - 1e-12) if d.controller.discrete
                                  else (p.real < -1e-9) for p in d.poles),
         "specifications": {
             "controller_type": sp_.controller_type, "plant_type": sp_.plant_type,
             "zeta": sp_.zeta, "phase_margin_deg": sp_.phase_margin,
-            "crossover_min_rad_s": sp_.wc_low, "crossover_max_rad_s": _f(sp_.wc_max),
+            "crossover_min_rad_s": sp_.wc_low, "crossover_max_rad_s": sp_.wc_max,
             "crossover_max_reason": sp_.wc_max_reason, "limit_ratio": sp_.ratio,
             "undershoot_bound": sp_.undershoot_bound, "feasible": sp_.feasible,
             "conflicts": list(sp_.conflicts)},
@@ -78,24 +68,24 @@ def to_json(d: Design) -> dict:
                               "zeros": [_c(z) for z in d.Gi.zeros],
                               "poles": [_c(p) for p in d.Gi.poles]}
     m = d.margins
-    doc["margins"].update({"gain_margin_db": _f(m.gain_margin_db),
-                           "phase_margin_deg": _f(m.phase_margin),
-                           "crossover_rad_s": _f(m.crossover)})
+    doc["margins"].update({"gain_margin_db": m.gain_margin_db,
+                           "phase_margin_deg": m.phase_margin,
+                           "crossover_rad_s": m.crossover})
     # Regulation (tracking = "none") has no reference step: "linear" is then the
     # linear loop's response to the same disturbance step as "nonlinear".
     linear = d.linear if d.linear is not None else d.linear_disturbance
     if linear is not None:
-        doc["linear"] = {k: _f(v) for k, v in linear.to_json().items()}
-    nl = {k: _f(v) for k, v in d.nonlinear.to_json().items()}
+        doc["linear"] = linear.to_json()
+    nl = dict(d.nonlinear.to_json())
     if d.max_step is not None:
-        nl["max_amplitude_meeting"] = _f(d.max_step.amplitude)
-        nl["min_amplitude_failing"] = _f(d.max_step.failing) if d.max_step.failing else None
+        nl["max_amplitude_meeting"] = d.max_step.amplitude
+        nl["min_amplitude_failing"] = d.max_step.failing if d.max_step.failing else None
         nl["max_amplitude_bound"] = d.max_step.bound
         nl["beyond"] = d.max_step.reason
     doc["nonlinear"] = nl
     if d.disturbance is not None:
-        doc["disturbance"] = {k: _f(v) for k, v in d.disturbance.to_json().items()}
-    return doc
+        doc["disturbance"] = d.disturbance.to_json()
+    return finite(doc)     # an undefined figure, an infinite gain margin: null
 
 
 def _fmt(v, pct=False):
