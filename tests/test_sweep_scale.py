@@ -225,3 +225,50 @@ def test_plan_arrays_shared_row_equals_run_by_run(rov, tmp_path):
             P1, _, X01, _ = open_plan.arrays([s])
             np.testing.assert_array_equal(P[r], P1[0])
             np.testing.assert_array_equal(X0[r], X01[0])
+
+
+def _library_peak(model, samples: int) -> tuple[int, "setpoint.results.Sweep"]:
+    import tracemalloc
+    tracemalloc.start()
+    try:
+        sw = setpoint.sweep(model, samples=samples, perturb={"a": 0.5}, points=201, threads=1)
+        return tracemalloc.get_traced_memory()[1], sw
+    finally:
+        tracemalloc.stop()
+
+
+def test_the_library_sweep_keeps_a_few_numbers_a_run_not_its_trajectory():
+    """setpoint.sweep runs in chunks as the command does: between 4,000 and 16,000
+    samples of a one-state model (201 points: ~5 kB of trajectory a run) the peak of
+    Python's allocations grows by the per-run columns (~60 bytes a run) and the
+    chunks in flight at the peak's moment (up to ~6 MB, 300 bytes a run here), not by
+    trajectories; the figure's trajectories stay at the cap (300 drawn + failures).
+    Holding every run (before) grew by about 5 kB a run."""
+    from setpoint.modelfile import model_from_text
+    model = model_from_text(LAG)
+    setpoint.sweep(model, samples=10, perturb={"a": 0.5}, points=201)    # compiled once
+    small, sw_small = _library_peak(model, 4000)
+    large, sw = _library_peak(model, 16000)
+    per_run = (large - small) / 12000
+    assert per_run < 1000, (small, large, per_run)
+    assert len(sw.trajectories) <= 300 + 100 and len(sw.columns) == 16000
+    assert sw.array("x").shape == (len(sw.trajectories), 201)
+    assert sw.bands is not None and sw.bands.count == int(sw.ok.sum())
+    cols, table = sw.table()
+    assert cols == ["a", "ok"] and table.shape == (16000, 2)
+    assert len(sw_small.trajectories) == 300
+
+
+def test_the_library_and_the_command_give_the_same_runs(tmp_path):
+    """The command is a thin layer over the library's loop (setpoint.sim.collect): the
+    same study gives the same "runs" entries."""
+    m = tmp_path / "lag.toml"
+    m.write_text(LAG)
+    res = _cli("sweep", m, "--samples", "40", "--perturb", "a=0.5", "--json")
+    assert res.returncode == 0, res.stderr
+    cli_doc = json.loads(res.stdout)
+    lib_doc = setpoint.sweep(setpoint.load_model(m), samples=40, perturb={"a": 0.5}).to_json()
+    assert lib_doc["runs"] == cli_doc["runs"]
+    timing = {"elapsed_s", "prepare_s", "total_s"}
+    assert ({k: v for k, v in lib_doc.items() if k not in timing}
+            == {k: v for k, v in cli_doc.items() if k not in timing})

@@ -68,7 +68,7 @@ def _simulation_line(s) -> str:
 
 
 def _sweep_line(s) -> str:
-    doc = s.document
+    doc = s.tail
     text = (f"{s.mode}, {doc['finished']} runs, {doc['failed']} failed, "
             f"{'closed' if s.closed_loop else 'open'} loop")
     return text + (f", {doc['meets']} meet the requirements" if s.closed_loop else "")
@@ -162,15 +162,20 @@ def _sweep_sections(s) -> list[Section]:
                  for r, row in zip(s.runs[:40], data[:40]))
     blocks.append(Table(("run", *shown, *(["meets"] if s.closed_loop else []), "ok"), rows,
                         "Runs" + (f" (the first 40 of {len(s.runs)})" if len(s.runs) > 40 else "")))
-    good = [(r, tr, v) for r, tr, v in zip(s.runs, s.trajectories, s.values) if len(tr.t) > 1]
+    good = [(r, tr, v) for (_, r), tr, v in zip(s.drawn, s.trajectories, s.values)
+            if len(tr.t) > 1]
     if good:
         show = (tuple(s.model.state_names) + (s.output,) + tuple(s.model.input_names)
                 if s.closed_loop else None)
         target = (s.ybar, s.reference, s.band) if s.closed_loop else None
+        sample = len(good) < len(s.columns)
         fig = plot_overlay(s.model, [g[1] for g in good], [g[0].label for g in good],
                            title=f"{s.model.name}: {s.mode}", values=[g[2] for g in good],
-                           show=show, target=target)
-        blocks.append(_figure(fig, "sweep", "Every run, overlaid."))
+                           show=show, target=target, bands=s.bands,
+                           runs_in_study=(s.tail["finished"], s.tail["failed"]))
+        blocks.append(_figure(fig, "sweep", f"{len(good)} of {len(s.columns)} runs drawn, "
+                              "over the bands of all of them." if sample else
+                              "Every run, overlaid."))
     return [Section("Parametric study" if s.mode != "monte-carlo" else "Monte Carlo",
                     tuple(blocks))]
 

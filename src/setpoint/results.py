@@ -86,75 +86,92 @@ class Simulation(Presentable):
 
 @dataclass(frozen=True, repr=False)
 class Sweep(Presentable):
-    """A parametric study or a Monte Carlo: one run per parameter set.
+    """A parametric study or a Monte Carlo: one run per parameter set, held as
+    ``setpoint sweep`` streams it, in a few numbers a run whatever their number.
 
-    ``runs`` are the sets (``setpoint.sim.study.Run``), ``trajectories`` their
-    samples, ``summaries`` the entries of the sweep document's "runs" list (step
-    figures and ``meets`` in closed loop, the final and the largest absolute states)."""
+    ``runs`` are the sets (``setpoint.sim.study.Run``; a Monte Carlo's drawn on
+    demand), ``columns`` what each finished run reports (``setpoint.sim.study.Columns``:
+    parameters, ok, failure, step figures and ``meets`` closed loop, final and largest
+    |x|), ``summaries`` the same as the entries of the sweep document's "runs" list.
+    ``trajectories`` are the runs a figure draws: every run of a study of up to 300,
+    else 300 spread evenly over it and the failing runs up to 100 (``drawn``: their
+    index and Run), over ``bands`` (envelope and percentiles of every ok run)."""
 
     model: Any
     mode: str                                   # one-at-a-time, grid or monte-carlo
     closed_loop: bool
-    runs: tuple
+    runs: Any                                   # a Sequence of Run
+    columns: Any                                # setpoint.sim.study.Columns
+    drawn: tuple                                # (index, Run) of each trajectory
     trajectories: tuple
-    summaries: tuple
-    document: dict                              # the setpoint.sweep/1 document
+    head: dict                                  # the sweep document's keys before "runs"
+    tail: dict                                  # and after (counts, times, backend)
+    t: np.ndarray
     reference: float | None = None
     output: str | None = None
     ybar: float = 0.0
     band: float = 0.02
     vary: dict = field(default_factory=dict)
     perturb: dict = field(default_factory=dict)
-    values: tuple = ()                          # each run's parameter values (figures)
+    values: tuple = ()                          # each drawn run's parameter values (figures)
+    bands: Any = None                           # setpoint.sim.bands.BandSummary, or None
 
     @property
-    def t(self) -> np.ndarray:
-        return next((tr.t for tr in self.trajectories if tr.ok), np.empty(0))
+    def summaries(self) -> tuple[dict, ...]:
+        return tuple(self.columns.docs())
+
+    @property
+    def document(self) -> dict:
+        return self.to_json()
 
     @property
     def ok(self) -> np.ndarray:
-        return np.array([bool(tr.ok) for tr in self.trajectories])
+        """Whether each finished run succeeded (every run, not only the drawn)."""
+        return np.asarray(self.columns.ok, bool)
 
     def array(self, name: str) -> np.ndarray:
-        """The samples of a state, output or input: (runs × len(t)), NaN past a failed
-        run's end (the mask ``ok`` says which runs are whole)."""
-        t = self.t
-        out = np.full((len(self.trajectories), len(t)), np.nan)
+        """The samples of a state, output or input of the drawn runs: (drawn × len(t)),
+        NaN past a failed run's end (``drawn`` says which runs the rows are)."""
+        out = np.full((len(self.trajectories), len(self.t)), np.nan)
         for i, tr in enumerate(self.trajectories):
             v = tr.at(name)
             out[i, :len(v)] = v
         return out
 
     def table(self) -> tuple[list[str], np.ndarray]:
-        """Column names and a (runs × columns) float array: the varied values, then
-        the step figures (closed loop), NaN where undefined."""
-        names = sorted({k for r in self.runs for k in r.parameters})
+        """Column names and a (finished runs × columns) float array: the varied
+        values, then the step figures (closed loop), NaN where undefined."""
+        c = self.columns
+        order = sorted(range(len(c.names)), key=lambda j: c.names[j])
         figs = [k for k in ("settling_time", "overshoot", "undershoot", "steady_state_error",
-                            "rise_time", "final_value")
-                if any(k in s for s in self.summaries)]
-        cols = names + figs + (["meets"] if self.closed_loop else []) + ["ok"]
-        rows = []
-        for r, s in zip(self.runs, self.summaries):
-            row = [r.parameters.get(n, np.nan) for n in names]
-            row += [np.nan if s.get(k) is None else float(s[k]) for k in figs]
-            row += [float(bool(s.get("meets")))] if self.closed_loop else []
-            rows.append(row + [float(bool(s["ok"]))])
-        return cols, np.array(rows, float).reshape(len(rows), len(cols))
+                            "rise_time", "final_value")] if self.closed_loop and c.ok.any() else []
+        parts = [c.values[:, order].reshape(len(c), len(order))]
+        parts += [np.where(c.ok, c.figures[k], np.nan)[:, None] for k in figs]
+        if self.closed_loop:
+            parts.append((c.ok & c.meets).astype(float)[:, None])
+        parts.append(np.asarray(c.ok, float)[:, None])
+        cols = [c.names[j] for j in order] + figs + (["meets"] if self.closed_loop else [])
+        return cols + ["ok"], np.hstack(parts)
+
+    def labels(self) -> list[str]:
+        """The label of each finished run (the rows of ``table``)."""
+        wanted = set(self.columns.index.tolist()) if len(self.columns) < len(self.runs) else None
+        return [r.label for i, r in enumerate(self.runs) if wanted is None or i in wanted]
 
     def to_pandas(self):
         """One row per run: its label, the varied values and the figures (needs pandas)."""
         pd = _pandas()
         cols, data = self.table()
-        df = pd.DataFrame(data, columns=cols, index=pd.Index([r.label for r in self.runs],
-                                                             name="run"))
+        df = pd.DataFrame(data, columns=cols, index=pd.Index(self.labels(), name="run"))
         for k in ("ok", "meets"):
             if k in df:
                 df[k] = df[k].astype(bool)
         return df
 
     def to_json(self) -> dict:
-        """The ``setpoint.sweep/1`` document of ``setpoint sweep --json``."""
-        return self.document
+        """The ``setpoint.sweep/1`` document of ``setpoint sweep --json`` (built when
+        asked: its "runs" list is a dictionary a run)."""
+        return {**self.head, "runs": list(self.columns.docs()), **self.tail}
 
 
 @dataclass(frozen=True)

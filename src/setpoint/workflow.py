@@ -438,8 +438,10 @@ def sweep(subject: "Model | Analysis | Design",
 
     Returns
     -------
-    Sweep : ``.runs``, ``.trajectories``, ``.array("theta")`` (runs × t),
-    ``.table()``, ``.to_pandas()``, ``.to_json()`` (setpoint.sweep/1).
+    Sweep : ``.runs``, ``.table()``, ``.to_pandas()``, ``.to_json()`` (setpoint.sweep/1)
+    of every run; ``.trajectories`` and ``.array("theta")`` (drawn runs × t) of the
+    runs a figure draws (all of a study of up to 300).  Like ``setpoint sweep``, it
+    runs in chunks and keeps a few numbers a run, not every trajectory.
 
     Raises
     ------
@@ -455,10 +457,9 @@ def sweep(subject: "Model | Analysis | Design",
     from . import expr as ex
     from .errors import ModelError
     from .results import Sweep
-    from .sim import api, study
+    from .sim import api, collect, study
     from .sim.core import Options
     from .sim.plan import grid
-    from .sim.prepared import backend
 
     t_start = time.perf_counter()
     model, analysis, design = _parts(subject)
@@ -477,7 +478,6 @@ def sweep(subject: "Model | Analysis | Design",
         vary, mode = {k: list(v) for k, v in spec.vary}, mode or spec.mode
     runs, mode = study_runs(nominal, model.name, vary=vary, mode=mode, samples=samples,
                             perturb=perturb, seed=seed, distribution=distribution)
-    runs = list(runs)
     rtol, atol = tolerances(model, rtol, atol)
     req = model.sections.requirements
     out, ybar = None, 0.0
@@ -489,30 +489,23 @@ def sweep(subject: "Model | Analysis | Design",
                                                           or 10.0)
     t = grid(t_final or horizon, None, points or model.sections.simulation.points or 1001)
     t_ready = time.perf_counter()
-    # one chunk that keeps every trajectory: a notebook's study is held in memory
-    res = study.run_chunk(plan, 0, runs, dict(parameters or {}), t,
-                          Options(rtol=rtol, atol=atol),
-                          study.Report(closed, out, ybar, reference, req),
-                          study.Keep(total=len(runs), overlay=len(runs)),
-                          threads=threads)
-    t_done = time.perf_counter()
-    docs = list(res.docs())
-    finished = [(r, tr) for _, r, tr in res.kept]
-    doc = {"schema": "setpoint.sweep/1", "model": plan.model_name,
-           "time_unit": model.time_unit or "s", "mode": mode, "closed_loop": closed,
-           "runs": docs, "failed": sum(not d["ok"] for d in docs), "finished": len(docs),
-           "requested": len(runs), "interrupted": False, "elapsed_s": t_done - t_ready,
-           "prepare_s": t_ready - t_start, "total_s": time.perf_counter() - t_start,
-           "backend": backend()}
-    if closed:
-        doc.update(reference=reference, meets=sum(bool(d.get("meets")) for d in docs))
+    report = study.Report(closed, out, ybar, reference, req)
+    keep = collect.figure_keep(plan.layout, out, closed, mode, len(runs))
+    stream = collect.open_stream(plan, runs, dict(parameters or {}), t,
+                                 Options(rtol=rtol, atol=atol), report, keep, threads=threads)
+    names = list(runs.names) if mode == "monte-carlo" else list(vary)
+    columns = study.Columns(names, tuple(plan.layout.state_names[:plan.layout.n_plant]), closed)
+    got = collect.collect(stream, study.Collector(keep, t), [columns.add])
+    head = {"schema": "setpoint.sweep/1", "model": plan.model_name,
+            "time_unit": model.time_unit or "s", "mode": mode, "closed_loop": closed}
+    tail = collect.tail(stream, got, len(runs), t_start, t_ready, closed, reference)
     pv = api.parameter_values(model)
     values = tuple(pv({k: v for k, v in r.parameters.items() if k in pv.names})
-                   for r, _ in finished)
-    return Sweep(model, mode, closed, tuple(r for r, _ in finished),
-                 tuple(tr for _, tr in finished), tuple(docs), doc, reference, out, ybar,
+                   for r, _ in got.kept)
+    return Sweep(model, mode, closed, runs, columns, tuple(got.drawn),
+                 tuple(tr for _, tr in got.kept), head, tail, t, reference, out, ybar,
                  req.settling_band if req else 0.02, dict(vary or {}), dict(perturb or {}),
-                 values)
+                 values, got.bands.summary() if got.bands is not None else None)
 
 
 def phase_planes(model: "Model", planes=None, option: str = "plane") -> list[tuple[str, ...]]:

@@ -265,11 +265,6 @@ def _check_outputs(args, mode: str | None, names) -> None:
     check_outputs(paths, args.force)
 
 
-# A figure draws at most this many runs of a study (spread evenly over it) and this
-# many of its failing runs, over envelope and percentile bands of all of them.
-OVERLAY, FAILURES = 300, 100
-
-
 def _runs(setup: _Setup, model: _Model, args):
     """The study's runs (a Monte Carlo's drawn as they are run), its mode and the
     values varied."""
@@ -289,22 +284,9 @@ def _runs(setup: _Setup, model: _Model, args):
     return runs, mode, vary
 
 
-def _keep(args, setup: _Setup, mode: str, total: int):
-    """What the chunks keep for --plot (nothing without it)."""
-    from ..sim.study import Keep
-    if not args.plot:
-        return Keep()
-    lay = setup.plan.layout
-    channels = (tuple(lay.state_names[:lay.n_plant]) + (setup.output,) + lay.input_names
-                if args.closed_loop else
-                tuple(lay.state_names[:lay.n_plant]) + lay.outputs)
-    bands = channels if mode != "one-at-a-time" and total > OVERLAY else ()
-    return Keep(total, OVERLAY, FAILURES, bands)
-
-
 def run(args) -> int:
     from ..progress import Progress
-    from ..sim import study
+    from ..sim import collect, study
     from ..sim.core import Options
     from ..sim.plan import grid
 
@@ -329,17 +311,13 @@ def run(args) -> int:
     t = grid(args.t_final or setup.t_final, None, points)
     report = study.Report(closed, setup.output, setup.ybar, reference,
                           setup.requirements_record())
-    keep = _keep(args, setup, mode, len(runs))
-    options = Options(rtol=rtol, atol=atol)
+    # what the chunks keep for --plot (nothing without it)
+    keep = (collect.figure_keep(plan.layout, setup.output, closed, mode, len(runs))
+            if args.plot else study.Keep())
     bar = Progress(f"sweep {len(runs)} runs")
-    if args.dask:
-        from ..sim.distributed import DaskStream
-        stream = DaskStream(args.dask, plan, runs, setup.base, t, options, report, keep,
-                            progress=bar, timeout=args.dask_timeout)
-    else:
-        from ..sim.pipeline import LocalStream
-        stream = LocalStream(plan, runs, setup.base, t, options, report, keep,
-                             threads=args.threads, progress=bar)
+    stream = collect.open_stream(plan, runs, setup.base, t, Options(rtol=rtol, atol=atol),
+                                 report, keep, threads=args.threads, dask=args.dask,
+                                 dask_timeout=args.dask_timeout, progress=bar)
     head = {"schema": "setpoint.sweep/1", "model": plan.model_name,
             "time_unit": setup.time_unit, "mode": mode, "closed_loop": closed}
     with contextlib.ExitStack() as files:
@@ -353,7 +331,7 @@ def run(args) -> int:
         collected = _stream(stream, study.Collector(keep, t), head, args.json, bar, table)
     if not args.dask and store_as is not None and plan.library:
         plancache.save(store_as, setup.to_json())
-    doc = _tail(stream, collected, len(runs), t_start, t_ready, closed, reference)
+    doc = collect.tail(stream, collected, len(runs), t_start, t_ready, closed, reference)
     if args.json:
         with interrupts_deferred():
             collected.document.close(doc)
@@ -373,35 +351,26 @@ def run(args) -> int:
                             "runs had finished" + ("; they are in the output" if args.json or
                                                    args.out or args.plot else ""), hint="start workers (`dask worker ADDRESS`) and run it again, or "
                            "raise --dask-timeout")
-    if stream.interrupted:
+    if doc["interrupted"]:
         cli.note(f"setpoint sweep: interrupted; kept the {collected.finished} finished runs")
         return 130
     return 0
 
 
 def _stream(stream, collected, head: dict, as_json: bool, bar, table=None):
-    """Take the chunks in run order: count and keep them, and with --json write
-    each run's entry as its chunk arrives (the document is never whole in memory),
-    with --out its rows.  Ctrl-C stops the runs in flight; the chunks finished by
-    then are still written."""
+    """The study collected (sim.collect), with --json each run's entry written as
+    its chunk arrives (the document is never whole in memory), with --out its rows."""
     from ..jsonstream import StreamedDocument
-    collected.document = StreamedDocument(sys.stdout, head, "runs") if as_json else None
-    chunks = iter(stream)
+    from ..sim.collect import collect
+    document = collected.document = (StreamedDocument(sys.stdout, head, "runs") if as_json
+                                     else None)
+
+    def write(res) -> None:
+        with interrupts_deferred():     # never half an entry on stdout
+            document.entries(res.docs())
+    consumers = ([table.add] if table is not None else []) + ([write] if as_json else [])
     try:
-        while True:
-            try:
-                res = next(chunks)
-                entries = list(res.docs()) if as_json else ()
-                collected.add(res)
-                if table is not None:
-                    table.add(res)
-                if collected.document is not None:
-                    with interrupts_deferred():     # never half an entry on stdout
-                        collected.document.entries(entries)
-            except StopIteration:
-                break
-            except KeyboardInterrupt:
-                stream.interrupt()
+        collect(stream, collected, consumers)
     except BaseException as exc:
         if collected.document is not None:
             # the document stays valid JSON: what ran, and why the rest did not
@@ -412,23 +381,6 @@ def _stream(stream, collected, head: dict, as_json: bool, bar, table=None):
     finally:
         bar.close()
     return collected
-
-
-def _tail(stream, collected, requested: int, t_start, t_ready, closed, reference) -> dict:
-    """The sweep document's keys known once every run is in."""
-    stats = stream.stats
-    doc = {"failed": collected.failed, "finished": collected.finished, "requested": requested,
-           "interrupted": bool(stream.interrupted), "elapsed_s": stats.get("batch_s"),
-           "prepare_s": t_ready - t_start, "total_s": time.perf_counter() - t_start,
-           "backend": stats.get("backend")}
-    if stats.get("retried") is not None:
-        doc["retried"] = stats["retried"]
-    if stats.get("stopped") is not None:
-        doc["stopped"] = stats["stopped"]
-    if closed:
-        doc["reference"] = reference
-        doc["meets"] = collected.meets
-    return doc
 
 
 def _summary(doc, docs, unit: str) -> None:

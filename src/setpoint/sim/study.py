@@ -183,20 +183,95 @@ class ChunkResult:
                 yield self.doc(i)
 
     def doc(self, i: int) -> dict:
-        d = {"parameters": self.runs[i].parameters, "ok": bool(self.ok[i])}
-        if not self.ok[i]:
-            d["message"] = self.message[i]
-            d["failed_at"] = _number(self.failed_at[i])
-        if self.meets is not None and self.ok[i]:
+        return _entry(self, i, self.runs[i].parameters, self.message[i])
+
+
+def _entry(c, i: int, parameters: dict, message: str) -> dict:
+    """Run i's entry of the sweep's "runs" list from the columns of ``c`` (a
+    ChunkResult or the Columns of a whole study: the same keys, json-output.md)."""
+    d = {"parameters": parameters, "ok": bool(c.ok[i])}
+    if not c.ok[i]:
+        d["message"] = message
+        d["failed_at"] = _number(c.failed_at[i])
+    if c.meets is not None and c.ok[i]:
+        for k in FIGURES:
+            v = c.figures[k][i]
+            d[k] = bool(v) if k == "settled" else _number(v)
+        d["meets"] = bool(c.meets[i])
+    if c.samples[i]:
+        d["t_end"] = float(c.t_end[i])
+        d["final"] = dict(zip(c.states, c.final[i].tolist()))
+        d["max_abs"] = dict(zip(c.states, c.max_abs[i].tolist()))
+    return d
+
+
+class Columns:
+    """Every finished run's report, column by column, added chunk by chunk in run
+    order: a few numbers a run (about 200 bytes for the ROV, where its trajectory
+    takes 80 kB), so a study's results fit in memory where its trajectories would
+    not.  The parameters a run sets are a column per name, NaN where the run leaves
+    the name nominal (one at a time); messages are kept for the failed runs only."""
+
+    _ARRAYS = ("index", "ok", "failed_at", "samples", "t_end", "final", "max_abs",
+               "values")
+
+    def __init__(self, names: Sequence[str], states: tuple[str, ...], closed_loop: bool):
+        self.names, self.states, self.closed_loop = list(names), tuple(states), closed_loop
+        self._parts: dict[str, list[np.ndarray]] = {k: [] for k in self._ARRAYS + FIGURES
+                                                     + ("meets",)}
+        self._messages: dict[int, str] = {}
+        self._whole: dict[str, np.ndarray] | None = None
+
+    def add(self, res: ChunkResult) -> None:
+        rows = np.flatnonzero(res.finished)
+        base = sum(len(p) for p in self._parts["index"])
+        values = np.array([[r.parameters.get(n, np.nan) for n in self.names]
+                           for r in (res.runs[i] for i in rows)], float).reshape(
+                               len(rows), len(self.names))
+        for k, v in (("index", res.start + rows), ("ok", res.ok[rows]),
+                     ("failed_at", res.failed_at[rows]), ("samples", res.samples[rows]),
+                     ("t_end", res.t_end[rows]), ("final", res.final[rows]),
+                     ("max_abs", res.max_abs[rows]), ("values", values)):
+            self._parts[k].append(v)
+        if res.meets is not None:
+            self._parts["meets"].append(res.meets[rows])
             for k in FIGURES:
-                v = self.figures[k][i]
-                d[k] = bool(v) if k == "settled" else _number(v)
-            d["meets"] = bool(self.meets[i])
-        if self.samples[i]:
-            d["t_end"] = float(self.t_end[i])
-            d["final"] = dict(zip(self.states, self.final[i].tolist()))
-            d["max_abs"] = dict(zip(self.states, self.max_abs[i].tolist()))
-        return d
+                self._parts[k].append(res.figures[k][rows])
+        for j, i in enumerate(rows):
+            if not res.ok[i]:
+                self._messages[base + j] = res.message[i]
+        self._whole = None
+
+    def _column(self, key: str) -> np.ndarray:
+        if self._whole is None:
+            self._whole = {k: np.concatenate(v) for k, v in self._parts.items() if v}
+        return self._whole[key]
+
+    def __getattr__(self, key: str):
+        # the ChunkResult names _entry reads: ok, failed_at, samples, ... as arrays
+        if key.startswith("_"):
+            raise AttributeError(key)
+        if key in self._ARRAYS or key in FIGURES or key == "meets":
+            if key == "meets" and not self.closed_loop:
+                return None
+            return self._column(key) if self._parts[key] else np.empty(0)
+        raise AttributeError(key)
+
+    @property
+    def figures(self) -> dict[str, np.ndarray]:
+        return {k: self._column(k) for k in FIGURES}
+
+    def __len__(self) -> int:
+        return sum(len(p) for p in self._parts["index"])
+
+    def parameters(self, i: int) -> dict[str, float]:
+        row = self.values[i]
+        return {n: float(v) for n, v in zip(self.names, row) if not math.isnan(v)}
+
+    def docs(self) -> Iterator[dict]:
+        """The "runs" entries, one at a time (as ChunkResult.docs gave them)."""
+        for i in range(len(self)):
+            yield _entry(self, i, self.parameters(i), self._messages.get(i, ""))
 
 
 def _number(v) -> float | None:
@@ -317,6 +392,7 @@ class Collector:
         self.finished = self.failed = self.meets = self.retried = 0
         self.first: list[dict] = []
         self.kept: list[tuple[Run, Trajectory]] = []
+        self.drawn: list[tuple[int, Run]] = []      # the index and run of each kept
         self._failures_kept = 0
         self.bands = Bands(t, keep.bands) if keep.bands else None
 
@@ -335,5 +411,6 @@ class Collector:
                     continue
                 self._failures_kept += 1
             self.kept.append((run, tr))
+            self.drawn.append((index, run))
         if self.bands is not None and res.band_values is not None:
             self.bands.add(res.band_values)
