@@ -280,6 +280,18 @@ def test_an_unstable_loop_gets_its_linear_check_and_no_nonlinear_run(studio):
     assert not steps["nonlinear"]["meets"] and "unstable" in steps["nonlinear"]["skipped"]
 
 
+def test_a_model_with_hardware_keys_is_refused_with_a_hint(tmp_path):
+    """setpoint design verifies such a loop sampled or limited; the studio's numbers
+    would not be its numbers."""
+    from setpoint.errors import ModelError
+    from setpoint.studio.engine import Loop
+    p = tmp_path / "rov.toml"
+    p.write_text(ROV.replace("[controller]\n", "[controller]\nsample_time = 0.05\n"))
+    with pytest.raises(ModelError, match="hardware keys") as e:
+        Loop.open(str(p))
+    assert e.value.hint
+
+
 # ------------------------------------------------------------------ the command
 def test_setpoint_studio_prints_the_url_first_and_stops_cleanly_on_ctrl_c(tmp_path):
     p = tmp_path / "rov.toml"

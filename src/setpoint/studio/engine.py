@@ -102,7 +102,16 @@ class Loop:
                              "continuous C(s)", file=model.source,
                              hint="start the studio on a copy without the [controller] "
                                   "section, or with the controller written in s")
-        return Loop(model, analysis, design(analysis, controller=K, verify_nonlinear=False))
+        start = design(analysis, controller=K, verify_nonlinear=False)
+        if getattr(start, "hardware", None) is not None:
+            from ..errors import ModelError
+            raise ModelError("the model's hardware keys (sample_time, delay, [actuator], "
+                             "[sensor]) make setpoint design verify the sampled or limited "
+                             "loop, which the studio does not show: it shapes the continuous "
+                             "loop", file=model.source,
+                             hint="start the studio on a copy without those keys; check the "
+                                  "result with setpoint design MODEL --controller \"C(s)\"")
+        return Loop(model, analysis, start)
 
     # ------------------------------------------------------------ the controller
     def controller(self, shaped: Shaped) -> LinearController:
