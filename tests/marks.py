@@ -22,6 +22,7 @@ tests/test_marks.py checks the rule on functions written for it and on the suite
 from __future__ import annotations
 
 import dis
+import functools
 import inspect
 import types
 from typing import Callable, Iterator
@@ -48,8 +49,11 @@ def _constants(values) -> Iterator[object]:
             yield c
 
 
-def _globals_read(code: types.CodeType) -> set[str]:
-    return {i.argval for i in dis.get_instructions(code) if i.opname in ("LOAD_GLOBAL", "LOAD_NAME")}
+@functools.cache
+def _globals_read(code: types.CodeType) -> frozenset[str]:
+    # cached: collection reads the same helpers for every parametrized case
+    return frozenset(i.argval for i in dis.get_instructions(code)
+                     if i.opname in ("LOAD_GLOBAL", "LOAD_NAME"))
 
 
 def _own(obj: object) -> bool:
@@ -59,10 +63,22 @@ def _own(obj: object) -> bool:
     return isinstance(obj, types.FunctionType) and module.split(".")[0] == "tests" and module != __name__
 
 
-def marks_of(func: Callable, seen: set | None = None) -> set[str]:
+def marks_of(func: Callable) -> set[str]:
     """The marks ``func`` earns by the rule above, following the global functions of
     the test package it calls."""
-    seen = set() if seen is None else seen
+    func = inspect.unwrap(func)
+    code = getattr(func, "__code__", None)
+    if code is None:
+        return set()
+    if code not in _MARKS:
+        _MARKS[code] = frozenset(_marks(func, set()))
+    return set(_MARKS[code])
+
+
+_MARKS: dict[types.CodeType, frozenset[str]] = {}
+
+
+def _marks(func: Callable, seen: set) -> set[str]:
     func = inspect.unwrap(func)
     code = getattr(func, "__code__", None)
     if code is None or code in seen:
@@ -81,7 +97,7 @@ def marks_of(func: Callable, seen: set | None = None) -> set[str]:
         for name in names:
             obj = namespace.get(name)
             if _own(obj):
-                found |= marks_of(obj, seen)
+                found |= _marks(obj, seen)
     return found
 
 
