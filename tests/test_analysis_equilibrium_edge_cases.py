@@ -172,7 +172,7 @@ def test_cli_json_matches_reference(name, documents):
 # --- plant-specific claims ----------------------------------------------------------
 
 def test_two_roots_of_a_nonlinear_input_are_both_reported(documents):
-    # u² = 1/2: model-format.md "When several solutions exist all are reported; the one
+    # u² = 1/2: docs/reference/model-format.md "When several solutions exist all are reported; the one
     # nearest to guess ... is used"
     doc = _doc(documents, "nonlinear_input")
     us = sorted(e["u"] for e in doc["equilibria"])
@@ -196,7 +196,7 @@ def test_two_unknowns_solved_with_the_inputs_fixed(documents):
 
 
 def test_time_unit_other_than_seconds_changes_no_number(tmp_path, documents):
-    # time_unit is for labels (model-format.md): the same plant in seconds gives the
+    # time_unit is for labels (docs/reference/model-format.md): the same plant in seconds gives the
     # same matrices, eigenvalues and transfer functions
     text = (PLANTS / "heated_draining_tank.toml").read_text().replace('time_unit = "min"\n', "")
     path = tmp_path / "heated_tank_s.toml"
@@ -243,7 +243,7 @@ def test_marginal_verdict_is_not_asymptotic(documents):
 
 
 def test_exact_cancellation_of_an_unstable_pole(documents):
-    # json-output.md: "common factors are cancelled" -- (s − 1)/((s − 1)(s + 2)) is
+    # docs/reference/json-output.md: "common factors are cancelled" -- (s − 1)/((s − 1)(s + 2)) is
     # reported in lowest terms, 1/(s + 2); the unstable mode is hidden, not lost
     doc = _doc(documents, "cancel")
     assert doc["stability"] == "unstable"

@@ -61,7 +61,7 @@ def run_cli(*args):
 
 
 def H(x):
-    """step(): 1 from 0 on (model-format.md, simulation inputs)."""
+    """step(): 1 from 0 on (docs/reference/model-format.md, simulation inputs)."""
     return 1.0 if x >= 0 else 0.0
 
 
@@ -340,7 +340,7 @@ def sorted_by_re_im(zs):
 def test_analysis_matches_reference(name, runs):
     ref = CASES[name]()
     doc = _doc(runs, name)
-    # schema (json-output.md)
+    # schema (docs/reference/json-output.md)
     for key in ("schema", "model", "states", "inputs", "outputs", "equilibrium", "free",
                 "equilibria_found", "A", "B", "C", "D", "eigenvalues", "stability",
                 "transfer_functions"):

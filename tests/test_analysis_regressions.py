@@ -32,7 +32,7 @@ def test_numeric_equilibrium_with_a_parameter_in_a_denominator(write_model):
 
 
 # --- user mistakes in models like the new plants: the message names the file, the
-# line, the symbol and the fix (model-format.md: "an error that names the file, the
+# line, the symbol and the fix (docs/reference/model-format.md: "an error that names the file, the
 # line and the symbol, and suggests the likely fix") --------------------------------
 
 def _error(text: str):
@@ -58,7 +58,7 @@ def test_python_keyword_as_a_name_is_refused_where_it_is_declared():
 
 
 def test_parameter_used_before_its_definition():
-    # model-format.md: parameters are expressions of pi and *earlier* parameters; the
+    # docs/reference/model-format.md: parameters are expressions of pi and *earlier* parameters; the
     # hint said "declare it in [parameters]", where it already was
     exc, msg = _error(_WALL.format(params='R = "V_out^2/P0"\nV_out = 24\nP0 = 48', defs="",
                                    eq="T' = P - T/R", extra=""))

@@ -644,7 +644,7 @@ def check_document(name: str, p: Plant, doc: dict) -> None:
     allowed = p.equilibria if isinstance(p.equilibria, tuple) else (p.equilibria,)
     assert doc["equilibria_found"] in allowed, doc["equilibria_found"]
     assert len(doc["equilibria"]) == doc["equilibria_found"]
-    # model-format.md: a coordinate absent at rest is free, "reported as arbitrary and set
+    # docs/reference/model-format.md: a coordinate absent at rest is free, "reported as arbitrary and set
     # to its fixed value or 0" — so a fixed one the physics at rest ignores is free too.
     assert sorted(doc["free"]) == sorted(set(p.free) | _fixed_but_free(p, v0))
 
@@ -675,7 +675,7 @@ def check_document(name: str, p: Plant, doc: dict) -> None:
             x += m * (np.array(md["coefficient"]) @ x0)
         want = scipy.linalg.expm(A * t) @ x0
         assert np.allclose(x, want, rtol=1e-6, atol=1e-6 * max(1.0, np.max(np.abs(want)))), (t, x, want)
-    # json-output.md: exactly these three words
+    # docs/reference/json-output.md: exactly these three words
     assert doc["stability"] in ("asymptotically stable", "marginally stable", "unstable")
     assert doc["stability"] == expected_stability(A) == p.stability
     assert doc["attractive"] is (p.stability == "asymptotically stable")
@@ -684,7 +684,7 @@ def check_document(name: str, p: Plant, doc: dict) -> None:
     pairs += [(j, w, E, F) for j, w in enumerate(p.disturbances)]
     tfs = {(g["input"], g["output"]): g for g in doc["transfer_functions"] + doc["disturbance_transfer_functions"]}
     assert len(tfs) == len(pairs) * len(p.outputs)
-    # json-output.md: transfer_functions has one entry per (input, output) pair
+    # docs/reference/json-output.md: transfer_functions has one entry per (input, output) pair
     assert len(doc["transfer_functions"]) == len(p.inputs) * len(p.outputs)
     for j, u, Bm, Dm in pairs:
         for i, y in enumerate(p.outputs):
@@ -707,7 +707,7 @@ def check_document(name: str, p: Plant, doc: dict) -> None:
                 for z in g["poles"]:
                     assert min(abs(complex(*z) - e) for e in p.exact) <= 1e-9, (where, z)
             assert g["gain"] == pytest.approx(num[0], rel=RTOL), where
-            # json-output.md: type = number of poles at the origin; bode_gain =
+            # docs/reference/json-output.md: type = number of poles at the origin; bode_gain =
             # lim s→0 s^type G(s) (0 when zeros sit at the origin); the Bode form's
             # s^(−h) with h = poles − zeros at the origin is under bode_form.
             # Roots at the origin counted as trailing coefficients that vanish to the

@@ -1,6 +1,6 @@
 """The Bode form as the report prints it (LaTeX, Markdown, HTML's MathML) reads back
 as G(s): each rendering is parsed back here and compared with the ROV's G(jω) at
-several frequencies (seed-reference.md, ROV: K = −2.49306, τ' = 0.662358 and −0.728166,
+several frequencies (tests/seed-reference.md, ROV: K = −2.49306, τ' = 0.662358 and −0.728166,
 τ = 8.01611, ωn = 0.205977, ζ = 0.558316)."""
 
 from __future__ import annotations
@@ -185,7 +185,7 @@ def _check_tf(python: str, tf, what: str) -> None:
 def test_the_terminal_bode_form_is_the_readable_one_line(rov):
     from setpoint.commands.analyze import text_report
     a, g = rov
-    # seed-reference.md, ROV: the analysis as the README shows it
+    # tests/seed-reference.md, ROV: the analysis as the README shows it
     line = ("−2.49306 · (1 + 0.662358 s) (1 − 0.728166 s) / (s (1 + 8.01611 s) "
             "(1 + 2·0.558316·s/0.205977 + s²/0.205977²))")
     assert f"    Bode form: {line}\n" in text_report(a)

@@ -25,7 +25,7 @@ def test_json_document_checks_the_exam_controller(tmp_path):
     for key in ("structure", "controller", "transfer_function", "margins", "linear", "nonlinear"):
         assert key in doc
     assert doc["controller"]["inputs"] == ["r", "y"] and doc["controller"]["outputs"] == ["F"]
-    # seed-reference.md, ROV
+    # tests/seed-reference.md, ROV
     assert abs(doc["margins"]["gain_margin_db"] - 9.05) < 0.01
     assert abs(doc["margins"]["phase_margin_deg"] - 63.46) < 0.02
     assert abs(doc["linear"]["settling_time"] - 3.83) < 0.02

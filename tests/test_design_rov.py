@@ -30,20 +30,20 @@ def test_exam_controller_reproduces_seed_reference(rov):
     K = from_model(rov.model, rov.op.parameter_values)
     d = design(rov, controller=K)
     m = d.margins
-    # seed-reference.md, ROV: GM 2.835 (9.05 dB) at 2.531 rad/s, PM 63.46° at 0.5033 rad/s
+    # tests/seed-reference.md, ROV: GM 2.835 (9.05 dB) at 2.531 rad/s, PM 63.46° at 0.5033 rad/s
     assert m.gain_margin == pytest.approx(2.835, abs=2e-3)
     assert m.gain_margin_db == pytest.approx(9.05, abs=0.01)
     assert m.phase_crossover == pytest.approx(2.531, abs=2e-3)
     assert m.phase_margin == pytest.approx(63.46, abs=0.02)
     assert m.crossover == pytest.approx(0.5033, abs=2e-4)
-    # seed-reference.md, ROV: linear step settles (5 %) in 3.83 s, 0.19 % overshoot, 25.5 % undershoot
+    # tests/seed-reference.md, ROV: linear step settles (5 %) in 3.83 s, 0.19 % overshoot, 25.5 % undershoot
     f = d.linear.figures
     assert f["settling_time"] == pytest.approx(3.83, abs=0.02)
     assert f["overshoot"] == pytest.approx(0.0019, abs=0.0002)
     assert f["undershoot"] == pytest.approx(0.255, abs=0.002)
     agrees(d.linear, 0.05)          # python-control's step_info on the same samples
     agrees(d.nonlinear, 0.05)
-    # seed-reference.md, ROV: nonlinear meets R1 up to about 2 m, fails by 5 m
+    # tests/seed-reference.md, ROV: nonlinear meets R1 up to about 2 m, fails by 5 m
     assert d.nonlinear.meets
     assert 1.9 <= d.max_step.amplitude < 5.0
     assert all(p.real < 0 for p in d.poles)
@@ -71,7 +71,7 @@ def test_designed_controller_meets_R1_on_the_nonlinear_rov(rov):
     assert d.margins.crossover <= d.specs.wc_max
     assert all(p.real < 0 for p in d.poles)
     sim = simulate_closed_loop
-    ybar = -math.sqrt(2)   # seed-reference.md: ȳ = −√2
+    ybar = -math.sqrt(2)   # tests/seed-reference.md: ȳ = −√2
     for a in (1.0, 2.0):
         tr = sim(rov.op, d.controller, reference=a, t_final=70, points=2801)
         assert tr.ok

@@ -1,4 +1,4 @@
-"""Where the expression parser read what model-format.md does not define (issue 10,
+"""Where the expression parser read what docs/reference/model-format.md does not define (issue 10,
 "parser deviations"): numbers are decimal and within the doubles' range, nesting is
 nesting, not the length of a sum."""
 

@@ -4,7 +4,7 @@ Tests needing octave, pdflatex or chromium skip when the tool is absent
 locally, and FAIL when it is absent in CI (CI=true), so CI cannot pass
 without running them.  The reference numbers are setpoint's own (computed
 here through the library), and also the independent ones of
-seed-reference.md (ROV) for the margins and settling time.
+tests/seed-reference.md (ROV) for the margins and settling time.
 """
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ def test_octave_script_reproduces_setpoint(rov, rov_numbers):
     assert abs(res["overshoot"][0][0] - d.linear.figures["overshoot"]) < 1e-3
     # The toolbox's own step() agrees with the script's exact samples.
     assert res["step_toolbox_error"][0][0] < 1e-6
-    # seed-reference.md, ROV: GM 2.835 at 2.531 rad/s, PM 63.46° at 0.5033 rad/s,
+    # tests/seed-reference.md, ROV: GM 2.835 at 2.531 rad/s, PM 63.46° at 0.5033 rad/s,
     # 5 % settling in 3.83 s; nonlinear at 1 m meets R1 (settles well within 7 s).
     assert abs(res["gain_margin"][0][0] - 2.835) < 1e-3
     assert abs(res["phase_margin"][0][0] - 63.46) < 1e-2

@@ -1,4 +1,4 @@
-"""Cart–pole study section 2 against ../shared/spec/seed-reference.md."""
+"""Cart–pole study section 2 against tests/seed-reference.md."""
 
 import numpy as np
 import pytest
@@ -17,7 +17,7 @@ def model():
 
 
 def test_equations_of_motion_from_lagrangian(model):
-    # seed-reference.md, cart–pole: ẍ and θ̈ solved from Euler–Lagrange
+    # tests/seed-reference.md, cart–pole: ẍ and θ̈ solved from Euler–Lagrange
     F, m, M, l, g = (sym(n) for n in ("F", "m", "M", "l", "g"))
     th, thd = sym("theta"), sym("theta'")
     xdd = (F + m * g * sp.sin(th) * sp.cos(th) - m * l * thd**2 * sp.sin(th)) / (
@@ -35,7 +35,7 @@ def test_equations_of_motion_from_lagrangian(model):
 
 
 def test_upright_point(model):
-    # seed-reference.md: upright θ = 0 unstable, eigenvalues ±√(g(M+m)/(lM)) and a double 0
+    # tests/seed-reference.md: upright θ = 0 unstable, eigenvalues ±√(g(M+m)/(lM)) and a double 0
     a = analyze(model)
     M, m, l, g = 1.0, 0.1, 0.5, 9.81
     w = np.sqrt(g * (M + m) / (l * M))

@@ -1,4 +1,4 @@
-"""ROV exam items 1a–1f against ../shared/spec/seed-reference.md (independently checked)."""
+"""ROV exam items 1a–1f against tests/seed-reference.md (independently checked)."""
 
 import math
 
@@ -19,7 +19,7 @@ def rov():
 
 
 def test_equilibrium_closed_form(rov):
-    # seed-reference.md, ROV: F̄ = −50√3 − 15√2/2, F̄_L = −3115 − 50√6, z̄ arbitrary
+    # tests/seed-reference.md, ROV: F̄ = −50√3 − 15√2/2, F̄_L = −3115 − 50√6, z̄ arbitrary
     params = rov.model.parameter_values
     F = rov.op.exact["F"].subs(params)
     FL = rov.op.exact["F_L"].subs(params)
@@ -35,7 +35,7 @@ def test_equilibrium_closed_form(rov):
 
 
 def test_matrices(rov):
-    # seed-reference.md, ROV: A, B (with +cos θ̄/M, not the exam's −), C, D
+    # tests/seed-reference.md, ROV: A, B (with +cos θ̄/M, not the exam's −), C, D
     lin = rov.linear
     assert lin.states == ("z", "theta", "z'", "theta'")
     A = [[0, 0, 1, 0], [0, 0, 0, 1], [0, 3.3062117307, -0.1247487373, 0],
@@ -51,7 +51,7 @@ def test_matrices(rov):
 
 
 def test_eigenvalues_and_stability(rov):
-    # seed-reference.md, ROV: 0, −0.1247487373, −0.115 ± 0.1708841914j, marginally stable
+    # tests/seed-reference.md, ROV: 0, −0.1247487373, −0.115 ± 0.1708841914j, marginally stable
     ev = rov.free.eigenvalue_list
     expected = [complex(-0.1247487373), complex(-0.115, -0.1708841914),
                 complex(-0.115, 0.1708841914), 0j]
@@ -65,7 +65,7 @@ def test_eigenvalues_and_stability(rov):
 
 
 def test_transfer_function(rov):
-    # seed-reference.md, ROV: G(s) degree 2 over 4 in lowest terms, pole at 0 exact
+    # tests/seed-reference.md, ROV: G(s) degree 2 over 4 in lowest terms, pole at 0 exact
     g = rov.tf("F", "y")
     np.testing.assert_allclose(g.num, [0.0063639610, 0.0008683200, -0.0131948469], atol=1e-10)
     np.testing.assert_allclose(g.den, [1, 0.3547487373, 0.0711186165, 0.0052926407, 0],

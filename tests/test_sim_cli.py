@@ -30,7 +30,7 @@ def test_simulate_json_cartpole_run1():
     assert set(doc["states"]) == {"x", "theta", "x'", "theta'"}
     assert doc["inputs"]["F"][0] == 1.0 and len(doc["t"]) == 2001    # [simulation] points
     i = doc["t"].index(20.0)
-    # seed-reference.md, cart-pole run 1 at t = 20
+    # tests/seed-reference.md, cart-pole run 1 at t = 20
     assert doc["states"]["x"][i] == pytest.approx(181.838863, rel=2e-4)
     assert doc["states"]["theta"][i] == pytest.approx(0.472350, rel=2e-4)
 
@@ -39,7 +39,7 @@ def test_simulate_closed_loop_json_and_csv(tmp_path):
     res = run("simulate", EXAMPLES / "rov.toml", "--closed-loop", "--reference", "2", "--json")
     doc = json.loads(res.stdout)
     assert doc["closed_loop"] and doc["step"]["meets"]
-    # seed-reference.md, ROV: 5 % settling in 6.3 s for a 2 m step on the nonlinear model
+    # tests/seed-reference.md, ROV: 5 % settling in 6.3 s for a 2 m step on the nonlinear model
     assert doc["step"]["settling_time"] == pytest.approx(6.3, abs=0.1)
     out = tmp_path / "run.csv"
     run("simulate", EXAMPLES / "cartpole.toml", "--input", "F=step(t - 1)", "--t-final", "3",
@@ -99,7 +99,7 @@ def test_phase_writes_svg(tmp_path):
     assert all(f.read_text().startswith("<?xml") for f in files)
     eq = doc["planes"][0]["equilibria"]
     assert any(abs(e[0] - 3.141592653589793) < 1e-6 and abs(e[1]) < 1e-9 for e in eq)
-    # seed-reference.md, phase run: theta stays within [pi/5, 2 pi - pi/5]
+    # tests/seed-reference.md, phase run: theta stays within [pi/5, 2 pi - pi/5]
     first = doc["runs"][0]
     assert first["initial"] == {"theta": pytest.approx(0.6283185307179586)}
     assert first["range"]["theta"][0] >= 0.628318 and first["range"]["theta"][1] <= 5.654868

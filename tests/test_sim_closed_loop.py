@@ -22,12 +22,12 @@ def rov():
 
 
 def figures(tr, amplitude, band=0.05):
-    dy = tr.outputs["y"] - (-np.sqrt(2))          # ȳ = −√2 (seed-reference.md, ROV)
+    dy = tr.outputs["y"] - (-np.sqrt(2))          # ȳ = −√2 (tests/seed-reference.md, ROV)
     return step_figures(tr.t, dy, amplitude=amplitude, band=band)
 
 
 def test_linear_closed_loop_step(rov):
-    # seed-reference.md, ROV: settles (5 %) in 3.83 s, 0.19 % overshoot, 25.5 % undershoot
+    # tests/seed-reference.md, ROV: settles (5 %) in 3.83 s, 0.19 % overshoot, 25.5 % undershoot
     model, op, K = rov
     tr = simulate_closed_loop(op, K, reference=1.0, t_final=150, points=15001, linear=True)
     assert tr.ok
@@ -39,7 +39,7 @@ def test_linear_closed_loop_step(rov):
 
 
 def test_nonlinear_meets_r1_to_2m_and_fails_at_5m(rov):
-    # seed-reference.md, ROV: meets R1 up to about 2 m (6.3 s at 2 m), fails by 5 m (22.5 s)
+    # tests/seed-reference.md, ROV: meets R1 up to about 2 m (6.3 s at 2 m), fails by 5 m (22.5 s)
     model, op, K = rov
     req = model.sections.requirements
     runs = closed_loop_batch(op, K, references=[1.0, 2.0, 5.0], t_final=30, points=3001)

@@ -24,7 +24,7 @@ def write(tmp_path, text, name="m.toml"):
 
 
 def test_cartpole_run1_matches_reference_table(cartpole):
-    # seed-reference.md, cart-pole run 1 (DOP853, rtol 1e-11): t, theta, theta', x, x'
+    # tests/seed-reference.md, cart-pole run 1 (DOP853, rtol 1e-11): t, theta, theta', x, x'
     table = [(1, 3.310921, 9.208462, 0.446885, 0.496511),
              (5, 4.222026, 7.458806, 11.323538, 4.385787),
              (10, 6.016224, -0.685946, 45.442554, 9.060834),
@@ -40,7 +40,7 @@ def test_cartpole_run1_matches_reference_table(cartpole):
 
 
 def test_cartpole_phase_run_stays_in_stated_ranges(cartpole):
-    # seed-reference.md, phase-plane run: F=0, theta0=pi/5, 20 s
+    # tests/seed-reference.md, phase-plane run: F=0, theta0=pi/5, 20 s
     tr = simulate(cartpole, t_final=20, inputs={"F": 0}, initial={"theta": np.pi / 5},
                   points=20001, rtol=1e-10, atol=1e-12)
     assert tr.ok
@@ -119,7 +119,7 @@ def test_scipy_fallback_agrees_and_reports_failures(cartpole, tmp_path, monkeypa
     monkeypatch.setenv("SETPOINT_SIM_BACKEND", "scipy")
     tr = simulate(cartpole, t_final=1, inputs={"F": 1}, t_eval=[0, 1], rtol=1e-10, atol=1e-12)
     assert tr.ok
-    assert tr.states["theta"][1] == pytest.approx(3.310921, rel=2e-4)  # seed-reference.md run 1
+    assert tr.states["theta"][1] == pytest.approx(3.310921, rel=2e-4)  # tests/seed-reference.md run 1
     m = write(tmp_path, 'name = "sqrt"\n[model]\ninputs = ["u"]\n'
                         'equations = ["x\' = -1 + u", "v\' = sqrt(x)"]\noutputs = ["y = v"]\n')
     bad = simulate(m, t_final=3, initial={"x": 1})

@@ -31,7 +31,7 @@ REL = 1e-6
 
 
 def H(x):
-    """step(): 1 from 0 on (model-format.md: simulation inputs)."""
+    """step(): 1 from 0 on (docs/reference/model-format.md: simulation inputs)."""
     return 1.0 if x >= 0 else 0.0
 
 
@@ -413,7 +413,7 @@ def test_closed_loop_plan_keeps_derived_parameters_derived(tmp_path):
 
 def test_parameters_of_derived_parameters_in_the_operating_point(tmp_path):
     """A fixed value and a guess may name a parameter derived from a derived one
-    (damp from wn from k, m): model-format.md, [operating_point]."""
+    (damp from wn from k, m): docs/reference/model-format.md, [operating_point]."""
     import setpoint
     from setpoint.equilibrium import find_operating_point
     text = (PLANTS / "pi_loop.toml").read_text().replace(

@@ -1,4 +1,4 @@
-"""Conformance of the CLI with model-format.md and json-output.md, found by a sweep
+"""Conformance of the CLI with docs/reference/model-format.md and docs/reference/json-output.md, found by a sweep
 through the real entry point."""
 
 import json
@@ -8,7 +8,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def test_phase_with_an_unknown_and_inputs_at_the_operating_point(cli, tmp_path):
-    # model-format.md: unknowns are fixed by the operating point; the ROV's F_L is one.
+    # docs/reference/model-format.md: unknowns are fixed by the operating point; the ROV's F_L is one.
     # The phase field must use F_L-bar and hold F at F-bar (as the simulation does),
     # so the operating point (theta = pi/4, theta' = 0) is an equilibrium of the plane.
     # The runs leave theta at rest (only z is perturbed): the plane still gets an area.
@@ -33,7 +33,7 @@ output = "y"
 
 
 def test_duplicate_output_is_located_on_the_outputs_line(cli, write_model):
-    # model-format.md: "a name used twice ... names the file, the line and the symbol";
+    # docs/reference/model-format.md: "a name used twice ... names the file, the line and the symbol";
     # the bare "y" of [requirements] output = "y" (line 9) must not be taken for it
     path = write_model(PENDULUM)
     r = cli("analyze", path)
@@ -53,7 +53,7 @@ def test_unit_of_a_misspelt_name_is_an_error(cli, write_model):
 
 
 def test_structural_errors_without_an_equation_name_the_line(cli, write_model):
-    # model-format.md: too few equations is an error naming the file and the line
+    # docs/reference/model-format.md: too few equations is an error naming the file and the line
     few = write_model('name = "few"\n[model]\ninputs = ["u"]\n'
                       'equations = ["x\' = -x + u + v\'"]\noutputs = ["o = x"]\n')
     r = cli("analyze", few)
@@ -76,7 +76,7 @@ def test_design_without_requirements_is_a_model_error(cli, write_model):
 
 
 def test_a_fixed_free_coordinate_is_still_reported_free(write_model, cli):
-    """model-format.md, The operating point: a coordinate that does not appear at rest
+    """docs/reference/model-format.md, The operating point: a coordinate that does not appear at rest
     "is free: it is reported as arbitrary and set to its fixed value or 0"."""
     import json
 

@@ -234,7 +234,7 @@ def test_the_design_document_is_that_of_setpoint_design_controller(studio):
                              headers={"X-Setpoint-Token": studio.studio.token})
     doc = _post(studio, "/api/design", {"controller": json.loads(state)["controller"]})
     assert doc["schema"] == "setpoint.design/1" and doc["structure"] == "unity"
-    assert math.isclose(doc["margins"]["phase_margin_deg"], 63.46, abs_tol=0.01)  # seed-reference.md
+    assert math.isclose(doc["margins"]["phase_margin_deg"], 63.46, abs_tol=0.01)  # tests/seed-reference.md
 
 
 @pytest.mark.slow

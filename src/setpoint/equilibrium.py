@@ -189,7 +189,7 @@ def _find(model: Model, fixed: dict | None, guess: dict | None,
         elif s in model.unknowns or s in model.inputs:
             # An input or unknown that no equation involves at rest: it is free too.
             free.append(s.name)
-    # model-format.md: a coordinate that does not appear at rest is free, "reported as
+    # docs/reference/model-format.md: a coordinate that does not appear at rest is free, "reported as
     # arbitrary and set to its fixed value or 0" — fixing it does not make it less free.
     at_rest = set().union(*(r.free_symbols for r in residuals)) if residuals else set()
     for c in coords:

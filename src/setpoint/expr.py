@@ -25,7 +25,7 @@ from .errors import ExpressionError, ModelError
 
 IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 _PRIME = "\u02b9"
-# A number as model-format.md writes them (1, 0.5, 7.2e10), and the run of
+# A number as docs/reference/model-format.md writes them (1, 0.5, 7.2e10), and the run of
 # characters Python would read as one number token (0x10, 1_0, 2e-3, 2x).
 NUMBER = re.compile(r"(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 _NUMBER_TOKEN = re.compile(r"(?<![A-Za-z0-9_.])(\d|\.\d)[0-9A-Za-z_.]*"

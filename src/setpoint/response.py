@@ -62,7 +62,7 @@ class _Figures:
         return dict(self.undefined).get(figure)
 
     def as_dict(self) -> dict:
-        """The JSON view (json-output.md's keys): undefined figures are None."""
+        """The JSON view (docs/reference/json-output.md's keys): undefined figures are None."""
         d = {k: getattr(self, k) for k in self._KEYS}
         d.update(settling_band=self.band, settled=self.settled, definition=self.definition)
         return d

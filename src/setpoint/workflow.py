@@ -204,7 +204,7 @@ def operating_point(model: "Model", *, required: bool, analysis=None):
 
 
 def closed_loop_horizon(model: "Model") -> float:
-    """The model's t_final, else five settling times (json-output.md), else 10."""
+    """The model's t_final, else five settling times (docs/reference/json-output.md), else 10."""
     req = model.sections.requirements
     if model.sections.simulation.t_final:
         return model.sections.simulation.t_final

@@ -124,7 +124,7 @@ def chunks(runs, size: int) -> Iterator[tuple[int, list[Run]]]:
 @dataclass(frozen=True)
 class Report:
     """What each run of a study reports besides ok: closed loop the step figures
-    of ``output`` around ``ybar`` for a step of ``reference`` (json-output.md)."""
+    of ``output`` around ``ybar`` for a step of ``reference`` (docs/reference/json-output.md)."""
     closed_loop: bool
     output: str | None = None
     ybar: float = 0.0
