@@ -292,6 +292,25 @@ def test_a_model_with_hardware_keys_is_refused_with_a_hint(tmp_path):
     assert e.value.hint
 
 
+def test_an_inner_loop_is_kept_and_the_outer_c_is_shaped_and_saved(tmp_path):
+    from setpoint.studio.server import Studio
+    p = tmp_path / "rov.toml"
+    inner = 'inner_transfer_function = "-20*s/(s + 4)"  # the inner loop, kept\n'
+    p.write_text(ROV.replace("[controller]\n", "[controller]\n" + inner))
+    st = Studio(str(p))
+    assert st.loop.kind == "inner-outer" and st.state()["inner"]
+    start = st.loop.start
+    views = st.loop.views(start)
+    assert math.isclose(views["margins"]["phase_margin_deg"],
+                        st.loop.start_design.margins.phase_margin, rel_tol=1e-9)
+    ctl = protocol.controller_json(start.scaled(0.5))
+    st.save(json.dumps({"controller": ctl}).encode())
+    text = p.read_text()
+    assert inner in text
+    assert tomllib.loads(text)["controller"]["transfer_function"] == modelsave.transfer_text(
+        start.scaled(0.5).tf())
+
+
 # ------------------------------------------------------------------ the command
 def test_setpoint_studio_prints_the_url_first_and_stops_cleanly_on_ctrl_c(tmp_path):
     p = tmp_path / "rov.toml"
