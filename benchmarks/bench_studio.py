@@ -77,6 +77,30 @@ def _report(label, rows):
     print(f"  of which the /api/linear round trip: median {statistics.median(rt):6.1f} ms")
 
 
+def _server_side(model: Path, moves: int) -> None:
+    """The engine's share, in this process: wall and CPU time per answer (CPU time is
+    what an idle machine's wall time would be, near enough)."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    sys.path.insert(0, str(ROOT / "src"))
+    from setpoint.studio.engine import Loop
+    loop = Loop.open(str(model))
+    rows = {"views (gain moved)": [], "views (zero moved)": [], "steps": []}
+    for i in range(moves):
+        k = 1 + 0.01 * (i % 2 + 1)
+        for label, call in (
+                ("views (gain moved)", lambda: loop.views(loop.start.scaled(k))),
+                ("views (zero moved)", lambda: loop.views(type(loop.start)(
+                    tuple(z * k for z in loop.start.zeros), loop.start.poles, loop.start.gain))),
+                ("steps", lambda: loop.steps(loop.start.scaled(k), loop.amplitude))):
+            w, c = time.perf_counter(), time.process_time()
+            call()
+            rows[label].append((1e3 * (time.perf_counter() - w), 1e3 * (time.process_time() - c)))
+    print("engine, in process:")
+    for label, r in rows.items():
+        print(f"  {label:20s} wall median {statistics.median(x for x, _ in r):6.1f} ms, "
+              f"CPU median {statistics.median(y for _, y in r):6.1f} ms")
+
+
 def main():
     moves = int(sys.argv[1]) if len(sys.argv) > 1 else 20
     with tempfile.TemporaryDirectory() as tmp:
@@ -103,8 +127,9 @@ def main():
             d.quit()
             proc.terminate()
             proc.wait(timeout=30)
-    _report("gain on the Bode magnitude", [r for r in gain if "nonlinear" in r])
-    _report("a zero of C(s) on the pole-zero map", [r for r in zero if "nonlinear" in r])
+        _report("gain on the Bode magnitude", [r for r in gain if "nonlinear" in r])
+        _report("a zero of C(s) on the pole-zero map", [r for r in zero if "nonlinear" in r])
+        _server_side(model, moves)
 
 
 if __name__ == "__main__":
