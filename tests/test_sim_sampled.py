@@ -205,3 +205,21 @@ def test_continuous_loop_refuses_what_only_a_sampled_loop_runs(tank):
                Hardware(sensors=(Sensor("y", 0.01),))):
         with pytest.raises(ModelError, match="sampled-data loop"):
             simulate_closed_loop(op, K, reference=0.5, t_final=1, hardware=hw)
+
+
+def test_simulate_runs_a_sampled_model_in_the_sampled_loop(write_model):
+    # the model file's [controller] sample_time and [actuator.q]: `simulate` runs the
+    # sampled-data loop with them (a held, saturated command), not the ideal one
+    text = (ROOT / "tests" / "plants" / "hardware" / "pi_tank.toml").read_text()
+    text = text.replace("[controller]", "[actuator.q]\nmin = 0\nmax = 0.6\n\n[controller]\n"
+                        "sample_time = 0.5")
+    model = setpoint.load_model(write_model(text))
+    run = setpoint.simulate(model, closed_loop=True, reference=0.5, points=301)
+    assert run.ok and "sampled-data" in run.title
+    q, t = run.trajectory.inputs["q"], run.trajectory.t
+    assert q.max() == 0.6
+    k = np.floor(t / 0.5 + 1e-9)
+    for j in range(len(t) - 1):
+        if k[j] == k[j + 1]:
+            assert q[j] == q[j + 1]              # held between samples
+    assert run.figures["settling_time"] is not None

@@ -229,12 +229,6 @@ def with_sample_time(hardware: Hardware, sample_time: float | None,
         old.computation_delay if old else 0))
 
 
-def model_hardware(model) -> Hardware:
-    """The model file's hardware (issue 12's keys), or none: the ideal loop."""
-    hw = getattr(model, "hardware", None) or getattr(model.sections, "hardware", None)
-    return hw if isinstance(hw, Hardware) else Hardware()
-
-
 def write_c(code: CController, directory: str | Path, *, force: bool = False) -> list[Path]:
     """The two files in ``directory`` (created if missing), each written atomically;
     OutputExistsError before anything is written if one exists and not ``force``."""
@@ -261,7 +255,7 @@ def export_c(model, directory: str | Path, *, controller=None, sample_time: floa
     out = check_output(directory, force, directory=True)
     for name in (HEADER, SOURCE):
         check_writable(out / name, force)
-    hardware = with_sample_time(model_hardware(model), sample_time, method)
+    hardware = with_sample_time(model.sections.hardware, sample_time, method)
     if hardware.sampling is None or hardware.sampling.sample_time is None:
         raise ModelError("the C controller runs at a sample time, and the model has none",
                          file=model.source, symbol="sample_time",

@@ -292,6 +292,7 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
     from .errors import ModelError
     from .results import Simulation
     from .sim import api as sim
+    from .sim import sampled as sampled_loop
     from .response import check_definition, meets, step_figures
     from .sim.prepared import backend
 
@@ -318,23 +319,34 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
         K = loop_controller(model, analysis, design, controller)
         req = model.sections.requirements
         reference = reference if reference is not None else (req.reference if req else 1.0)
-        run = sim.simulate_closed_loop(op, K, reference=reference,
-                                       t_final=t_final or closed_loop_horizon(model),
-                                       parameters=parameters, points=points, rtol=rtol,
-                                       atol=atol, linear=linear)
         out = req.output if req and req.output else model.output_names[0]
-        ybar = sim.y_bar(op)[out]
+        ybar, u = sim.y_bar(op)[out], K.outputs[0]
+        # the model's hardware: a sampled controller runs in the sampled-data loop, an
+        # actuator range saturates a continuous one (the linearized loop stays ideal)
+        hardware = None if linear else model.sections.hardware
+        sampled = hardware is not None and sampled_loop.runs_sampled(K, hardware)
+        horizon = t_final or closed_loop_horizon(model)
+        options = dict(parameters=parameters, rtol=rtol, atol=atol)
+        if sampled:
+            run = sampled_loop.simulate_sampled(op, K, hardware, reference=reference,
+                                                t_final=horizon, points=points,
+                                                **options).trajectory
+            evaluate = sampled_loop.sampled_evaluator(op, K, hardware, reference, out, ybar,
+                                                      u, **options)
+        else:
+            run = sim.simulate_closed_loop(op, K, reference=reference, t_final=horizon,
+                                           points=points, linear=linear, hardware=hardware,
+                                           **options)
+            evaluate = sim.closed_loop_evaluator(op, K, reference, out, ybar, u, linear=linear,
+                                                 hardware=hardware, **options)
         band = req.settling_band if req else 0.02
         figures = {}
         if run.ok:
-            u = K.outputs[0]
             f = step_figures(run.t, run.outputs[out] - ybar, run.inputs[u] - op.values[u],
                              amplitude=reference, band=band, definition=step_definition,
-                             evaluate=sim.closed_loop_evaluator(
-                                 op, K, reference, out, ybar, u, parameters=parameters,
-                                 rtol=rtol, atol=atol, linear=linear))
+                             evaluate=evaluate)
             figures = {**f.as_dict(), "meets": meets(f, req)}
-        kind = "linearized" if linear else "nonlinear"
+        kind = "linearized" if linear else ("sampled-data" if sampled else "nonlinear")
         return Simulation(model, run, True, f"{model.name}: {kind} closed loop, reference step "
                           f"{reference:g}", linear, reference, out, ybar, band, figures,
                           backend(), values)

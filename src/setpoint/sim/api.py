@@ -213,7 +213,7 @@ def continuous_limits(hardware, controller) -> dict[str, tuple[float, float]] | 
     if hardware is None:
         return None
     sampled = [what for what, given in (
-        ("a sample time", hardware.sampling is not None),
+        ("a sample time", hardware.sampling is not None and not hardware.sampling.automatic),
         ("a rate limit", any(a.rate for a in hardware.actuators)),
         ("a command resolution", any(a.resolution for a in hardware.actuators)),
         ("a sensor resolution", bool(hardware.sensors)),

@@ -120,6 +120,14 @@ def as_law(controller, hardware: Hardware) -> DiscreteLaw:
     return discretize(controller, ts, sampling.method)
 
 
+def runs_sampled(controller, hardware: Hardware) -> bool:
+    """Does this loop run sampled: a discrete controller, or a hardware sample time?"""
+    sampling = hardware.sampling
+    return (isinstance(controller, DiscreteLaw) or bool(getattr(controller, "dt", None))
+            or bool(getattr(controller, "sample_time", None))
+            or (sampling is not None and not sampling.automatic))
+
+
 @dataclass(frozen=True)
 class AntiWindup:
     """How a controller with integral action stops winding up while its command is
