@@ -230,3 +230,14 @@ def test_an_operating_point_outside_the_actuator_range_is_refused():
     with pytest.raises(ModelError, match="outside the actuator"):
         c_controller(op, ctl.from_model(model), hw)
     assert as_law(ctl.from_model(model), hw).dt == 0.1
+
+
+def test_export_designs_a_discrete_controller_with_the_actuator_built_in(tmp_path, write_model):
+    # no [controller]: the design runs at the sample time asked for, with the pump's range
+    text = (ROOT / "tests" / "plants" / "tank.toml").read_text() + \
+        "\n[actuator.q]\nmin = 0\nmax = 0.6\n"
+    rc = run_cli("export", write_model(text), "--c", tmp_path / "k", "--sample-time", "0.1")
+    assert rc.returncode == 0, rc.stderr
+    src = (tmp_path / "k" / SOURCE).read_text()
+    assert "if (s > 0.6) s = 0.6;" in src and "if (s < 0.0) s = 0.0;" in src
+    assert "#define SETPOINT_SAMPLE_TIME 0.1" in (tmp_path / "k" / HEADER).read_text()

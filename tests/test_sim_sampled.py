@@ -130,7 +130,7 @@ def test_a_continuous_controller_is_discretized_at_the_hardware_sample_time(rov)
     hw = Hardware(sampling=Sampling(0.1))
     a = simulate_sampled(op, K, hw, reference=1.0, t_final=5, points=51)
     b = simulate_sampled(op, scipy_law(K, 0.1), hw, reference=1.0, t_final=5, points=51)
-    assert np.array_equal(a.commands, b.commands)
+    assert np.allclose(a.commands, b.commands, rtol=1e-12, atol=1e-9)
 
 
 def test_a_law_at_another_sample_time_is_refused(rov):

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ModelError
-from .hardware import Hardware, Sampling
+from .hardware import Hardware
 from .render.quote import c_comment, c_double
 from .sim.sampled import AntiWindup, DiscreteLaw, as_law
 
@@ -216,17 +216,15 @@ def _source(k: CController) -> str:
 
 
 # ------------------------------------------------------------------ writing
-def with_sample_time(hardware: Hardware, sample_time: float | None,
-                     method: str | None = None) -> Hardware:
-    """``hardware`` run every ``sample_time`` (when given; its own sampling otherwise)."""
-    if sample_time is None:
-        if method is not None and hardware.sampling is not None:
-            return replace(hardware, sampling=replace(hardware.sampling, method=method))
-        return hardware
-    old = hardware.sampling
-    return replace(hardware, sampling=Sampling(
-        sample_time, method or (old.method if old else "tustin"),
-        old.computation_delay if old else 0))
+def with_sampling(hardware: Hardware, sample_time: float | None,
+                  method: str | None = None) -> Hardware:
+    """``hardware`` run every ``sample_time`` (workflow.with_sample_time), discretized
+    by ``method`` when given."""
+    from .workflow import with_sample_time
+    hw = with_sample_time(hardware, sample_time)
+    if method is None or hw.sampling is None:
+        return hw
+    return replace(hw, sampling=replace(hw.sampling, method=method))
 
 
 def write_c(code: CController, directory: str | Path, *, force: bool = False) -> list[Path]:
@@ -246,8 +244,9 @@ def export_c(model, directory: str | Path, *, controller=None, sample_time: floa
 
     The controller is ``controller`` (anything setpoint.controller.as_controller
     takes), else the model's [controller], else the one ``design_controller``
-    designs; a continuous one is discretized at ``sample_time`` (default: the
-    model's [controller] sample_time) by ``method`` (default tustin).  The model's
+    designs (at ``sample_time``, with the anti-windup the design chose); a continuous
+    one is discretized at ``sample_time`` (default: the model's [controller]
+    sample_time) by ``method`` (default: the model's, else tustin).  The model's
     actuator limits are built in.  Refuses (OutputExistsError) before any work if a
     file is there and not ``force``."""
     from ._files import check_output, check_writable
@@ -255,31 +254,48 @@ def export_c(model, directory: str | Path, *, controller=None, sample_time: floa
     out = check_output(directory, force, directory=True)
     for name in (HEADER, SOURCE):
         check_writable(out / name, force)
-    hardware = with_sample_time(model.sections.hardware, sample_time, method)
-    if hardware.sampling is None or hardware.sampling.sample_time is None:
-        raise ModelError("the C controller runs at a sample time, and the model has none",
-                         file=model.source, symbol="sample_time",
-                         hint="pass --sample-time Ts (e.g. 0.01), or set [controller] "
-                              "sample_time")
+    hardware = with_sampling(model.sections.hardware, sample_time, method)
+    sampling = hardware.sampling
+    designs = controller is None and (model.sections.controller is None
+                                      or model.sections.controller.transfer_function is None)
+    if (sampling is None or sampling.automatic) and not (designs and sampling is not None):
+        given = getattr(controller, "sample_time", None) if controller is not None else None
+        if not given:
+            raise ModelError("the C controller runs at a sample time, and the model has none",
+                             file=model.source, symbol="sample_time",
+                             hint="pass --sample-time Ts (e.g. 0.01), or set [controller] "
+                                  "sample_time")
     op = find_operating_point(model)
-    K = _controller(model, op, controller)
-    code = c_controller(op, K, hardware, anti_windup=anti_windup)
+    K, chosen = _controller(model, op, controller, hardware)
+    dt = getattr(K, "sample_time", None)
+    if dt and (hardware.sampling is None or hardware.sampling.automatic):
+        hardware = with_sampling(hardware, dt)      # the design's (or the given) Ts
+    code = c_controller(op, K, hardware, anti_windup=anti_windup or chosen)
     return write_c(code, out, force=force)
 
 
-def _controller(model, op, given):
-    """The controller to export: given, the model's [controller], or designed."""
+def _controller(model, op, given, hardware: Hardware):
+    """The controller to export, and the anti-windup it comes with: given, the
+    model's [controller], or designed (for ``hardware``'s sampling)."""
     from .controller import as_controller, check_fits, from_model
     if given is not None:
         K = as_controller(given, model, op.parameter_values)
         check_fits(model, K)
-        return K
+        return K, None
     spec = model.sections.controller
-    if spec is not None and getattr(spec, "transfer_function", None) is not None:
-        return from_model(model, op.parameter_values)
+    if spec is not None and spec.transfer_function is not None:
+        return from_model(model, op.parameter_values), None
     from .workflow import analyze, design_controller
-    design = design_controller(analyze(model), design=True)
+    ts = hardware.sampling.sample_time if hardware.sampling else None
+    design = design_controller(analyze(model), design=True,
+                               sample_time=ts if ts is not None else (
+                                   "auto" if hardware.sampling is not None else None))
     if design.controller is None:
         raise ModelError("no controller to export: the design found none",
                          file=model.source, hint="give one with --controller")
-    return design.controller
+    report = getattr(design, "hardware", None)
+    method = getattr(report, "anti_windup", None)
+    if method is None:
+        return design.controller, None
+    gain = getattr(report, "anti_windup_gain", None)
+    return design.controller, AntiWindup(method, None if gain is None else np.array(gain))

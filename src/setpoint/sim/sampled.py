@@ -60,21 +60,19 @@ class DiscreteLaw:
         return self.A.shape[0]
 
 
-def discretize(controller, sample_time: float, method: str = "tustin") -> DiscreteLaw:
-    """A continuous controller's discrete equivalent (SciPy's cont2discrete; tustin
-    without prewarping).  Until the design's own discretization (issue 12) lands,
-    the one place the sampled loop and the C export discretize."""
-    from scipy.signal import cont2discrete
+def discretize(controller, sample_time: float, method: str = "tustin", *,
+               prewarp: float | None = None) -> DiscreteLaw:
+    """A continuous controller's discrete equivalent (setpoint.lti.discrete.c2d: tustin,
+    prewarped at ``prewarp`` rad per time unit when given; zoh; matched for a SISO one)."""
+    from ..errors import LinearSystemError
+    from ..lti.discrete import c2d
+    from ..lti.state_space import StateSpace
     A, B, C, D, inputs, outputs = controller_matrices(controller)
-    scipy_method = {"tustin": "bilinear", "zoh": "zoh"}.get(method)
-    if scipy_method is None:
-        raise ModelError(f"discretization {method!r} is not available here",
-                         hint="use tustin or zoh")
-    if A.shape[0] == 0:
-        Ad, Bd, Cd, Dd = A, np.zeros((0, B.shape[1])), np.zeros((C.shape[0], 0)), D
-    else:
-        Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, D), sample_time, method=scipy_method)
-    return DiscreteLaw(Ad, Bd, Cd, Dd, inputs, outputs, float(sample_time))
+    try:
+        sd = c2d(StateSpace(A, B, C, D), sample_time, method, prewarp=prewarp)
+    except LinearSystemError as exc:
+        raise ModelError(f"discretizing the controller: {exc.message}", hint=exc.hint) from None
+    return DiscreteLaw(sd.A, sd.B, sd.C, sd.D, inputs, outputs, float(sample_time))
 
 
 def controller_matrices(controller):
