@@ -27,11 +27,12 @@ EXPORTED = [
     "LinearController", "LinearModel", "MissingDependencyError", "Model", "ModelError",
     "OperatingPoint", "OutputExistsError", "PhasePlane", "PhasePortrait", "SetpointError",
     "Simulation", "SolverError", "Sweep", "SymbolicTimeout", "Trajectory", "TransferFunction",
-    "analyze", "as_controller", "design_controller", "load_model", "model_from_text",
+    "analyze", "as_controller", "design_controller", "export_c", "load_model",
+    "model_from_text",
     "phase_portrait", "simulate", "sweep", "write_report",
 ]
 WORKFLOW = ["load_model", "analyze", "design_controller", "simulate", "sweep",
-            "phase_portrait", "write_report"]
+            "phase_portrait", "write_report", "export_c"]
 
 
 @pytest.fixture(scope="module")

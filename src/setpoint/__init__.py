@@ -27,6 +27,7 @@ _LAZY = {
     "sweep": "setpoint.workflow",
     "phase_portrait": "setpoint.workflow",
     "write_report": "setpoint.workflow",
+    "export_c": "setpoint.export",
     "model_from_text": "setpoint.modelfile",
     "as_controller": "setpoint.controller",
     # the result types

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from .errors import ModelError
 from .hardware import Hardware
 from .render.quote import c_comment, c_double
 from .sim.sampled import AntiWindup, DiscreteLaw, as_law
+
+if TYPE_CHECKING:
+    from .model import Model
 
 HEADER, SOURCE = "setpoint_controller.h", "setpoint_controller.c"
 
@@ -237,18 +241,42 @@ def write_c(code: CController, directory: str | Path, *, force: bool = False) ->
     return [write_atomic(p, files[p.name], force=force) for p in paths]
 
 
-def export_c(model, directory: str | Path, *, controller=None, sample_time: float | None = None,
-             method: str | None = None, anti_windup: AntiWindup | None = None,
-             force: bool = False) -> list[Path]:
-    """``setpoint export MODEL --c DIR``: the C controller of ``model`` in ``directory``.
+def export_c(model: "Model", directory: str | Path, *, controller: Any = None,
+             sample_time: float | None = None, method: str | None = None,
+             anti_windup: AntiWindup | None = None, force: bool = False) -> list[Path]:
+    """The controller as C99 for the target (``setpoint export MODEL --c DIR``):
+    ``directory/setpoint_controller.h`` and ``setpoint_controller.c``
+    (docs/howto/c-controller.md), the operating point, the actuator's limits and the
+    anti-windup built in, computing what the sampled-data verification computes.
 
-    The controller is ``controller`` (anything setpoint.controller.as_controller
-    takes), else the model's [controller], else the one ``design_controller``
-    designs (at ``sample_time``, with the anti-windup the design chose); a continuous
-    one is discretized at ``sample_time`` (default: the model's [controller]
-    sample_time) by ``method`` (default: the model's, else tustin).  The model's
-    actuator limits are built in.  Refuses (OutputExistsError) before any work if a
-    file is there and not ``force``."""
+    Parameters
+    ----------
+    model : from load_model.
+    directory : created if missing; other files in it are left alone.
+    controller : export this one (anything setpoint.as_controller takes); default
+        the model's [controller], else the one design_controller designs at
+        ``sample_time`` (with the anti-windup the design chose).
+    sample_time : the controller's period, in the model's time unit (default the
+        model's [controller] sample_time); a continuous controller is discretized at it.
+    method : "tustin", "zoh" or "matched" (default the model's, else tustin).
+    anti_windup : a setpoint.sim.sampled.AntiWindup to build in (default none, or
+        the design's).
+    force : overwrite the two files if they exist.
+
+    Returns
+    -------
+    list[Path] : the header and the source written.
+
+    Raises
+    ------
+    OutputExistsError : a file is there and force is False (checked before any work).
+    ModelError : no sample time (pass one), an operating point outside the actuator's
+        range, a controller for other signals.
+
+    Example
+    -------
+    >>> setpoint.export_c(model, "firmware/control", sample_time=0.01)
+    """
     from ._files import check_output, check_writable
     from .equilibrium import find_operating_point
     out = check_output(directory, force, directory=True)
