@@ -229,7 +229,7 @@ class _Firefox:
             self.profile.cleanup()
 
 
-def test_firefox_shows_the_same_figures_and_follows_a_typed_gain(running, tmp_path, cli):
+def test_firefox_shows_the_same_figures_and_follows_a_typed_gain(running, tmp_path):
     import base64
     binary = shutil.which("firefox-esr") or shutil.which("firefox")
     if binary is None:
@@ -245,13 +245,16 @@ def test_firefox_shows_the_same_figures_and_follows_a_typed_gain(running, tmp_pa
         value = "Number(document.getElementById('fig-{}').dataset.value)"
         shown = {k: ff.js(value.format(k)) for k in
                  ("margins-phase_margin_deg", "margins-crossover_rad_s", "nonlinear-settling_time")}
-        doc = json.loads(cli("design", EXAMPLES / "rov.toml", "--json").stdout)
+        # the numbers of the server's engine (the Chromium test ties them to the CLI's)
+        loop = running.studio.loop
+        doc = {"margins": loop.views(loop.start)["margins"],
+               "nonlinear": loop.steps(loop.start, loop.amplitude)["nonlinear"]}
         assert math.isclose(shown["margins-phase_margin_deg"], doc["margins"]["phase_margin_deg"],
-                            rel_tol=1e-4)
+                            rel_tol=1e-9)
         assert math.isclose(shown["margins-crossover_rad_s"], doc["margins"]["crossover_rad_s"],
-                            rel_tol=1e-4)
+                            rel_tol=1e-9)
         assert math.isclose(shown["nonlinear-settling_time"], doc["nonlinear"]["settling_time"],
-                            rel_tol=1e-4)
+                            rel_tol=1e-9)
         n = ff.js("window.studioTimings.length")
         ff.js("const g = document.getElementById('gain'); g.value = String(Number(g.value) / 2);"
               "g.dispatchEvent(new Event('change'))")
@@ -261,9 +264,41 @@ def test_firefox_shows_the_same_figures_and_follows_a_typed_gain(running, tmp_pa
         halved = ff.js(value.format("margins-gain_margin_db"))
         # half the gain: 20·log10(2) = 6.02 dB more gain margin (the phase is the same)
         assert math.isclose(halved, doc["margins"]["gain_margin_db"] + 20 * math.log10(2),
-                            rel_tol=1e-4)
+                            rel_tol=1e-6)
         shot = ff.call("browsingContext.captureScreenshot", context=ff.context)["data"]
         (tmp_path / "studio-rov-firefox.png").write_bytes(base64.b64decode(shot))
         print("screenshot:", tmp_path / "studio-rov-firefox.png")
     finally:
         ff.close()
+
+
+def test_a_closed_loop_pole_dragged_along_the_locus_sets_the_gain(page):
+    canvas = page.find_element("id", "locus")
+    done = page.execute_script("return window.studioTimings.length")
+    before = page.execute_script("return window.studio.ctl.gain")
+    # the closed-loop pole farthest left: its branch runs along the real axis
+    x, y = page.execute_script(
+        "const hs = window.studioViews.locus.handles.filter(h => h.type === 'cl');"
+        "const h = hs.reduce((a, b) => (b.px < a.px ? b : a)); return [h.px, h.py]")
+    _drag(page, canvas, x, y, [(8, 0)] * 3)
+    _settle(page, done)
+    after = page.execute_script("return window.studio.ctl.gain")
+    factors = page.execute_script("return window.studio.views.locus.factor.length")
+    assert after != before and math.copysign(1, after) == math.copysign(1, before) and factors
+
+
+def test_the_step_amplitude_and_the_largest_step_that_meets(page, running):
+    done = page.execute_script("return window.studioTimings.length")
+    page.execute_script("const a = document.getElementById('amplitude'); a.value = '0.5';"
+                        "a.dispatchEvent(new Event('change'))")
+    _settle(page, done)
+    assert page.execute_script("return window.studio.nonlinear.amplitude") == 0.5
+    page.find_element("id", "largest").click()
+    t0 = time.time()
+    while not page.find_element("id", "largest-result").get_attribute("data-value"):
+        assert time.time() - t0 < 60, page.find_element("id", "status").text
+        time.sleep(0.1)
+    shown = float(page.find_element("id", "largest-result").get_attribute("data-value"))
+    from setpoint.studio import protocol
+    ctl = page.execute_script("return JSON.parse(JSON.stringify(window.studio.ctl))")
+    assert shown == running.studio.loop.largest_step(protocol.shaped(ctl), 0.5)["amplitude"]
