@@ -54,7 +54,7 @@ def main() -> None:
 
     def sampled():
         return sampled_closed_loop_batch(op, law, hw, references=REFS, t_final=T_FINAL,
-                                         points=POINTS)
+                                         points=POINTS, threads=1)
     c_runs, s_runs = continuous(), sampled()          # compile both, once
     assert all(r.ok for r in c_runs) and all(r.ok for r in s_runs)
     tc, ts = best(continuous, 7), best(sampled, 7)

@@ -223,3 +223,15 @@ def test_simulate_runs_a_sampled_model_in_the_sampled_loop(write_model):
         if k[j] == k[j + 1]:
             assert q[j] == q[j + 1]              # held between samples
     assert run.figures["settling_time"] is not None
+
+
+def test_a_batch_on_threads_equals_the_runs_one_by_one(rov):
+    from setpoint.sim.sampled import sampled_closed_loop_batch
+    model, op, K, _ = rov
+    hw = Hardware(actuators=(Actuator("F", min=-3000, max=3000),), sampling=Sampling(0.1))
+    refs = [0.5, 1.0, 2.0, 5.0]
+    many = sampled_closed_loop_batch(op, K, hw, references=refs, t_final=10, threads=2)
+    alone = [simulate_sampled(op, K, hw, reference=r, t_final=10) for r in refs]
+    for a, b in zip(many, alone):
+        assert np.array_equal(a.commands, b.commands)
+        assert np.array_equal(a.trajectory.outputs["y"], b.trajectory.outputs["y"])

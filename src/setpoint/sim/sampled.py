@@ -328,12 +328,14 @@ def sampled_closed_loop_batch(op, controller, hardware: Hardware, *,
                               disturbance: dict | None = None, points: int = 1001,
                               t_eval=None, rtol: float = 1e-6, atol: float = 1e-9,
                               anti_windup: AntiWindup | None = None,
-                              options: core.Options | None = None) -> list[SampledRun]:
+                              options: core.Options | None = None,
+                              threads: int | None = None) -> list[SampledRun]:
     """Sampled-data step responses from the operating point, one per reference and/or
     parameter set: the nonlinear plant (each set's parameters) from x̄, the controller
     (discrete, or continuous and discretized at ``hardware``'s sample time) from
     x = 0, run every Ts with ``hardware``'s limits, delays and quantization; the
-    reference steps at t = 0 (the first sample)."""
+    reference steps at t = 0 (the first sample).  The runs share ``threads`` threads
+    (default: every core)."""
     from .api import open_loop_plan, y_bar
     model = op.model
     law = as_law(controller, hardware)
@@ -352,17 +354,23 @@ def sampled_closed_loop_batch(op, controller, hardware: Hardware, *,
     opts = options or core.Options(rtol=rtol, atol=atol)
     from dataclasses import replace
     lay = replace(plan.layout, label=f"{model.name} (sampled closed loop, Ts = {law.dt:g})")
-    out = []
-    for r, s in enumerate(sets):
-        nref = int(np.sum(loop.src < 0))
+    nref = int(np.sum(loop.src < 0))
+
+    def one(r: int) -> SampledRun:
         rr = np.broadcast_to(np.asarray(refs[r], float).ravel(), (max(nref, 1),))
         status, tfail, nout, X, Y, per = run_loop(engine.lib, loop, P[r], rr,
                                                   X0[min(r, X0.shape[0] - 1)], t, opts,
                                                   lay.n, lay.n_record)
-        tr = from_raw(lay, t, X, Y, status, tfail, nout, opts, parameters=s,
+        tr = from_raw(lay, t, X, Y, status, tfail, nout, opts, parameters=sets[r],
                       reference=float(rr[0]) if nref else None)
-        out.append(_run(tr, law, loop, float(t[0]), per))
-    return out
+        return _run(tr, law, loop, float(t[0]), per)
+    workers = min(threads or core.default_threads(), len(sets))
+    if workers <= 1:
+        return [one(r) for r in range(len(sets))]
+    # ctypes releases the GIL during each run: the runs of a batch share the cores
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(workers) as pool:
+        return list(pool.map(one, range(len(sets))))
 
 
 def _runs(references, parameter_sets, reference):
@@ -399,7 +407,8 @@ def simulate_sampled(op, controller, hardware: Hardware, *, reference: float,
     return sampled_closed_loop_batch(op, controller, hardware, references=[reference],
                                      parameter_sets=[parameters or {}], t_final=t_final,
                                      disturbance=disturbance, points=points, t_eval=t_eval,
-                                     rtol=rtol, atol=atol, anti_windup=anti_windup)[0]
+                                     rtol=rtol, atol=atol, anti_windup=anti_windup,
+                                     threads=1)[0]
 
 
 def sampled_evaluator(op, controller, hardware: Hardware, reference: float, output: str,
