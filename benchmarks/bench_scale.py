@@ -224,7 +224,9 @@ def setpoint_per_run(model, op, K, threads: int) -> tuple[float, float]:
     from setpoint.sim.pipeline import LocalStream
     from setpoint.sim.plan import grid
     plan = api.closed_loop_plan(op, K)
-    report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
+    from setpoint.workflow import step_signals
+    out, ybar, u, ubar = step_signals(model, op, K)
+    report = study.Report(True, out, ybar, 1.0, model.sections.requirements, u, ubar)
     runs = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, 1000, 0)
     t = grid(30.0, None, 1001)
     best = (math.inf, math.inf)

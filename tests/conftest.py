@@ -79,8 +79,11 @@ def rov_closed_loop():
     from setpoint.sim import api, study
     model = setpoint.load_model(EXAMPLES / "rov.toml")
     op = find_operating_point(model)
-    plan = api.closed_loop_plan(op, ctl.from_model(model))
-    report = study.Report(True, "y", api.y_bar(op)["y"], 1.0, model.sections.requirements)
+    K = ctl.from_model(model)
+    plan = api.closed_loop_plan(op, K)
+    from setpoint.workflow import step_signals
+    out, ybar, u, ubar = step_signals(model, op, K)
+    report = study.Report(True, out, ybar, 1.0, model.sections.requirements, u, ubar)
     return plan, report
 
 

@@ -48,16 +48,18 @@ def test_monte_carlo_samples_do_not_depend_on_the_block_size(distribution, monke
 def test_chunked_summaries_equal_the_run_by_run_figures(rov):
     """200 ROV closed-loop samples in chunks of 23 on 2 threads: every figure is
     exactly setpoint.response.step_figures of that run's trajectory from BatchPlan.run (the
-    path every sweep took before chunking), and so are final and max |x|."""
+    path every sweep took before chunking), "settled" with the input F at rest too,
+    and so are final and max |x|."""
     plan, report = rov
     runs = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, 200, 3)
     t = grid(30.0, None, 1001)
     docs = [d for res in LocalStream(plan, runs, {}, t, Options(), report, threads=2, chunk=23)
             for d in res.docs()]
     trajs = plan.run([r.parameters for r in runs], t, Options(), references=[1.0] * 200)
-    assert len(docs) == 200
+    assert len(docs) == 200 and report.input == "F"
     for d, tr in zip(docs, trajs):
-        f = step_figures(tr.t, tr.outputs["y"] - report.ybar, amplitude=1.0, band=0.05)
+        f = step_figures(tr.t, tr.outputs["y"] - report.ybar, tr.inputs["F"] - report.ubar,
+                         amplitude=1.0, band=0.05)
         for k in study.FIGURES:
             assert d[k] == getattr(f, k), k
         assert d["meets"] == meets(f, report.requirements)
@@ -272,3 +274,33 @@ def test_the_library_and_the_command_give_the_same_runs(tmp_path):
     timing = {"elapsed_s", "prepare_s", "total_s"}
     assert ({k: v for k, v in lib_doc.items() if k not in timing}
             == {k: v for k, v in cli_doc.items() if k not in timing})
+
+
+def test_a_study_run_has_settled_only_when_its_input_has_stopped_moving(rov):
+    """Three closed-loop runs read by the study as by setpoint.response.step_figures:
+    both at rest (settled); the output in the band but the input F still swinging by a
+    tenth of its peak, twice the 5 % band (not settled: the scalar definition's
+    input_settled); the output settling late (not settled).  Without the input the
+    second run would count as settled."""
+    from dataclasses import replace
+    from setpoint.sim.core import RawBatch
+    plan, report = rov
+    lay, t = plan.layout, np.linspace(0.0, 30.0, 301)
+    step = 1.0 - np.exp(-t)
+    dy = np.stack([step, step, 1.0 - np.exp(-t / 20)])
+    du = np.stack([5 * np.exp(-t), 5 * np.exp(-t) + 0.5 * np.sin(t), 5 * np.exp(-t)])
+    Y = np.zeros((3, t.size, lay.n_record))
+    record = list(lay.outputs) + list(lay.input_names)
+    Y[:, :, record.index(report.output)] = report.ybar + dy
+    Y[:, :, record.index(report.input)] = report.ubar + du
+    raw = RawBatch(np.zeros((3, t.size, lay.n)), Y, np.zeros(3, np.intc), np.full(3, np.nan),
+                   np.full(3, t.size))
+    runs = [study.Run({}, "sample", f"sample {i}") for i in range(3)]
+    band = report.requirements.settling_band
+
+    def settled(rep):
+        res = study.summarize(lay, t, raw, 0, runs, [{}] * 3, {}, Options(), rep, study.Keep())
+        return res.figures["settled"].tolist()
+    scalar = [step_figures(t, dy[r], du[r], amplitude=1.0, band=band).settled for r in range(3)]
+    assert settled(report) == scalar == [True, False, False]
+    assert settled(replace(report, input=None))[1] is True

@@ -213,6 +213,17 @@ def closed_loop_horizon(model: "Model") -> float:
     return 10.0
 
 
+def step_signals(model: "Model", op, controller) -> tuple[str, float, str, float]:
+    """What a closed-loop step response is read on: the controlled output and ȳ (the
+    requirements' output, else the first), the plant input the controller drives
+    and ū (its first output): "settled" needs both at rest (setpoint.response)."""
+    from .sim import api
+    req = model.sections.requirements
+    out = req.output if req and req.output else model.output_names[0]
+    u = controller.outputs[0]
+    return out, api.y_bar(op)[out], u, op.values[u]
+
+
 def tolerances(model: "Model", rtol: float | None, atol: float | None) -> tuple[float, float]:
     """The given tolerances, else the model's [simulation] ones, else 1e-6 and 1e-9."""
     from .errors import ModelError
@@ -319,8 +330,7 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
         K = loop_controller(model, analysis, design, controller)
         req = model.sections.requirements
         reference = reference if reference is not None else (req.reference if req else 1.0)
-        out = req.output if req and req.output else model.output_names[0]
-        ybar, u = sim.y_bar(op)[out], K.outputs[0]
+        out, ybar, u, ubar = step_signals(model, op, K)
         # the model's hardware: a sampled controller runs in the sampled-data loop, an
         # actuator range saturates a continuous one (the linearized loop stays ideal)
         hardware = None if linear else model.sections.hardware
@@ -342,7 +352,7 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
         band = req.settling_band if req else 0.02
         figures = {}
         if run.ok:
-            f = step_figures(run.t, run.outputs[out] - ybar, run.inputs[u] - op.values[u],
+            f = step_figures(run.t, run.outputs[out] - ybar, run.inputs[u] - ubar,
                              amplitude=reference, band=band, definition=step_definition,
                              evaluate=evaluate)
             figures = {**f.as_dict(), "meets": meets(f, req)}
@@ -492,16 +502,15 @@ def sweep(subject: "Model | Analysis | Design",
                             perturb=perturb, seed=seed, distribution=distribution)
     rtol, atol = tolerances(model, rtol, atol)
     req = model.sections.requirements
-    out, ybar = None, 0.0
+    out, ybar, u, ubar = None, 0.0, None, 0.0
     if closed:
         reference = reference if reference is not None else (req.reference if req else 1.0)
-        out = req.output if req and req.output else model.output_names[0]
-        ybar = api.y_bar(op)[out]
+        out, ybar, u, ubar = step_signals(model, op, K)
     horizon = closed_loop_horizon(model) if closed else (model.sections.simulation.t_final
                                                           or 10.0)
     t = grid(t_final or horizon, None, points or model.sections.simulation.points or 1001)
     t_ready = time.perf_counter()
-    report = study.Report(closed, out, ybar, reference, req)
+    report = study.Report(closed, out, ybar, reference, req, u, ubar)
     keep = collect.figure_keep(plan.layout, out, closed, mode, len(runs))
     stream = collect.open_stream(plan, runs, dict(parameters or {}), t,
                                  Options(rtol=rtol, atol=atol), report, keep, threads=threads)

@@ -83,6 +83,8 @@ class _Setup:
     study: list | None                  # [[name, [values]], ...] from [study]
     study_mode: str | None
     time_unit: str = "s"
+    control: str | None = None          # closed loop: the plant input, for "settled"
+    ubar: float = 0.0
 
     def to_json(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "plan"}
@@ -106,7 +108,8 @@ class _Setup:
                    None if study is None else [
                        [st.text(k, "study"), list(st.numbers(v, "study"))]
                        for k, v in (st.items(e, 2, "study") for e in study)],
-                   opt(st.choice, d["study_mode"], _MODES, "mode"), st.text(d["time_unit"], "unit"))
+                   opt(st.choice, d["study_mode"], _MODES, "mode"), st.text(d["time_unit"], "unit"),
+                   opt(st.text, d["control"], "control"), num(d["ubar"], "ubar"))
 
     def requirements_record(self):
         from ..specs import Requirements
@@ -145,7 +148,7 @@ def _build_setup(model, args) -> _Setup:
     pv = api.parameter_values(model)
     closed = args.closed_loop
     req = model.sections.requirements
-    output, ybar, reference = None, 0.0, None
+    output, ybar, reference, control, ubar = None, 0.0, None, None, 0.0
     K = cli.load_controller(model, args.controller) if closed else None
     plan, nominal, op = workflow.sweep_plan(
         model, closed_loop=closed, controller=K, parameters=base,
@@ -153,8 +156,7 @@ def _build_setup(model, args) -> _Setup:
         initial=None if closed else cli.parse_initial(model, args.initial))
     if closed:
         reference = req.reference if req else 1.0
-        output = req.output if req and req.output else model.output_names[0]
-        ybar = api.y_bar(op)[output]
+        output, ybar, control, ubar = workflow.step_signals(model, op, K)
         horizon = workflow.closed_loop_horizon(model)
     else:
         horizon = sim.t_final or 10.0
@@ -163,7 +165,7 @@ def _build_setup(model, args) -> _Setup:
                   sim.points, horizon, reference, output, ybar,
                   None if req is None else dataclasses.asdict(req),
                   [[k, list(v)] for k, v in study.vary] if study and study.vary else None,
-                  study.mode if study else None, model.time_unit or "s")
+                  study.mode if study else None, model.time_unit or "s", control, ubar)
 
 
 class _Model:
@@ -310,7 +312,7 @@ def run(args) -> int:
         reference = args.reference if args.reference is not None else setup.reference
     t = grid(args.t_final or setup.t_final, None, points)
     report = study.Report(closed, setup.output, setup.ybar, reference,
-                          setup.requirements_record())
+                          setup.requirements_record(), setup.control, setup.ubar)
     # what the chunks keep for --plot (nothing without it)
     keep = (collect.figure_keep(plan.layout, setup.output, closed, mode, len(runs))
             if args.plot else study.Keep())

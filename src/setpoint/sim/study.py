@@ -124,12 +124,16 @@ def chunks(runs, size: int) -> Iterator[tuple[int, list[Run]]]:
 @dataclass(frozen=True)
 class Report:
     """What each run of a study reports besides ok: closed loop the step figures
-    of ``output`` around ``ybar`` for a step of ``reference`` (docs/reference/json-output.md)."""
+    of ``output`` around ``ybar`` for a step of ``reference`` (docs/reference/json-output.md),
+    with the plant input ``input`` around ``ubar`` (a run has settled when that input
+    has stopped moving too, as setpoint.response.step_figures judges one run)."""
     closed_loop: bool
     output: str | None = None
     ybar: float = 0.0
     reference: float | None = None
     requirements: object = None             # a specs.Requirements, or None
+    input: str | None = None                # the controller's output (the plant input)
+    ubar: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -345,11 +349,18 @@ def _figures(res: ChunkResult, layout, t, Y, ok_rows, report: Report) -> None:
         return
     req = report.requirements
     band = req.settling_band if req else 0.02
-    DY = Y[ok_rows, :, layout.outputs.index(report.output)] - report.ybar
-    f = step_figures_batch(t, DY, amplitude=report.reference, band=band)
+    DY = Y[ok_rows, :, _record(layout, report.output)] - report.ybar
+    DU = (Y[ok_rows, :, _record(layout, report.input)] - report.ubar
+          if report.input is not None else None)
+    f = step_figures_batch(t, DY, DU, amplitude=report.reference, band=band)
     for k in FIGURES:
         res.figures[k][ok_rows] = f[k]
     res.meets[ok_rows] = meets_batch(f, req)
+
+
+def _record(layout, name: str) -> int:
+    """The column of an output or input among the integrator's recorded values (Y)."""
+    return (list(layout.outputs) + list(layout.input_names)).index(name)
 
 
 def _trajectory(layout, t, raw, r, sets, failed, options, report) -> Trajectory:
@@ -375,9 +386,8 @@ def _keep(res, layout, t, raw, sets, failed, options, report, keep: Keep, ok_row
                              _trajectory(layout, t, raw, r, sets, failed, options, report)))
     if keep.bands and ok_rows.size:
         names = list(layout.state_names[:layout.n_plant])
-        record = list(layout.outputs) + list(layout.input_names)
         cols = [raw.X[ok_rows, :, names.index(c)] if c in names
-                else raw.Y[ok_rows, :, record.index(c)] for c in keep.bands]
+                else raw.Y[ok_rows, :, _record(layout, c)] for c in keep.bands]
         res.band_values = np.stack(cols, axis=-1)
 
 
