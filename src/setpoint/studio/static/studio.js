@@ -364,9 +364,8 @@ function dragGainOnBode() {
     // dB per pixel as the axis is now: the axis re-ranges as the curve moves, so the
     // drag reads pixels, not the axis under the pointer
     const perPx = bodeMag.posToVal(e.offsetY + 1, "y") - bodeMag.posToVal(e.offsetY, "y");
-    start = { y: e.clientY, perPx, gain: S.ctl.gain };
+    start = { y: e.clientY, perPx, gain: S.ctl.gain, before: clone(S.ctl), moved: false };
     over.setPointerCapture(e.pointerId);
-    S.history.push(clone(S.ctl)); S.future = [];
     S.dragging = true;
   });
   over.addEventListener("pointermove", (e) => {
@@ -383,13 +382,16 @@ function dragGainOnBode() {
       return;
     }
     if (!start) return;
+    if (!start.moved) { start.moved = true; S.history.push(start.before); S.future = []; }
     const db = (e.clientY - start.y) * start.perPx;
     S.ctl.gain = start.gain * Math.pow(10, db / 20);
     refreshEditors();
     schedule(e.timeStamp);
   });
   const up = () => {
-    if (start || corner) { start = null; corner = null; S.dragging = false; schedule(); }
+    const moved = corner || (start && start.moved);
+    start = null; corner = null; S.dragging = false;
+    if (moved) schedule();
   };
   over.addEventListener("pointerup", up);
   over.addEventListener("pointercancel", up);
