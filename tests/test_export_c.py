@@ -241,3 +241,33 @@ def test_export_designs_a_discrete_controller_with_the_actuator_built_in(tmp_pat
     src = (tmp_path / "k" / SOURCE).read_text()
     assert "if (s > 0.6) s = 0.6;" in src and "if (s < 0.0) s = 0.0;" in src
     assert "#define SETPOINT_SAMPLE_TIME 0.1" in (tmp_path / "k" / HEADER).read_text()
+
+
+def test_a_discrete_design_gives_its_c_files_with_its_anti_windup(write_model):
+    # the PI tank designed at Ts = 0.1 with a pump that saturates in the verification:
+    # the design's anti-windup is in the C code it hands a report
+    from setpoint.export import design_files
+    text = (HW_PLANTS / "pi_tank.toml").read_text().replace(
+        '[controller]\ntransfer_function = "0.8*(1 + 1/(1.5*s))"',
+        "[actuator.q]\nmin = 0\nmax = 0.6\n[requirements]\nsettling_time = 10\n"
+        "settling_band = 0.02\novershoot = 0.05\ntracking = \"step\"\nreference = 0.5\n"
+        "[controller]\nsample_time = 0.1")
+    model = setpoint.load_model(write_model(text))
+    design = setpoint.design_controller(setpoint.analyze(model))
+    files = design_files(design)
+    assert "#define SETPOINT_SAMPLE_TIME 0.1" in files[HEADER]
+    assert "if (s > 0.6) s = 0.6;" in files[SOURCE]
+    method = design.hardware.anti_windup
+    assert method is not None
+    assert ("SP_L" in files[SOURCE]) == (method == "back-calculation")
+    assert ("freeze = 1" in files[SOURCE]) == (method == "conditional")
+
+
+def test_a_continuous_design_has_no_c_files():
+    from setpoint.export import design_files
+    model = setpoint.load_model(HW_PLANTS / "pi_tank.toml")
+
+    class Continuous:
+        controller = ctl.from_model(model)
+    with pytest.raises(ModelError, match="continuous"):
+        design_files(Continuous())

@@ -302,6 +302,29 @@ def export_c(model: "Model", directory: str | Path, *, controller: Any = None,
     return write_c(code, out, force=force)
 
 
+def design_files(design) -> dict[str, str]:
+    """The C controller of a Design ({file name: text}), for a report to write beside
+    its other files: the design's discrete controller with the model's actuator limits
+    and the anti-windup the design chose.  ModelError for a continuous design."""
+    K = design.controller
+    ts = getattr(K, "sample_time", None)
+    if not ts:
+        raise ModelError("the design is continuous: its C controller needs a sample time",
+                         hint="design with sample_time=Ts (or --sample-time Ts)")
+    analysis = design.analysis
+    hardware = with_sampling(analysis.model.sections.hardware, ts)
+    return c_controller(analysis.op, K, hardware, anti_windup=_design_anti_windup(design)).files()
+
+
+def _design_anti_windup(design) -> AntiWindup | None:
+    report = getattr(design, "hardware", None)
+    method = getattr(report, "anti_windup", None)
+    if method is None:
+        return None
+    gain = getattr(report, "anti_windup_gain", None)
+    return AntiWindup(method, None if gain is None else np.array(gain))
+
+
 def _controller(model, op, given, hardware: Hardware):
     """The controller to export, and the anti-windup it comes with: given, the
     model's [controller], or designed (for ``hardware``'s sampling)."""
@@ -321,9 +344,4 @@ def _controller(model, op, given, hardware: Hardware):
     if design.controller is None:
         raise ModelError("no controller to export: the design found none",
                          file=model.source, hint="give one with --controller")
-    report = getattr(design, "hardware", None)
-    method = getattr(report, "anti_windup", None)
-    if method is None:
-        return design.controller, None
-    gain = getattr(report, "anti_windup_gain", None)
-    return design.controller, AntiWindup(method, None if gain is None else np.array(gain))
+    return design.controller, _design_anti_windup(design)
