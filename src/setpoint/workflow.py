@@ -93,7 +93,8 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
                       max_step: float | None = None, disturbance_step: float | None = None,
                       stage: Callable[[str], None] | None = None,
                       step_definition: str = "setpoint",
-                      sample_time: float | str | None = None) -> "Design":
+                      sample_time: float | str | None = None,
+                      structure: str | None = None) -> "Design":
     """Requirements → specifications → controller → verification on the linear and the
     nonlinear model (``setpoint design``).  As the command does, a model with a
     ``[controller]`` section has that controller checked; designing is asked for.
@@ -107,6 +108,7 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
     design : design a new controller even when the model has a ``[controller]``.
     sample_time : a discrete controller every this many time units, or "auto" (propose
         one from the loop's bandwidth); overrides ``[controller] sample_time``.
+    structure : "pid" restricts the designer to PIDs with a derivative filter.
     max_bandwidth, max_control, max_step : bounds overriding ``[requirements]``.
     disturbance_step : the disturbance step amplitude (default: 10 % of its nominal value).
     stage : called with each stage's name as it begins (a progress display).
@@ -152,7 +154,8 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
                     bound(max_step, "max_step"))
     return run(analysis, limits=limits, controller=K, disturbance_step=disturbance_step,
                stage=stage, step_definition=step_definition,
-               hardware=with_sample_time(model.sections.hardware, sample_time))
+               hardware=with_sample_time(model.sections.hardware, sample_time),
+               structure=structure)
 
 
 def with_sample_time(hardware, sample_time: float | str | None):

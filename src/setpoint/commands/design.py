@@ -26,6 +26,9 @@ def add_arguments(p) -> None:
                    help="design and verify a discrete controller every Ts (the model's time "
                         "unit), or 'auto' to have one proposed from the loop's bandwidth; "
                         "overrides [controller] sample_time")
+    p.add_argument("--structure", choices=["pid"],
+                   help="restrict the designer to one family: pid (a PID with a derivative "
+                        "filter, also printed in parallel and standard form)")
     p.add_argument("--max-bandwidth",
                    help="upper bound on the crossover [rad per the model's time unit]",
                    type=number_type(ranges.MAX_BANDWIDTH))
@@ -94,7 +97,8 @@ def run(args) -> int:
             analysis, controller=K, design=args.design, max_bandwidth=args.max_bandwidth,
             max_control=args.max_control, max_step=args.max_step,
             disturbance_step=args.disturbance_step, stage=stages,
-            step_definition=args.step_figures, sample_time=args.sample_time)
+            step_definition=args.step_figures, sample_time=args.sample_time,
+            structure=args.structure)
         if args.latex:
             write_atomic(args.latex, latex(d), force=args.force)
         if figures:

@@ -27,6 +27,7 @@ from .hardware_loop import (HardwareReport, LoopHardware, SampledNonlinear, desi
                             design_step, design_transfer, emulated, loop_hardware, realize,
                             verification_plants, what_would_meet, with_sample_time)
 from .sampling import PADE_ORDER, SampleTimeChoice, propose_sample_time
+from .pid import N_FILTER, PIDFamily, PIDForm, pid_form
 from ..hardware import Hardware
 
 
@@ -79,6 +80,7 @@ class Design(Presentable):
     analysis: object = field(default=None, repr=False, compare=False)   # what was designed on
     disturbance_basis: str = ""               # where the disturbance step's size comes from
     hardware: HardwareReport | None = None    # sampled, delayed or limited: what it changed
+    pid: PIDForm | None = None                # C(s) in PID form, when it is a PID
 
     def to_control(self):
         """The controller K(s) as a python-control StateSpace (LinearController.to_control)."""
@@ -220,14 +222,19 @@ def _describe(s) -> str:
 def design(analysis, *, requirements: Requirements | None = None, limits: Limits | None = None,
            controller: LinearController | None = None, disturbance_step: float | None = None,
            verify_nonlinear: bool = True, stage=None,
-           step_definition: str = "setpoint", hardware: Hardware | None = None) -> Design:
+           step_definition: str = "setpoint", hardware: Hardware | None = None,
+           structure: str | None = None) -> Design:
     """``stage(name)``, when given, is called as each part begins (a progress line):
     the specifications, the controller search (not when a controller is checked),
     the verification and the largest-step search.  ``step_definition``: how the
     step figures are read (setpoint.response: "setpoint", or "matlab" for stepinfo's).
     ``hardware`` (default: the model's [actuator]/[sensor]/sample_time/delay): the
     loop is designed for it and verified as it runs (design.hardware_loop); a
-    sample time of None ("auto") is proposed from a continuous design's crossover."""
+    sample time of None ("auto") is proposed from a continuous design's crossover.
+    ``structure="pid"``: the search is restricted to PIDs with a derivative filter
+    (design.pid); whatever the structure, a PID result is also given in PID form."""
+    if structure not in (None, "pid"):
+        raise ModelError(f"unknown structure {structure!r}", hint="structure = \"pid\" or None")
     model = analysis.model
     req = requirements or model.sections.requirements
     hardware = hardware if hardware is not None else model.sections.hardware
@@ -237,7 +244,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
                            req.output or model.output_names[0])
     kw = dict(requirements=requirements, limits=limits, controller=controller,
               disturbance_step=disturbance_step, verify_nonlinear=verify_nonlinear,
-              stage=stage, step_definition=step_definition)
+              stage=stage, step_definition=step_definition, structure=structure)
     if hw is not None and hw.discrete and hw.sample_time is None:
         if controller is not None and controller.discrete:
             hw = with_sample_time(hw, SampleTimeChoice(
@@ -255,7 +262,8 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
 def _design(analysis, *, requirements: Requirements | None = None,
             limits: Limits | None = None, controller: LinearController | None = None,
             disturbance_step: float | None = None, verify_nonlinear: bool = True, stage=None,
-            step_definition: str = "setpoint", hw: LoopHardware | None = None) -> Design:
+            step_definition: str = "setpoint", hw: LoopHardware | None = None,
+            structure: str | None = None) -> Design:
     t0 = time.perf_counter()
     ranges.check_optional(ranges.DISTURBANCE_STEP, disturbance_step)
     stage = stage or (lambda name: None)
@@ -326,7 +334,15 @@ def _design(analysis, *, requirements: Requirements | None = None,
                           hint="change the requirements: no controller can meet them")
     else:
         stage("controller search")
-        if hidden_bad:
+        if structure == "pid":
+            if hidden_bad:
+                raise DesignError(f"--structure pid: the {output}/{input_} transfer function "
+                                  "hides unstable modes a PID on one output cannot move",
+                                  hint="drop --structure pid (state feedback reads every "
+                                       "output)")
+            candidates.append(_pid_candidate(G, single, sp_, eval_amp, dist_idx, escale,
+                                             reject, output, input_))
+        elif hidden_bad:
             steps.append(Step.of(
                 "Hidden modes", f"The {output}/{input_} transfer function hides the mode(s) "
                 + ", ".join(f"{c:.4g}" for c in hidden_bad) + " (pole–zero cancellation): a "
@@ -430,7 +446,7 @@ def _design(analysis, *, requirements: Requirements | None = None,
             return None, None
 
         best = min((c.worst for c in candidates), default=math.inf)
-        sf_tried = best > 0.9 or _needs_inner(G) or hidden_bad
+        sf_tried = structure != "pid" and (best > 0.9 or _needs_inner(G) or hidden_bad)
         if sf_tried:
             c = state_feedback()
             if c is not None:
@@ -453,7 +469,7 @@ def _design(analysis, *, requirements: Requirements | None = None,
             if chk.meets:
                 chosen, pre_checked = c, chk
                 break
-        if pre_checked is None and not sf_tried:
+        if pre_checked is None and not sf_tried and structure != "pid":
             c = state_feedback()
             if c is not None:
                 chk = _nonlinear_check(analysis, c.controller, sp_, output, input_,
@@ -463,7 +479,7 @@ def _design(analysis, *, requirements: Requirements | None = None,
                 verdicts.append((c, chk.meets))
                 if chk.meets:
                     chosen, pre_checked = c, chk
-        if pre_checked is None:
+        if pre_checked is None and structure != "pid":
             c, chk = retuned_on_the_nonlinear_plant()
             if c is not None:
                 candidates.append(c)
@@ -589,7 +605,31 @@ def _design(analysis, *, requirements: Requirements | None = None,
                   tuple((c.label, c.score, c.worst <= 1.0) for c in candidates), checked_only,
                   plant, tuple(steps), time.perf_counter() - t0, linear_disturbance=lin_dist,
                   time_unit=unit, analysis=analysis, disturbance_basis=dist_basis,
-                  hardware=report)
+                  hardware=report, pid=pid_form(C.num, C.den) if C is not None else None)
+
+
+def _pid_candidate(G: Tf, plant, sp_, amplitude, dist_idx, escale, reject, output: str,
+                   input_: str) -> Candidate:
+    """The best PID with a derivative filter (N = 10) on the linear loop: a first
+    guess at the target crossover, then the refinement's Nelder–Mead over
+    (ln Kp, ln Ti, ln Td)."""
+    sign = 1.0 if G.bode_gain >= 0 else -1.0
+    fam = PIDFamily(sign, output, input_)
+    wc = max(target_crossover(sp_, G), 1e-3)
+    ev = Evaluator(plant, sp_, fam, amplitude=amplitude, disturbance=dist_idx, speed=wc,
+                   effort_scale=escale, reject=reject)
+    x0 = fam.start(G, wc)
+    x, sc = refine(ev, x0, maxiter=200, step=0.5)
+    form = fam.form(x)
+    num, den = form.transfer()
+    text = (f"--structure pid: the designer searches PIDs with a derivative filter (N = "
+            f"{N_FILTER:g}). First guess at ω_c = {wc:.4g}: Ti = 4/ω_c, Td = 1/(4ω_c), |C·G| = 1; "
+            f"then Nelder–Mead over (ln Kp, ln Ti, ln Td) ({ev.calls} linear simulations): "
+            f"objective {sc.value:.3g}, worst requirement ratio {sc.worst:.3g} ("
+            + _describe(sc) + "). " + form.text())
+    return Candidate("PID with a derivative filter", "unity", fam(x), sc.value, sc.ratios,
+                     Tf.of(num, den), None, None, (Step.of("PID", text),), sc.worst,
+                     sc.soft or {})
 
 
 def _hardware_report(hw, nl, K, cont_margins, nl_check, lin_check, retry, unit: str,

@@ -62,6 +62,8 @@ def to_json(d: Design) -> dict:
                                     "gain": d.C.gain, "bode_gain": d.C.bode_gain}
     if d.hardware is not None:
         doc.update(_hardware_json(d))
+    if d.pid is not None:
+        doc["pid"] = d.pid.to_json()
     if d.Ci is not None:
         doc["inner_transfer_function"] = {"num": list(d.Ci.num), "den": list(d.Ci.den)}
         doc["inner_plant"] = {"num": list(d.Gi.num), "den": list(d.Gi.den),
@@ -175,12 +177,15 @@ def text(d: Design) -> str:
         L.append(f"  Ci(s) = {d.Ci.text()}")
         L.append(f"        = {pp.bode(bode_expression(d.Ci))}")
         L.append(f"  Gi(s) = {d.Gi.text()}")
+    if d.pid is not None:
+        L.append(f"  {d.pid.kind} form: {d.pid.text()}")
     if d.C is None and d.Ci is None:
         L.append(f"  K(s): order {d.controller.order}, inputs {list(d.controller.inputs)} → "
                  f"{list(d.controller.outputs)} (JSON for the matrices)")
     if not d.checked_only:
         for s in d.steps:
-            if s.title.startswith(("First cut", "Refinement", "Inner", "State", "Choice", "Hidden")):
+            if s.title.startswith(("First cut", "Refinement", "Inner", "State", "Choice", "Hidden",
+                                   "PID")):
                 L.append(f"  · {s.title}: {s.text}")
     if d.hardware is not None:
         L.extend(_hardware_lines(d))
