@@ -288,3 +288,37 @@ def test_design_sample_time_option_refuses(value):
     from tests.conftest import run_cli
     r = run_cli("design", HW / "dead_time.toml", "--sample-time", value)
     assert r.returncode == 2 and "--sample-time" in r.stderr
+
+
+def _rov_text(lo: float, hi: float) -> str:
+    text = (ROOT / "examples" / "rov.toml").read_text().split("[controller]")[0]
+    return text + (f"[controller]\nsample_time = 0.1\n[actuator.F]\nmin = {lo}\nmax = {hi}\n"
+                   "[simulation]\nt_final = 30\n")
+
+
+def test_a_loop_that_fails_saturated_says_what_range_would_meet():
+    model = setpoint.model_from_text(_rov_text(-140, -60), "rov-tight.toml")
+    d = design(analysis_for_design(model))
+    assert not d.meets
+    notes = " ".join(d.explanation)
+    assert "meets in continuous time" in notes and "fails once sampled every 0.1 s and " \
+        "saturated" in notes
+    assert "an actuator with that range would meet" in notes
+    assert d.to_json()["sampling"]["notes"] == list(d.hardware.notes)
+
+
+def test_a_loop_that_fails_sampled_says_so():
+    text = (HW / "pi_tank.toml").read_text().split("[controller]")[0] + """
+[requirements]
+settling_time = 20
+overshoot = 0.3
+reference = 0.5
+[controller]
+sample_time = 2.5
+transfer_function = "0.8*(1 + 1/(1.5*s))"
+"""
+    d = setpoint.design_controller(analysis_for_design(setpoint.model_from_text(text, "t.toml")))
+    assert not d.meets
+    notes = " ".join(d.explanation)
+    assert "meets in continuous time" in notes and "fails once sampled every 2.5 s" in notes
+    assert "outside the unit circle" in notes

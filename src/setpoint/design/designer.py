@@ -23,11 +23,12 @@ from .refine import MS_BOUND, TARGET, Evaluator, refine
 from .specs import Limits, Specifications, specifications
 from .tf import Tf
 from .verify import Check, MaxStep, Nonlinear, linear_check, linear_disturbance_check, max_step
-from .hardware_loop import (HardwareReport, LoopHardware, SampledNonlinear, design_plant,
+from .hardware_loop import (EMULATION_OMEGA_TS, HardwareReport, LoopHardware, SampledNonlinear, design_plant,
                             design_step, design_transfer, emulated, loop_hardware, realize,
                             verification_plants, what_would_meet, with_sample_time)
 from .sampling import PADE_ORDER, SampleTimeChoice, propose_sample_time
 from .pid import N_FILTER, PIDFamily, PIDForm, pid_form
+from ..lti.discrete import prewarp_frequency
 from ..hardware import Hardware
 
 
@@ -518,7 +519,9 @@ def _design(analysis, *, requirements: Requirements | None = None,
     stable = cl.spectral_abscissa() < -1e-9
     if not stable:
         explanation.append("the closed loop is not internally stable: pole(s) "
-                           + ", ".join(f"{p:.4g}" for p in poles if p.real >= -1e-9))
+                           + ", ".join(f"{p:.4g}" for p in poles
+                                       if (abs(p) >= 1 - 1e-12 if cl.dt else p.real >= -1e-9))
+                           + (" (discrete: outside the unit circle)" if cl.dt else ""))
     lin_dist = (linear_disturbance_check(cl, sp_, dist_amp) if not tracking and stable
                 and cl.E is not None else None)
     margins = lti.margins(mplant, K)
@@ -551,8 +554,20 @@ def _design(analysis, *, requirements: Requirements | None = None,
             ok = linear_check(pt, Kt, sp_, amplitude)[0].meets if tracking else True
             return ok and _nonlinear_check(analysis, Kt, sp_, output, input_, tracking,
                                            amplitude, dist_names, dist_amp, h, pt).meets
+        def continuous_meets() -> Check | None:
+            """The continuous controller on the continuous linear loop (its dead time
+            as the Padé of the stated order): what the design met before the hardware."""
+            if K_cont.discrete or not tracking:
+                return None
+            p0 = full0 if tuple(K_cont.inputs[1:]) == full0.outputs else single0
+            return linear_check(design_plant(p0, hw.delay), K_cont, sp_, amplitude)[0]
         report = _hardware_report(hw, nl, K, cont_margins, nl_check, lin_check, retry,
-                                  unit, checked_only or K_cont.discrete)
+                                  unit, checked_only or K_cont.discrete, continuous_meets)
+        if K.discrete and not K_cont.discrete:
+            wc = cont_margins.crossover if cont_margins else float("nan")
+            report = replace(report, continuous_controller=K_cont,
+                             prewarp=prewarp_frequency(wc, hw.sample_time)
+                             if hw.sampling.method == "tustin" else None)
         explanation.extend(report.notes)
     bw = limits.max_bandwidth
     bw_fail = (f"crossover {margins.highest_crossover:.4g} rad/{unit} > max_bandwidth {bw:g}"
@@ -633,18 +648,28 @@ def _pid_candidate(G: Tf, plant, sp_, amplitude, dist_idx, escale, reject, outpu
 
 
 def _hardware_report(hw, nl, K, cont_margins, nl_check, lin_check, retry, unit: str,
-                     given: bool) -> HardwareReport:
+                     given: bool, continuous_meets) -> HardwareReport:
     """What the hardware changed: the sampling, the anti-windup chosen, and — when
     the loop fails — what Ts or actuator range would meet."""
     notes = []
     emu = None
     if isinstance(nl, SampledNonlinear) and not hw.discrete:
         emu = nl.law.dt
-        notes.append(f"the continuous controller was verified against the actuator and the "
-                     f"dead time as a fast sampled loop (Ts = {emu:g} {unit}, Tustin): the "
-                     "sampled-data core is where the limits and the exact delay live")
+        what = " and ".join(w for w, on in (("the actuator's limits", hw.saturates),
+                                             ("the exact dead time", hw.delay > 0)) if on)
+        notes.append(f"the continuous controller was verified with {what or 'the sensor'} as "
+                     f"a fast sampled loop (Ts = {emu:g} {unit}, Tustin, ω_c·Ts = "
+                     f"{EMULATION_OMEGA_TS:g}): the sampled-data core is where they live")
     lin_ok = lin_check is None or lin_check.meets
     if not (nl_check.meets and lin_ok):
+        c = continuous_meets()
+        if c is not None and c.meets:
+            how = " and ".join(w for w, on in (
+                (f"sampled every {hw.sample_time:g} {unit}", hw.discrete),
+                ("delayed", hw.delay > 0), ("saturated", hw.saturates)) if on)
+            notes.append(f"the controller meets in continuous time (linear loop: settling "
+                         f"{c.figures.get('settling_time', float('nan')):.4g} {unit}) but "
+                         f"fails once {how}")
         notes += what_would_meet(hw, nl, nl_check, lin_ok, None if given else retry, unit)
     aw = getattr(nl, "anti_windup", None)
     if aw is not None:

@@ -265,6 +265,10 @@ class HardwareReport:
     continuous_margins: lti.Margins | None = None   # the continuous design before sampling
     notes: tuple[str, ...] = ()
     actuator: dict = field(default_factory=dict)
+    # the continuous controller before c2d, and the frequency Tustin was prewarped at
+    # (the MATLAB/Octave script repeats the c2d)
+    continuous_controller: LinearController | None = field(default=None, repr=False)
+    prewarp: float | None = None
 
     def to_json(self) -> dict:
         return {
@@ -309,6 +313,7 @@ def what_would_meet(loop: LoopHardware, nl: SampledNonlinear, chk: Check, lin_ok
             notes.append(f"the actuator saturates (limits [{a.min:g}, {a.max:g}]); the same "
                          f"loop without the limits meets, commanding {loop.input} over "
                          f"[{lo:.4g}, {hi:.4g}]: an actuator with that range would meet")
+            return notes                # the sampling is not what fails
         else:
             notes.append(f"the actuator saturates (limits [{a.min:g}, {a.max:g}]); the loop "
                          "fails without the limits too")

@@ -145,7 +145,7 @@ def linear_check(plant: lti.Plant, K: LinearController, sp_: Specifications,
         fig = undefined_figures(amplitude, sp_.band, "the closed loop is unstable",
                                 sp_.step_definition).as_dict()
         return Check("linear", amplitude, fig, False,
-                     (f"the closed loop is unstable (pole at {max(cl.poles, key=lambda p: p.real):.4g})",),
+                     (f"the closed loop is unstable (pole at {max(cl.poles, key=abs if cl.dt else lambda p: p.real):.4g})",),
                      True, "", t, y, u), cl
     yf, uf = cl.dc_gain()
     t, y, u = lti.step(cl, amplitude, T, 2001)

@@ -50,13 +50,21 @@ def c2d(sys: StateSpace | TransferFunction, dt: float, method: str = "tustin", *
     if sys.n == 0:
         return replace(sys, timebase=tb)
     if method == "tustin":
-        w = prewarp if prewarp and 0 < prewarp * dt < 0.95 * math.pi else None
+        w = prewarp_frequency(prewarp, dt)
         t_eff = 2.0 * math.tan(w * dt / 2.0) / w if w else dt
         A, B, C, D, _ = cont2discrete((sys.A, sys.B, sys.C, sys.D), t_eff, method="bilinear")
     else:
         A, B, C, D, _ = cont2discrete((sys.A, sys.B, sys.C, sys.D), dt, method="zoh")
     return StateSpace(A, B, C, D, sys.inputs, sys.outputs, sys.states, tb,
                       sys.input_delay, sys.output_delay)
+
+
+def prewarp_frequency(w: float | None, dt: float) -> float | None:
+    """The frequency Tustin is prewarped at: ``w`` when it is finite and below the
+    Nyquist frequency (tan(ω·dt/2) must stay finite), else None (plain Tustin)."""
+    if w is None or not math.isfinite(w) or not 0 < w * dt < 0.95 * math.pi:
+        return None
+    return float(w)
 
 
 def matched(G: TransferFunction, dt: float) -> TransferFunction:

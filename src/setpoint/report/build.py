@@ -136,7 +136,8 @@ def build(model, analysis=None, stage=_quiet, design=None) -> Built:
                              band=req.settling_band if req else 0.02, t_final=t_final,
                              disturbance=disturbance, t_final_nonlinear=t_final_nl,
                              step_definition=d.specs.step_definition if d is not None
-                             else "setpoint")
+                             else "setpoint",
+                             hardware=d.hardware if d is not None else None)
     name = matlab.script_name(model)
     sections.append(Section("Reproducing the numbers", (
         Para(f"The script {name}.m (beside this report) rebuilds A, B, C, D and G(s), the "

@@ -197,10 +197,11 @@ def linear_step_section(a, controller, lp) -> tuple[Section, dict]:
     return Section("Linear verification", tuple(blocks), "2e"), figs
 
 
-def step_figure(t, y, final, band, req, ylabel, unit, name, caption, extra=(), show_band=True):
+def step_figure(t, y, final, band, req, ylabel, unit, name, caption, extra=(), show_band=True,
+                label: str = "linear"):
     plt = figures._plt()
     fig, ax = plt.subplots(figsize=figures.SIZE)
-    ax.plot(t, y, label="linear" if extra else None)
+    ax.plot(t, y, label=label if extra else None)
     for (tt, yy, lab) in extra:
         ax.plot(tt, yy, label=lab)
     if show_band:

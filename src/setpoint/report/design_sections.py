@@ -162,6 +162,7 @@ def verification_sections(a, d) -> list[Section]:
                                          + ".", show_band=nl.kind != "disturbance"))
             blocks.append(cs.effort_figure(nl.t, nl.u, ul, unit, "effort",
                                            "Control effort δu(t).", req=req))
+    blocks.extend(_hardware_blocks(d, band, req, yl, ul, unit))
     if d.max_step is not None:
         ms = d.max_step
         what = "disturbance" if nl.kind == "disturbance" else "reference"
@@ -172,6 +173,48 @@ def verification_sections(a, d) -> list[Section]:
         blocks.append(Para(" ".join(d.explanation)))
     secs.append(Section("Nonlinear verification", tuple(blocks), "2f"))
     return secs
+
+
+def _hardware_blocks(d, band, req, yl, ul, unit) -> list:
+    """Sampled, delayed, limited: what the verification ran, and the step with and
+    without anti-windup when the actuator saturated an integrating controller."""
+    h = d.hardware
+    if h is None:
+        return []
+    parts = []
+    if h.sample_time is not None:
+        parts.append(f"The controller runs every Ts = {h.sample_time:g} {unit} ({h.method}"
+                     + (f", prewarped at {h.prewarp:.4g} rad/{unit}" if h.prewarp else "")
+                     + (f", {h.computation_delay} sample of computation delay"
+                        if h.computation_delay else "") + "): the nonlinear verification is a "
+                     "sampled-data simulation (the plant integrated between samples, the "
+                     "command held), and margins, poles and the linear step are those of the "
+                     "discrete loop on the plant sampled through a zero-order hold.")
+        if h.choice is not None and h.choice.reason:
+            parts.append("Proposed: " + h.choice.reason + ".")
+    if h.actuator:
+        a = h.actuator
+        parts.append(f"The actuator limits {a['input']} to [{a['min']:g}, {a['max']:g}] in every "
+                     "nonlinear run, the largest-step search included.")
+    if h.delay:
+        parts.append(f"The loop's dead time of {h.delay:g} {unit} is exact in the margins and "
+                     "the nonlinear runs (a history buffer); the continuous search and the "
+                     f"continuous linear step use a Padé approximant of order {h.pade_order}.")
+    blocks = [Para(" ".join(parts))] if parts else []
+    w = h.without_anti_windup
+    nl = d.nonlinear
+    if h.anti_windup is not None and w is not None and w.t is not None and nl.t is not None:
+        blocks.append(Para(f"The actuator saturates and the controller integrates, so the "
+                           f"delivered controller has anti-windup: {h.anti_windup_why}."))
+        fin = nl.figures.get("final_value") or nl.amplitude
+        blocks.append(cs.step_figure(w.t, w.y, fin, band, req, yl, unit, "step_anti_windup",
+                                     "Nonlinear sampled-data step without anti-windup and with "
+                                     f"it ({h.anti_windup}).",
+                                     extra=[(nl.t, nl.y, "with anti-windup")],
+                                     label="without anti-windup"))
+        blocks.append(Table(("figure of merit", "without anti-windup", "with anti-windup"),
+                            tuple(_figrows([w, nl], req)), "The step with and without anti-windup"))
+    return blocks
 
 
 # ---------------------------------------------------------------- simulation

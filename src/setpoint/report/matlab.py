@@ -62,11 +62,15 @@ def _octave(expr, subs) -> str:
 def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
              t_final: float = 35.0, samples: int = 20001, source: str = "",
              disturbance: tuple[str, float] | None = None,
-             t_final_nonlinear: float | None = None, step_definition: str = "setpoint") -> str:
+             t_final_nonlinear: float | None = None, step_definition: str = "setpoint",
+             hardware=None) -> str:
     """``disturbance`` = (name, step): the closed loop is checked on a step of that
     disturbance (regulation, tracking = "none") instead of a reference step.
     ``t_final_nonlinear``: the horizon of setpoint's nonlinear check, when it differs
-    from the linear one (the nonlinear settling time and final value depend on it)."""
+    from the linear one (the nonlinear settling time and final value depend on it).
+    A discrete controller (``hardware``: the design's HardwareReport) gets the
+    discrete loop of report.matlab_discrete: c2d, margins and steps in z."""
+    discrete = controller is not None and getattr(controller, "discrete", False)
     model, lin, op = a.model, a.linear, a.op
     name = script_name(model)
     n = lin.n
@@ -143,7 +147,11 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
     w("poles = eig(A);")
     w(f"zeros_G = zero(ss(A, B(:, {iu + 1}), C({iy + 1}, :), D({iy + 1}, {iu + 1})));")
     w("[Gz, Gp, Gk] = zpkdata(G, 'v');")
-    if controller is not None:
+    if discrete:
+        from .matlab_discrete import discrete_loop
+        discrete_loop(w, lin, controller, hardware, iu, measured, reference, band, t_final,
+                      lambda w_, t, y, yf, out: _settling(w_, t, y, yf, out, step_definition))
+    elif controller is not None:
         _closed_loop(w, lin, controller, iu, measured, reference, band, t_final, samples,
                      disturbance, t_final if t_final_nonlinear is None else t_final_nonlinear,
                      step_definition)
@@ -154,7 +162,10 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
     w("for k = 1:numel(poles), fprintf('pole %.17g %.17g\\n', real(poles(k)), imag(poles(k))); end")
     w("for k = 1:numel(zeros_G), fprintf('zero %.17g %.17g\\n', real(zeros_G(k)), imag(zeros_G(k))); end")
     w("fprintf('gain %.17g\\n', Gk);")
-    if controller is not None:
+    if discrete:
+        from .matlab_discrete import results
+        results(w)
+    elif controller is not None:
         w("fprintf('gain_margin %.17g\\n', gm);")
         w("fprintf('gain_crossover %.17g\\n', wcg);")
         w("fprintf('phase_margin %.17g\\n', pm);")
@@ -177,7 +188,7 @@ def generate(a, controller=None, *, reference: float = 1.0, band: float = 0.02,
             w("fprintf('peak_deviation %.17g\\n', peak_lin);")
             w("fprintf('nonlinear_peak_deviation %.17g\\n', peak_nl);")
     w(f"disp('{END}');")
-    if controller is not None:
+    if controller is not None and not discrete:
         w("")
         w("%% Figures (skipped without a display)")
         w("if usejava('desktop') || (exist('OCTAVE_VERSION', 'builtin') && ~isempty(getenv('DISPLAY')))")
