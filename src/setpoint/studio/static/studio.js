@@ -239,12 +239,12 @@ function makePlots() {
   stepPlot = new uPlot({ ...common, height: 220, scales: { x: { time: false } },
     series: [{ label: `t [${unit}]` }, { label: `linear δ${S.info.output}`, stroke: "#1f5fbf", width: 1.5, spanGaps: true },
              { label: `nonlinear δ${S.info.output}`, stroke: "#d33", width: 1.5, spanGaps: true }],
-    axes: [{}, { size: 60, values: (u, vals) => vals.map((v) => fmt(v, 3)) }],
+    axes: [{}, { size: 72, values: (u, vals) => vals.map((v) => fmt(v, 3)) }],
     hooks: { drawClear: [(u) => drawRegions(u)] } }, [[0], [0], [0]], $("step"));
   effortPlot = new uPlot({ ...common, height: 170, scales: { x: { time: false } },
     series: [{ label: `t [${unit}]` }, { label: `linear δ${S.info.input}`, stroke: "#1f5fbf", width: 1.5, spanGaps: true },
              { label: `nonlinear δ${S.info.input}`, stroke: "#d33", width: 1.5, spanGaps: true }],
-    axes: [{}, { size: 60, values: (u, vals) => vals.map((v) => fmt(v, 3)) }],
+    axes: [{}, { size: 72, values: (u, vals) => vals.map((v) => fmt(v, 3)) }],
     hooks: { draw: [(u) => { const mc = S.info.requirements.max_control;
       if (mc) { hline(u, mc, "#b00"); hline(u, -mc, "#b00"); } }] } }, [[0], [0], [0]], $("effort"));
   locus = new Plane($("locus"));
@@ -266,6 +266,10 @@ function drawRegions(u) {
     const [lo, hi] = [a * (1 - req.band), a * (1 + req.band)].sort((x, y) => x - y);
     band(u, lo, hi, ts, "rgba(0,150,0,0.12)");
     if (req.overshoot !== null) hline(u, a * (1 + Math.sign(a) * req.overshoot), "#b00");
+  } else {
+    // regulation: back within the band of the peak deviation (the residual's bound)
+    const peak = (S.nonlinear && S.nonlinear.peak) || (S.linear && S.linear.peak);
+    if (peak) band(u, -req.band * peak, req.band * peak, ts, "rgba(0,150,0,0.12)");
   }
   if (ts) vline(u, ts, "#080", [2, 3]);
 }
@@ -304,7 +308,9 @@ function drawStep() {
 }
 
 function drawViews() {
-  const b = S.views.bode;
+  const b = S.views.bode, m = S.views.margins, unit = S.info.time_unit;
+  $("bode-summary").textContent = `ω_c ${fmt(m.crossover_rad_s)} rad/${unit} · PM ${fmt(m.phase_margin_deg)}° · ` +
+    `GM ${fmt(m.gain_margin_db)} dB at ${fmt(m.phase_crossover_rad_s)} rad/${unit} · delay margin ${fmt(m.delay_margin_s)} ${unit}`;
   bodeMag.setData([b.w, b.mag_db]);
   bodePhase.setData([b.w, b.phase_deg]);
   drawPlanes();
