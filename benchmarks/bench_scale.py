@@ -12,7 +12,11 @@ getrusage, wall time around the command):
   samples (--skip-million leaves out the last, ~10 minutes on 2 cores);
 - the batch's per-run cost against a plain C Dormand–Prince loop
   (benchmarks/bench_sim.py's, compiled here) on one thread, and the throughput on
-  two local threads against one.
+  two local threads against one (and against plain C on two threads: what the
+  machine's cores give);
+- the same with a busy loop pinned to one core (another process holding it);
+- a local Dask cluster of 2 worker processes against 1;
+- `setpoint analyze` of the chain of 5, 10, 20 and 40 masses.
 
 For each series it prints the exponent of a log-log fit (1: linear growth, 0:
 flat).  Goals: 10⁶ ROV samples under 500 MB peak; the batch within 1.5× plain C
@@ -20,6 +24,7 @@ per run; 2 threads at least 1.8× one.  On a machine shared with other work the
 times are noisy (run it `nice`d when the machine is quiet, and say so).
 
     PYTHONPATH=src python benchmarks/bench_scale.py [--skip-million] [--quick]
+        [--only batch|busy|dask|analyze|chain|rov ...]
 """
 
 from __future__ import annotations
@@ -184,76 +189,180 @@ def _rov():
     return model, op, ctl.from_model(model)
 
 
-def plain_c_per_run(op, K) -> tuple[float, float]:
-    """Wall and CPU seconds per run of bench_sim's plain C loop on a 1000-run ROV
-    Monte Carlo (one thread, best of 3)."""
+def _rov_inputs(op, K, n: int = 1000, points: int = 1001):
+    """bench_sim's plain C loop and its arguments for an n-run ROV Monte Carlo."""
     pv = {p.name: v for p, v in op.parameter_values.items()}
     ov = op.values
     ybar = float(ov["z"] - pv["b"] * math.sin(ov["theta"]))
-    n, points = 1000, 1001
     t = np.linspace(0.0, 30.0, points)
     rng = np.random.default_rng(0)
     MD = np.column_stack([pv["M"] * (1 + rng.uniform(-0.2, 0.2, n)),
                           pv["D"] * (1 + rng.uniform(-0.2, 0.2, n))])
     x0 = np.array([ov["z"], ov["theta"], 0.0, 0.0, 0.0, 0.0, 0.0])
+    base = bench_sim.Par(pv["M"], pv["J"], pv["B"], pv["b"], pv["k_z"], pv["k_r"],
+                         pv["k_theta"], pv["D"], pv["W"], pv["alpha"], pv["d"], ov["F_L"],
+                         ov["F"], ybar, 1.0)
+    base.A[:] = list(K.A.ravel())
+    base.Bk[:] = list(K.B.ravel())
+    base.C[:] = list(K.C.ravel())
+    base.Dk[:] = list(K.D.ravel())
+    return MD, base, x0, t
+
+
+def plain_c_per_run(op, K, threads: int = 1) -> tuple[float, float]:
+    """Wall and CPU seconds per run of bench_sim's plain C loop on a 1000-run ROV
+    Monte Carlo (median of 3), on ``threads`` threads each taking an equal share:
+    with 2, what the machine's two cores give plain C (the ceiling of any batch)."""
+    import threading
+    n = 1000
+    MD, base, x0, t = _rov_inputs(op, K, n)
     with tempfile.TemporaryDirectory() as tmp:
         lib = bench_sim.plain_c(Path(tmp))
-        base = bench_sim.Par(pv["M"], pv["J"], pv["B"], pv["b"], pv["k_z"], pv["k_r"],
-                             pv["k_theta"], pv["D"], pv["W"], pv["alpha"], pv["d"], ov["F_L"],
-                             ov["F"], ybar, 1.0)
-        base.A[:] = list(K.A.ravel())
-        base.Bk[:] = list(K.B.ravel())
-        base.C[:] = list(K.C.ravel())
-        base.Dk[:] = list(K.D.ravel())
-        out = np.zeros((n, points, 7))
-        best = (math.inf, math.inf)
+        out = np.zeros((n, t.size, 7))
+        bounds = np.linspace(0, n, threads + 1).astype(int)
+
+        def part(j):
+            a, b = bounds[j], bounds[j + 1]
+            lib.batch(int(b - a), bench_sim.ptr(np.ascontiguousarray(MD[a:b])),
+                      ctypes.byref(base), bench_sim.ptr(x0), t.size, bench_sim.ptr(t),
+                      ctypes.c_double(RTOL), ctypes.c_double(ATOL),
+                      bench_sim.ptr(out[a:b]))
+        times = []
         for _ in range(3):
-            c0 = time.process_time()
-            wall = lib.batch(n, bench_sim.ptr(np.ascontiguousarray(MD)), ctypes.byref(base),
-                             bench_sim.ptr(x0), points, bench_sim.ptr(t), ctypes.c_double(RTOL),
-                             ctypes.c_double(ATOL), bench_sim.ptr(out))
-            best = min(best, (wall / n, (time.process_time() - c0) / n))
-        return best
+            w0, c0 = time.perf_counter(), time.process_time()
+            pool = [threading.Thread(target=part, args=(j,)) for j in range(threads)]
+            for th in pool:
+                th.start()
+            for th in pool:
+                th.join()
+            times.append(((time.perf_counter() - w0) / n, (time.process_time() - c0) / n))
+        return _median(times)
 
 
-def setpoint_per_run(model, op, K, threads: int) -> tuple[float, float]:
-    """Wall and CPU seconds per run of setpoint's chunked batch (summaries included)
-    on the same Monte Carlo, in this process (best of 3)."""
+def _median(pairs):
+    return tuple(float(np.median([p[k] for p in pairs])) for k in range(len(pairs[0])))
+
+
+def _rov_study(runs: int):
     from setpoint.sim import api, study
+    from setpoint.workflow import step_signals
+    model, op, K = _rov()
+    plan = api.closed_loop_plan(op, K)
+    out, ybar, u, ubar = step_signals(model, op, K)
+    report = study.Report(True, out, ybar, 1.0, model.sections.requirements, u, ubar)
+    mc = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, runs, 0)
+    return plan, report, mc
+
+
+def setpoint_per_run(model, op, K, threads: int, runs: int = 1000) -> tuple[float, float]:
+    """Wall and CPU seconds per run of setpoint's chunked batch (summaries included)
+    on the same Monte Carlo, in this process (median of 3)."""
     from setpoint.sim.core import Options
     from setpoint.sim.pipeline import LocalStream
     from setpoint.sim.plan import grid
-    plan = api.closed_loop_plan(op, K)
-    from setpoint.workflow import step_signals
-    out, ybar, u, ubar = step_signals(model, op, K)
-    report = study.Report(True, out, ybar, 1.0, model.sections.requirements, u, ubar)
-    runs = study.monte_carlo({"M": 1000.0, "D": 100.0}, {"M": 0.2, "D": 0.2}, 1000, 0)
+    plan, report, mc = _rov_study(runs)
     t = grid(30.0, None, 1001)
-    best = (math.inf, math.inf)
+    times = []
     for _ in range(3):
         w0, c0 = time.perf_counter(), time.process_time()
-        for _chunk in LocalStream(plan, runs, {}, t, Options(rtol=RTOL, atol=ATOL), report,
+        for _chunk in LocalStream(plan, mc, {}, t, Options(rtol=RTOL, atol=ATOL), report,
                                   threads=threads):
             pass
-        best = min(best, ((time.perf_counter() - w0) / 1000, (time.process_time() - c0) / 1000))
-    return best
+        times.append(((time.perf_counter() - w0) / runs, (time.process_time() - c0) / runs))
+    return _median(times)
 
 
 def batch_against_c(cache: str) -> None:
-    print("ROV 1000-run batch (summaries included) against plain C, per run")
+    print(f"ROV 1000-run batch (summaries included) against plain C, per run "
+          f"(median of 3; load {os.getloadavg()[0]:.1f})")
     model, op, K = _rov()
     c_wall, c_cpu = plain_c_per_run(op, K)
+    c2_wall, _ = plain_c_per_run(op, K, threads=2)
     one, two = setpoint_per_run(model, op, K, 1), setpoint_per_run(model, op, K, 2)
-    cli = math.inf
+    cli = []
     for _ in range(3):
         text = command("sweep", ROV, *ROV_MC, "--samples", 1000, cache=cache)[2]
-        cli = min(cli, float(re.search(r"batch ([0-9.]+) s", text).group(1)) / 1000)
-    print(f"  plain C: {c_wall * 1e3:.3f} ms wall, {c_cpu * 1e3:.3f} ms CPU")
+        cli.append(float(re.search(r"batch ([0-9.]+) s", text).group(1)) / 1000)
+    print(f"  plain C: {c_wall * 1e3:.3f} ms wall, {c_cpu * 1e3:.3f} ms CPU; on 2 threads "
+          f"{c2_wall * 1e3:.3f} ms wall: {c_wall / c2_wall:.2f}× (what the 2 cores give)")
     print(f"  setpoint, 1 thread: {one[0] * 1e3:.3f} ms wall, {one[1] * 1e3:.3f} ms CPU: "
           f"{one[1] / c_cpu:.2f}× plain C in CPU, {one[0] / c_wall:.2f}× in wall (goal ≤ 1.5×)")
     print(f"  setpoint, 2 threads: {two[0] * 1e3:.3f} ms wall: throughput {one[0] / two[0]:.2f}× "
-          f"one thread (goal ≥ 1.8×); CPU {two[1] * 1e3:.3f} ms a run")
-    print(f"  the CLI's sweep --samples 1000 (every core): elapsed_s {cli * 1e3:.3f} ms a run\n")
+          f"one thread, {two[0] / c2_wall:.2f}× plain C on 2 threads; CPU "
+          f"{two[1] * 1e3:.3f} ms a run")
+    print(f"  the CLI's sweep --samples 1000 (every core): elapsed_s "
+          f"{float(np.median(cli)) * 1e3:.3f} ms a run (median of 3)\n")
+
+
+def busy_core() -> None:
+    """The batch while another process holds a core: a busy loop pinned to CPU 1
+    (`taskset -c 1 python -c 'while 1: pass'`), setpoint's batch on 1 and 2 threads
+    and plain C (one thread, and two threads splitting the runs in equal halves:
+    the static split that waits for its slowest half) beside it."""
+    print(f"ROV 1000-run batch with a busy loop pinned to CPU 1 (median of 3; load "
+          f"{os.getloadavg()[0]:.1f} before it starts)")
+    model, op, K = _rov()
+    loop = subprocess.Popen(["taskset", "-c", "1", sys.executable, "-c", "while 1: pass"])
+    try:
+        time.sleep(1.0)
+        c1, c2 = plain_c_per_run(op, K)[0], plain_c_per_run(op, K, threads=2)[0]
+        one, two = setpoint_per_run(model, op, K, 1)[0], setpoint_per_run(model, op, K, 2)[0]
+    finally:
+        loop.kill()
+        loop.wait()
+    print(f"  plain C: 1 thread {c1 * 1e3:.3f} ms a run, 2 threads in equal halves "
+          f"{c2 * 1e3:.3f} ms ({c1 / c2:.2f}× one)")
+    print(f"  setpoint: 1 thread {one * 1e3:.3f} ms ({one / c1:.2f}× plain C), 2 threads "
+          f"{two * 1e3:.3f} ms ({one / two:.2f}× one thread, {two / c1:.2f}× plain C on one, "
+          f"{two / c2:.2f}× plain C in halves)\n")
+
+
+def dask_scaling(runs: int = 20000) -> None:
+    """Throughput of a ROV Monte Carlo on a local Dask cluster of 1 and of 2 worker
+    processes (one thread each), after a first study that compiles the library on
+    every worker; median of 3 studies each."""
+    from distributed import LocalCluster
+    from setpoint.sim.core import Options
+    from setpoint.sim.distributed import DaskStream
+    from setpoint.sim.plan import grid
+    plan, report, mc = _rov_study(runs)
+    t = grid(30.0, None, 1001)
+    print(f"ROV {runs}-run Monte Carlo on a local Dask cluster (median of 3; load "
+          f"{os.getloadavg()[0]:.1f})")
+    rate = {}
+    for workers in (1, 2):
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster:
+            def study() -> float:
+                w0 = time.perf_counter()
+                for _chunk in DaskStream(cluster.scheduler_address, plan, mc, {}, t,
+                                         Options(rtol=RTOL, atol=ATOL), report):
+                    pass
+                return time.perf_counter() - w0
+            study()                                   # every worker compiles once
+            wall = float(np.median([study() for _ in range(3)]))
+        rate[workers] = runs / wall
+        print(f"  {workers} worker{'s' if workers > 1 else ''}: {wall:.2f} s, "
+              f"{rate[workers]:.0f} runs/s")
+    print(f"  2 workers: {rate[2] / rate[1]:.2f}× one worker (goal ≥ 1.8×)\n")
+
+
+def chain_analyze(masses=(5, 10, 20, 40), cache: str = "", tmp: Path = Path(".")) -> None:
+    """`setpoint analyze` of the chain of 5 to 40 masses (10 to 80 states), each in its
+    own process: median of 3 of wall and CPU seconds."""
+    print(f"setpoint analyze of the chain of masses (median of 3; load "
+          f"{os.getloadavg()[0]:.1f})")
+    for m in masses:
+        model = tmp / f"chain-m{m}.toml"
+        model.write_text(chain_model(m))
+        runs = [command("analyze", model, cache=cache) for _ in range(3)]
+        wall = float(np.median([r[0] for r in runs]))
+        cpu = float(np.median([r[3] for r in runs]))
+        print(f"  {m:>3} masses ({2 * m:>3} states): {wall:6.2f} s wall, {cpu:6.2f} s CPU")
+    print()
+
+
+SECTIONS = ("batch", "busy", "dask", "analyze", "chain", "rov")
 
 
 def main() -> None:
@@ -262,15 +371,27 @@ def main() -> None:
                     help="leave out the 10⁶-sample ROV sweep")
     ap.add_argument("--quick", action="store_true",
                     help="smaller series (chain up to 80 states, ROV up to 10⁴)")
+    ap.add_argument("--only", action="append", choices=SECTIONS,
+                    help="run only these sections (repeatable; default: all)")
     args = ap.parse_args()
+    only = set(args.only or SECTIONS)
     chains = (4, 20, 80) if args.quick else (4, 20, 80, 200)
     samples = [10**3, 10**4] if args.quick else [10**3, 10**4, 10**5] + (
         [] if args.skip_million else [10**6])
     print(f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f} at the start\n")
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as tmp:
-        batch_against_c(cache)
-        chain_series(chains, cache, Path(tmp))
-        rov_series(samples, cache, Path(tmp))
+        if "batch" in only:
+            batch_against_c(cache)
+        if "busy" in only:
+            busy_core()
+        if "dask" in only:
+            dask_scaling()
+        if "analyze" in only:
+            chain_analyze(cache=cache, tmp=Path(tmp))
+        if "chain" in only:
+            chain_series(chains, cache, Path(tmp))
+        if "rov" in only:
+            rov_series(samples, cache, Path(tmp))
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 

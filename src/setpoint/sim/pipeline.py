@@ -5,7 +5,8 @@ releases the GIL) and reduces it to what it reports (study.run_chunk); the
 caller gets the ChunkResults in run order as they are ready.  No thread waits
 for another: a thread slowed down by some other process on its core just
 takes fewer chunks, where one batch cut into a slice per core waits for its
-slowest slice.  At most two chunks per thread are in flight or waiting to be
+slowest slice; and the chunks shrink toward the end of the study (guided
+self-scheduling, study.chunks), so the last ones finish together.  At most two chunks per thread are in flight or waiting to be
 consumed, so the memory is a few chunks' whatever the number of runs.
 """
 
@@ -62,7 +63,9 @@ class LocalStream:
 
     def __iter__(self) -> Iterator[ChunkResult]:
         self.plan.load()                  # compile (or load) once, before the threads
-        source = enumerate(chunks(self.runs, self.chunk))
+        # blocks shrinking toward the end: no thread is left holding a large last one
+        source = enumerate(chunks(self.runs, self.chunk, workers=self.threads,
+                                  smallest=min(16, self.chunk)))
         lock, ready = threading.Lock(), threading.Condition()
         slots = threading.Semaphore(2 * self.threads)
         results: dict[int, ChunkResult] = {}

@@ -109,16 +109,24 @@ def monte_carlo(nominal: dict[str, float], perturb: dict[str, float], samples: i
     return MonteCarlo(nominal, perturb, samples, seed, distribution)
 
 
-def chunks(runs, size: int) -> Iterator[tuple[int, list[Run]]]:
-    """(index of the first run, the runs) in blocks of ``size``."""
+def chunks(runs, size: int, *, workers: int = 0, smallest: int = 16
+           ) -> Iterator[tuple[int, list[Run]]]:
+    """(index of the first run, the runs) in blocks of ``size``; with ``workers``,
+    blocks that shrink as the study nears its end (guided self-scheduling): each the
+    runs left over twice the workers, between ``smallest`` and ``size``.  A worker
+    slowed down by another process on its core then holds at most a small last
+    block while the others finish, where equal blocks leave the others waiting for
+    its whole one."""
     it = iter(runs)
-    start = 0
+    start, left = 0, len(runs) if workers else 0
     while True:
-        block = list(itertools.islice(it, size))
+        n = max(smallest, min(size, -(-left // (2 * workers)))) if workers else size
+        block = list(itertools.islice(it, n))
         if not block:
             return
         yield start, block
         start += len(block)
+        left -= len(block)
 
 
 @dataclass(frozen=True)
