@@ -53,9 +53,10 @@ CASES = {
 def _report(args):
     """In a worker process: build and write the report; setpoint's numbers back."""
     model_path, outdir = args
-    from setpoint import load_model
+    from setpoint import analyze, load_model
     from setpoint.report import build
-    built = build.build(load_model(model_path))
+    from setpoint.reportinputs import prepare
+    built = build.build(prepare(analyze(load_model(model_path))))
     build.write(built, outdir)
     return built.script_name, built.numbers
 

@@ -58,7 +58,7 @@ def rov_numbers():
     sys.path.insert(0, str(SRC))
     from setpoint import load_model
     from setpoint.analysis import analyze
-    from setpoint.report.design_sections import run_design
+    from setpoint.reportinputs import report_design as run_design
     m = load_model(ROOT / "examples/rov.toml")
     a = analyze(m)
     d, why = run_design(a)

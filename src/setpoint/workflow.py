@@ -702,6 +702,7 @@ def write_report(subject: "Model | Analysis | Design", directory: str | Path, *,
     -------
     >>> setpoint.write_report(design, "rov-report")
     """
+    from . import reportinputs
     from ._files import check_directory
     from .report import build
 
@@ -713,7 +714,9 @@ def write_report(subject: "Model | Analysis | Design", directory: str | Path, *,
                          "pass the Analysis with controller=, or the Design alone")
         analysis = analysis or analyze(model)
         design = design_controller(analysis, controller=controller)
-    built = build.build(model, analysis, stage=stage or (lambda name: None), design=design)
+    stage = stage or (lambda name: None)
+    inputs = reportinputs.prepare(analysis or analyze(model), design, stage=stage)
+    built = build.build(inputs, stage=stage)
     return build.write(built, directory, force=force)
 
 

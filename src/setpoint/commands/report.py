@@ -20,8 +20,10 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from ._simcli import compile_ahead
+    from ..analysis import analyze
     from ..modelfile import load_model
     from ..report import build
+    from .. import reportinputs
 
     from .._files import check_directory
 
@@ -32,9 +34,15 @@ def run(args) -> int:
     model = load_model(args.model)
     t_load = time.perf_counter() - t0
     from ..progress import Stages
-    stages = Stages("setpoint report", build.STAGES + 1)
+    stages = Stages("setpoint report", 1 + reportinputs.STAGES + build.STAGES + 1)
     try:
-        built = build.build(model, stage=stages)
+        stages("analysis")
+        t1 = time.perf_counter()
+        analysis = analyze(model)
+        t_analysis = time.perf_counter() - t1
+        inputs = reportinputs.prepare(analysis, stage=stages)
+        t_inputs = time.perf_counter() - t1 - t_analysis
+        built = build.build(inputs, stage=stages)
         stages("writing the files")
         paths = build.write(built, args.output, force=args.force)
     finally:
@@ -45,6 +53,8 @@ def run(args) -> int:
           f"{len(built.document.figures())} figures) in {total:.1f} s")
     if args.timings:
         print(f"  load model: {t_load:.2f} s", file=sys.stderr)
+        print(f"  analysis: {t_analysis:.2f} s", file=sys.stderr)
+        print(f"  design and simulations: {t_inputs:.2f} s", file=sys.stderr)
         for k, v in built.timings.items():
             print(f"  {k}: {v:.2f} s", file=sys.stderr)
     return 0

@@ -1,16 +1,17 @@
-"""Model → Document → files: report.html, report.tex, report.md, the figures and
-the MATLAB/Octave script, written only once everything has been computed."""
+"""ReportInputs → Document → files: report.html, report.tex, report.md, the figures and
+the MATLAB/Octave script, written only once everything has been computed (by
+``setpoint.reportinputs.prepare``, before: nothing here designs or simulates)."""
 
 from __future__ import annotations
 
 import datetime
-import importlib.util
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._files import write_directory
 from . import analysis_sections, control_sections, matlab, writers
+from . import design_sections as ds
 from .document import Document, Note, Para, Section
 
 
@@ -23,31 +24,20 @@ class Built:
     numbers: dict = field(default_factory=dict)     # what the script must reproduce
 
 
-def _available(module: str) -> bool:
-    try:
-        return importlib.util.find_spec(module) is not None
-    except ModuleNotFoundError:
-        return False
-
-
 def _quiet(stage: str) -> None:
     pass
 
 
-STAGES = 5          # the calls of ``stage`` in build
+STAGES = 2          # the calls of ``stage`` in build
 
 
-def build(model, analysis=None, stage=_quiet, design=None) -> Built:
-    """``stage(name)`` is called as each of the STAGES parts begins (a progress line).
-    ``design``: the caller's (of this analysis), written up instead of designing."""
+def build(inputs, stage=_quiet) -> Built:
+    """The report of ``inputs`` (a ``reportinputs.ReportInputs``: the analysis, the design
+    or why there is none, the runs its sections show), computing nothing of its own.
+    ``stage(name)`` is called as each of the STAGES parts begins (a progress line)."""
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    stage("analysis")
-    if analysis is None:
-        from ..analysis import analyze
-        analysis = analyze(model)
-    timings["analysis"] = time.perf_counter() - t0
-    a = analysis
+    a, d, why = inputs.analysis, inputs.design, inputs.no_design
+    model = a.model
 
     t0 = time.perf_counter()
     stage("analysis figures")
@@ -56,22 +46,9 @@ def build(model, analysis=None, stage=_quiet, design=None) -> Built:
 
     t0 = time.perf_counter()
     numbers: dict = {"poles": a.tf().poles if a.transfer else (), "zeros": a.tf().zeros if a.transfer else ()}
-    d, why = (None, "setpoint.design is not available in this build")
-    if design is not None:
-        stage("controller design and verification")
-        d, why = design, ""
-    elif _available("setpoint.design"):
-        from . import design_sections as ds
-        stage("controller design and verification")
-        d, why = ds.run_design(a)
-    else:
-        stage("controller")
-    timings["design"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
     controller = None
     step_figs = None
     if d is not None:
-        from . import design_sections as ds
         controller = d.controller
         sections.append(ds.specifications_section(d))
         sec, lp = ds.controller_section(a, d)
@@ -99,23 +76,11 @@ def build(model, analysis=None, stage=_quiet, design=None) -> Built:
         if model.sections.requirements is not None:
             sections.append(control_sections.missing(
                 "Controller design and verification", f"Not in this report: {why}.", "2b–2f"))
-    timings["loop sections and figures"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    stage("simulations")
-    if _available("setpoint.sim"):
-        from . import design_sections as ds
-        for make in (ds.time_section, ds.parametric_section, ds.phase_section):
-            sec = make(a)
-            if sec is not None:
-                sections.append(sec)
-    else:
-        for what, present in (("Parametric study", model.sections.study is not None),
-                              ("Phase portraits", model.sections.phase is not None)):
-            if present:
-                sections.append(control_sections.missing(
-                    what, "Not available in this build: setpoint.sim (simulation) is missing."))
-    timings["simulation sections"] = time.perf_counter() - t0
+    for sec in (ds.time_section(a, inputs.time_run), ds.parametric_section(a, inputs.study),
+                ds.phase_section(a, inputs.phase)):
+        if sec is not None:
+            sections.append(sec)
+    timings["loop and simulation sections"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     stage("MATLAB/Octave script")

@@ -121,12 +121,7 @@ def loop_section(a, controller, source: str) -> tuple[Section, loop.Loop]:
         blocks.append(Para(f"Crossover ωc = {_txt(m.phase_crossover or 0)} rad/{unit} "
                            + ("≥" if ok else "<") + f" {wc_min:.4g} rad/{unit} required."))
 
-    class _T:  # a TransferFunction-like view for the Bode helpers
-        def __init__(self, nd):
-            t = figures.tf_view(nd[0], nd[1])
-            self.num, self.den = t.num, t.den
-            self.bode_gain, self.type, self.factors = t.bode_gain, t.type, t.factors
-    Lv, Gv, Tv = _T(lp.L), _T(lp.Gi or lp.G), _T(lp.T)
+    Lv, Gv, Tv = (figures.tf_view(*nd) for nd in (lp.L, lp.Gi or lp.G, lp.T))
     blocks.append(figures.bode([Lv, Gv], "bode_loop",
                                "Bode diagrams of the loop L(jω) = C(jω)G(jω) (asymptotes dashed) "
                                "and of the plant alone, with the crossover and the phase margin.",

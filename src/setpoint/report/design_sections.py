@@ -14,21 +14,6 @@ from .analysis_sections import unit_of
 from .document import Note, Para, Section, Table
 
 
-def run_design(a):
-    """The design (or the check of the model's own [controller]), or (None, why)."""
-    from ..controller import from_model
-    from ..design.designer import design
-    from ..errors import SetpointError
-    model = a.model
-    if model.sections.requirements is None:
-        return None, "the model has no [requirements] section"
-    K = from_model(model, a.op.parameter_values) if model.sections.controller is not None else None
-    try:
-        return design(a, controller=K), ""
-    except SetpointError as exc:
-        return None, f"the design failed: {exc.message}" + (f" (hint: {exc.hint})" if exc.hint else "")
-
-
 def specifications_section(d) -> Section:
     return Section("Requirements → specifications", tuple(d.specs.steps), "2a")
 
@@ -222,16 +207,13 @@ def _save(fig, name, caption):
     return figures.save(fig, name, caption, width=1.0, own=False)
 
 
-def time_section(a) -> Section | None:
-    from ..sim import api
-    model = a.model
-    sim = model.sections.simulation
-    if not sim.t_final or not (sim.input or sim.initial):
+def time_section(a, run) -> Section | None:
+    """The [simulation] run (``reportinputs``), or None when the model asks for none."""
+    if run is None:
         return None
     from ..plots.timeseries import plot_run
-    run = api.simulate(model, t_final=sim.t_final, initial=dict(sim.initial), inputs=dict(sim.input),
-                       op=a.op, points=sim.points or 2001, rtol=sim.rtol or 1e-8,
-                       atol=sim.atol or 1e-10)
+    model = a.model
+    sim = model.sections.simulation
     text_in = ", ".join(f"{k} = {v}" for k, v in sim.input) or "inputs at the operating point"
     text_x0 = ", ".join(f"{k}(0) = {v}" for k, v in sim.initial) or "the operating point"
     blocks = [Para(f"The nonlinear model integrated for {sim.t_final:g} {model.time_unit} with "
@@ -252,34 +234,20 @@ def time_section(a) -> Section | None:
     return Section("Nonlinear simulation", tuple(blocks), "2")
 
 
-def parametric_section(a) -> Section | None:
-    from ..sim import api, study
+def parametric_section(a, st) -> Section | None:
+    """The [study] runs (``reportinputs.StudyRuns``), or None when the model has none."""
+    if st is None:
+        return None
     from ..plots.timeseries import plot_overlay
     model = a.model
-    st = model.sections.study
-    if st is None or not st.vary:
-        return None
-    sim = model.sections.simulation
-    vary = {k: list(v) for k, v in st.vary}
-    runs = study.one_at_a_time(vary) if st.mode == "one-at-a-time" else study.grid(vary)
-    pv = api.parameter_values(model)
-    nominal = dict(pv({}))
-    nominal.update({u.name: a.op.values[u.name] for u in model.unknowns})
-    inputs = dict(sim.input)
-    for u in model.input_names:
-        if u in inputs and not inputs[u].free_symbols:
-            nominal[u] = float(inputs[u])
-    sets = [dict(r.parameters) for r in runs]
-    trajs = api.simulate_batch(model, sets, t_final=sim.t_final or 10.0, initial=dict(sim.initial),
-                               inputs=inputs, op=a.op, points=sim.points or 1001,
-                               rtol=sim.rtol or 1e-8, atol=sim.atol or 1e-10)
+    vary, nominal = st.vary, st.nominal
     blocks = [Para("Each parameter varied on its own, the others at their nominal values ("
                    + ", ".join(f"{k} = {nominal.get(k, float('nan')):g}" for k in vary) + ").")]
-    failed = [r.label for r, t in zip(runs, trajs) if not t.ok]
+    failed = [r.label for r, t in zip(st.runs, st.trajectories) if not t.ok]
     if failed:
         blocks.append(Note("Runs that stopped early: " + ", ".join(failed) + "."))
     groups: dict[str, list] = {}
-    for r, t in zip(runs, trajs):
+    for r, t in zip(st.runs, st.trajectories):
         groups.setdefault(r.group, []).append((r, t))
     for g, items in groups.items():
         rs = [t for _, t in items]
@@ -292,52 +260,20 @@ def parametric_section(a) -> Section | None:
     return Section("Parametric study", tuple(blocks), "2.1")
 
 
-def phase_section(a) -> Section | None:
-    from ..sim import simulate_batch, api
-    from ..sim.phase import equilibria, field_function
-    from ..sim.prepared import as_float
-    from ..plots.phase import portrait_2d, portrait_3d
-    model = a.model
-    spec = model.sections.phase
-    if spec is None or not spec.planes:
+def phase_section(a, portrait) -> Section | None:
+    """The [phase] portrait (``results.PhasePortrait``, the figures ``setpoint phase``
+    draws), or None when the model has no [phase] planes."""
+    if portrait is None:
         return None
-    sim = model.sections.simulation
-    values = api.parameter_values(model)({})
-    reference = dict(a.op.values)
-    inputs = dict(spec.input if spec.input else sim.input)
-    starts = [dict(s) for s in spec.initial] or ([dict(sim.initial)] if sim.initial else
-                                                 [{model.state_names[0]: 0.1}])
-    numeric = [{k: float(as_float(v, values, k)) for k, v in s.items()} for s in starts]
-    t_final = spec.t_final or sim.t_final or 10.0
-    runs = []
-    for s in numeric:
-        runs += simulate_batch(model, [{}], t_final=t_final, initial=s, inputs=inputs, op=a.op,
-                               points=4001, rtol=1e-8, atol=1e-10, threads=1)
-    labels = [", ".join(f"{k}₀ = {v:.4g}" for k, v in s.items()) for s in numeric]
-    good = [(r, lab) for r, lab in zip(runs, labels) if len(r.t) > 1]
-    in_text = ", ".join(f"{k} = {v}" for k, v in inputs.items())
-    blocks = [Para(f"Trajectories of the nonlinear model from {'; '.join(labels)} with {in_text}, "
-                   f"{t_final:g} {model.time_unit}; in the planes, arrows show the vector field "
-                   "with the other states at the operating point.")]
-    if not good:
+    model = a.model
+    blocks = [Para(f"Trajectories of the nonlinear model from {'; '.join(portrait.labels)} with "
+                   f"{portrait.inputs}, {portrait.t_final:g} {model.time_unit}; in the planes, "
+                   "arrows show the vector field with the other states at the operating point.")]
+    if not any(len(r.t) > 1 for r in portrait.runs):
         blocks.append(Note("Every phase run failed."))
         return Section("Phase portraits", tuple(blocks), "2.2")
-    truns, tlabels = [g[0] for g in good], [g[1] for g in good]
-    for pl in spec.planes:
-        pl = tuple(pl)
-        box = [(float(min(np.min(r.states[x]) for r in truns)),
-                float(max(np.max(r.states[x]) for r in truns))) for x in pl]
-        box = [(lo - 0.08 * (hi - lo) - 1e-9, hi + 0.08 * (hi - lo) + 1e-9) for lo, hi in box]
-        title = f"{', '.join(pl)}"
-        if len(pl) == 2:
-            F = field_function(model, pl, reference, inputs, values)
-            eq, singular = equilibria(model, pl, F, box)
-            fig, _ = portrait_2d(model, pl, truns, tlabels, F, eq, singular, title=title)
-        else:
-            F = field_function(model, pl, reference, inputs, values)
-            eq, singular = equilibria(model, pl, F, box)
-            fig, _ = portrait_3d(model, pl, truns, tlabels, eq, singular, title=title)
-        name = "phase_" + "_".join(x.replace("'", "d") for x in pl)
-        blocks.append(_save(fig, name, f"Phase {'plane' if len(pl) == 2 else 'space'} "
-                            f"({', '.join(pl)})."))
+    for pl, fig in zip(portrait.planes, portrait.figures()):
+        name = "phase_" + "_".join(x.replace("'", "d") for x in pl.axes)
+        blocks.append(_save(fig, name, f"Phase {'plane' if len(pl.axes) == 2 else 'space'} "
+                            f"({', '.join(pl.axes)})."))
     return Section("Phase portraits", tuple(blocks), "2.2")
