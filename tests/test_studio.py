@@ -312,6 +312,13 @@ def test_an_inner_loop_is_kept_and_the_outer_c_is_shaped_and_saved(tmp_path):
 
 
 # ------------------------------------------------------------------ the command
+def test_setpoint_studio_on_a_missing_file_or_a_bad_port_is_an_error_not_a_traceback(cli, tmp_path):
+    for args in ([tmp_path / "nothing.toml"], [EXAMPLES / "rov.toml", "--port", "70000"]):
+        r = cli("studio", *args, "--no-browser")
+        assert r.returncode == 2 and "Traceback" not in r.stderr and "error:" in r.stderr
+        assert r.stdout == ""
+
+
 def test_setpoint_studio_prints_the_url_first_and_stops_cleanly_on_ctrl_c(tmp_path):
     p = tmp_path / "rov.toml"
     p.write_text(ROV)

@@ -51,9 +51,8 @@ class Studio:
 
     def __init__(self, model_path: str):
         self.path = Path(model_path)
-        text = self.path.read_text(encoding="utf-8")
-        self.loop = Loop.open(str(self.path))
-        self.digest = modelsave.digest(text)
+        self.loop = Loop.open(str(self.path))          # a missing or bad file: a ModelError
+        self.digest = modelsave.digest(self.path.read_text(encoding="utf-8"))
         self.token = secrets.token_urlsafe(32)
         self.lock = threading.Lock()          # the engine runs one request at a time
         self.static = _static_files()
