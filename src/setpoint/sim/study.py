@@ -320,14 +320,19 @@ def summarize(layout, t, raw, start: int, runs: list[Run], sets: list[dict],
     with np.errstate(all="ignore"):   # rows past a failed run's end hold no samples
         # a finite sum proves every sample finite (trajectory._all_finite); whole
         # rows at once: one reduction per chunk, not two per run
-        clean &= np.isfinite(X.reshape(n, -1).sum(axis=1) + Y.reshape(n, -1).sum(axis=1))
+        total = np.add.reduce(X.reshape(n, -1), axis=1)
+        total += np.add.reduce(Y.reshape(n, -1), axis=1)
+        clean &= np.isfinite(total)
         # max |x| over time: a reduction along the middle axis of (runs, points,
-        # states) runs at a tenth of the speed of one along a contiguous row (25 ms
-        # against 4 ms for 200 ROV runs), so transpose the plant states first. np.abs
-        # makes the copy: an in-place abs on ascontiguousarray's result wrote into X
-        # itself when the view was already contiguous (one plant state), and every
-        # final value came out positive (x0 = -1 of x' = x² ended at +0.25)
-        peak = np.abs(X[:, :, :npl].transpose(0, 2, 1), order="C").max(axis=2)
+        # states) runs at a tenth of the speed of one along a row (25 ms against
+        # 4 ms for 200 ROV runs), so one plant state at a time: |x_k| of a (runs,
+        # points) view, reduced along its rows (1.1 ms for 200 ROV runs, where
+        # transposing all of them into a copy first took 1.6).  np.abs makes the
+        # copy: X itself is never written (an in-place abs once made every final
+        # value positive: x0 = -1 of x' = x² ended at +0.25)
+        peak = np.empty((n, npl))
+        for k in range(npl):
+            peak[:, k] = np.abs(X[:, :, k]).max(axis=1)
     rows = np.flatnonzero(clean)
     res.ok[rows] = True
     res.t_end[rows] = t[-1]
