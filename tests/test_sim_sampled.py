@@ -235,3 +235,32 @@ def test_a_batch_on_threads_equals_the_runs_one_by_one(rov):
     for a, b in zip(many, alone):
         assert np.array_equal(a.commands, b.commands)
         assert np.array_equal(a.trajectory.outputs["y"], b.trajectory.outputs["y"])
+
+
+def test_a_sweep_saturates_at_the_actuator_and_refuses_a_sampled_model(write_model):
+    text = (ROOT / "tests" / "plants" / "hardware" / "pi_tank.toml").read_text()
+    limited = text.replace("[controller]", "[actuator.q]\nmin = 0\nmax = 0.6\n\n[controller]")
+    model = setpoint.load_model(write_model(limited, "limited.toml"))
+    from setpoint.workflow import sweep_plan
+    plan, nominal, op = sweep_plan(model, closed_loop=True, controller=ctl.from_model(model))
+    runs = plan.run([{"a": 0.1}, {"a": 0.12}], np.linspace(0, 30, 301),
+                    setpoint.sim.core.Options(), references=[0.5, 0.5])
+    assert all(r.ok for r in runs) and max(r.inputs["q"].max() for r in runs) == 0.6
+    sampled = limited.replace("[controller]", "[controller]\nsample_time = 0.1")
+    model = setpoint.load_model(write_model(sampled, "sampled.toml"))
+    with pytest.raises(ModelError, match="sampled-data loop"):
+        sweep_plan(model, closed_loop=True, controller=ctl.from_model(model))
+
+
+def test_the_continuous_loop_refuses_a_discrete_controller(rov):
+    from dataclasses import replace
+    from setpoint.sim import simulate_closed_loop
+    model, op, K, _ = rov
+    law = scipy_law(K, 0.1)
+    Kd = replace(K, A=law.A, B=law.B, C=law.C, D=law.D, sample_time=0.1)
+    with pytest.raises(ModelError, match="discrete controller"):
+        simulate_closed_loop(op, Kd, reference=1.0, t_final=1)
+    # the sampled loop takes it as it is (no second discretization)
+    run = simulate_sampled(op, Kd, Hardware(), reference=1.0, t_final=5)
+    ref = simulate_sampled(op, law, Hardware(sampling=Sampling(0.1)), reference=1.0, t_final=5)
+    assert np.array_equal(run.commands, ref.commands)

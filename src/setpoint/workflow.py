@@ -387,14 +387,16 @@ def sweep_plan(model: "Model", *, closed_loop: bool, controller=None, analysis=N
     (closed loop); inputs and initial states: over the model's [simulation] (open)."""
     from .sim import api
     spec = model.sections.simulation
+    hardware = model.sections.hardware     # an actuator's range saturates the loop
     if closed_loop:
-        api.prefetch(model, controller)        # the compiler runs while the equilibrium is found
+        # the compiler runs while the equilibrium is found
+        api.prefetch(model, controller, hardware=hardware)
     else:
         inputs = {**dict(spec.input), **dict(inputs or {})}
         api.prefetch(model, inputs=inputs)
     op = operating_point(model, required=closed_loop, analysis=analysis)
     if closed_loop:
-        plan = api.closed_loop_plan(op, controller)
+        plan = api.closed_loop_plan(op, controller, hardware=hardware)
     else:
         plan = api.open_loop_plan(model, initial={**dict(spec.initial), **dict(initial or {})},
                                   inputs=inputs, op=op)

@@ -51,12 +51,14 @@ def _unknown_values(model: Model, op) -> dict[str, float]:
     return {u.name: op.values[u.name] for u in model.unknowns}
 
 
-def prefetch(model: Model, controller=None, *, inputs: dict | None = None) -> None:
-    """Start compiling the closed loop with ``controller`` (or the open loop with
-    ``inputs``) in the background, before the operating point is known: the System
-    does not depend on it (ū, ȳ and constant inputs are runtime slots)."""
+def prefetch(model: Model, controller=None, *, inputs: dict | None = None,
+             hardware=None) -> None:
+    """Start compiling the closed loop with ``controller`` (its commands within
+    ``hardware``'s actuator ranges), or the open loop with ``inputs``, in the
+    background, before the operating point is known: the System does not depend on it
+    (ū, ȳ and constant inputs are runtime slots)."""
     if controller is not None:
-        system = closed_loop(model, controller)
+        system = closed_loop(model, controller, limits=continuous_limits(hardware, controller))
     else:
         given = {u.name: 0.0 for u in model.inputs}
         given.update(inputs or {})
@@ -221,7 +223,9 @@ def continuous_limits(hardware, controller) -> dict[str, tuple[float, float]] | 
     if sampled:
         raise ModelError(f"the continuous closed loop saturates commands only; {sampled[0]} "
                          "needs the sampled-data loop",
-                         hint="run setpoint.sim.sampled.simulate_sampled with a sample time")
+                         hint="setpoint simulate (and setpoint.sim.sampled.simulate_sampled) "
+                              "run it; a sweep runs the continuous loop: leave those keys out "
+                              "to sweep the ideal one")
     limits = {a.input: (a.min, a.max) for a in hardware.actuators
               if a.saturates and a.input in controller.outputs}
     return limits or None
@@ -234,6 +238,10 @@ def closed_loop_plan(op, controller, *, linear=False, hardware=None) -> BatchPla
     x̄ with the controller state at 0; each command saturated to ``hardware``'s
     actuator range, if given."""
     model = op.model
+    if getattr(controller, "sample_time", None):
+        raise ModelError(f"a discrete controller (every {controller.sample_time:g}) runs in "
+                         "the sampled-data loop, not the continuous one",
+                         hint="setpoint simulate runs it (setpoint.sim.sampled.simulate_sampled)")
     lin = _linear_model(op, linear)
     system = closed_loop(model, controller, linear=lin,
                          limits=continuous_limits(hardware, controller))
