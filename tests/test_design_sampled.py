@@ -228,22 +228,25 @@ def test_dead_time_design_agrees_with_python_control():
     assert d.nonlinear.figures["settling_time"] == pytest.approx(info["SettlingTime"], rel=0.05)
 
 
-def test_a_saturating_integrator_gets_anti_windup_and_the_step_without_it():
-    text = (HW / "pi_tank.toml").read_text().split("[controller]")[0] + """
+def tank_text(sample_time: float, overshoot: float, pump: str = "") -> str:
+    """The PI tank of tests/plants/hardware with requirements, sampled, maybe a pump limit."""
+    return (HW / "pi_tank.toml").read_text().split("[controller]")[0] + f"""
 [requirements]
 settling_time = 20
-overshoot = 0.1
+overshoot = {overshoot}
 reference = 0.5
 [controller]
-sample_time = 0.5
+sample_time = {sample_time}
 transfer_function = "0.8*(1 + 1/(1.5*s))"
-[actuator.q]
-min = 0
-max = 0.6
+{pump}
 [simulation]
 t_final = 60
 """
-    model = setpoint.model_from_text(text, "tank.toml")
+
+
+def test_a_saturating_integrator_gets_anti_windup_and_the_step_without_it():
+    model = setpoint.model_from_text(tank_text(0.5, 0.1, "[actuator.q]\nmin = 0\nmax = 0.6"),
+                                     "tank.toml")
     d = setpoint.design_controller(analysis_for_design(model))     # checks the file's PI
     assert d.checked_only
     h = d.hardware
@@ -308,17 +311,57 @@ def test_a_loop_that_fails_saturated_says_what_range_would_meet():
 
 
 def test_a_loop_that_fails_sampled_says_so():
-    text = (HW / "pi_tank.toml").read_text().split("[controller]")[0] + """
-[requirements]
-settling_time = 20
-overshoot = 0.3
-reference = 0.5
-[controller]
-sample_time = 2.5
-transfer_function = "0.8*(1 + 1/(1.5*s))"
-"""
-    d = setpoint.design_controller(analysis_for_design(setpoint.model_from_text(text, "t.toml")))
+    model = setpoint.model_from_text(tank_text(2.5, 0.3), "t.toml")
+    d = setpoint.design_controller(analysis_for_design(model))
     assert not d.meets
     notes = " ".join(d.explanation)
     assert "meets in continuous time" in notes and "fails once sampled every 2.5 s" in notes
     assert "outside the unit circle" in notes
+
+
+def test_dead_time_design_agrees_with_a_sampled_data_simulation_written_here():
+    """The delayed loop simulated here, independently: every h = 1 ms the controller
+    (SciPy's ZOH equivalent at h) reads y, its command is held and reaches the plant
+    (exact ZOH over h) 200 samples later — the exact 0.2 s dead time.  setpoint's
+    nonlinear check (its sampled-data core) gives the same step figures."""
+    from scipy.signal import cont2discrete
+    from setpoint.response import step_figures
+    model = setpoint.load_model(HW / "dead_time.toml")
+    d = design(analysis_for_design(model))
+    K = d.controller
+    h, lag = 1e-3, 200
+    Ak, Bk, Ck, Dk, _ = cont2discrete((K.A, K.B, K.C, K.D), h, method="zoh")
+    tau, k = 1.0, 2.0                                   # the file's plant, y = x
+    phi = float(np.exp(-h / tau))
+    gam = k * (1 - phi)
+    n = int(round(15.0 / h))
+    x, xk, held = 0.0, np.zeros(K.order), [0.0] * lag
+    t, y, u = np.arange(n) * h, np.zeros(n), np.zeros(n)
+    for i in range(n):
+        v = np.array([1.0, x])                          # [r; δy], reference step 1
+        du = float(Ck[0] @ xk + Dk[0] @ v)
+        y[i], u[i] = x, du
+        xk = Ak @ xk + Bk @ v
+        held.append(du)
+        x = phi * x + gam * held.pop(0)                 # the command of 0.2 s ago
+    f = step_figures(t, y, u, amplitude=1.0, band=d.specs.band, definition="setpoint").as_dict()
+    nl = d.nonlinear.figures
+    assert nl["settling_time"] == pytest.approx(f["settling_time"], rel=0.01)
+    assert nl["overshoot"] == pytest.approx(f["overshoot"], abs=2e-3)
+    assert nl["peak_control"] == pytest.approx(f["peak_control"], rel=0.02)
+
+
+def test_design_cli_writes_figures_and_latex_for_a_sampled_loop(tmp_path):
+    from tests.conftest import run_cli
+    path = tmp_path / "rov-sampled.toml"
+    path.write_text(_rov_text(-400, 400))
+    (tmp_path / "fig").mkdir()
+    r = run_cli("design", path, "--plot", tmp_path / "fig" / "rov.svg", "--latex",
+                tmp_path / "d.tex")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "Sampled every Ts = 0.1 s (tustin, prewarped at the crossover)" in r.stdout
+    assert "C(z) = [" in r.stdout and "discrete: z = e^{jωTs}" in r.stdout
+    figs = sorted(p.name for p in (tmp_path / "fig").iterdir())
+    assert "rov-root_locus.svg" in figs and len(figs) == 5
+    assert "Im z" in (tmp_path / "fig" / "rov-root_locus.svg").read_text()
+    assert (tmp_path / "d.tex").read_text().strip()

@@ -64,7 +64,7 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
     save(fig, "bode_loop")
     # 2. closed-loop Bode (r → δy), from the closed-loop state space
     cl = lti.close(plant, K)
-    T = lti.ss_response(cl.A, cl.B, cl.Cy, cl.Dy, w)[:, 0, 0]
+    T = lti.ss_response(cl.A, cl.B, cl.Cy, cl.Dy, w, cl.dt)[:, 0, 0]
     S = 1.0 / (1.0 + L)
     fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     a1.semilogx(w, 20 * np.log10(np.abs(T)), label="G_c(jω) = δY/R")
@@ -77,15 +77,15 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
     save(fig, "bode_closed_loop")
     # 3. root locus of the loop gain k·K(s), k from 0.01 to 100 (k = 1 marked)
     fig, ax = plt.subplots(figsize=(6, 5))
-    from ..controller import LinearController
+    from dataclasses import replace
     for k in np.logspace(-2, 2, 300):
-        Kk = LinearController(K.A, K.B, K.C * k, K.D * k, K.inputs, K.outputs, K.structure)
+        Kk = replace(K, C=K.C * k, D=K.D * k)      # its sample time kept
         p = lti.close(plant, Kk).poles
         ax.plot(p.real, p.imag, ".", color="tab:blue", ms=1.5)
     p = np.array(d.poles)
     # as in every textbook: × poles, ○ zeros (open loop); the design's closed loop ■
-    marks = [("plant", d.G, "k")]
-    if d.C is not None and d.Ci is None:
+    marks = [("plant", d.G, "k")] if not K.discrete else []     # G, C are in s
+    if d.C is not None and d.Ci is None and not K.discrete:
         marks.append(("controller", d.C, "tab:purple"))
     for who, tf, colour in marks:
         for kind, roots, style in (("poles", tf.poles, dict(marker="x", mew=2)),
@@ -95,13 +95,25 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
                 ax.plot(r.real, r.imag, ls="none", ms=9, color=colour, label=f"{who} {kind}",
                         **style)
     ax.plot(p.real, p.imag, "s", color="tab:red", ms=6, label="closed loop (k = 1)")
-    ax.axvline(0, color="k", lw=0.5)
-    ax.set_xlabel("Re s")
-    ax.set_ylabel("Im s")
+    z = "z" if K.discrete else "s"
+    h = d.hardware
+    if K.discrete:               # the stability boundary of a discrete loop
+        th = np.linspace(0, 2 * np.pi, 400)
+        ax.plot(np.cos(th), np.sin(th), color="k", lw=0.5)
+    else:
+        ax.axvline(0, color="k", lw=0.5)
+    ax.set_xlabel(f"Re {z}")
+    ax.set_ylabel(f"Im {z}")
     ax.legend()
-    ax.set_title("root locus of 1 + k·L(s)")
+    ax.set_title(f"root locus of 1 + k·L({z})" + (
+        f" (dead time: Padé of order {h.pade_order})" if h is not None and h.delay
+        and not K.discrete else ""))
     lim = max(1.0, 1.5 * float(np.max(np.abs(p)))) if p.size else 1.0
-    ax.set_xlim(-min(lim, 3 * max(1.0, -min(p.real))), lim * 0.3)
+    if K.discrete:
+        ax.set_xlim(-1.2, 1.2)
+        ax.set_ylim(-1.2, 1.2)
+    else:
+        ax.set_xlim(-min(lim, 3 * max(1.0, -min(p.real))), lim * 0.3)
     save(fig, "root_locus")
     # 4. step responses and 5. control effort
     checks = [c for c in (d.linear, d.nonlinear, d.disturbance) if c is not None and c.t is not None]
