@@ -72,7 +72,10 @@ def add_common(p, *, closed_loop: bool = True) -> None:
     p.add_argument("--points", type=POINTS, help="output points (default: the model's, or 1001)")
     if closed_loop:
         p.add_argument("--closed-loop", action="store_true",
-                       help="close the loop with the controller ([controller] or --controller)")
+                       help="close the loop with the controller ([controller] or --controller), "
+                            "its commands within the model's [actuator] ranges; simulate runs a "
+                            "sampled controller ([controller] sample_time) in the sampled-data "
+                            "loop")
         p.add_argument("--controller", metavar="FILE|C(s)",
                        help="a `setpoint design --json` document (or its 'controller' "
                             "object), or a transfer function in s in unity feedback, e.g. "
