@@ -12,7 +12,11 @@ from setpoint.render.names import nice
 
 
 @pytest.mark.parametrize("name, tex", [("N_λ1", r"N_{{\lambda}1}"), ("λ1", r"{\lambda}1"),
-                                       ("x_λab", r"x_{{\lambda}\mathrm{ab}}")])
+                                       ("x_λab", r"x_{{\lambda}\mathrm{ab}}"),
+                                       # a Greek word and digits in a subscript: N_lambda1
+                                       # reads N_λ1, not the word "lambda1"
+                                       ("N_lambda1", r"N_{{\lambda}1}"),
+                                       ("x_theta2", r"x_{{\theta}2}")])
 def test_greek_characters_inside_a_word_become_commands(name, tex):
     assert nice(name).latex() == tex
 

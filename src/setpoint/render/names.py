@@ -34,9 +34,18 @@ class Part:
     def greek(self) -> str | None:
         return GREEK.get(self.text)
 
+    @property
+    def _greek_numbered(self) -> tuple[str, str] | None:
+        """("lambda", "1") for a subscript word lambda1 (N_lambda1 reads N_λ1)."""
+        m = re.fullmatch(r"([A-Za-z]+?)(\d+)", self.text)
+        return (m.group(1), m.group(2)) if m and m.group(1) in GREEK else None
+
     def latex(self) -> str:
         if self.greek:
             return "\\" + self.text
+        if self._greek_numbered:
+            letter, digits = self._greek_numbered
+            return "{\\" + letter + "}" + digits
         if any(ch in GREEK_BY_CHAR for ch in self.text):
             # a Greek character inside a word (λ1): pdflatex has no glyph for it in
             # \mathrm{}; each one becomes its command, the runs between stay as they are
@@ -49,12 +58,15 @@ class Part:
         return r"\mathrm{" + self.text + "}"
 
     def unicode(self) -> str:
+        if self._greek_numbered:
+            return GREEK[self._greek_numbered[0]] + self._greek_numbered[1]
         return self.greek or self.text
 
     @property
     def upright(self) -> bool:
         """Multi-letter words are set upright (``tip``), single letters italic."""
-        return not self.greek and len(self.text) > 1 and not self.text.isdigit()
+        return not (self.greek or self._greek_numbered) and len(self.text) > 1 \
+            and not self.text.isdigit()
 
 
 @dataclass(frozen=True)
