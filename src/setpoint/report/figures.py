@@ -52,9 +52,7 @@ def save(fig, name: str, caption: str, width: float = 0.9, own: bool = True) -> 
     plt.rcParams["svg.fonttype"] = "path"       # self-contained SVG: no fonts needed
     w, h = fig.get_size_inches()
     if own:
-        # Fixed margins: tight_layout draws the figure once more just to measure it.
-        fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.5 / h, top=1 - 0.15 / h,
-                            hspace=0.12)
+        _fixed_margins(fig)
     elif w > 7.6:
         k = 7.6 / w
         fig.set_size_inches(w * k, max(h * k, 2.2 * math.ceil(len(fig.axes) / 3)))
@@ -74,6 +72,14 @@ def save(fig, name: str, caption: str, width: float = 0.9, own: bool = True) -> 
     svg = sbuf.getvalue()
     svg = svg[svg.index("<svg"):]          # drop the XML prolog and DOCTYPE for inlining
     return Figure(name, caption, svg, pbuf.getvalue(), width)
+
+
+def _fixed_margins(fig) -> None:
+    """The margins of the report's own figures (tight_layout draws the figure once more
+    just to measure it)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.5 / h, top=1 - 0.15 / h,
+                        hspace=0.12)
 
 
 def _log_formatter():
@@ -222,21 +228,61 @@ def pzmap(tf, name: str, caption: str, time_unit: str = "s") -> Figure:
         ax.plot(p.real, p.imag, "x", ms=9, mew=2, color="#d1495b", label="poles")
     if z.size:
         ax.plot(z.real, z.imag, "o", ms=8, mfc="none", mew=1.8, color="#1f5fa8", label="zeros")
-    placed: list[complex] = []
-    span = max(1e-9, float(np.ptp(np.concatenate([p, z]).real)) if (p.size + z.size) else 1.0)
-    for v in sorted(list(p) + list(z), key=lambda c: (c.real, c.imag)):
-        txt = f"{v.real:.4g}" if abs(v.imag) < 1e-12 else f"{v.real:.4g}{v.imag:+.4g}j"
-        near = sum(1 for q in placed if abs(q - v) < 0.08 * span)
-        dy = (6 + 11 * near) if v.imag >= 0 else -12 - 11 * near
-        ax.annotate(txt, (v.real, v.imag), xytext=(4, dy), textcoords="offset points", fontsize=8)
-        placed.append(v)
     pts = np.concatenate([p, z]) if (p.size + z.size) else np.array([0j])
     _square_limits(ax, pts)
+    _fixed_margins(fig)                   # the label placement needs the final axes
+    _label_roots(ax, list(p) + list(z))
     ax.set_xlabel(f"Re s [1/{time_unit}]")
     ax.set_ylabel(f"Im s [1/{time_unit}]")
     if ax.get_legend_handles_labels()[0]:      # a pure gain has neither poles nor zeros
         ax.legend(loc="best")
     return save(fig, name, caption)
+
+
+def _label_roots(ax, roots, fontsize: float = 8) -> None:
+    """Each distinct root's value beside it ("×2" when repeated), where the label covers
+    no other label and no marker: the first free place of eight around the point, further
+    out (with a leader line) when all are taken, as near the origin where a pole at 0,
+    a slow real pole and a complex pair crowd together."""
+    groups: dict[tuple, list] = {}
+    for v in roots:
+        groups.setdefault((round(v.real, 9), round(v.imag, 9)), []).append(v)
+    to_pt = lambda v: ax.transData.transform((v.real, v.imag)) * 72.0 / ax.figure.dpi
+    frame = ax.get_window_extent()
+    frame = np.array([frame.x0, frame.y0, frame.x1, frame.y1]) * 72.0 / ax.figure.dpi
+    marks = [to_pt(v) for v in roots]
+    taken: list[np.ndarray] = []
+    for key in sorted(groups, key=lambda k: (k[0], k[1])):
+        v, k = groups[key][0], len(groups[key])
+        txt = (f"{v.real:.4g}" if abs(v.imag) < 1e-12 else f"{v.real:.4g}{v.imag:+.4g}j") \
+            + (f" (×{k})" if k > 1 else "")
+        w, h = 0.58 * fontsize * len(txt), 1.15 * fontsize
+        x, y = to_pt(v)
+        dx, dy = _free_place(x, y, w, h, taken, marks, frame)
+        taken.append(np.array([x + dx, y + dy, x + dx + w, y + dy + h]))
+        far = abs(dx) > 2 * w or abs(dy) > 3 * h
+        ax.annotate(txt, (v.real, v.imag), xytext=(dx, dy), textcoords="offset points",
+                    fontsize=fontsize, ha="left", va="bottom",
+                    arrowprops=dict(arrowstyle="-", lw=0.5, color="0.45") if far else None)
+
+
+def _free_place(x, y, w, h, taken, marks, frame) -> tuple[float, float]:
+    """Offset (points) of a w×h label's lower-left corner from (x, y) that overlaps no
+    box in ``taken``, no marker (a 6 pt square) and stays inside ``frame``."""
+    def clear(b):
+        if b[0] < frame[0] or b[1] < frame[1] or b[2] > frame[2] or b[3] > frame[3]:
+            return False
+        if any(b[0] < t[2] and t[0] < b[2] and b[1] < t[3] and t[1] < b[3] for t in taken):
+            return False
+        return not any(b[0] < mx + 6 and mx - 6 < b[2] and b[1] < my + 6 and my - 6 < b[3]
+                       for mx, my in marks)
+    for ring in range(8):
+        d = 5 + 12 * ring
+        for dx, dy in ((d, d / 2), (d, -h - d / 2), (-w - d, d / 2), (-w - d, -h - d / 2),
+                       (-w / 2, d + 2), (-w / 2, -h - d - 2)):
+            if clear((x + dx, y + dy, x + dx + w, y + dy + h)):
+                return dx, dy
+    return 5.0, 2.0                       # nowhere free: beside the point, as before
 
 
 def _square_limits(ax, pts, pad: float = 0.25):
