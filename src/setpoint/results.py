@@ -91,8 +91,8 @@ class Sweep(Presentable):
 
     ``runs`` are the sets (``setpoint.sim.study.Run``; a Monte Carlo's drawn on
     demand), ``columns`` what each finished run reports (``setpoint.sim.study.Columns``:
-    parameters, ok, failure, step figures and ``meets`` closed loop, final and largest
-    |x|), ``summaries`` the same as the entries of the sweep document's "runs" list.
+    parameters, ok, failure, step figures and ``meets`` closed loop, the final and the
+    largest absolute states), ``summaries`` the same as the entries of the sweep document's "runs" list.
     ``trajectories`` are the runs a figure draws: every run of a study of up to 300,
     else 300 spread evenly over it and the failing runs up to 100 (``drawn``: their
     index and Run), over ``bands`` (envelope and percentiles of every ok run)."""
