@@ -243,7 +243,7 @@ def write_c(code: CController, directory: str | Path, *, force: bool = False) ->
 
 def export_c(model: "Model", directory: str | Path, *, controller: Any = None,
              sample_time: float | None = None, method: str | None = None,
-             anti_windup: AntiWindup | None = None, force: bool = False) -> list[Path]:
+             anti_windup: AntiWindup | str = "auto", force: bool = False) -> list[Path]:
     """The controller as C99 for the target (``setpoint export MODEL --c DIR``):
     ``directory/setpoint_controller.h`` and ``setpoint_controller.c``
     (docs/howto/c-controller.md), the operating point, the actuator's limits and the
@@ -259,8 +259,10 @@ def export_c(model: "Model", directory: str | Path, *, controller: Any = None,
     sample_time : the controller's period, in the model's time unit (default the
         model's [controller] sample_time); a continuous controller is discretized at it.
     method : "tustin", "zoh" or "matched" (default the model's, else tustin).
-    anti_windup : a setpoint.sim.sampled.AntiWindup to build in (default none, or
-        the design's).
+    anti_windup : a setpoint.sim.sampled.AntiWindup to build in, "none", or "auto"
+        (the default): the design's, else for a controller with integral action whose
+        command saturates the one the design would choose (design.hardware_loop.
+        choose_anti_windup: back-calculation by Hanus conditioning, else conditional).
     force : overwrite the two files if they exist.
 
     Returns
@@ -298,8 +300,31 @@ def export_c(model: "Model", directory: str | Path, *, controller: Any = None,
     dt = getattr(K, "sample_time", None)
     if dt and (hardware.sampling is None or hardware.sampling.automatic):
         hardware = with_sampling(hardware, dt)      # the design's (or the given) Ts
-    code = c_controller(op, K, hardware, anti_windup=anti_windup or chosen)
+    if anti_windup == "auto":
+        anti_windup = chosen or default_anti_windup(as_law(K, hardware), hardware)
+    elif anti_windup == "none":
+        anti_windup = None
+    elif not isinstance(anti_windup, AntiWindup):
+        raise ModelError(f"anti_windup is an AntiWindup, \"auto\" or \"none\", not "
+                         f"{anti_windup!r}")
+    code = c_controller(op, K, hardware, anti_windup=anti_windup)
     return write_c(code, out, force=force)
+
+
+def default_anti_windup(law: DiscreteLaw, hardware: Hardware) -> AntiWindup | None:
+    """The anti-windup the design would build in: for a single-loop controller with
+    integral action whose command saturates, choose_anti_windup's; else none."""
+    from .controller import LinearController
+    from .design.hardware_loop import choose_anti_windup, integral_action
+    if not any(a.saturates for a in hardware.actuators if a.input in law.outputs):
+        return None
+    K = LinearController(law.A, law.B, law.C, law.D, law.inputs, law.outputs, "state-space",
+                         sample_time=law.dt)
+    if not integral_action(K):
+        return None
+    if law.D.shape != (1, 2):
+        return AntiWindup("conditional")
+    return choose_anti_windup(K)[0]
 
 
 def design_files(design) -> dict[str, str]:

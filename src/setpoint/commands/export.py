@@ -22,9 +22,12 @@ def add_arguments(p) -> None:
     p.add_argument("--method", choices=list(DISCRETIZATIONS),
                    help="discretization of a continuous controller (default: the model's, "
                         "else tustin)")
-    p.add_argument("--anti-windup", choices=["none", "conditional"], default="none",
-                   help="conditional integration: hold the controller state while a command "
-                        "is saturated and the update would push it further")
+    p.add_argument("--anti-windup", choices=["auto", "none", "conditional"], default="auto",
+                   help="auto (default): a controller with integral action whose command "
+                        "saturates gets the anti-windup the design chooses (back-calculation "
+                        "when it can, else conditional integration); conditional: hold the "
+                        "controller state while a command is past a limit and the update "
+                        "would push it further")
     p.add_argument("--force", action="store_true",
                    help="overwrite setpoint_controller.h/.c in DIR")
 
@@ -36,7 +39,7 @@ def run(args) -> int:
     from ._simcli import load_controller
     model = load_model(args.model)
     given = load_controller(model, args.controller) if args.controller else None
-    aw = AntiWindup("conditional") if args.anti_windup == "conditional" else None
+    aw = AntiWindup("conditional") if args.anti_windup == "conditional" else args.anti_windup
     paths = export_c(model, args.c_dir, controller=given, sample_time=args.sample_time,
                      method=args.method, anti_windup=aw, force=args.force)
     print(f"setpoint export: wrote {', '.join(str(p) for p in paths)}")

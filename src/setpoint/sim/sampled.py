@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -352,7 +352,6 @@ def sampled_closed_loop_batch(op, controller, hardware: Hardware, *,
                        float(t[-1] - t[0]), anti_windup)
     P, _, X0, _ = plan.arrays(sets, disturbance=disturbance)
     opts = options or core.Options(rtol=rtol, atol=atol)
-    from dataclasses import replace
     lay = replace(plan.layout, label=f"{model.name} (sampled closed loop, Ts = {law.dt:g})")
     nref = int(np.sum(loop.src < 0))
 
