@@ -21,7 +21,7 @@ import numpy as np
 from .. import lti
 from ..controller import LinearController, inner_outer, unity
 from ..design import lti as loop, verify
-from ..errors import DesignError
+from ..errors import DesignError, ModelError
 from ..lti import TransferFunction as Tf
 
 LOCUS_SPAN = 3.0          # the root locus from 10^-3 to 10^3 times the current gain
@@ -55,10 +55,9 @@ class Shaped:
 
 def _series(shaped: Shaped, K0: LinearController) -> LinearController:
     """δu = C(s)·(K0(s)·[r; δy]): the edited C(s) after a fixed controller (state feedback)."""
-    u = K0.outputs[0]
+    u, tf = K0.outputs[0], shaped.tf()
     first = lti.StateSpace(K0.A, K0.B, K0.C, K0.D, inputs=K0.inputs, outputs=K0.outputs)
-    after = lti.TransferFunction(shaped.tf().num, shaped.tf().den, input=u, output=u)
-    s = lti.series(first, after.to_state_space())
+    s = lti.series(first, lti.TransferFunction(tf.num, tf.den, input=u, output=u).to_state_space())
     return LinearController(s.A, s.B, s.C, s.D, K0.inputs, K0.outputs, K0.structure)
 
 
@@ -97,14 +96,14 @@ class Loop:
         K = (from_model(model, analysis.op.parameter_values)
              if spec is not None and spec.transfer_function is not None else None)
         if K is not None and getattr(K, "sample_time", None) is not None:
-            from ..errors import ModelError
             raise ModelError("the model's [controller] is written in z: the studio shapes a "
                              "continuous C(s)", file=model.source,
                              hint="start the studio on a copy without the [controller] "
                                   "section, or with the controller written in s")
         start = design(analysis, controller=K, verify_nonlinear=False)
         if getattr(start, "hardware", None) is not None:
-            from ..errors import ModelError
+            # setpoint design verified the loop sampled, delayed or limited: the studio's
+            # continuous figures would not be its figures
             raise ModelError("the model's hardware keys (sample_time, delay, [actuator], "
                              "[sensor]) make setpoint design verify the sampled or limited "
                              "loop, which the studio does not show: it shapes the continuous "
