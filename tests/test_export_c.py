@@ -276,19 +276,26 @@ def test_a_continuous_design_has_no_c_files():
 def test_a_saturating_integrator_gets_anti_windup_by_default(tmp_path, write_model):
     # the PI tank's pump saturates: by default the export builds in the anti-windup the
     # design would choose (back-calculation: the PI's zero is inside the unit circle);
-    # --anti-windup none leaves it out, conditional holds the state
+    # "none" leaves it out, conditional holds the state
     text = (HW_PLANTS / "pi_tank.toml").read_text().replace(
         "[controller]", "[actuator.q]\nmin = 0\nmax = 0.6\n\n[controller]")
     path = write_model(text)
-    for option, marker in (("auto", "SP_L"), ("none", None), ("conditional", "freeze = 1")):
-        out = tmp_path / option
-        rc = run_cli("export", path, "--c", out, "--sample-time", "0.05", "--anti-windup",
-                     option)
-        assert rc.returncode == 0, rc.stderr
+    model = setpoint.load_model(path)
+    for option, marker in (("auto", "SP_L"), ("none", None),
+                           (AntiWindup("conditional"), "freeze = 1")):
+        out = tmp_path / str(marker)
+        export_c(model, out, sample_time=0.05, anti_windup=option)
         src = (out / SOURCE).read_text()
         assert ("SP_L" in src) == (marker == "SP_L")
         assert ("freeze = 1" in src) == (marker == "freeze = 1")
+    # the command line's choice reaches it
+    rc = run_cli("export", path, "--c", tmp_path / "cli", "--sample-time", "0.05",
+                 "--anti-windup", "conditional")
+    assert rc.returncode == 0, rc.stderr
+    assert "freeze = 1" in (tmp_path / "cli" / SOURCE).read_text()
     # without a limit there is nothing to wind up
-    plain = write_model((HW_PLANTS / "pi_tank.toml").read_text(), "plain.toml")
-    assert run_cli("export", plain, "--c", tmp_path / "p", "--sample-time", "0.05").returncode == 0
-    assert "SP_L" not in (tmp_path / "p" / SOURCE).read_text()
+    plain = setpoint.load_model(HW_PLANTS / "pi_tank.toml")
+    export_c(plain, tmp_path / "plain", sample_time=0.05)
+    assert "SP_L" not in (tmp_path / "plain" / SOURCE).read_text()
+    with pytest.raises(ModelError, match="anti_windup"):
+        export_c(plain, tmp_path / "bad", sample_time=0.05, anti_windup="sometimes")
