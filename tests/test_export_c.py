@@ -299,3 +299,16 @@ def test_a_saturating_integrator_gets_anti_windup_by_default(tmp_path, write_mod
     assert "SP_L" not in (tmp_path / "plain" / SOURCE).read_text()
     with pytest.raises(ModelError, match="anti_windup"):
         export_c(plain, tmp_path / "bad", sample_time=0.05, anti_windup="sometimes")
+
+
+@needs_cc
+@pytest.mark.slow
+def test_the_examples_maglev_designed_controller_in_c_equals_the_sampled_simulation(tmp_path):
+    # examples/maglev.toml as it is: the controller setpoint designs for it (a fast
+    # observer-based state feedback), sampled every 0.1 ms, with a voltage range
+    model = setpoint.load_model(ROOT / "examples" / "maglev.toml")
+    design = setpoint.design_controller(setpoint.analyze(model))
+    hw = Hardware(actuators=(Actuator("V", min=0.0, max=60.0),), sampling=Sampling(1e-4))
+    run, got = check_equal(tmp_path, ROOT / "examples" / "maglev.toml", hw, reference=0.001,
+                           t_final=0.2, controller=design.controller)
+    assert abs(run.trajectory.outputs["y"][-1] - 0.011) < 1e-4       # it tracks the step
