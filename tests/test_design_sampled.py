@@ -365,3 +365,31 @@ def test_design_cli_writes_figures_and_latex_for_a_sampled_loop(tmp_path):
     assert "rov-root_locus.svg" in figs and len(figs) == 5
     assert "Im z" in (tmp_path / "fig" / "rov-root_locus.svg").read_text()
     assert (tmp_path / "d.tex").read_text().strip()
+
+
+@pytest.mark.slow
+def test_report_shows_the_step_with_and_without_anti_windup(tmp_path):
+    from tests.conftest import run_cli
+    path = tmp_path / "tank.toml"
+    path.write_text(tank_text(0.5, 0.1, "[actuator.q]\nmin = 0\nmax = 0.6"))
+    r = run_cli("report", path, "-o", tmp_path / "out")
+    assert r.returncode == 0, r.stderr[-2000:]
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "figures/step_anti_windup.svg" in md
+    assert "| figure of merit | without anti-windup | with anti-windup |" in md
+    assert "The controller is discrete (Ts = 0.5 s)" in md
+    script = next((tmp_path / "out").glob("*.m")).read_text()
+    assert "c2d(Kcs, Ts, 'prewarp', wp)" in script and "Gd = c2d(ss(A, b, Cm, dm), Ts, 'zoh')" \
+        in script
+
+
+def test_delivered_controller_is_the_verified_one():
+    """What an export should run for a file's continuous C(s): the design's own c2d."""
+    from setpoint.design.hardware_loop import delivered_controller
+    model = setpoint.model_from_text(tank_text(0.5, 0.1), "tank.toml")
+    a = analysis_for_design(model)
+    d = setpoint.design_controller(a)
+    K = setpoint.controller.from_model(model, a.op.parameter_values)
+    Kd = delivered_controller(a, K, model.sections.hardware)
+    for m in "ABCD":
+        assert np.array_equal(getattr(Kd, m), getattr(d.controller, m))

@@ -137,6 +137,23 @@ def realize(K: LinearController, loop: LoopHardware, crossover: float) -> Linear
                prewarp=crossover if math.isfinite(crossover) else None)
 
 
+def delivered_controller(analysis, K: LinearController, hardware: Hardware,
+                         input_: str | None = None, output: str | None = None
+                         ) -> LinearController:
+    """The discrete controller the design verifies for a continuous K on ``hardware``
+    (c2d by its method, Tustin prewarped at the loop's crossover on the plant with its
+    dead time and the hold's lag): what an export must run to be the verified one."""
+    if K.discrete or hardware.sampling is None or hardware.sampling.sample_time is None:
+        return K
+    lin = analysis.linear
+    output = output or K.inputs[1]
+    input_ = input_ or K.outputs[0]
+    loop = loop_hardware(analysis.model, hardware, input_, output)
+    p = lti.Plant.from_linear(lin, input_, output, tuple(K.inputs[1:]))
+    wc = lti.margins(design_plant(p, loop.design_lag()), K).crossover
+    return realize(K, loop, wc)
+
+
 def verification_plants(loop: LoopHardware, single: lti.Plant, full: lti.Plant
                         ) -> tuple[lti.Plant, lti.Plant, lti.Plant, lti.Plant]:
     """(single, full) for the linear checks and (single, full) for the margins:

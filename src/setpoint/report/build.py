@@ -66,6 +66,14 @@ def build(inputs, stage=_quiet) -> Built:
         if req_sec is not None:
             sections.append(req_sec)
         controller, source = control_sections.controller_source(a)
+        if controller is not None and not model.sections.hardware.ideal:
+            # the polynomial loop of control_sections is continuous and delay-free: a
+            # discrete or delayed loop is the design's (setpoint design, with requirements)
+            sections.append(control_sections.missing(
+                "Controller loop", "Not in this report: the model's controller runs sampled, "
+                "delayed or limited ([controller] sample_time, [model] delay, [actuator]), "
+                "which only the design's verification covers; add [requirements] to have it."))
+            controller = None
         if controller is not None:
             sec, lp = control_sections.loop_section(a, controller, source)
             sections.append(sec)

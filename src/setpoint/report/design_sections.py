@@ -41,7 +41,23 @@ def controller_section(a, d) -> tuple[Section, object | None]:
     blocks.append(Para("Closed-loop poles: " + ", ".join(_ctxt(p) for p in d.poles) + "."))
     lp = None
     K = d.controller
-    if K.structure in ("unity", "inner-outer") and K.num is not None and len(K.inputs) == 2:
+    if K.discrete:
+        # the s-plane figures (root locus, Nyquist, Bode of C(s)G(s)) are the continuous
+        # design's, before c2d; the margins above are the discrete loop's
+        Kc = d.hardware.continuous_controller if d.hardware is not None else None
+        blocks.append(Note("The controller is discrete (Ts = "
+                           f"{K.sample_time:g} {unit}); the margins above are the discrete "
+                           "loop's (z = e^{jωTs}). " + (
+                               "The figures below are the continuous design's, before it was "
+                               "discretized." if Kc is not None else
+                               "It was given in z: the s-plane figures do not apply.")))
+        K = Kc
+    elif d.hardware is not None and d.hardware.delay:
+        blocks.append(Note(f"The margins above include the exact dead time e^(−{d.hardware.delay:g}s); "
+                           "the figures below are of the rational loop C(s)G(s) without it."))
+    if K is None:
+        pass
+    elif K.structure in ("unity", "inner-outer") and K.num is not None and len(K.inputs) == 2:
         sec, lp = cs.loop_section(a, K, "the design")
         keep = [b for b in sec.blocks if isinstance(b, figures.Figure)]
         blocks += keep
