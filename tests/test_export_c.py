@@ -312,3 +312,15 @@ def test_the_examples_maglev_designed_controller_in_c_equals_the_sampled_simulat
     run, got = check_equal(tmp_path, ROOT / "examples" / "maglev.toml", hw, reference=0.001,
                            t_final=0.2, controller=design.controller)
     assert abs(run.trajectory.outputs["y"][-1] - 0.011) < 1e-4       # it tracks the step
+
+
+def test_matched_export_maps_the_controllers_poles(tmp_path):
+    # the ROV's C(s) has poles at -1/0.72, -1/0.095, -1/0.091: matched puts them at e^{pTs}
+    import re
+    model = setpoint.load_model(ROOT / "examples" / "rov.toml")
+    export_c(model, tmp_path, sample_time=0.1, method="matched")
+    line = next(ln for ln in (tmp_path / SOURCE).read_text().splitlines() if "SP_A[" in ln)
+    A = np.array([float(v) for v in re.findall(r"-?\d[\d.e+-]*", line.split("=", 1)[1])])
+    z = np.sort(np.linalg.eigvals(A.reshape(3, 3)).real)
+    want = np.sort(np.exp(-0.1 / np.array([0.72, 0.095, 0.091])))
+    assert z == pytest.approx(want, rel=1e-9)
