@@ -324,3 +324,19 @@ def test_matched_export_maps_the_controllers_poles(tmp_path):
     z = np.sort(np.linalg.eigvals(A.reshape(3, 3)).real)
     want = np.sort(np.exp(-0.1 / np.array([0.72, 0.095, 0.091])))
     assert z == pytest.approx(want, rel=1e-9)
+
+
+def test_export_runs_the_discrete_controller_the_design_verifies(tmp_path):
+    # the model's continuous C(s) at Ts = 0.1: the exported matrices are those of
+    # design.hardware_loop.delivered_controller (Tustin prewarped at the crossover)
+    import re
+    from setpoint.design.hardware_loop import delivered_controller
+    model = setpoint.load_model(ROOT / "examples" / "rov.toml")
+    export_c(model, tmp_path, sample_time=0.1)
+    hw = Hardware(sampling=Sampling(0.1))
+    Kd = delivered_controller(setpoint.analyze(model), ctl.from_model(model), hw)
+    src = (tmp_path / SOURCE).read_text()
+    for name, M in (("SP_A", Kd.A), ("SP_C", Kd.C), ("SP_D", Kd.D)):
+        line = next(ln for ln in src.splitlines() if f"{name}[" in ln)
+        got = [float(v) for v in re.findall(r"-?\d[\d.e+-]*", line.split("=", 1)[1])]
+        assert got == list(np.ravel(M))

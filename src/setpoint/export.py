@@ -301,9 +301,11 @@ def export_c(model: "Model", directory: str | Path, *, controller: Any = None,
     if dt and (hardware.sampling is None or hardware.sampling.automatic):
         hardware = with_sampling(hardware, dt)      # the design's (or the given) Ts
     elif not dt and hasattr(K, "structure"):
-        # the design's discretization (matched maps a unity loop's C(s) pole by pole)
-        from .design.sampling import c2d
-        K = c2d(K, hardware.sampling.sample_time, hardware.sampling.method)
+        # the discrete controller the design verifies for this C(s): its c2d (Tustin
+        # prewarped at the loop's crossover; matched pole by pole), not another one
+        from .design.hardware_loop import delivered_controller
+        from .workflow import analyze
+        K = delivered_controller(analyze(model), K, hardware)
     if anti_windup == "auto":
         anti_windup = chosen or default_anti_windup(as_law(K, hardware), hardware)
     elif anti_windup == "none":
