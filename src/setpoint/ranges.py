@@ -23,6 +23,9 @@ MAX_POINTS = 10_000_000
 MAX_RUNS = 100_000_000
 MAX_LISTED_RUNS = 1_000_000
 MAX_THREADS = 1024
+# Controller samples in one sampled-data run: each keeps its command, v and state
+# (tens of bytes), so 10⁶ (a 1 kHz loop for 1000 s) stays far below a gigabyte.
+MAX_SAMPLES = 1_000_000
 
 
 @dataclass(frozen=True)

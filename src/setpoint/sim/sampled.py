@@ -275,7 +275,7 @@ def loop_arrays(law: DiscreteLaw, hardware: Hardware, model, slots: tuple[str, .
     def col(values) -> np.ndarray:
         return np.ascontiguousarray(np.array(list(values), dtype=float).reshape(-1))
     return LoopArrays(
-        law, int(math.floor(t_span / law.dt * (1 + 1e-12) + 1e-9)) + 1,
+        law, sample_count(law.dt, t_span, model.source),
         sampling.computation_delay if sampling is not None else 0,
         anti_windup.code if anti_windup else 0, np.ascontiguousarray(ctrl),
         np.array(src, dtype=np.intc),
@@ -289,6 +289,33 @@ def loop_arrays(law: DiscreteLaw, hardware: Hardware, model, slots: tuple[str, .
         col((a.rate or 0.0) if a else 0.0 for a in acts),
         col((a.resolution or 0.0) if a else 0.0 for a in acts),
         col(hardware.delay(n) for n in law.outputs))
+
+
+def sample_count(dt: float, t_span: float, source: str | None = None) -> int:
+    """The controller's samples in a run of ``t_span`` (the first at its start), at
+    least 2 and at most ranges.MAX_SAMPLES: a sample time past the run would act once
+    (and the C loop's time tolerance, which grows with Ts, would end the run at its
+    start), one far below it would allocate and step without bound."""
+    from ..ranges import MAX_SAMPLES
+    ratio = t_span / dt * (1 + 1e-12) + 1e-9        # inf for a subnormal dt
+    count = math.floor(ratio) + 1 if ratio <= MAX_SAMPLES else math.inf
+    if count < 2:
+        raise ModelError(f"the controller's sample time {dt:g} is longer than the run "
+                         f"({t_span:g}): the controller would act only once", file=source,
+                         symbol="sample_time", hint="give a sample_time shorter than the "
+                         "run (e.g. a tenth of the settling time), or a longer t_final")
+    if count > MAX_SAMPLES:
+        raise ModelError(f"the controller's sample time {dt:g} makes {ratio + 1:.3g} samples "
+                         f"in the run of {t_span:g}; at most {MAX_SAMPLES:,}", file=source,
+                         symbol="sample_time", hint=f"give a sample_time of at least "
+                         f"{_up2(t_span / (MAX_SAMPLES - 1)):g}, or a shorter t_final")
+    return int(count)
+
+
+def _up2(v: float) -> float:
+    """``v`` rounded up to two significant digits (a bound to quote in a hint)."""
+    step = 10.0 ** (math.floor(math.log10(v)) - 1)
+    return math.ceil(v / step) * step
 
 
 def run_loop(lib, loop: LoopArrays, p: np.ndarray, refs: np.ndarray, x0: np.ndarray,

@@ -1,0 +1,77 @@
+"""Absurd values of the model file's hardware keys ([controller] sample_time, [model]
+delay, [actuator.NAME], [sensor.NAME]): each is refused with the file, the key and a
+fix, never a hang, a raw allocation error or a run that reports "ok" for a loop it
+never ran."""
+
+import pytest
+
+from setpoint.errors import ModelError
+from setpoint.ranges import MAX_SAMPLES
+from setpoint.sim.sampled import sample_count
+
+from .conftest import run_cli
+
+TANK = """name = "Draining tank"
+[parameters]
+A = 1
+a = 0.1
+g = 9.81
+[model]
+inputs = ["q"]
+equations = ["A*h' = q - a*sqrt(2*g*h)"]
+outputs = ["y = h"]
+[operating_point]
+fixed = { h = 1 }
+solve = ["q"]
+[controller]
+transfer_function = "0.8*(1 + 1/(1.5*s))"
+sample_time = SAMPLE_TIME
+[simulation]
+t_final = 30
+"""
+
+
+def tank(tmp_path, sample_time: str):
+    p = tmp_path / "tank.toml"
+    p.write_text(TANK.replace("SAMPLE_TIME", sample_time))
+    return p
+
+
+def test_a_sample_time_past_the_run_is_refused_not_an_ok_run_that_never_moved(tmp_path):
+    # Ts = 1e16 made the C loop's time tolerance (64 eps * Ts = 142 s) cover the whole
+    # 30 s run: it reported "ok" with h = 1 throughout under a command of 3.2e15.
+    p = tank(tmp_path, "1e16")
+    r = run_cli("simulate", p, "--closed-loop", "--reference", "1.2", timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "sample time 1e+16 is longer than the run" in r.stderr
+    assert str(p) in r.stderr and "hint:" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_sample_time_far_below_the_run_is_refused_before_it_allocates(tmp_path):
+    # Ts = 1e-7 over 30 s: 3e8 samples ran past 120 s and 5 GB; 1e-300 was NumPy's
+    # "Maximum allowed dimension exceeded" as an internal error.
+    p = tank(tmp_path, "1e-300")
+    r = run_cli("simulate", p, "--closed-loop", "--reference", "1.2", timeout=60)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "3e+301 samples" in r.stderr and f"at most {MAX_SAMPLES:,}" in r.stderr
+    assert "ValueError" not in r.stderr and "report this" not in r.stderr
+
+
+@pytest.mark.parametrize("dt, span, samples", [(0.1, 30.0, 301), (30.0, 30.0, 2),
+                                               (1e-3, 1.0, 1001)])
+def test_sample_count_counts_the_first_and_the_last_sample(dt, span, samples):
+    assert sample_count(dt, span) == samples
+
+
+@pytest.mark.parametrize("dt", [5e-324, 1e-300, 30 / MAX_SAMPLES / 2, 30.000001, 1e300])
+def test_sample_count_refuses_a_sample_time_outside_the_run(dt):
+    with pytest.raises(ModelError) as e:
+        sample_count(dt, 30.0, "tank.toml")
+    assert e.value.file == "tank.toml" and e.value.symbol == "sample_time" and e.value.hint
+
+
+def test_the_smallest_sample_time_the_hint_gives_is_accepted():
+    with pytest.raises(ModelError) as e:
+        sample_count(1e-7, 30.0)
+    hinted = float(e.value.hint.split("at least ")[1].split(",")[0])
+    assert sample_count(hinted, 30.0) <= MAX_SAMPLES
