@@ -340,6 +340,11 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
         sampled = hardware is not None and sampled_loop.runs_sampled(K, hardware)
         horizon = t_final or closed_loop_horizon(model)
         options = dict(parameters=parameters, rtol=rtol, atol=atol)
+        if sampled and not K.discrete:
+            # the discrete controller the design verifies for this C(s) (its c2d,
+            # prewarped at the crossover), not a second discretization
+            from .design.hardware_loop import delivered_controller
+            K = delivered_controller(analysis or analyze(model), K, hardware)
         if sampled:
             run = sampled_loop.simulate_sampled(op, K, hardware, reference=reference,
                                                 t_final=horizon, points=points,
