@@ -16,11 +16,13 @@ def _forbid(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the report computed something itself")
     import setpoint.design.designer as designer
+    import setpoint.report.loop as loop
     import setpoint.sim.api as api
     import setpoint.workflow as workflow
     for mod, name in ((designer, "design"), (api, "simulate"), (api, "simulate_batch"),
                       (workflow, "design_controller"), (workflow, "phase_portrait"),
-                      (workflow, "simulate")):
+                      (workflow, "simulate"), (loop, "close"), (loop, "step"),
+                      (loop, "closed_loop_ss"), (loop, "linear_step")):
         monkeypatch.setattr(mod, name, refuse)
 
 
@@ -95,3 +97,18 @@ def test_a_model_without_requirements_says_why_there_is_no_design():
     a = setpoint.analyze(setpoint.load_model("tests/plants/spring.toml"))
     inputs = reportinputs.prepare(a)
     assert inputs.design is None and "no [requirements]" in inputs.no_design
+
+
+def test_a_model_s_own_controller_without_a_design_comes_with_its_loop_and_step(
+        monkeypatch, tmp_path):
+    """No [requirements], a [controller]: the report shows that controller's loop and
+    linear step, computed by prepare, not by the report."""
+    path = tmp_path / "spring_k.toml"
+    path.write_text(SPRING.split("[requirements]")[0]
+                    + '[controller]\ntransfer_function = "2*(1 + 0.5*s)/s"\n')
+    inputs = reportinputs.prepare(setpoint.analyze(setpoint.load_model(path)))
+    assert inputs.design is None and inputs.loop is not None
+    assert inputs.linear_step["settling_time"] > 0
+    _forbid(monkeypatch)
+    titles = [s.title for s in build.build(inputs).document.sections]
+    assert "Controller and loop" in titles and "Linear verification" in titles

@@ -112,7 +112,8 @@ def _design_sections(d) -> list[Section]:
         from .design.render import text
         from .report.document import Code
         return [Section("Design", (Para(d.verdict + "."), Code(text(d))))]
-    return ([ds.specifications_section(d), ds.controller_section(a, d)[0]]
+    from .reportinputs import design_loop
+    return ([ds.specifications_section(d), ds.controller_section(a, d, design_loop(a, d))[0]]
             + ds.verification_sections(a, d))
 
 

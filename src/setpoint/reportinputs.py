@@ -29,6 +29,13 @@ class ReportInputs:
     time_run: Any = None             # the [simulation] run (a Trajectory), if asked for
     study: StudyRuns | None = None   # the [study] runs, if asked for
     phase: Any = None                # the [phase] portrait (a results.PhasePortrait)
+    # The loop of a single-loop controller (report.loop.Loop: L, the closed loop, margins):
+    # the design's, or without a design the model's [controller] (``source`` says which),
+    # then with its linear step (report.loop.linear_step's figures).
+    controller: Any = None
+    source: str = ""
+    loop: Any = None
+    linear_step: dict | None = None
 
 
 STAGES = 2          # the calls of ``stage`` in prepare
@@ -45,7 +52,39 @@ def prepare(analysis, design=None, *, stage: Callable[[str], None] = lambda name
         design, why = report_design(analysis)
     stage("simulations")
     return ReportInputs(analysis, design, why, _time_run(analysis), _study(analysis),
-                        _phase(analysis))
+                        _phase(analysis), **_loop(analysis, design))
+
+
+def design_loop(a, design):
+    """The loop (report.loop.Loop) of a design's controller when it is a single loop
+    (unity feedback, or inner and outer): what the loop figures draw; else None."""
+    from .report import loop
+    K = design.controller
+    if K.discrete:
+        # the s-plane figures are the continuous design's, before c2d (none for a
+        # controller given in z)
+        K = design.hardware.continuous_controller if design.hardware is not None else None
+    single = K is not None and K.structure in ("unity", "inner-outer") and K.num is not None \
+        and len(K.inputs) == 2
+    return loop.controller_loop(a, K) if single else None
+
+
+def _loop(a, design) -> dict:
+    """The controller the report's loop figures show, its loop and (without a design,
+    which has its own verification) its linear step."""
+    from .report import loop
+    if design is not None:
+        return {"controller": design.controller, "source": "the design",
+                "loop": design_loop(a, design)}
+    if a.model.sections.controller is None:
+        return {"source": "the model file has no [controller] section and no design is "
+                          "available"}
+    from .controller import from_model
+    K = from_model(a.model, a.op.parameter_values)
+    out = {"controller": K, "source": "the model file's [controller] section"}
+    if not a.model.sections.hardware.ideal:
+        return out          # sampled, delayed or limited: only a design verifies that loop
+    return {**out, "loop": loop.controller_loop(a, K), "linear_step": loop.linear_step(a, K)}
 
 
 def report_design(a):

@@ -141,7 +141,7 @@ def rows(item, limit: float = LIMIT, _depth: int = 0) -> list[Row]:
         return [Row(lhs, op, (sp.ImmutableMatrix(M),))] + extra
     if isinstance(rhs, sp.Add) and not _is_fraction(rhs):
         return _split_sum(lhs, op, rhs, limit)
-    num, den = (split_fraction(rhs) if isinstance(rhs, sp.Mul) else
+    num, den = (split_fraction(rhs) if isinstance(rhs, (sp.Mul, sp.Pow)) else
                 sp.fraction(sp.together(rhs), exact=True))
     if max(width(num), width(den)) + (width(lhs) + 3 if lhs is not None else 0) <= limit:
         return [Row(lhs, op, (rhs,))]

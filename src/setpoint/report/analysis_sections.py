@@ -209,9 +209,16 @@ def _poly_display(c, digits=DIGITS) -> sp.Expr:
     return sp.Add(*[_f(ck, digits) * S ** (n - k) for k, ck in enumerate(c) if ck != 0])
 
 
+def _over(n, d) -> sp.Expr:
+    """n/d as written (unevaluated); 1/d and −1/d without a written 1 (not "1 \\frac{1}{s}")."""
+    inv = sp.Pow(d, -1, evaluate=False)
+    if n == 1:
+        return inv
+    return sp.Mul(sp.Integer(-1) if n == -1 else n, inv, evaluate=False)
+
+
 def numeric_tf(num, den, digits=DIGITS) -> sp.Expr:
-    return sp.Mul(_poly_display(num, digits), sp.Pow(_poly_display(den, digits), -1, evaluate=False),
-                  evaluate=False)
+    return _over(_poly_display(num, digits), _poly_display(den, digits))
 
 
 def zpk_expression(tf) -> sp.Expr:
@@ -222,12 +229,28 @@ def zpk_expression(tf) -> sp.Expr:
             counts[key] = counts.get(key, 0) + 1
         out = []
         for (re, im), k in counts.items():
-            base = S if (re, im) == (0, 0) else sp.Add(S, -_c(complex(re, im)), evaluate=False)
+            base = S if (re, im) == (0, 0) else _s_minus(complex(re, im))
             out.append(base if k == 1 else sp.Pow(base, k, evaluate=False))
         return out
-    num = sp.Mul(_f(tf.gain), *factors(tf.zeros), evaluate=False)
-    den = sp.Mul(*factors(tf.poles), evaluate=False) if tf.poles else sp.Integer(1)
-    return sp.Mul(num, sp.Pow(den, -1, evaluate=False), evaluate=False)
+    zeros, poles = factors(tf.zeros), factors(tf.poles)
+    k = _f(tf.gain)
+    # "s/(s + 1)²" and "−s/(s + 1)", not "1 s/…" or "(−1) 1 s/…": a unit K0 is not
+    # written before a factor; one flat product, so the printers set a minus in front
+    lead = [] if k == 1 and (zeros or poles) else \
+        [sp.Integer(-1)] if k == -1 and (zeros or poles) else [k]
+    parts = lead + zeros
+    if poles:
+        parts.append(sp.Pow(poles[0] if len(poles) == 1 else sp.Mul(*poles, evaluate=False),
+                            -1, evaluate=False))
+    return parts[0] if len(parts) == 1 else sp.Mul(*parts, evaluate=False)
+
+
+def _s_minus(z: complex) -> sp.Expr:
+    """s − z as one sum, "s + 0.115 − 0.170884j" (not "s + (0.115 − 0.170884j)")."""
+    c = -_c(z)
+    re, im = c.as_real_imag()
+    terms = [S] + ([re] if re else []) + ([sp.Mul(im, sp.I, evaluate=False)] if im else [])
+    return sp.Add(*terms, evaluate=False)
 
 
 def _collected(tf) -> Relation | None:
@@ -242,7 +265,7 @@ def _collected(tf) -> Relation | None:
     d = sp.Add(*[sp.factor_terms(sp.cancel(c * common)) * S ** (den.degree() - i)
                  for i, c in enumerate(den.all_coeffs()) if c != 0])
     return Relation(sp.Symbol(f"G_{tf.output},{tf.input}(s)"),
-                    sp.Mul(n, sp.Pow(d, -1, evaluate=False), evaluate=False))
+                    _over(n, d))
 
 
 def transfer_section(a, unit: str) -> Section:

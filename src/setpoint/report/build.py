@@ -51,7 +51,7 @@ def build(inputs, stage=_quiet) -> Built:
     if d is not None:
         controller = d.controller
         sections.append(ds.specifications_section(d))
-        sec, lp = ds.controller_section(a, d)
+        sec, lp = ds.controller_section(a, d, inputs.loop)
         sections.append(sec)
         sections.extend(ds.verification_sections(a, d))
         numbers.update(margins=d.margins, closed_poles=d.poles,
@@ -65,7 +65,7 @@ def build(inputs, stage=_quiet) -> Built:
         req_sec = control_sections.requirements_section(a)
         if req_sec is not None:
             sections.append(req_sec)
-        controller, source = control_sections.controller_source(a)
+        controller, lp, step_figs = inputs.controller, inputs.loop, inputs.linear_step
         if controller is not None and not model.sections.hardware.ideal:
             # the polynomial loop of control_sections is continuous and delay-free: a
             # discrete or delayed loop is the design's (setpoint design, with requirements)
@@ -75,10 +75,9 @@ def build(inputs, stage=_quiet) -> Built:
                 "which only the design's verification covers; add [requirements] to have it."))
             controller = None
         if controller is not None:
-            sec, lp = control_sections.loop_section(a, controller, source)
+            sec, lp = control_sections.loop_section(a, controller, inputs.source, lp)
             sections.append(sec)
-            lin_sec, step_figs = control_sections.linear_step_section(a, controller, lp)
-            sections.append(lin_sec)
+            sections.append(control_sections.linear_step_section(a, controller, step_figs))
             numbers.update(margins=lp.margins, closed_poles=lp.closed_poles,
                            settling_time=step_figs["settling_time"])
         if model.sections.requirements is not None:

@@ -2,14 +2,14 @@
 and its loop (margins, root locus, Nyquist), and the linear step response.
 
 The controller is the design's when ``setpoint.design`` gives one, else the
-model file's ``[controller]`` (the ROV exam's sisotool controller).
+model file's ``[controller]`` (the ROV exam's sisotool controller); its loop and
+linear step come computed (``setpoint.reportinputs``).
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
 import sympy as sp
 
 from ..steps import Relation, Step
@@ -63,24 +63,10 @@ def requirements_section(a) -> Section | None:
     return Section("Requirements → specifications", tuple(blocks), "2a")
 
 
-def controller_source(a, design=None):
-    """(LinearController, where it comes from) or (None, why not)."""
-    if design is not None and getattr(design, "controller", None) is not None:
-        return design.controller, "the design (section Controller design)"
-    if a.model.sections.controller is not None:
-        from ..controller import from_model
-        return from_model(a.model, a.op.parameter_values), "the model file's [controller] section"
-    return None, "the model file has no [controller] section and no design is available"
-
-
-def loop_section(a, controller, source: str) -> tuple[Section, loop.Loop]:
+def loop_section(a, controller, source: str, lp: loop.Loop) -> tuple[Section, loop.Loop]:
     model = a.model
     req = model.sections.requirements
     unit = model.time_unit or "s"
-    out_name = controller.inputs[1]
-    in_name = controller.outputs[0]
-    tf = a.tf(in_name, out_name)
-    lp = loop.close(tf, controller)
     blocks: list = [Para(f"The controller comes from {source}; in deviation variables "
                          + ("δu = C(s)·(r − δy)." if controller.structure == "unity" else
                             "δu = v − Ci(s)·δy with v = C(s)·(r − δy)."))]
@@ -140,27 +126,15 @@ def loop_section(a, controller, source: str) -> tuple[Section, loop.Loop]:
     return Section("Controller and loop", tuple(blocks), "2b–2d"), lp
 
 
-def linear_step_section(a, controller, lp) -> tuple[Section, dict]:
-    """Closed-loop step on the linear model, with the exam's figures of merit."""
+def linear_step_section(a, controller, figs: dict) -> Section:
+    """The linear closed-loop step (``linear_step``'s figures) against the requirements."""
     model = a.model
     req = model.sections.requirements
     unit = model.time_unit or "s"
-    amp = req.reference if req else 1.0
-    band = req.settling_band if req else 0.02
     out_name, in_name = controller.inputs[1], controller.outputs[0]
-    ss = loop.closed_loop_ss(a.linear, controller, out_name, in_name)
-    Ta = req.settling_time if (req and req.settling_time) else 10.0
-    t_final = max(5 * Ta, float(model.sections.simulation.t_final or 0))
-    t, Y = loop.step(*ss, t_final)
-    dc = float((ss[2] @ np.linalg.solve(-ss[0], ss[1]) + ss[3])[0, 0])
-    y, u = amp * Y[0], amp * Y[1]
-    final = amp * dc
-    ts = loop.settling_time(t, y, final, band)
-    over = max(0.0, float(np.max(np.sign(final) * (y - final)))) / abs(final)
-    under = max(0.0, float(np.max(-np.sign(final) * y))) / abs(final)
-    figs = {"settling_time": ts, "overshoot": over, "undershoot": under,
-            "steady_state_error": abs(amp - final) / abs(amp), "max_control": float(np.max(np.abs(u))),
-            "t": t, "y": y, "u": u, "final": final, "amplitude": amp, "band": band}
+    t, y, u, final = figs["t"], figs["y"], figs["u"], figs["final"]
+    amp, band = figs["amplitude"], figs["band"]
+    ts, over, under = figs["settling_time"], figs["overshoot"], figs["undershoot"]
     meets = []
     if req:
         if req.settling_time:
@@ -189,7 +163,7 @@ def linear_step_section(a, controller, lp) -> tuple[Section, dict]:
                               "with the settling band."))
     blocks.append(effort_figure(t, u, f"δ{in_name}" + (f" [{uu}]" if uu else ""), unit,
                                 "effort_linear", "Control effort δu(t) for the same step."))
-    return Section("Linear verification", tuple(blocks), "2e"), figs
+    return Section("Linear verification", tuple(blocks), "2e")
 
 
 def step_figure(t, y, final, band, req, ylabel, unit, name, caption, extra=(), show_band=True,

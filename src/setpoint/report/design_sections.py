@@ -18,7 +18,7 @@ def specifications_section(d) -> Section:
     return Section("Requirements → specifications", tuple(d.specs.steps), "2a")
 
 
-def controller_section(a, d) -> tuple[Section, object | None]:
+def controller_section(a, d, lp) -> tuple[Section, object | None]:
     """The design's steps, its margins, and the loop figures of a single loop."""
     n_spec = len(d.specs.steps)
     blocks: list = [Para(("The model's [controller] is checked, not designed: "
@@ -39,7 +39,6 @@ def controller_section(a, d) -> tuple[Section, object | None]:
     blocks.append(Table(("margin", "value", "at ω"), rows, "Stability margins (loop broken at the "
                         "plant input)"))
     blocks.append(Para("Closed-loop poles: " + ", ".join(_ctxt(p) for p in d.poles) + "."))
-    lp = None
     K = d.controller
     if K.discrete:
         # the s-plane figures (root locus, Nyquist, Bode of C(s)G(s)) are the continuous
@@ -57,8 +56,8 @@ def controller_section(a, d) -> tuple[Section, object | None]:
                            "the figures below are of the rational loop C(s)G(s) without it."))
     if K is None:
         pass
-    elif K.structure in ("unity", "inner-outer") and K.num is not None and len(K.inputs) == 2:
-        sec, lp = cs.loop_section(a, K, "the design")
+    elif lp is not None:        # a single loop (reportinputs.design_loop computed it, of K)
+        sec, lp = cs.loop_section(a, K, "the design", lp)
         keep = [b for b in sec.blocks if isinstance(b, figures.Figure)]
         blocks += keep
     else:

@@ -184,3 +184,31 @@ def settling_time(t, y, final: float, band: float) -> float:
     y0, y1 = y[i], y[i + 1]
     frac = 0.0 if y1 == y0 else (level - y0) / (y1 - y0)
     return float(t[i] + min(max(frac, 0.0), 1.0) * (t[i + 1] - t[i]))
+
+
+def controller_loop(a, controller) -> Loop:
+    """The loop C(s)G(s) of a single-loop controller around the analysis's G(s)."""
+    return close(a.tf(controller.outputs[0], controller.inputs[1]), controller)
+
+
+def linear_step(a, controller) -> dict:
+    """Closed-loop step on the linear model and the exam's figures of merit (computed
+    before the report, by ``reportinputs``, for a controller without a design)."""
+    model = a.model
+    req = model.sections.requirements
+    amp = req.reference if req else 1.0
+    band = req.settling_band if req else 0.02
+    out_name, in_name = controller.inputs[1], controller.outputs[0]
+    ss = closed_loop_ss(a.linear, controller, out_name, in_name)
+    Ta = req.settling_time if (req and req.settling_time) else 10.0
+    t_final = max(5 * Ta, float(model.sections.simulation.t_final or 0))
+    t, Y = step(*ss, t_final)
+    dc = float((ss[2] @ np.linalg.solve(-ss[0], ss[1]) + ss[3])[0, 0])
+    y, u = amp * Y[0], amp * Y[1]
+    final = amp * dc
+    ts = settling_time(t, y, final, band)
+    over = max(0.0, float(np.max(np.sign(final) * (y - final)))) / abs(final)
+    under = max(0.0, float(np.max(-np.sign(final) * y))) / abs(final)
+    return {"settling_time": ts, "overshoot": over, "undershoot": under,
+            "steady_state_error": abs(amp - final) / abs(amp), "max_control": float(np.max(np.abs(u))),
+            "t": t, "y": y, "u": u, "final": final, "amplitude": amp, "band": band}
