@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SPRING = BASE        # the spring of the error cases: [controller], [study], [phase]
 
 EXPORTED = [
-    "Analysis", "Design", "DesignError", "EquilibriumError", "ExpressionError",
-    "LinearController", "LinearModel", "MissingDependencyError", "Model", "ModelError",
+    "Analysis", "Controller", "Design", "DesignError", "EquilibriumError", "ExpressionError",
+    "LinearModel", "MissingDependencyError", "Model", "ModelError",
     "OperatingPoint", "OutputExistsError", "PhasePlane", "PhasePortrait", "SetpointError",
     "Simulation", "SolverError", "Sweep", "SymbolicTimeout", "Trajectory", "TransferFunction",
     "analyze", "as_controller", "design_controller", "export_c", "load_model",
@@ -155,7 +155,7 @@ def test_simulate_refuses_closed_loop_options_for_an_open_loop(spring):
 def test_design_checks_the_models_controller_by_default(checked):
     assert checked.checked_only
     assert checked.structure == "unity"
-    assert checked.controller.num is not None
+    assert checked.controller.transfer_function is not None
 
 
 def test_design_with_a_controller_and_design_true_is_refused(analysis, checked):

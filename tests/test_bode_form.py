@@ -208,15 +208,15 @@ def test_every_transfer_function_s_terminal_bode_line_reads_back_as_g(plant):
 
 
 def _controllers():
-    from setpoint.design.tf import Tf
+    from setpoint.lti import TransferFunction
     return {
-        "PID": Tf.of([2.0, 3.0, 1.0], [1.0, 0.0]),
-        "PI with filter, double integrator": Tf.of([5.0, 1.0], [0.1, 1.0, 0.0, 0.0]),
-        "notch": Tf.of([1.0, 0.5, 4.0], [1.0, 2.0]),
-        "undamped zeros, repeated pole": Tf.of([3.0, 0.0, 12.0], [1.0, 4.0, 4.0]),
-        "derivative": Tf.of([1.0, 0.0], [1.0, 3.0, 2.0]),
-        "RHP zero, unit gain": Tf.of([-1.0, 1.0], [1.0, 0.0]),
-        "static": Tf.of([3.0], [1.0]),
+        "PID": TransferFunction([2.0, 3.0, 1.0], [1.0, 0.0]),
+        "PI with filter, double integrator": TransferFunction([5.0, 1.0], [0.1, 1.0, 0.0, 0.0]),
+        "notch": TransferFunction([1.0, 0.5, 4.0], [1.0, 2.0]),
+        "undamped zeros, repeated pole": TransferFunction([3.0, 0.0, 12.0], [1.0, 4.0, 4.0]),
+        "derivative": TransferFunction([1.0, 0.0], [1.0, 3.0, 2.0]),
+        "RHP zero, unit gain": TransferFunction([-1.0, 1.0], [1.0, 0.0]),
+        "static": TransferFunction([3.0], [1.0]),
     }
 
 

@@ -95,7 +95,7 @@ def test_a_python_control_state_space_round_trips(checked):
     back = setpoint.as_controller(K.to_control(), checked.analysis.model)
     assert back.inputs == K.inputs and back.outputs == K.outputs
     for name in "ABCD":
-        assert np.array_equal(getattr(back, name), getattr(K, name)), name
+        assert np.array_equal(getattr(back.system, name), getattr(K.system, name)), name
 
 
 @pytest.mark.parametrize("make", [
@@ -139,7 +139,8 @@ def test_a_transfer_function_text_is_parsed_not_evaluated(analysis):
         setpoint.as_controller("12*(q + 1)/s", analysis.model)
     assert "transfer function in s" in info.value.hint
     K = setpoint.as_controller("k*(1 + s)/s", analysis.model)      # a parameter, k = 2
-    assert K.num == pytest.approx((2.0, 2.0)) and K.den == pytest.approx((1.0, 0.0))
+    C = K.transfer_function
+    assert C.num == pytest.approx((2.0, 2.0)) and C.den == pytest.approx((1.0, 0.0))
 
 
 # ------------------------------------------------------------------ the CLI

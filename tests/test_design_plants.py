@@ -54,7 +54,7 @@ def test_design_meets_requirements_on_the_nonlinear_plant(name, what):
     g = a.tf()
     if g.type == 0:
         # integral action where the plant has none
-        assert any(abs(p) < 1e-9 for p in np.linalg.eigvals(d.controller.A)), what
+        assert any(abs(p) < 1e-9 for p in np.linalg.eigvals(d.controller.system.A)), what
     _check_step(a, d, a.model.sections.requirements.reference)
     # the linear and the nonlinear column come from one function, which python-control's
     # step_info referees on the same samples
@@ -65,7 +65,7 @@ def test_design_meets_requirements_on_the_nonlinear_plant(name, what):
     if name == "flexible":
         # lightly damped roots (ζ < 0.3) are never cancelled by the controller
         lightly = [p for p in g.poles if p.real < 0 and -p.real / abs(p) < 0.3]
-        cz = np.linalg.eigvals(d.controller.A)
+        cz = np.linalg.eigvals(d.controller.system.A)
         for p in lightly:
             assert not any(abs(p - c) < 1e-3 * abs(p) for c in cz)
     if name == "rhp_zero":

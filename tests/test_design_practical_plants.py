@@ -91,7 +91,8 @@ def test_a_control_bound_too_tight_for_the_settling_time_is_explained():
     # 2 % of a 20 rad/s step in 0.3 s: the designer must say so, not claim a design.
     from dataclasses import replace
 
-    from setpoint.controller import LinearController
+    from setpoint.controller import Controller
+    from setpoint.lti import StateSpace
     a = _prep("dc_motor_speed")
     req = replace(a.model.sections.requirements, max_control=5.0)
     d = design(a, requirements=req, verify_nonlinear=False)
@@ -99,8 +100,8 @@ def test_a_control_bound_too_tight_for_the_settling_time_is_explained():
     assert any("max_control = 5" in c for c in d.specs.conflicts), d.specs.conflicts
     assert d.verdict.startswith("DOES NOT MEET") and "conflict" in d.verdict
     # the bound is real: full positive effort from the operating point, nonlinear plant
-    hold = LinearController(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
-                            np.array([[5.0, 0.0]]), ("r", "y"), ("V",))
+    hold = Controller(StateSpace(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
+                                 np.array([[5.0, 0.0]]), ("r", "y"), ("V",)))
     tr = simulate_closed_loop(a.op, hold, reference=1.0, t_final=0.3, points=301)
     assert tr.ok and tr.outputs["y"][-1] - 100.0 < 0.98 * 20
 
@@ -155,7 +156,7 @@ def test_max_bandwidth_holds_on_the_loop_itself():
     req = replace(a.model.sections.requirements, max_bandwidth=24.0)
     d = design(a, requirements=req, verify_nonlinear=False)
     # L(jω) = −K_y(jω) G_m(jω) from the controller matrices and the linearization
-    K, lin = d.controller, a.linear
+    K, lin = d.controller.system, a.linear
     rows = [list(lin.outputs).index(o) for o in K.inputs[1:]]
     A, B, C = (np.asarray(m, float) for m in (lin.A, lin.B, lin.C))
     B, C = B[:, [list(lin.inputs).index("V")]], C[rows]

@@ -10,7 +10,7 @@ import pytest
 
 import setpoint
 from setpoint.controller import from_model
-from setpoint.design import lti
+from setpoint.design import closed_loop as cloop
 from setpoint.design.designer import analysis_for_design, design
 from setpoint.sim import simulate_closed_loop
 from setpoint.response import step_figures
@@ -52,11 +52,11 @@ def test_exam_controller_reproduces_seed_reference(rov):
 def test_python_control_agrees_on_margins(rov):
     control = pytest.importorskip("control")
     K = from_model(rov.model, rov.op.parameter_values)
-    P = lti.Plant.from_linear(rov.linear, "F", "y")
+    P = cloop.plant_from_linear(rov.linear, "F", "y")
     g = rov.tf("F", "y")
-    L = control.tf(list(K.num), list(K.den)) * control.tf(list(g.num), list(g.den))
+    L = K.transfer_function.to_control() * control.tf(list(g.num), list(g.den))
     gm, pm, _, wpc, wgc, _ = control.stability_margins(L)
-    m = lti.margins(P, K)
+    m = cloop.margins(P, K)
     assert m.gain_margin == pytest.approx(gm, rel=1e-6)
     assert m.phase_margin == pytest.approx(pm, rel=1e-6)
     assert m.crossover == pytest.approx(wgc, rel=1e-6)

@@ -3,7 +3,6 @@ lti.discrete): discretization, the ZOH plant with dead times, margins with the
 exact delay and in discrete time — each against python-control (the referee) or an
 independent simulation written here — and the designs of issue 12's "done means"."""
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +10,10 @@ import pytest
 
 import setpoint
 from setpoint.controller import unity
-from setpoint.design import lti, sampling as sm
+from setpoint.design import closed_loop as cloop, sampling as sm
 from setpoint.design.designer import analysis_for_design, design
 from setpoint.errors import DesignError, LinearSystemError
-from setpoint.lti import discrete
+from setpoint.lti import StateSpace, discrete
 
 ct = pytest.importorskip("control")
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,13 +21,13 @@ HW = ROOT / "tests" / "plants" / "hardware"
 
 # a second-order plant 1/((s + 1)(s + 2)) and a PI-lead controller
 A = np.array([[0.0, 1.0], [-2.0, -3.0]])
-PLANT = lti.Plant(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]), np.zeros((1, 1)),
-                  "u", ("y",))
+PLANT = StateSpace(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]), np.zeros((1, 1)),
+                   ("u",), ("y",))
 G_CT = ct.tf([1], [1, 3, 2])
 
 
 def response(K, w):
-    return lti.ss_response(K.A, K.B[:, :1], K.C, K.D[:, :1], w, K.sample_time)[:, 0, 0]
+    return K.system.subsystem(inputs=K.inputs[:1]).frequency_response(w)[:, 0, 0]
 
 
 @pytest.mark.parametrize("method, kw", [("tustin", dict(prewarp_frequency=2.0)),
@@ -113,7 +112,7 @@ def test_zoh_plant_is_python_controls_sample_system_times_z_to_the_minus_m():
     Pd = sm.zoh_plant(PLANT, 0.1, 0.3)
     ref = ct.sample_system(G_CT, 0.1, "zoh") * ct.tf([1], [1, 0, 0, 0], 0.1)
     w = np.array([0.5, 3.0, 20.0])
-    got = lti.ss_response(Pd.A, Pd.B, Pd.C, Pd.D, w, 0.1)[:, 0, 0]
+    got = Pd.frequency_response(w)[:, 0, 0]
     assert got == pytest.approx(ref(np.exp(1j * w * 0.1)), rel=1e-9)
 
 
@@ -121,7 +120,7 @@ def test_margins_with_the_exact_delay_agree_with_python_control():
     """Exact e^{−jωT} against python-control's margin on a Padé of order 12
     (converged: the orders 10 and 12 agree to 1e-9 here)."""
     K = unity([3.0, 1.0], [1.0, 0.0], "y", "u")
-    m = lti.margins(replace(PLANT, delay=0.2), K)
+    m = cloop.margins(cloop.with_input_delay(PLANT, 0.2), K)
     n, d = ct.pade(0.2, 12)
     gm, pm, wg, wp = ct.margin(ct.tf([3, 1], [1, 0]) * G_CT * ct.tf(n, d))
     assert (m.gain_margin, m.phase_margin, m.phase_crossover, m.crossover) == pytest.approx(
@@ -134,8 +133,9 @@ def test_discrete_margins_agree_with_python_control():
     K = unity([3.0, 1.0], [1.0, 0.0], "y", "u")
     Kd = sm.c2d(K, 0.1, "tustin", prewarp=1.0)
     Pd = sm.zoh_plant(PLANT, 0.1, 0.2)
-    m = lti.margins(Pd, Kd)
-    Ld = ct.tf(list(Kd.num), list(Kd.den), 0.1) * ct.sample_system(G_CT, 0.1, "zoh") \
+    m = cloop.margins(Pd, Kd)
+    Cz = Kd.transfer_function
+    Ld = ct.tf(list(Cz.num), list(Cz.den), 0.1) * ct.sample_system(G_CT, 0.1, "zoh") \
         * ct.tf([1], [1, 0, 0], 0.1)
     gm, pm, wg, wp = ct.margin(Ld)
     assert (m.gain_margin, m.phase_margin, m.phase_crossover, m.crossover) == pytest.approx(
@@ -145,19 +145,20 @@ def test_discrete_margins_agree_with_python_control():
 def test_a_discrete_controller_on_a_continuous_plant_is_refused():
     Kd = sm.c2d(unity([1.0], [1.0, 1.0], "y", "u"), 0.1, "zoh")
     with pytest.raises(DesignError, match="sample time"):
-        lti.close(PLANT, Kd)
+        cloop.close(PLANT, Kd)
 
 
 def test_discrete_closed_loop_step_is_the_difference_equation():
     K = sm.c2d(unity([3.0, 1.0], [1.0, 0.0], "y", "u"), 0.1, "tustin")
     Pd = sm.zoh_plant(PLANT, 0.1)
-    cl = lti.close(Pd, K)
-    t, y, u = lti.step(cl, 1.0, 3.0)
+    cl = cloop.close(Pd, K)
+    t, y, u = cloop.step(cl, 1.0, 3.0)
     assert t[1] - t[0] == pytest.approx(0.1) and t[-1] == pytest.approx(3.0)
-    Tz = ct.feedback(ct.tf(list(K.num), list(K.den), 0.1) * ct.sample_system(G_CT, 0.1, "zoh"))
+    Cz = K.transfer_function
+    Tz = ct.feedback(ct.tf(list(Cz.num), list(Cz.den), 0.1) * ct.sample_system(G_CT, 0.1, "zoh"))
     ref = ct.step_response(Tz, T=t).outputs
     assert y == pytest.approx(np.ravel(ref), abs=1e-10)
-    assert cl.spectral_abscissa() < 0 and cl.dc_gain()[0] == pytest.approx(1.0)
+    assert cl.spectral_abscissa() < 0 and cloop.final_values(cl)[0] == pytest.approx(1.0)
 
 
 def test_proposed_sample_time_says_why():

@@ -116,3 +116,23 @@ def test_json_round_trip():
     assert doc["dt"] == 0.2 and doc["input_delay_s"] == [0.1, 0.0]
     back = lti.StateSpace.from_json(doc)
     assert back.to_json() == doc
+
+
+def test_the_linearization_and_its_transfer_functions_hold_lti_types():
+    """LinearModel.system is the numeric linearization as one StateSpace (inputs, then
+    disturbances); each analysis G(s) holds its numeric lti.TransferFunction, which agrees
+    with the state space at any frequency."""
+    import setpoint
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    a = setpoint.analyze(setpoint.load_model(root / "examples" / "rov.toml"))
+    sys = a.linear.system
+    assert sys.inputs == a.linear.inputs + a.linear.disturbances
+    assert sys.outputs == a.linear.outputs and sys.states == a.linear.states
+    assert np.array_equal(sys.A, a.linear.A)
+    g = a.tf("F", "y")
+    assert isinstance(g.numeric, lti.TransferFunction)
+    assert (g.num, g.poles, g.bode_gain) == (g.numeric.num, g.numeric.poles, g.numeric.bode_gain)
+    for w in (0.05, 0.4, 3.0):
+        assert g(1j * w) == pytest.approx(
+            sys.subsystem(outputs="y", inputs="F").frequency_response([w])[0, 0, 0], rel=1e-9)

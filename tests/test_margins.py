@@ -1,4 +1,4 @@
-"""Margins by one rule over every crossover (setpoint.design.lti.margins), refereed by
+"""Margins by one rule over every crossover (setpoint.lti.margins, through setpoint.design.closed_loop.margins), refereed by
 python-control's stability_margins and by a Padé model of the delay."""
 
 from __future__ import annotations
@@ -9,16 +9,17 @@ import control
 import numpy as np
 import pytest
 
-from setpoint.controller import LinearController
-from setpoint.design import lti
+from setpoint.controller import Controller
+from setpoint.design import closed_loop as cloop
+from setpoint.lti import StateSpace
 
 
 def _loop(G, k: float):
     """The plant G (python-control) with unity feedback δu = k (r − δy): L = k·G."""
     G = control.ss(G)
-    plant = lti.Plant(*(np.asarray(M, float) for M in (G.A, G.B, G.C, G.D)), "u", ("y",))
-    K = LinearController(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
-                         np.array([[k, -k]]), ("r", "y"), ("u",))
+    plant = StateSpace(*(np.asarray(M, float) for M in (G.A, G.B, G.C, G.D)), ("u",), ("y",))
+    K = Controller(StateSpace(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
+                              np.array([[k, -k]]), ("r", "y"), ("u",)))
     return plant, K
 
 
@@ -26,7 +27,7 @@ def test_a_phase_crossover_at_zero_frequency_is_found():
     """L(0) = −0.0993 is on the negative real axis at ω = 0: the gain may grow 10.07 times
     (the closed-loop pole −1 + 0.0993k crosses at k = 10.07); the grid never sees it."""
     plant, K = _loop(control.tf([1.0], [1.0, 1.0]), -0.0993)
-    m = lti.margins(plant, K)
+    m = cloop.margins(plant, K)
     assert m.gain_margin == pytest.approx(1 / 0.0993, rel=1e-9)
     assert m.phase_crossover == 0.0
     # the gain margin is real: k·GM is the stability boundary
@@ -41,7 +42,7 @@ def test_delay_margin_over_every_crossover_against_pade():
     z, p, k = [0.00188735], [-0.73306204, -1.7574916, -0.33110304], 14.573158241639739
     G = control.zpk(z, p, 1.0)
     plant, K = _loop(G, k)
-    m = lti.margins(plant, K)
+    m = cloop.margins(plant, K)
     gm, pm, sm, wpc, wgc, wms = control.stability_margins(k * G, returnall=True)
     pms = (np.asarray(pm) + 180) % 360 - 180
     nearest = int(np.argmin(np.abs(pms)))

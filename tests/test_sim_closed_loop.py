@@ -50,7 +50,7 @@ def test_nonlinear_meets_r1_to_2m_and_fails_at_5m(rov):
     assert not meets(f5, req)
     assert f5.settling_time == pytest.approx(22.5, abs=0.3)
     # the plant starts at rest at the operating point with u = ū
-    assert runs[0].inputs["F"][0] == pytest.approx(op.values["F"] + K.D[0, 0] * 1.0)
+    assert runs[0].inputs["F"][0] == pytest.approx(op.values["F"] + K.system.D[0, 0] * 1.0)
     assert runs[0].states["theta"][0] == pytest.approx(np.pi / 4)
 
 
@@ -63,7 +63,7 @@ def test_closed_loop_from_rest_stays_at_rest(rov):
 
 def test_parameter_spread_and_controller_document(rov):
     model, op, K = rov
-    K2 = ctl.LinearController.from_json(K.to_json())
+    K2 = ctl.Controller.from_json(K.to_json())
     sets = [{"M": 800.0}, {"M": 1200.0, "D": 120.0}, {}]
     runs = closed_loop_batch(op, K2, parameter_sets=sets, reference=1.0, t_final=30)
     nominal = simulate_closed_loop(op, K, reference=1.0, t_final=30)

@@ -41,7 +41,7 @@ def tank():
 
 
 def scipy_law(K, Ts) -> DiscreteLaw:
-    Ad, Bd, Cd, Dd, _ = cont2discrete((K.A, K.B, K.C, K.D), Ts, method="bilinear")
+    Ad, Bd, Cd, Dd, _ = cont2discrete((K.system.A, K.system.B, K.system.C, K.system.D), Ts, method="bilinear")
     return DiscreteLaw(Ad, Bd, Cd, Dd, K.inputs, K.outputs, Ts)
 
 
@@ -183,14 +183,15 @@ def test_continuous_loop_saturates_inside_the_rhs_like_scipy(tank):
                               rtol=1e-10, atol=1e-12)
     assert tr.ok and tr.inputs["q"].max() == 0.6
     ubar, ybar, n = op.values["q"], 1.0, K.order
+    k = K.system
 
     def u_of(z):
         v = np.array([0.5, h(z[:1], None)[0] - ybar])
-        return min(max(ubar + float((K.C @ z[1:] + K.D @ v)[0]), 0.0), 0.6), v
+        return min(max(ubar + float((k.C @ z[1:] + k.D @ v)[0]), 0.0), 0.6), v
 
     def rhs(t, z):
         u, v = u_of(z)
-        return np.concatenate([f(t, z[:1], [u]), K.A @ z[1:] + K.B @ v])
+        return np.concatenate([f(t, z[:1], [u]), k.A @ z[1:] + k.B @ v])
     sol = solve_ivp(rhs, (0, 30), np.r_[1.0, np.zeros(n)], method="DOP853", rtol=1e-11,
                     atol=1e-12, t_eval=tr.t)
     assert np.max(np.abs(sol.y[0] - tr.outputs["y"])) < 1e-7

@@ -14,7 +14,7 @@ import pytest
 
 from tests.conftest import EXAMPLES, ROOT
 
-from setpoint.lti import TransferFunction as Tf
+from setpoint.lti import TransferFunction
 from setpoint.studio import modelsave, protocol
 
 ROV = (EXAMPLES / "rov.toml").read_text()
@@ -66,9 +66,9 @@ def test_a_hostile_message_is_a_message_error(body):
 # ------------------------------------------------------------------ the model file
 def test_transfer_text_reads_back_as_the_same_controller():
     from setpoint.controller import transfer_function_from_text
-    tf = Tf.zpk([complex(-0.11, 0.17), complex(-0.11, -0.17), -0.1266, 0.0],
+    tf = TransferFunction.zpk([complex(-0.11, 0.17), complex(-0.11, -0.17), -0.1266, 0.0],
                 [-10.99, -10.53, -1.389, complex(-2, 3), complex(-2, -3)], -5826.5)
-    back = Tf(*transfer_function_from_text(modelsave.transfer_text(tf)))
+    back = TransferFunction(*transfer_function_from_text(modelsave.transfer_text(tf)))
     for a, b in ((tf.num, back.num), (tf.den, back.den)):
         assert len(a) == len(b) and all(math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12)
                                         for x, y in zip(a, b))

@@ -36,7 +36,7 @@ _LAZY = {
     "OperatingPoint": "setpoint.equilibrium",
     "LinearModel": "setpoint.linearize",
     "TransferFunction": "setpoint.transfer",
-    "LinearController": "setpoint.controller",
+    "Controller": "setpoint.controller",
     "Design": "setpoint.design.designer",
     "Simulation": "setpoint.results",
     "Sweep": "setpoint.results",

@@ -12,69 +12,70 @@ from dataclasses import dataclass, replace
 import numpy as np
 import sympy as sp
 
-from .errors import ModelError
-from .lti.arrays import read_only
+from .errors import LinearSystemError, ModelError
+from .lti import CONTINUOUS, StateSpace, TimeBase, TransferFunction, read_only
 from .lti.transfer_function import canonical_realization
 
 S = sp.Symbol("s")
 
 
-@dataclass(frozen=True)
-class LinearController:
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    inputs: tuple[str, ...]     # "r" (one per controlled output) then the measured outputs
-    outputs: tuple[str, ...]    # the manipulated inputs (δu)
-    structure: str = "unity"    # "unity", "inner-outer" or "state-feedback"
-    num: tuple[float, ...] | None = None     # C(s) when structure is "unity"
-    den: tuple[float, ...] | None = None
-    inner_num: tuple[float, ...] | None = None
-    inner_den: tuple[float, ...] | None = None
-    # None: continuous (ẋ = A x + B v); Ts: discrete, x[k+1] = A x[k] + B v[k] every Ts,
-    # and num/den are then C(z)
-    sample_time: float | None = None
+@dataclass(frozen=True, eq=False)
+class Controller:
+    """K from [r; δy] to δu: an lti.StateSpace (``system``; its time base says whether it
+    runs continuously or every sample time), the structure it was built in, and C(s)
+    (and the inner Ci(s)) as transfer functions when it has them."""
+
+    system: StateSpace
+    structure: str = "unity"    # "unity", "inner-outer", "state-feedback" or "state-space"
+    transfer_function: TransferFunction | None = None         # C(s): e = r − δy → δu
+    inner_transfer_function: TransferFunction | None = None   # Ci(s): δy → δu (inner-outer)
 
     def __post_init__(self):
-        n = self.A.shape[0]
-        m, p = len(self.inputs), len(self.outputs)
-        shapes = {"A": (n, n), "B": (n, m), "C": (p, n), "D": (p, m)}
-        for name, shape in shapes.items():
-            got = getattr(self, name).shape
-            if got != shape:
-                raise ValueError(f"controller {name} has shape {got}, expected {shape} "
-                                 f"for {n} states, inputs {self.inputs}, outputs {self.outputs}")
-        for name in shapes:
-            if not np.all(np.isfinite(getattr(self, name))):
-                raise ValueError(f"controller {name} has non-finite entries")
-        ts = self.sample_time
-        if ts is not None and not (isinstance(ts, (int, float)) and 0 < ts < float("inf")):
-            raise ValueError(f"controller sample time must be a positive number, got {ts!r}")
+        if not isinstance(self.system, StateSpace):
+            raise ModelError(f"a controller holds an lti.StateSpace, got "
+                             f"{type(self.system).__name__}")
 
     @property
-    def discrete(self) -> bool:
-        return self.sample_time is not None
+    def inputs(self) -> tuple[str, ...]:
+        """"r" (one per controlled output) then the measured outputs."""
+        return self.system.inputs
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The manipulated inputs (δu)."""
+        return self.system.outputs
 
     @property
     def order(self) -> int:
-        return self.A.shape[0]
+        return self.system.n
+
+    @property
+    def sample_time(self) -> float | None:
+        """None: continuous (ẋ = A x + B v); Ts: x[k+1] = A x[k] + B v[k] every Ts."""
+        return self.system.timebase.dt
+
+    @property
+    def discrete(self) -> bool:
+        return self.system.timebase.is_discrete
+
+    def scaled(self, k: float) -> "Controller":
+        """k·K (the root locus's loop gain): the same states, outputs scaled."""
+        sys_ = self.system
+        return Controller(replace(sys_, C=k * sys_.C, D=k * sys_.D), self.structure)
 
     def to_control(self):
         """K(s) as a python-control StateSpace from [r; δy] (``inputs``) to δu
         (``outputs``), the names kept: ``K[0, 1]`` is the feedback path."""
-        from .interop import state_space
-        return state_space(self.A, self.B, self.C, self.D, inputs=self.inputs,
-                           outputs=self.outputs, name=f"K ({self.structure})",
-                           dt=self.sample_time or 0)
+        return self.system.to_control(name=f"K ({self.structure})")
 
     def to_json(self) -> dict:
-        return {"A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
-                "D": self.D.tolist(), "inputs": list(self.inputs), "outputs": list(self.outputs),
-                "sample_time": self.sample_time}
+        k = self.system
+        return {"A": k.A.tolist(), "B": k.B.tolist(), "C": k.C.tolist(),
+                "D": k.D.tolist(), "inputs": list(k.inputs), "outputs": list(k.outputs),
+                "sample_time": k.timebase.dt}
 
     @staticmethod
-    def from_json(doc: dict) -> "LinearController":
+    def from_json(doc: dict) -> "Controller":
         try:
             inputs, outputs = tuple(doc["inputs"]), tuple(doc["outputs"])
             n = len(doc["A"])
@@ -83,14 +84,20 @@ class LinearController:
             C = read_only(doc["C"], (len(outputs), n))
             D = read_only(doc["D"], (len(outputs), len(inputs)))
             ts = doc.get("sample_time")
-            ts = None if ts is None else float(ts)
-            return LinearController(A, B, C, D, inputs, outputs, "state-space", sample_time=ts)
+            tb = CONTINUOUS if ts is None else TimeBase(float(ts))
+            return Controller(StateSpace(A, B, C, D, inputs, outputs, controller_states(n), tb),
+                              "state-space")
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"bad controller document: {exc}",
                              hint="give the 'controller' object of `setpoint design --json`") from None
 
 
-def check_fits(model, K: LinearController, path: str | None = None) -> None:
+def controller_states(n: int) -> tuple[str, ...]:
+    """The names of a controller's n states (python-control's, when it had none)."""
+    return tuple(f"xk{i + 1}" for i in range(n))
+
+
+def check_fits(model, K: Controller, path: str | None = None) -> None:
     """A controller from another model (or renamed signals) is refused by name:
     a measured signal the model lacks would otherwise be taken for a reference."""
     ins, outs = model.input_names, model.output_names
@@ -121,33 +128,32 @@ def rational_coefficients(expr: sp.Expr, values: dict[sp.Symbol, float]) -> tupl
     return pn, pd
 
 
-def unity(num, den, output: str = "y", input: str = "u") -> LinearController:
+def unity(num, den, output: str = "y", input: str = "u",
+          timebase: TimeBase = CONTINUOUS) -> Controller:
     """δu = C(s)·(r − δy)."""
-    A, B, C, D = canonical_realization(num, den)
-    nden = np.asarray(den, float)
-    return LinearController(
-        read_only(A), read_only(np.hstack([B, -B])), read_only(C), read_only(np.hstack([D, -D])),
-        ("r", output), (input,), "unity",
-        tuple(np.asarray(num, float) / nden[np.flatnonzero(nden)[0]]),
-        tuple(nden / nden[np.flatnonzero(nden)[0]]))
+    C_tf = TransferFunction(num, den, timebase, input="e", output=input)
+    A, B, C, D = canonical_realization(C_tf.num, C_tf.den)
+    return Controller(StateSpace(A, np.hstack([B, -B]), C, np.hstack([D, -D]), ("r", output),
+                                 (input,), controller_states(A.shape[0]), timebase), "unity", C_tf)
 
 
-def inner_outer(num, den, inum, iden, output: str = "y", input: str = "u") -> LinearController:
+def inner_outer(num, den, inum, iden, output: str = "y", input: str = "u",
+                timebase: TimeBase = CONTINUOUS) -> Controller:
     """δu = v − Ci(s)·δy,  v = C(s)·(r − δy)."""
-    A1, B1, C1, D1 = canonical_realization(num, den)
-    A2, B2, C2, D2 = canonical_realization(inum, iden)
+    C_tf = TransferFunction(num, den, timebase, input="e", output=input)
+    Ci_tf = TransferFunction(inum, iden, timebase, input=output, output=input)
+    A1, B1, C1, D1 = canonical_realization(C_tf.num, C_tf.den)
+    A2, B2, C2, D2 = canonical_realization(Ci_tf.num, Ci_tf.den)
     n1, n2 = A1.shape[0], A2.shape[0]
     A = np.block([[A1, np.zeros((n1, n2))], [np.zeros((n2, n1)), A2]])
     B = np.block([[B1, -B1], [np.zeros((n2, 1)), B2]])
     C = np.hstack([C1, -C2])
     D = np.hstack([D1, -D1 - D2])
-    return LinearController(read_only(A), read_only(B), read_only(C), read_only(D), ("r", output),
-                            (input,), "inner-outer",
-                            tuple(map(float, num)), tuple(map(float, den)),
-                            tuple(map(float, inum)), tuple(map(float, iden)))
+    return Controller(StateSpace(A, B, C, D, ("r", output), (input,), controller_states(n1 + n2),
+                                 timebase), "inner-outer", C_tf, Ci_tf)
 
 
-def from_model(model, parameters: dict[sp.Symbol, float] | None = None) -> LinearController:
+def from_model(model, parameters: dict[sp.Symbol, float] | None = None) -> Controller:
     """The controller of the model's [controller] section, for its first input and the
     controlled output (requirements.output, or the first output)."""
     spec = model.sections.controller
@@ -159,13 +165,12 @@ def from_model(model, parameters: dict[sp.Symbol, float] | None = None) -> Linea
     output, input_ = loop_signals(model)
     # C(z) has the same realization as C(s) (a ratio of polynomials in one variable)
     in_s = {sp.Symbol("z"): S} if spec.discrete else {}
+    tb = TimeBase(spec.sample_time) if spec.discrete else CONTINUOUS
     num, den = rational_coefficients(spec.transfer_function.xreplace(in_s), values)
     if spec.inner_transfer_function is not None and spec.inner_transfer_function != 0:
         inum, iden = rational_coefficients(spec.inner_transfer_function.xreplace(in_s), values)
-        K = inner_outer(num, den, inum, iden, output, input_)
-    else:
-        K = unity(num, den, output, input_)
-    return replace(K, sample_time=spec.sample_time) if spec.discrete else K
+        return inner_outer(num, den, inum, iden, output, input_, tb)
+    return unity(num, den, output, input_, tb)
 
 
 # ---------------------------------------------------------------- conversions
@@ -204,8 +209,8 @@ def transfer_function_from_text(text: str, model=None,
 
 
 def as_controller(obj, model=None, parameters: dict[sp.Symbol, float] | None = None
-                  ) -> LinearController:
-    """setpoint's controller from what a user has: a LinearController (as it is), a
+                  ) -> Controller:
+    """setpoint's controller from what a user has: a Controller (as it is), a
     Design (its controller), a ``setpoint design --json`` document or its "controller"
     object, a transfer function in s as text, or a python-control or SciPy LTI object.
 
@@ -214,15 +219,15 @@ def as_controller(obj, model=None, parameters: dict[sp.Symbol, float] | None = N
     output and manipulated input (``loop_signals``).  A python-control StateSpace
     whose inputs are named ``r`` and measured outputs and whose outputs are model
     inputs is the whole K(s) from [r; δy] to δu."""
-    if isinstance(obj, LinearController):
+    if isinstance(obj, Controller):
         return obj
-    if isinstance(getattr(obj, "controller", None), LinearController):
+    if isinstance(getattr(obj, "controller", None), Controller):
         return obj.controller                             # a Design
     if isinstance(obj, dict):
         doc = obj.get("controller", obj) if "schema" in obj else obj
         if doc is None:
             raise ModelError("the design document has no controller (the design found none)")
-        return LinearController.from_json(doc)
+        return Controller.from_json(doc)
     if model is None:
         raise ModelError(f"a {type(obj).__name__} needs the model to know which signals it "
                          "connects", hint="pass the model (or use a setpoint function that has it)")
@@ -233,36 +238,31 @@ def as_controller(obj, model=None, parameters: dict[sp.Symbol, float] | None = N
     return _from_lti(obj, output, input_)
 
 
-def _from_lti(sys, output: str, input_: str) -> LinearController:
-    """A python-control or SciPy LTI object (continuous time) as a LinearController."""
+def _from_lti(sys, output: str, input_: str) -> Controller:
+    """A python-control or SciPy LTI object (continuous time) as a Controller."""
     dt = getattr(sys, "dt", None)       # python-control: 0 continuous; SciPy: None
     if dt is not None and dt is not False and dt != 0:
         raise ModelError(f"a discrete-time controller (dt = {dt}) cannot close the "
                          "continuous loop", hint="give a continuous-time controller (dt = 0)")
-    if all(hasattr(sys, k) for k in ("A", "B", "C", "D")):
-        A, B, C, D = (np.atleast_2d(np.asarray(getattr(sys, k), float)) for k in "ABCD")
-    elif hasattr(sys, "to_ss"):                    # scipy.signal TransferFunction, ZPK
-        ss = sys.to_ss()
-        A, B, C, D = (np.atleast_2d(np.asarray(getattr(ss, k), float)) for k in "ABCD")
-    elif hasattr(sys, "num") and hasattr(sys, "den"):   # python-control TransferFunction
+    if not all(hasattr(sys, k) for k in ("A", "B", "C", "D")) and not hasattr(sys, "to_ss") \
+            and hasattr(sys, "num") and hasattr(sys, "den"):   # python-control TransferFunction
         num, den = sys.num, sys.den
         if len(num) != 1 or len(num[0]) != 1:
             raise ModelError("a MIMO transfer function as the controller",
                              hint="give K(s) as a python-control StateSpace with named "
                                   "inputs (r and the measured outputs) and outputs")
         return unity(np.asarray(num[0][0], float), np.asarray(den[0][0], float), output, input_)
-    else:
+    try:
+        k = StateSpace.from_lti(sys)
+    except LinearSystemError:
         raise ModelError(f"cannot use a {type(sys).__module__}.{type(sys).__name__} as a "
-                         "controller", hint="give a LinearController, a transfer function in s "
-                                            "as text, or a python-control/SciPy LTI object")
-    n = A.shape[0] if A.size else 0
-    A = A.reshape(n, n)
-    m, p = D.shape
-    if (m, p) == (1, 1):
-        B, C = B.reshape(n, 1), C.reshape(1, n)
-        return LinearController(read_only(A), read_only(np.hstack([B, -B])), read_only(C),
-                                read_only(np.hstack([D, -D])), ("r", output), (input_,),
-                                "state-space")
+                         "controller", hint="give a Controller, a transfer function in s "
+                                            "as text, or a python-control/SciPy LTI object") from None
+    n = k.n
+    if k.D.shape == (1, 1):
+        return Controller(StateSpace(k.A, np.hstack([k.B, -k.B]), k.C, np.hstack([k.D, -k.D]),
+                                     ("r", output), (input_,), controller_states(n)), "state-space")
+    m, p = k.D.shape
     ins = tuple(getattr(sys, "input_labels", ()) or ())
     outs = tuple(getattr(sys, "output_labels", ()) or ())
     if len(ins) != p or len(outs) != m or not ins or ins[0] != "r":
@@ -270,5 +270,4 @@ def _from_lti(sys, output: str, input_: str) -> LinearController:
                          "measured outputs, outputs the plant inputs",
                          hint="control.ss(A, B, C, D, inputs=['r', 'theta', 'z'], "
                               "outputs=['F'])")
-    return LinearController(read_only(A), read_only(B.reshape(n, p)), read_only(C.reshape(m, n)),
-                            read_only(D), ins, outs, "state-space")
+    return Controller(StateSpace(k.A, k.B, k.C, k.D, ins, outs, controller_states(n)), "state-space")

@@ -320,12 +320,13 @@ def export_c(model: "Model", directory: str | Path, *, controller: Any = None,
 def default_anti_windup(law: DiscreteLaw, hardware: Hardware) -> AntiWindup | None:
     """The anti-windup the design would build in: for a single-loop controller with
     integral action whose command saturates, choose_anti_windup's; else none."""
-    from .controller import LinearController
+    from .controller import Controller, controller_states
     from .design.hardware_loop import choose_anti_windup, integral_action
+    from .lti import StateSpace, TimeBase
     if not any(a.saturates for a in hardware.actuators if a.input in law.outputs):
         return None
-    K = LinearController(law.A, law.B, law.C, law.D, law.inputs, law.outputs, "state-space",
-                         sample_time=law.dt)
+    K = Controller(StateSpace(law.A, law.B, law.C, law.D, law.inputs, law.outputs,
+                              controller_states(law.order), TimeBase(law.dt)), "state-space")
     if not integral_action(K):
         return None
     if law.D.shape != (1, 2):

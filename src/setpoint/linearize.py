@@ -9,6 +9,7 @@ a student writes them; ``bar_values`` says what each stands for.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import sympy as sp
@@ -18,6 +19,7 @@ from ._stage import of_operating_point, stage
 from .budget import DEFAULT, Budget
 from .equilibrium import OperatingPoint
 from .errors import AnalysisError, EquilibriumError
+from .lti import StateSpace
 from .steps import Relation, Step
 
 
@@ -56,16 +58,18 @@ class LinearModel:
     y_bar: tuple[float, ...]
     steps: tuple[Step, ...] = field(default_factory=tuple)
 
+    @cached_property
+    def system(self) -> StateSpace:
+        """The numeric linearization as one lti.StateSpace: the inputs, then the
+        disturbances (B | E, D | F), outputs and states by name, in deviation variables."""
+        return StateSpace(self.A, np.hstack([self.B, self.E]), self.C,
+                          np.hstack([self.D, self.F]), self.inputs + self.disturbances,
+                          self.outputs, self.states)
+
     def to_control(self):
         """This linearization as a python-control StateSpace: states, inputs (then the
         disturbances: B | E, D | F) and outputs by name, in deviation variables."""
-        from .interop import state_space
-        B, D = self.B, self.D
-        if self.disturbances:
-            B, D = np.hstack([self.B, self.E]), np.hstack([self.D, self.F])
-        return state_space(self.A, B, self.C, D, inputs=self.inputs + self.disturbances,
-                           outputs=self.outputs, states=self.states,
-                           name=self.op.model.name)
+        return self.system.to_control(name=self.op.model.name)
 
     def characteristic_polynomial(self) -> sp.Poly:
         """det(sI − A) at the operating point as a polynomial in s."""

@@ -64,8 +64,8 @@ def design_loop(a, design):
         # the s-plane figures are the continuous design's, before c2d (none for a
         # controller given in z)
         K = design.hardware.continuous_controller if design.hardware is not None else None
-    single = K is not None and K.structure in ("unity", "inner-outer") and K.num is not None \
-        and len(K.inputs) == 2
+    single = K is not None and K.structure in ("unity", "inner-outer") \
+        and K.transfer_function is not None and len(K.inputs) == 2
     return loop.controller_loop(a, K) if single else None
 
 

@@ -10,6 +10,7 @@ exactly zero (the ROV's pole at the origin) stays exactly zero.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import sympy as sp
@@ -21,6 +22,7 @@ from .errors import AnalysisError, SymbolicTimeout
 from .linearize import CharpolyDifferences, LinearModel
 from .lti.roots import polynomial_roots, sorted_roots
 from .lti.state_space import LARGE_STATES, siso_coefficients, siso_pair
+from .lti import TransferFunction as NumericTF
 from .lti.transfer_function import BodeFactor, bode_factors
 from .bodeform import BodeForm, BodeTerm
 from .steps import Relation, Step
@@ -69,11 +71,17 @@ class TransferFunction:
         g = complex(np.polyval(self.num, s) / np.polyval(self.den, s))
         return g * complex(np.exp(-s * self.delay)) if self.delay else g
 
+    @cached_property
+    def numeric(self) -> NumericTF:
+        """The rational part as setpoint's one numeric transfer function (lti), with the
+        zeros and poles found here (the dead time, ``delay``, is not in it)."""
+        return NumericTF(self.num, self.den, input=self.input, output=self.output,
+                         zeros=self.zeros, poles=self.poles)
+
     def to_control(self):
-        """G(s) as a python-control TransferFunction from ``input`` to ``output``."""
-        from .interop import transfer_function
-        return transfer_function(self.num, self.den, input=self.input, output=self.output,
-                                 name=f"{self.output}/{self.input}")
+        """G(s) (its rational part) as a python-control TransferFunction from ``input``
+        to ``output``."""
+        return self.numeric.to_control()
 
 
 def _numeric_coeffs(poly: sp.Poly, subs: dict) -> np.ndarray:
@@ -214,14 +222,6 @@ def _delayed(g: TransferFunction, lin: LinearModel) -> TransferFunction:
         return g
     T = hw.delay(g.input) + hw.delay(g.output)
     return replace(g, delay=T) if T else g
-
-
-def from_coefficients(num, den, *, input: str = "u", output: str = "y") -> TransferFunction:
-    """A numeric TransferFunction (zeros, poles, Bode form, ...) from num/den
-    coefficients in descending powers, e.g. for a loop L = C·G built elsewhere."""
-    den = np.asarray(den, dtype=float)
-    return _finish(input, output, "input", np.asarray(num, dtype=float), den, None, None,
-                   list(np.roots(den)) if den.size > 1 else [])
 
 
 def _finish(iname, oname, kind, num, den, num_sym, den_sym, eig,

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 if TYPE_CHECKING:                      # for the annotations only: keep the import light
     from .analysis import Analysis
     from .budget import Budget
-    from .controller import LinearController
+    from .controller import Controller
     from .design.designer import Design
     from .model import Model
     from .results import PhasePortrait, Simulation, Sweep
@@ -102,7 +102,7 @@ def design_controller(analysis: "Analysis", *, controller: Any = None, design: b
     Parameters
     ----------
     analysis : from analyze (of a model with ``[requirements]``).
-    controller : a controller to check instead: a LinearController, a python-control
+    controller : a controller to check instead: a Controller, a python-control
         or SciPy LTI object, a transfer function in s as text ("12*(s+0.5)/(s*(s+5))"),
         or a ``setpoint design --json`` document (see setpoint.controller.as_controller).
     design : design a new controller even when the model has a ``[controller]``.
@@ -277,7 +277,7 @@ def simulate(subject: "Model | Analysis | Design", *, controller: Any = None,
     Parameters
     ----------
     subject : a Model, an Analysis (its operating point) or a Design (its controller).
-    controller : as for design_controller (a LinearController, python-control or SciPy
+    controller : as for design_controller (a Controller, python-control or SciPy
         LTI, a transfer function in s, a design document).
     linear : the linearized plant instead of the nonlinear one (closed loop).
     t_final, points, rtol, atol : default the model's [simulation] (closed loop: five

@@ -348,7 +348,7 @@ def read_controller(path: str):
         raise ModelError("not a controller document: no " + ", ".join(map(repr, missing)),
                          file=path, hint=_CONTROLLER_HINT)
     try:
-        return ctl.LinearController.from_json(doc)
+        return ctl.Controller.from_json(doc)
     except ModelError as exc:
         raise exc.located(file=path) from None
     except ValueError as exc:            # the record's own checks (non-finite entries, ...)

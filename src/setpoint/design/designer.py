@@ -11,22 +11,23 @@ import numpy as np
 
 from .. import ranges
 from .._stage import of_analysis, stage
-from ..controller import LinearController, inner_outer, unity
+from ..controller import Controller, inner_outer, unity
 from ..errors import DesignError, ModelError
 from ..presentable import Presentable
 from ..specs import Requirements
 from ..steps import Step
-from . import lti
+from ..lti import Margins, StateSpace
+from . import closed_loop as cloop
 from .inner import StateFeedback, inner_loop
 from .loopshape import NOTCH_REACH, first_cut, resonances, target_crossover
 from .refine import MS_BOUND, TARGET, Evaluator, refine
 from .specs import Limits, Specifications, specifications
-from .tf import Tf
+from ..lti import TransferFunction
 from .verify import Check, MaxStep, Nonlinear, linear_check, linear_disturbance_check, max_step
 from .hardware_loop import (EMULATION_OMEGA_TS, HardwareReport, LoopHardware, SampledNonlinear, design_plant,
                             design_step, design_transfer, emulated, loop_hardware, realize,
                             verification_plants, what_would_meet, with_sample_time)
-from .sampling import PADE_ORDER, SampleTimeChoice, propose_sample_time
+from .sampling import PADE_ORDER, SampleTimeChoice, pade_speed, propose_sample_time
 from .pid import N_FILTER, PIDFamily, PIDForm, pid_form
 from ..lti.discrete import prewarp_frequency
 from ..hardware import Hardware
@@ -36,12 +37,12 @@ from ..hardware import Hardware
 class Candidate:
     label: str
     structure: str
-    controller: LinearController
+    controller: Controller
     score: float
     ratios: dict
-    C: Tf | None = None
-    Ci: Tf | None = None
-    Gi: Tf | None = None
+    C: TransferFunction | None = None
+    Ci: TransferFunction | None = None
+    Gi: TransferFunction | None = None
     steps: tuple[Step, ...] = ()
     worst: float = math.inf          # worst requirement ratio on the linear loop
     soft: dict = field(default_factory=dict)
@@ -55,14 +56,14 @@ class Design(Presentable):
     model_name: str
     input: str
     output: str
-    G: Tf
+    G: TransferFunction
     specs: Specifications
     structure: str
-    controller: LinearController
-    C: Tf | None
-    Ci: Tf | None
-    Gi: Tf | None
-    margins: lti.Margins
+    controller: Controller
+    C: TransferFunction | None
+    Ci: TransferFunction | None
+    Gi: TransferFunction | None
+    margins: Margins
     poles: tuple[complex, ...]
     linear: Check | None
     nonlinear: Check
@@ -73,7 +74,7 @@ class Design(Presentable):
     explanation: tuple[str, ...]
     candidates: tuple[tuple[str, float, bool], ...]
     checked_only: bool
-    plant: lti.Plant = field(repr=False, default=None)
+    plant: StateSpace = field(repr=False, default=None)
     steps: tuple[Step, ...] = ()
     seconds: float = 0.0
     linear_disturbance: Check | None = None   # regulation: the linear loop on the disturbance step
@@ -84,7 +85,7 @@ class Design(Presentable):
     pid: PIDForm | None = None                # C(s) in PID form, when it is a PID
 
     def to_control(self):
-        """The controller K(s) as a python-control StateSpace (LinearController.to_control)."""
+        """The controller K(s) as a python-control StateSpace (Controller.to_control)."""
         return self.controller.to_control()
 
     def to_json(self) -> dict:
@@ -105,7 +106,7 @@ def analysis_for_design(model):
     return Analysis(model, op, lin, None, transfer_functions(lin))
 
 
-def _hidden_unstable(A, G: Tf) -> list[complex]:
+def _hidden_unstable(A, G: TransferFunction) -> list[complex]:
     """Eigenvalues of A with Re ≥ 0 that are not poles of G (hidden by cancellation)."""
     poles = list(G.poles)
     out = []
@@ -154,14 +155,14 @@ def _disturbance_type(analysis, dist: str, output: str) -> int | None:
     return None
 
 
-def _needs_inner(G: Tf) -> bool:
+def _needs_inner(G: TransferFunction) -> bool:
     for p in G.poles:
         if p.real > 1e-9 or (abs(p.real) <= 1e-9 and abs(p.imag) > 1e-9):
             return True
     return False
 
 
-def effort_scale(G: Tf, ubar: float, amplitude: float, tracking: bool) -> float | None:
+def effort_scale(G: TransferFunction, ubar: float, amplitude: float, tracking: bool) -> float | None:
     """The natural size of δu: the operating input plus, for a reference step, the static
     effort r/|G(0)| (finite for a type-0 plant).  None when both vanish (the refinement
     then measures effort against the first cut)."""
@@ -171,8 +172,8 @@ def effort_scale(G: Tf, ubar: float, amplitude: float, tracking: bool) -> float 
     return scale if scale > 0 and math.isfinite(scale) else None
 
 
-def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escale=None,
-                          reject=None):
+def _loopshape_candidates(G: TransferFunction, plant, sp_, amplitude, wrap, label, dist, escale=None,
+                          reject=None, approximant=0.0):
     out = []
     cuts = []
     # A controller zero on a slow plant pole leaves that pole in the response to a
@@ -195,7 +196,8 @@ def _loopshape_candidates(G: Tf, plant, sp_, amplitude, wrap, label, dist, escal
             C = shape.controller(x)
             return wrap(C)
         ev = Evaluator(plant, sp_, build, amplitude=amplitude, disturbance=dist,
-                       speed=target_crossover(sp_, G), effort_scale=escale, reject=reject)
+                       speed=target_crossover(sp_, G), effort_scale=escale, reject=reject,
+                       approximant=approximant)
         cuts.append((key, shape, st, ev, ev.score(shape.x)))
     cuts.sort(key=lambda c: c[4].value)
     for key, shape, st, ev, s0 in cuts[:2]:
@@ -221,7 +223,7 @@ def _describe(s) -> str:
        hint="check the requirements against the plant (e.g. a settling time far from its "
             "time constants), or give a controller in [controller]")
 def design(analysis, *, requirements: Requirements | None = None, limits: Limits | None = None,
-           controller: LinearController | None = None, disturbance_step: float | None = None,
+           controller: Controller | None = None, disturbance_step: float | None = None,
            verify_nonlinear: bool = True, stage=None,
            step_definition: str = "setpoint", hardware: Hardware | None = None,
            structure: str | None = None) -> Design:
@@ -261,7 +263,7 @@ def design(analysis, *, requirements: Requirements | None = None, limits: Limits
 
 
 def _design(analysis, *, requirements: Requirements | None = None,
-            limits: Limits | None = None, controller: LinearController | None = None,
+            limits: Limits | None = None, controller: Controller | None = None,
             disturbance_step: float | None = None, verify_nonlinear: bool = True, stage=None,
             step_definition: str = "setpoint", hw: LoopHardware | None = None,
             structure: str | None = None) -> Design:
@@ -278,21 +280,22 @@ def _design(analysis, *, requirements: Requirements | None = None,
     output = req.output or model.output_names[0]
     input_ = req.input or model.input_names[0]
     Gt = analysis.tf(input_, output)
-    G = Tf.of(Gt.num, Gt.den)
+    G = Gt.numeric
     limits = limits or Limits(req.max_bandwidth, req.max_control, req.max_step)
     lin = analysis.linear
-    single = lti.Plant.from_linear(lin, input_, output)
-    full = lti.Plant.from_linear(lin, input_, output, tuple(model.output_names))
+    single = cloop.plant_from_linear(lin, input_, output)
+    full = cloop.plant_from_linear(lin, input_, output, tuple(model.output_names))
     single0, full0 = single, full              # without the dead time's approximant
     hw_steps: list[Step] = []
+    fast = pade_speed(hw.design_lag()) if hw is not None else 0.0   # its Padé poles
     if hw is not None and hw.design_lag() > 0:
         single, full = (design_plant(p, hw.design_lag()) for p in (single, full))
         Gt = design_transfer(Gt, hw.design_lag())
-        G = Tf.of(Gt.num, Gt.den)
+        G = Gt.numeric
         hw_steps.append(design_step(hw, model.time_unit or "s"))
     kept = None
     if len(full.outputs) > 1:
-        kept = lti.zeros_kept(full, [z for z in G.zeros if z.real > 1e-9])
+        kept = cloop.zeros_kept(full, [z for z in G.zeros if z.real > 1e-9])
     dist_names = tuple(lin.disturbances)
     dtype = _disturbance_type(analysis, dist_names[0], output) if dist_names else None
     unit = model.time_unit or "s"
@@ -322,10 +325,11 @@ def _design(analysis, *, requirements: Requirements | None = None,
     if controller is not None:
         plant = full if len(controller.inputs) - 1 > 1 else single
         if tuple(controller.inputs[1:]) != plant.outputs:
-            plant = lti.Plant.from_linear(lin, input_, output, tuple(controller.inputs[1:]))
+            plant = cloop.plant_from_linear(lin, input_, output, tuple(controller.inputs[1:]))
         K = controller
-        C = Tf.of(controller.num, controller.den) if controller.num else None
-        Ci = Tf.of(controller.inner_num, controller.inner_den) if controller.inner_num else None
+        # C(s) and Ci(s) in s (a C(z) is reported with the sampling: design.render)
+        C, Ci = ((None, None) if controller.discrete else
+                 (controller.transfer_function, controller.inner_transfer_function))
         structure = controller.structure
         Gi = G.feedback(Ci).minreal() if Ci is not None else None
         steps.append(Step.of("Controller under check", "The controller is given (--controller "
@@ -354,7 +358,8 @@ def _design(analysis, *, requirements: Requirements | None = None,
             wrap_u = (lambda C: unity(C.num, C.den, output, input_))
             if not _needs_inner(G):
                 for sh, C, s, st in _loopshape_candidates(G, single, sp_, eval_amp, wrap_u,
-                                                          "C(s) on G", dist_idx, escale, reject):
+                                                          "C(s) on G", dist_idx, escale, reject,
+                                                          fast):
                     candidates.append(Candidate(sh.label, "unity", wrap_u(C), s.value, s.ratios,
                                                 C, None, None, tuple(st), s.worst, s.soft or {}))
             else:
@@ -366,7 +371,7 @@ def _design(analysis, *, requirements: Requirements | None = None,
                     sp_i = _with(sp_i, sp_)
                     for sh, C, s, st in _loopshape_candidates(Gi, single, sp_i, eval_amp, wrap_i,
                                                               "C(s) on G_i", dist_idx, escale,
-                                                              reject):
+                                                              reject, fast):
                         candidates.append(Candidate(sh.label, "inner-outer", wrap_i(C), s.value,
                                                     s.ratios, C, Ci, Gi, tuple(st_i + st),
                                                     s.worst, s.soft or {}))
@@ -379,7 +384,7 @@ def _design(analysis, *, requirements: Requirements | None = None,
             # moving its cart, the angle measured)
             sf = StateFeedback(full, tracking or sp_.controller_type > 0, speed)
             ev = Evaluator(sf.plant, sp_, sf, amplitude=eval_amp, disturbance=dist_idx,
-                           speed=speed, effort_scale=escale, reject=reject)
+                           speed=speed, effort_scale=escale, reject=reject, approximant=fast)
             return sf, ev
 
         def state_feedback() -> Candidate | None:
@@ -507,14 +512,14 @@ def _design(analysis, *, requirements: Requirements | None = None,
     mplant = plant
     K_cont, cont_margins = K, None
     if hw is not None:
-        cont_margins = lti.margins(plant, K) if not K.discrete else None
+        cont_margins = cloop.margins(plant, K) if not K.discrete else None
         K = realize(K, hw, cont_margins.crossover if cont_margins else float("nan"))
         vs, vf, ms, mf = verification_plants(hw, single0, full0)
         if tuple(K.inputs[1:]) != vf.outputs and tuple(K.inputs[1:]) != vs.outputs:
-            vs, vf, ms, mf = verification_plants(hw, *(2 * [lti.Plant.from_linear(
+            vs, vf, ms, mf = verification_plants(hw, *(2 * [cloop.plant_from_linear(
                 lin, input_, output, tuple(K.inputs[1:]))]))
         plant, mplant = (vf, mf) if tuple(K.inputs[1:]) == vf.outputs else (vs, ms)
-    lin_check, cl = (linear_check(plant, K, sp_, amplitude) if tracking else (None, lti.close(plant, K)))
+    lin_check, cl = (linear_check(plant, K, sp_, amplitude) if tracking else (None, cloop.close(plant, K)))
     poles = tuple(sorted((complex(p) for p in cl.poles), key=lambda z: (round(z.real, 9), z.imag)))
     stable = cl.spectral_abscissa() < -1e-9
     if not stable:
@@ -523,8 +528,8 @@ def _design(analysis, *, requirements: Requirements | None = None,
                                        if (abs(p) >= 1 - 1e-12 if cl.dt else p.real >= -1e-9))
                            + (" (discrete: outside the unit circle)" if cl.dt else ""))
     lin_dist = (linear_disturbance_check(cl, sp_, dist_amp) if not tracking and stable
-                and cl.E is not None else None)
-    margins = lti.margins(mplant, K)
+                and len(cl.inputs) > 1 else None)
+    margins = cloop.margins(mplant, K)
     ybar = float(lin.y_bar[list(lin.outputs).index(output)])
     nl = _nonlinear(analysis, K, sp_, output, input_, ybar, hw, plant)
     if not checked_only and pre_checked is not None and hw is None:
@@ -623,7 +628,7 @@ def _design(analysis, *, requirements: Requirements | None = None,
                   hardware=report, pid=pid_form(C.num, C.den) if C is not None else None)
 
 
-def _pid_candidate(G: Tf, plant, sp_, amplitude, dist_idx, escale, reject, output: str,
+def _pid_candidate(G: TransferFunction, plant, sp_, amplitude, dist_idx, escale, reject, output: str,
                    input_: str) -> Candidate:
     """The best PID with a derivative filter (N = 10) on the linear loop: a first
     guess at the target crossover, then the refinement's Nelder–Mead over
@@ -643,7 +648,7 @@ def _pid_candidate(G: Tf, plant, sp_, amplitude, dist_idx, escale, reject, outpu
             f"objective {sc.value:.3g}, worst requirement ratio {sc.worst:.3g} ("
             + _describe(sc) + "). " + form.text())
     return Candidate("PID with a derivative filter", "unity", fam(x), sc.value, sc.ratios,
-                     Tf.of(num, den), None, None, (Step.of("PID", text),), sc.worst,
+                     TransferFunction(num, den), None, None, (Step.of("PID", text),), sc.worst,
                      sc.soft or {})
 
 
@@ -706,9 +711,9 @@ def _nonlinear(analysis, K, sp_, output, input_, ybar, hw, plant) -> Nonlinear:
         return Nonlinear(analysis.op, K, sp_, output, input_, ybar)
     wc = float("nan")
     if not K.discrete:
-        p = plant if len(K.inputs) - 1 == len(plant.outputs) else lti.Plant.from_linear(
+        p = plant if len(K.inputs) - 1 == len(plant.outputs) else cloop.plant_from_linear(
             analysis.linear, input_, output, tuple(K.inputs[1:]))
-        wc = lti.margins(p, K).crossover
+        wc = cloop.margins(p, K).crossover
     hardware, Kr = emulated(hw, realize(K, hw, wc), wc)
     return SampledNonlinear(analysis.op, Kr, sp_, output, input_, ybar, hardware)
 

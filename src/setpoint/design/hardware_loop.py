@@ -22,12 +22,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..controller import LinearController
+from ..controller import Controller
 from ..errors import SetpointError
 from ..hardware import Hardware, Sampling
 from ..steps import Step
-from . import lti
+from ..lti import Margins, StateSpace
 from ..lti.discrete import pade
+from .closed_loop import margins, plant_from_linear, with_input_delay
 from .sampling import (PADE_ORDER, SampleTimeChoice, c2d, propose_sample_time,
                        sampling_lag, with_pade, zoh_plant)
 from .verify import Check, Nonlinear
@@ -87,7 +88,7 @@ def with_sample_time(loop: LoopHardware, choice: SampleTimeChoice) -> LoopHardwa
 
 
 # ---------------------------------------------------------------- design plants
-def design_plant(plant: lti.Plant, lag: float) -> lti.Plant:
+def design_plant(plant: StateSpace, lag: float) -> StateSpace:
     """The rational plant the continuous search shapes the loop on."""
     return with_pade(plant, lag, PADE_ORDER) if lag > 0 else plant
 
@@ -128,7 +129,7 @@ def design_step(loop: LoopHardware, unit: str) -> Step:
 
 
 # ---------------------------------------------------------------- realization
-def realize(K: LinearController, loop: LoopHardware, crossover: float) -> LinearController:
+def realize(K: Controller, loop: LoopHardware, crossover: float) -> Controller:
     """The controller the hardware runs: discretized at the loop's sample time by its
     method (Tustin prewarped at ``crossover``); a discrete one as it is."""
     if K.discrete or not loop.discrete:
@@ -137,9 +138,9 @@ def realize(K: LinearController, loop: LoopHardware, crossover: float) -> Linear
                prewarp=crossover if math.isfinite(crossover) else None)
 
 
-def delivered_controller(analysis, K: LinearController, hardware: Hardware,
+def delivered_controller(analysis, K: Controller, hardware: Hardware,
                          input_: str | None = None, output: str | None = None
-                         ) -> LinearController:
+                         ) -> Controller:
     """The discrete controller the design verifies for a continuous K on ``hardware``
     (c2d by its method, Tustin prewarped at the loop's crossover on the plant with its
     dead time and the hold's lag): what an export must run to be the verified one."""
@@ -149,13 +150,13 @@ def delivered_controller(analysis, K: LinearController, hardware: Hardware,
     output = output or K.inputs[1]
     input_ = input_ or K.outputs[0]
     loop = loop_hardware(analysis.model, hardware, input_, output)
-    p = lti.Plant.from_linear(lin, input_, output, tuple(K.inputs[1:]))
-    wc = lti.margins(design_plant(p, loop.design_lag()), K).crossover
+    p = plant_from_linear(lin, input_, output, tuple(K.inputs[1:]))
+    wc = margins(design_plant(p, loop.design_lag()), K).crossover
     return realize(K, loop, wc)
 
 
-def verification_plants(loop: LoopHardware, single: lti.Plant, full: lti.Plant
-                        ) -> tuple[lti.Plant, lti.Plant, lti.Plant, lti.Plant]:
+def verification_plants(loop: LoopHardware, single: StateSpace, full: StateSpace
+                        ) -> tuple[StateSpace, StateSpace, StateSpace, StateSpace]:
     """(single, full) for the linear checks and (single, full) for the margins:
     discrete, both the ZOH-sampled plant with the exact dead time; continuous,
     the Padé plant for steps and the exact-delay plant for margins."""
@@ -164,11 +165,11 @@ def verification_plants(loop: LoopHardware, single: lti.Plant, full: lti.Plant
         s, f = (zoh_plant(p, loop.sample_time, loop.delay, d) for p in (single, full))
         return s, f, s, f
     s, f = (design_plant(p, loop.delay) for p in (single, full))
-    return s, f, replace(single, delay=loop.delay), replace(full, delay=loop.delay)
+    return s, f, with_input_delay(single, loop.delay), with_input_delay(full, loop.delay)
 
 
-def emulated(loop: LoopHardware, K: LinearController, crossover: float
-             ) -> tuple[Hardware, LinearController]:
+def emulated(loop: LoopHardware, K: Controller, crossover: float
+             ) -> tuple[Hardware, Controller]:
     """The hardware and controller of the sampled-data check: the loop's own when it
     is discrete; a continuous controller under limits or a delay in a fast sampled
     loop (ω_c·Ts = EMULATION_OMEGA_TS, Tustin)."""
@@ -183,24 +184,25 @@ def emulated(loop: LoopHardware, K: LinearController, crossover: float
 
 
 # ---------------------------------------------------------------- anti-windup
-def integral_action(K: LinearController) -> bool:
+def integral_action(K: Controller) -> bool:
     """A pole at s = 0 (z = 1): the controller integrates."""
     if not K.order:
         return False
-    p = np.linalg.eigvals(K.A)
+    p = K.system.poles
     return bool(np.any(np.abs(p - (1.0 if K.discrete else 0.0)) < 1e-7))
 
 
-def choose_anti_windup(K: LinearController):
+def choose_anti_windup(K: Controller):
     """Back-calculation when it can be had (the Hanus conditioning: the gain
     L = B_e/D_e makes the states those the limited command would have produced;
     it needs D_e ≠ 0 and the controller's zeros inside the unit circle), else
     conditional integration.  Returns (AntiWindup, why)."""
     from ..sim.sampled import AntiWindup
-    b, d = K.B[:, 1:2], float(K.D[0, 1]) if K.D.shape[1] > 1 else 0.0
+    k = K.system
+    b, d = k.B[:, 1:2], float(k.D[0, 1]) if k.D.shape[1] > 1 else 0.0
     if abs(d) > 1e-12:
         L = b / d
-        zeros = np.linalg.eigvals(K.A - L @ K.C)
+        zeros = np.linalg.eigvals(k.A - L @ k.C)
         if np.all(np.abs(zeros) < 1 - 1e-9):
             return AntiWindup("back-calculation", L), (
                 "back-calculation (Hanus conditioning): the controller's states are fed "
@@ -222,12 +224,13 @@ class SampledNonlinear(Nonlinear):
     A controller with integral action that saturates gets anti-windup from then on
     (``anti_windup``, ``why``); ``without`` keeps the check it replaced."""
 
-    def __init__(self, op, K: LinearController, sp_, output: str, input_: str,
+    def __init__(self, op, K: Controller, sp_, output: str, input_: str,
                  ybar: float, hardware: Hardware):
         super().__init__(op, K, sp_, output, input_, ybar)
         from ..sim.sampled import DiscreteLaw
         self.hardware = hardware
-        self.law = DiscreteLaw(K.A, K.B, K.C, K.D, K.inputs, K.outputs, K.sample_time)
+        k = K.system
+        self.law = DiscreteLaw(k.A, k.B, k.C, k.D, K.inputs, K.outputs, K.sample_time)
         self.anti_windup = None
         self.why = ""
         self.without: Check | None = None
@@ -279,12 +282,12 @@ class HardwareReport:
     anti_windup_why: str = ""
     anti_windup_gain: tuple[tuple[float, ...], ...] | None = None
     without_anti_windup: Check | None = None
-    continuous_margins: lti.Margins | None = None   # the continuous design before sampling
+    continuous_margins: Margins | None = None   # the continuous design before sampling
     notes: tuple[str, ...] = ()
     actuator: dict = field(default_factory=dict)
     # the continuous controller before c2d, and the frequency Tustin was prewarped at
     # (the MATLAB/Octave script repeats the c2d)
-    continuous_controller: LinearController | None = field(default=None, repr=False)
+    continuous_controller: Controller | None = field(default=None, repr=False)
     prewarp: float | None = None
 
     def to_json(self) -> dict:

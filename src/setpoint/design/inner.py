@@ -21,20 +21,20 @@ import math
 
 import numpy as np
 
-from ..controller import LinearController
-from ..lti import read_only
+from ..controller import Controller, controller_states
+from ..lti import StateSpace
 from ..errors import DesignError
 from ..steps import Step
-from .tf import Tf
+from ..lti import TransferFunction
 
 
-def _abscissa(G: Tf, Ci: Tf) -> float:
+def _abscissa(G: TransferFunction, Ci: TransferFunction) -> float:
     r = np.roots(np.polyadd(np.polymul(G.den, Ci.den), np.polymul(G.num, Ci.num)))
     return float(np.max(r.real)) if r.size else -math.inf
 
 
-def _lead(k, a) -> Tf:
-    return Tf.of(np.array([k / a, k]), np.array([1.0 / (10 * a), 1.0]))
+def _lead(k, a) -> TransferFunction:
+    return TransferFunction(np.array([k / a, k]), np.array([1.0 / (10 * a), 1.0]))
 
 
 def _lqr(A, B, Q, R):
@@ -43,7 +43,7 @@ def _lqr(A, B, Q, R):
     return np.linalg.solve(R, B.T @ P)
 
 
-def observer_compensator(G: Tf, weight: float = 1e-2) -> Tf:
+def observer_compensator(G: TransferFunction, weight: float = 1e-2) -> TransferFunction:
     """C_i(s) = K (sI − A + BK + LC)⁻¹ L on the controllable canonical realization."""
     from ..lti.transfer_function import canonical_realization
     A, B, C, D = canonical_realization(G.num, G.den)
@@ -54,10 +54,10 @@ def observer_compensator(G: Tf, weight: float = 1e-2) -> Tf:
     # transfer K (sI − Ak)^{-1} L via det identities
     den = np.real(np.poly(Ak))
     num = np.real(np.poly(Ak - L @ K)) - den
-    return Tf.of(num, den)
+    return TransferFunction(num, den)
 
 
-def inner_loop(G: Tf) -> tuple[Tf, Tf, list[Step]]:
+def inner_loop(G: TransferFunction) -> tuple[TransferFunction, TransferFunction, list[Step]]:
     from scipy.optimize import minimize
 
     unstable = [p for p in G.poles if p.real > 1e-9 or (abs(p.real) <= 1e-9 and p != 0)]
@@ -100,13 +100,14 @@ def inner_loop(G: Tf) -> tuple[Tf, Tf, list[Step]]:
 
 
 class StateFeedback:
-    """Builder x = (log ρ_c, log ρ_o) → LinearController from [r; δy_m] to δu."""
+    """Builder x = (log ρ_c, log ρ_o) → Controller from [r; δy_m] to δu."""
 
     def __init__(self, plant, tracking: bool, speed: float):
         self.plant, self.tracking = plant, tracking
-        A, B, C = plant.A, plant.B, plant.C
+        self.g = g = plant.subsystem(inputs=plant.inputs[:1])   # the manipulated input alone
+        A, B, C = g.A, g.B, g.C
         n = A.shape[0]
-        c = C[plant.controlled:plant.controlled + 1]
+        c = C[:1]                                                 # the controlled output
         if tracking:
             self.Aa = np.block([[A, np.zeros((n, 1))], [-c, np.zeros((1, 1))]])
             self.Ba = np.vstack([B, [[0.0]]])
@@ -119,7 +120,7 @@ class StateFeedback:
         self._check()
 
     def _check(self):
-        A, B, C = self.plant.A, self.plant.B, self.plant.C
+        A, B, C = self.g.A, self.g.B, self.g.C
         n = A.shape[0]
         for lam in np.linalg.eigvals(A):
             if lam.real >= -1e-9:
@@ -144,20 +145,20 @@ class StateFeedback:
         Q = 1e-8 * np.eye(na)
         # every measured output is weighted (the cart position of a cart-pole too):
         # weighting only the controlled one leaves the others' modes nearly uncontrolled
-        Cm = self.plant.C
+        Cm = self.g.C
         Q[:n, :n] += rc * (self.c.T @ self.c + 0.1 * Cm.T @ Cm)
         if self.tracking:
             Q[n, n] += rc * w ** 2
         K = _lqr(Aa, Ba, Q, np.eye(1))
-        A, B, C = self.plant.A, self.plant.B, self.plant.C
+        A, B, C = self.g.A, self.g.B, self.g.C
         V = np.eye(C.shape[0])
         W = ro * rc * (B @ B.T) + 1e-8 * np.eye(n)
         L = _lqr(A.T, C.T, W, V).T
         return K, L
 
-    def __call__(self, x) -> LinearController:
+    def __call__(self, x) -> Controller:
         K, L = self.gains(x)
-        A, B, C, D = self.plant.A, self.plant.B, self.plant.C, self.plant.D
+        A, B, C, D = self.g.A, self.g.B, self.g.C, self.g.D
         n, p = A.shape[0], C.shape[0]
         Kx = K[:, :n]
         # x̂' = A x̂ + B u + L(y − C x̂ − D u), u = −Kx x̂ − ki ξ
@@ -165,13 +166,13 @@ class StateFeedback:
             ki = K[:, n:]
             Ak = np.block([[A - L @ C - (B - L @ D) @ Kx, -(B - L @ D) @ ki],
                            [np.zeros((1, n)), np.zeros((1, 1))]])
-            Bk = np.block([[np.zeros((n, 1)), L], [np.ones((1, 1)), -np.eye(p)[[self.plant.controlled]]]])
+            Bk = np.block([[np.zeros((n, 1)), L], [np.ones((1, 1)), -np.eye(p)[[0]]]])
             Ck = np.hstack([-Kx, -ki])
         else:
             Ak = A - L @ C - (B - L @ D) @ Kx
             Bk = np.hstack([np.zeros((n, 1)), L])
             Ck = -Kx
         Dk = np.zeros((1, 1 + p))
-        return LinearController(read_only(Ak), read_only(Bk), read_only(Ck), read_only(Dk),
-                                ("r",) + tuple(self.plant.outputs), (self.plant.input,),
-                                "state-feedback")
+        return Controller(StateSpace(Ak, Bk, Ck, Dk, ("r",) + tuple(self.plant.outputs),
+                                     self.g.inputs, controller_states(Ak.shape[0])),
+                          "state-feedback")

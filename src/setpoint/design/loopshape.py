@@ -19,7 +19,7 @@ import numpy as np
 
 from ..steps import Step
 from .specs import Specifications
-from .tf import Tf
+from ..lti import TransferFunction
 
 ZETA_CANCEL = 0.3        # below this damping a root is "lightly damped": never cancelled
 NOTCH_ZETA = 0.7         # a notch's poles: the resonance's frequency, this damping
@@ -40,7 +40,7 @@ class Shape:
     x: tuple[float, ...]   # [log K, (log a_j, log b_j)*leads, log p_hf]
     label: str = ""
 
-    def controller(self, x=None) -> Tf:
+    def controller(self, x=None) -> TransferFunction:
         x = np.asarray(self.x if x is None else x, float)
         K = math.exp(x[0])
         zeros = list(self.cancel_poles_of_plant)
@@ -57,7 +57,7 @@ class Shape:
         for p in poles:
             if p != 0:
                 k *= -p
-        return Tf.zpk(zeros, poles, float(np.real(k)))
+        return TransferFunction.zpk(zeros, poles, float(np.real(k)))
 
     def with_x(self, x) -> "Shape":
         return replace(self, x=tuple(float(v) for v in x))
@@ -80,7 +80,7 @@ def resonances(poles, wmax: float) -> list[complex]:
             and -r.real / abs(r) < ZETA_CANCEL and abs(r) < wmax]
 
 
-def target_crossover(sp_: Specifications, G: Tf) -> float:
+def target_crossover(sp_: Specifications, G: TransferFunction) -> float:
     low = sp_.wc_low
     if low <= 0:   # no settling requirement: the plant's own speed
         mags = [abs(p) for p in G.poles if abs(p) > 0] or [1.0]
@@ -91,11 +91,11 @@ def target_crossover(sp_: Specifications, G: Tf) -> float:
     return w
 
 
-def _phase_at(L: Tf, w: float) -> float:
+def _phase_at(L: TransferFunction, w: float) -> float:
     return math.degrees(np.angle(L(1j * w)))
 
 
-def first_cut(G: Tf, sp_: Specifications, *, cancel_zeros: bool, cancel_poles: bool = True,
+def first_cut(G: TransferFunction, sp_: Specifications, *, cancel_zeros: bool, cancel_poles: bool = True,
               notch: bool = False, leads: int | None = None,
               label: str = "") -> tuple[Shape, list[Step]]:
     steps: list[Step] = []

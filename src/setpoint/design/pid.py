@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controller import LinearController, unity
+from ..controller import Controller, unity
 from ..errors import DesignError
 
 
@@ -138,7 +138,7 @@ class PIDFamily:
         Td = math.exp(x[-1])
         return PIDForm(Kp, Kp / Ti if self.integral else 0.0, Kp * Td, Td / N_FILTER)
 
-    def __call__(self, x) -> LinearController:
+    def __call__(self, x) -> Controller:
         num, den = self.form(x).transfer()
         return unity(num, den, self.output, self.input)
 

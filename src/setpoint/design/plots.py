@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import lti
+from . import closed_loop as cloop
 from .designer import Design
 
 
@@ -35,9 +35,9 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
     out.mkdir(parents=True, exist_ok=True)
     files = []
     plant, K = d.plant, d.controller
-    w = lti.frequency_grid(plant, K, 1500)
-    G = plant.response(w)[:, 0]
-    L = lti.loop_response(plant, K, w)
+    w = cloop.frequency_grid(plant, K, 1500)
+    G = plant.frequency_response(w)[:, 0, 0]
+    L = cloop.loop_response(plant, K, w)
 
     def save(fig, name):
         p = check_writable(out / f"{prefix}{name}.{fmt}", force)
@@ -63,8 +63,8 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
                  f"(GM {gm}, PM {d.margins.phase_margin:.3g}°)")
     save(fig, "bode_loop")
     # 2. closed-loop Bode (r → δy), from the closed-loop state space
-    cl = lti.close(plant, K)
-    T = lti.ss_response(cl.A, cl.B, cl.Cy, cl.Dy, w, cl.dt)[:, 0, 0]
+    cl = cloop.close(plant, K)
+    T = cl.frequency_response(w)[:, 0, 0]
     S = 1.0 / (1.0 + L)
     fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     a1.semilogx(w, 20 * np.log10(np.abs(T)), label="G_c(jω) = δY/R")
@@ -77,10 +77,8 @@ def write_plots(d: Design, directory: str, *, fmt: str = "svg", force: bool = Fa
     save(fig, "bode_closed_loop")
     # 3. root locus of the loop gain k·K(s), k from 0.01 to 100 (k = 1 marked)
     fig, ax = plt.subplots(figsize=(6, 5))
-    from dataclasses import replace
     for k in np.logspace(-2, 2, 300):
-        Kk = replace(K, C=K.C * k, D=K.D * k)      # its sample time kept
-        p = lti.close(plant, Kk).poles
+        p = cloop.close(plant, K.scaled(k)).poles
         ax.plot(p.real, p.imag, ".", color="tab:blue", ms=1.5)
     p = np.array(d.poles)
     # as in every textbook: × poles, ○ zeros (open loop); the design's closed loop ■

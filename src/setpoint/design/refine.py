@@ -23,9 +23,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..controller import LinearController
+from ..controller import Controller
+from ..lti import StateSpace
 from ..response import StepFigures, disturbance_figures, step_figures
-from . import lti
+from . import closed_loop as cloop
 from .specs import Specifications
 
 POLE_SPEED = 50.0
@@ -76,16 +77,19 @@ class Score:
 
 
 class Evaluator:
-    def __init__(self, plant: lti.Plant, sp_: Specifications, build: Callable, *,
+    def __init__(self, plant: StateSpace, sp_: Specifications, build: Callable, *,
                  amplitude: float = 1.0, disturbance: int | None = None,
                  speed: float | None = None, effort_scale: float | None = None,
-                 reject: int | None = None):
+                 reject: int | None = None, approximant: float = 0.0):
+        """``approximant``: closed-loop poles at least this fast are a dead time's Padé
+        approximant's in ``plant`` (design.sampling.pade_speed; 0: none)."""
         self.plant, self.sp, self.build = plant, sp_, build
+        self.approximant = approximant
         self.amplitude = amplitude
         self.disturbance = disturbance
         # A declared disturbance the verification steps while tracking: its recovery
         # time is held to the settling time too, so the search must see it.
-        self.reject = reject if disturbance is None and plant.E is not None else None
+        self.reject = reject if disturbance is None and len(plant.inputs) > 1 else None
         ts = sp_.settling_time
         self.horizon = 5.0 * ts if ts else None
         self.w = None
@@ -102,7 +106,7 @@ class Evaluator:
         self.calls += 1
         try:
             K = self.build(x)
-            cl = lti.close(self.plant, K)
+            cl = cloop.close(self.plant, K)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError):
             return Score(UNSTABLE * 10, {}, None, False, math.inf)
         a = cl.spectral_abscissa()
@@ -118,16 +122,17 @@ class Evaluator:
         horizon = min(horizon, 400.0 / max(-a, 1e-6))
         dfn = sp_.step_definition
         if self.disturbance is None:
-            yf, uf = cl.dc_gain()
-            t, y, u = lti.step(cl, self.amplitude, horizon, 700)
+            yf, uf = cloop.final_values(cl)
+            t, y, u = cloop.step(cl, self.amplitude, horizon, 700)
             f = step_figures(t, y, u, amplitude=self.amplitude, band=sp_.band,
                              final=yf * self.amplitude, final_input=uf * self.amplitude,
                              definition=dfn)
             settling = (lambda band: step_figures(t, y, u, amplitude=self.amplitude, band=band,
                                                   final=f.final_value, definition=dfn))
         else:
-            yf, uf = cl.dc_gain("w", self.disturbance)
-            t, y, u = lti.step(cl, self.amplitude, horizon, 700, "w", self.disturbance)
+            w = cl.inputs[1 + self.disturbance]
+            yf, uf = cloop.final_values(cl, w)
+            t, y, u = cloop.step(cl, self.amplitude, horizon, 700, w)
             f = disturbance_figures(t, y, u, amplitude=self.amplitude, band=sp_.band,
                                     final=yf * self.amplitude, final_input=uf * self.amplitude,
                                     definition=dfn)
@@ -141,9 +146,10 @@ class Evaluator:
         peak = f.peak_control
         if self.reject is not None and sp_.settling_time:
             # relative figures: the linear loop's recovery does not depend on the size
-            t, y, u = lti.step(cl, 1.0, horizon, 700, "w", self.reject)
+            w = cl.inputs[1 + self.reject]
+            t, y, u = cloop.step(cl, 1.0, horizon, 700, w)
             fd = disturbance_figures(t, y, u, amplitude=1.0, band=sp_.band,
-                                     final=cl.dc_gain("w", self.reject)[0], definition=dfn)
+                                     final=cloop.final_values(cl, w)[0], definition=dfn)
             r["disturbance_settling"] = _time(fd.settling_time) / sp_.settling_time
         if sp_.overshoot is not None and self.disturbance is None:
             r["overshoot"] = _time(f.overshoot) / max(sp_.overshoot, 0.005)
@@ -157,8 +163,8 @@ class Evaluator:
             r["bandwidth"] = m[1] / sp_.limits.max_bandwidth
         if self.max_pole:
             mags = np.abs(cl.poles)
-            if self.plant.approximant:      # a dead time's Padé poles are no design
-                mags = mags[mags < self.plant.approximant]
+            if self.approximant:      # a dead time's Padé poles are no design
+                mags = mags[mags < self.approximant]
             r["pole_speed"] = float(np.max(mags, initial=0.0)) / self.max_pole
         if self.effort_scale is None and math.isfinite(peak) and peak > 0:
             self.effort_scale = peak
@@ -167,10 +173,10 @@ class Evaluator:
         worst = max((v if math.isfinite(v) else 50.0 for v in r.values()), default=0.0)
         return Score(value, r, f, True, a, worst, soft)
 
-    def _ms_wc(self, K: LinearController):
+    def _ms_wc(self, K: Controller):
         if self.w is None:
-            self.w = lti.frequency_grid(self.plant, None, 250)
-        L = lti.loop_response(self.plant, K, self.w)
+            self.w = cloop.frequency_grid(self.plant, None, 250)
+        L = cloop.loop_response(self.plant, K, self.w)
         ms = float(np.max(1.0 / np.abs(1.0 + L)))
         m = np.log(np.abs(L) + 1e-300)
         idx = np.flatnonzero(np.diff(np.sign(m)) != 0)

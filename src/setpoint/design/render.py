@@ -8,6 +8,53 @@ from ..jsonencode import finite
 from .designer import Design
 
 
+def _zpk_expr(tf, digits: int = 4):
+    """k·(s − z)…/(s − p)… as a SymPy expression (complex pairs as quadratics)."""
+    import sympy as sp
+    S = sp.Symbol("s")
+
+    def fac(r):
+        if abs(r.imag) > 0:
+            return S ** 2 - sp.Float(2 * r.real, digits) * S + sp.Float(abs(r) ** 2, digits)
+        return S - sp.Float(r.real, digits) if r != 0 else S
+    num = sp.Float(tf.gain, digits)
+    for z in tf.zeros:
+        if z.imag >= 0:
+            num *= fac(z)
+    den = sp.Integer(1)
+    for p in tf.poles:
+        if p.imag >= 0:
+            den *= fac(p)
+    return sp.Mul(num, sp.Pow(den, -1), evaluate=False)
+
+
+def _zpk_latex(tf, digits: int = 4) -> str:
+    import sympy as sp
+    return sp.latex(_zpk_expr(tf, digits))
+
+
+def _zpk_text(tf, digits: int = 4) -> str:
+    """k·(s − z)…/(s − p)…, as a student writes it (the Bode form is
+    ``pretty.bode(transfer.bode_expression(tf))``, the one for every transfer function)."""
+    def g(v):
+        return f"{v:.{digits}g}"
+
+    def fac(r):
+        if r == 0:
+            return "s"
+        if abs(r.imag) > 0:
+            return f"(s^2 {'+' if r.real < 0 else '-'} {g(abs(2 * r.real))}s + {g(abs(r) ** 2)})"
+        return f"(s {'+' if r.real < 0 else '-'} {g(abs(r.real))})"
+    zs = [fac(z) for z in tf.zeros if z.imag >= 0]
+    ps = [fac(p) for p in tf.poles if p.imag >= 0]
+    num = g(tf.gain) + ("·" + "".join(zs) if zs else "")
+    if not ps:
+        return num
+    den = "".join(ps)
+    return f"{num} / " + (den if len(ps) == 1 and not den.startswith("s")
+                          else f"({den})" if len(ps) > 1 else den)
+
+
 def _c(z: complex) -> list[float]:
     return [float(z.real), float(z.imag)]
 
@@ -22,9 +69,10 @@ def _hardware_json(d: Design) -> dict:
     if h.delay:
         out["delay"] = {"seconds": h.delay, "pade_order": h.pade_order}
     K = d.controller
-    if K.discrete and K.num is not None:
+    Cz = K.transfer_function
+    if K.discrete and Cz is not None:
         out["discrete_transfer_function"] = {"variable": "z", "sample_time": K.sample_time,
-                                             "num": list(K.num), "den": list(K.den)}
+                                             "num": list(Cz.num), "den": list(Cz.den)}
     return out
 
 
@@ -131,9 +179,10 @@ def _hardware_lines(d: Design) -> list[str]:
                     else "") + ")")
         if h.choice is not None and h.choice.reason:
             L.append(f"  · proposed: {h.choice.reason}")
-        if K.discrete and K.num is not None:
-            num = " ".join(f"{c:+.6g}" for c in K.num)
-            den = " ".join(f"{c:+.6g}" for c in K.den)
+        Cz = K.transfer_function
+        if K.discrete and Cz is not None:
+            num = " ".join(f"{c:+.6g}" for c in Cz.num)
+            den = " ".join(f"{c:+.6g}" for c in Cz.den)
             L.append(f"  C(z) = [{num}] / [{den}]  (descending powers of z)")
         if h.continuous_margins is not None:
             cm = h.continuous_margins
@@ -171,12 +220,12 @@ def text(d: Design) -> str:
     L.append(("Controller checked" if d.checked_only else "Controller designed")
              + f" ({d.structure})")
     if d.C is not None:
-        L.append(f"  C(s)  = {d.C.text()}")
+        L.append(f"  C(s)  = {_zpk_text(d.C)}")
         L.append(f"        = {pp.bode(bode_expression(d.C))}   (time constants)")
     if d.Ci is not None:
-        L.append(f"  Ci(s) = {d.Ci.text()}")
+        L.append(f"  Ci(s) = {_zpk_text(d.Ci)}")
         L.append(f"        = {pp.bode(bode_expression(d.Ci))}")
-        L.append(f"  Gi(s) = {d.Gi.text()}")
+        L.append(f"  Gi(s) = {_zpk_text(d.Gi)}")
     if d.pid is not None:
         L.append(f"  {d.pid.kind} form: {d.pid.text()}")
     if d.C is None and d.Ci is None:
@@ -254,9 +303,9 @@ def latex(d: Design) -> str:
     out.append(r"\end{itemize}")
     out.append(r"\subsection*{Controller}")
     if d.C is not None:
-        out.append(r"\[C(s) = " + d.C.latex() + " = " + expr_to_latex(bode_expression(d.C)) + r"\]")
+        out.append(r"\[C(s) = " + _zpk_latex(d.C) + " = " + expr_to_latex(bode_expression(d.C)) + r"\]")
     if d.Ci is not None:
-        out.append(r"\[C_i(s) = " + d.Ci.latex() + r",\quad G_i(s) = " + d.Gi.latex() + r"\]")
+        out.append(r"\[C_i(s) = " + _zpk_latex(d.Ci) + r",\quad G_i(s) = " + _zpk_latex(d.Gi) + r"\]")
     m = d.margins
     out.append(r"\subsection*{Margins}")
     gm = (f"Gain margin {m.gain_margin:.4g} ({m.gain_margin_db:.3g} dB) at "

@@ -11,11 +11,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..controller import LinearController, unity
-from ..lti.arrays import read_only as _frozen
+from ..controller import Controller, controller_states, unity
 from ..errors import DesignError, LinearSystemError
-from ..lti import StateSpace, TransferFunction, discrete
-from .lti import Plant
+from ..lti import StateSpace, TimeBase, discrete
 
 # The order of every Padé approximant e^{−sT} ≈ P(s)/P(−s) setpoint builds; the
 # outputs state it wherever a rational function stands for a delay.
@@ -23,55 +21,62 @@ PADE_ORDER = 4
 
 
 # ---------------------------------------------------------------- the controller
-def c2d(K: LinearController, dt: float, method: str = "tustin",
-        prewarp: float | None = None) -> LinearController:
+def c2d(K: Controller, dt: float, method: str = "tustin",
+        prewarp: float | None = None) -> Controller:
     """K's discrete equivalent every ``dt`` (setpoint.lti.discrete.c2d):
     x[k+1] = A x[k] + B v[k], δu[k] = C x[k] + D v[k].  matched maps the poles and
     zeros of C(s), so it needs a unity-feedback controller."""
     if K.discrete:
         raise DesignError("the controller is already discrete", hint="give a continuous one")
     if method == "matched":
-        if K.structure != "unity" or K.num is None:
+        if K.structure != "unity" or K.transfer_function is None:
             raise DesignError("the matched discretization maps the poles and zeros of C(s), "
                               f"and this controller ({K.structure}) is not one C(s)",
                               hint='use discretization = "tustin" or "zoh"')
-        Cz = discrete.matched(TransferFunction(K.num, K.den), dt)
-        Kd = unity(Cz.num, Cz.den, K.inputs[1], K.outputs[0])
-        return replace(Kd, sample_time=float(dt))
+        Cz = discrete.matched(K.transfer_function, dt)
+        return unity(Cz.num, Cz.den, K.inputs[1], K.outputs[0], TimeBase(float(dt)))
     try:
-        sd = discrete.c2d(StateSpace(K.A, K.B, K.C, K.D), dt, method, prewarp=prewarp)
+        sd = discrete.c2d(K.system, dt, method, prewarp=prewarp)
     except LinearSystemError as exc:
         raise DesignError(exc.message, hint=exc.hint) from None
-    num = den = None
-    if K.structure == "unity" and K.num is not None:
+    Cz = None
+    if K.structure == "unity" and K.transfer_function is not None:
         Cz = sd.transfer_function(sd.outputs[0], sd.inputs[0])
-        num, den = Cz.num, Cz.den
-    return LinearController(_frozen(sd.A), _frozen(sd.B), _frozen(sd.C), _frozen(sd.D),
-                            K.inputs, K.outputs, K.structure, num, den, sample_time=float(dt))
+        Cz = replace(Cz, input=K.transfer_function.input, output=K.transfer_function.output)
+    return Controller(StateSpace(sd.A, sd.B, sd.C, sd.D, K.inputs, K.outputs,
+                                 controller_states(sd.n), TimeBase(float(dt))), K.structure, Cz)
 
 
 # ---------------------------------------------------------------- the plant
-def with_pade(plant: Plant, delay: float, order: int = PADE_ORDER) -> Plant:
-    """The plant with e^{−s·delay} at its input as a Padé approximant of ``order`` in
-    series (its states first): the rational model poles, zeros and steps need."""
+def pade_speed(delay: float, order: int = PADE_ORDER) -> float:
+    """Closed-loop poles at least this fast are the approximant's of e^{−s·delay} (0:
+    no delay): half its slowest pole's magnitude."""
+    if delay <= 0:
+        return 0.0
+    return 0.5 * float(np.min(np.abs(np.roots(discrete.pade(delay, order)[1]))))
+
+
+def with_pade(plant: StateSpace, delay: float, order: int = PADE_ORDER) -> StateSpace:
+    """The plant with e^{−s·delay} at its manipulated input as a Padé approximant of
+    ``order`` in series (its states first): the rational model poles, zeros and steps
+    need (its poles: ``pade_speed``)."""
     if delay <= 0:
         return plant
     from scipy.signal import tf2ss
     num, den = discrete.pade(delay, order)
     Ap, Bp, Cp, Dp = (np.atleast_2d(m) for m in tf2ss(num, den))
     n, q = plant.n, Ap.shape[0]
-    A = np.block([[Ap, np.zeros((q, n))], [plant.B @ Cp, plant.A]])
-    B = np.vstack([Bp, plant.B @ Dp])
-    C = np.hstack([plant.D @ Cp, plant.C])
-    D = plant.D @ Dp
-    E = None if plant.E is None else np.vstack([np.zeros((q, plant.E.shape[1])), plant.E])
-    fast = 0.5 * float(np.min(np.abs(np.roots(den))))
-    return replace(plant, A=_frozen(A), B=_frozen(B), C=_frozen(C), D=_frozen(D),
-                   E=None if E is None else _frozen(E), approximant=fast)
+    Bu, E, Du, F = plant.B[:, :1], plant.B[:, 1:], plant.D[:, :1], plant.D[:, 1:]
+    A = np.block([[Ap, np.zeros((q, n))], [Bu @ Cp, plant.A]])
+    B = np.vstack([Bp, Bu @ Dp])
+    C = np.hstack([Du @ Cp, plant.C])
+    E = np.vstack([np.zeros((q, E.shape[1])), E])
+    return replace(plant, A=A, B=np.hstack([B, E]), C=C, D=np.hstack([Du @ Dp, F]),
+                   states=tuple(f"pade{i + 1}" for i in range(q)) + plant.states)
 
 
-def zoh_plant(plant: Plant, dt: float, input_delay: float = 0.0,
-              computation_delay: int = 0) -> Plant:
+def zoh_plant(plant: StateSpace, dt: float, input_delay: float = 0.0,
+              computation_delay: int = 0) -> StateSpace:
     """The plant seen by a discrete controller every ``dt``: x[k+1] = Φ x[k] + Γ u[k]
     through a zero-order hold, with an input dead time τ and ``computation_delay``
     whole samples more, exactly (no Padé).  τ = w·dt + f with 0 ≤ f < dt: over a
@@ -80,9 +85,10 @@ def zoh_plant(plant: Plant, dt: float, input_delay: float = 0.0,
     Γ₁ = e^{A(dt−f)} ∫₀^f e^{As}ds B (the modified z-transform, Franklin, Powell &
     Workman, Digital Control, §4.3.4); the stored commands are extra states."""
     from scipy.linalg import expm
-    if plant.dt is not None:
+    if plant.timebase.is_discrete:
         raise DesignError("the plant is already discrete")
     n = plant.n
+    Bu, E, Du, F = plant.B[:, :1], plant.B[:, 1:], plant.D[:, :1], plant.D[:, 1:]
     total = input_delay / dt + computation_delay
     whole = int(math.floor(total + 1e-9))
     frac = max(0.0, (total - whole) * dt)
@@ -97,14 +103,14 @@ def zoh_plant(plant: Plant, dt: float, input_delay: float = 0.0,
         E = expm(M)
         return E[:n, :n], E[:n, n:]
 
-    Phi, _ = held(dt, plant.B)
-    Pa, G0 = held(dt - frac, plant.B)
-    G1 = Pa @ held(frac, plant.B)[1] if frac else None
+    Phi, _ = held(dt, Bu)
+    Pa, G0 = held(dt - frac, Bu)
+    G1 = Pa @ held(frac, Bu)[1] if frac else None
     m = whole + (1 if frac else 0)           # stored commands w_i[k] = u[k − i]
     N = n + m
     A, B = np.zeros((N, N)), np.zeros((N, 1))
     C = np.hstack([plant.C, np.zeros((plant.C.shape[0], m))])
-    D = np.zeros_like(plant.D)
+    D = np.zeros_like(Du)
     A[:n, :n] = Phi
 
     def enter(j: int, G: np.ndarray, into: np.ndarray, rows: slice) -> None:
@@ -117,16 +123,16 @@ def zoh_plant(plant: Plant, dt: float, input_delay: float = 0.0,
     if frac:
         enter(whole + 1, G1, A, slice(0, n))
     # y[k] sees the command held at t = k·dt − τ: u[k − w − 1] with a fraction
-    enter(m, plant.D, C, slice(None))
+    enter(m, Du, C, slice(None))
     if m:
         B[n, 0] = 1.0                        # w_1[k+1] = u[k]
         for i in range(1, m):
             A[n + i, n + i - 1] = 1.0        # w_{i+1}[k+1] = w_i[k]
-    E = None
-    if plant.E is not None:                   # a step disturbance is held exactly too
-        E = np.vstack([held(dt, plant.E)[1], np.zeros((m, plant.E.shape[1]))])
-    return replace(plant, A=_frozen(A), B=_frozen(B), C=_frozen(C), D=_frozen(D),
-                   E=None if E is None else _frozen(E), dt=float(dt), delay=0.0)
+    # a step disturbance is held exactly too
+    E = np.vstack([held(dt, E)[1], np.zeros((m, E.shape[1]))])
+    return replace(plant, A=A, B=np.hstack([B, E]), C=C, D=np.hstack([D, F]),
+                   states=plant.states + tuple(f"u_{i + 1}" for i in range(m)),
+                   timebase=TimeBase(float(dt)), input_delay=None)
 
 
 # ---------------------------------------------------------------- the sample time

@@ -89,9 +89,9 @@ def reachable(plant, T: float, points: int = 2001) -> tuple[np.ndarray, np.ndarr
     the controlled output of the linear plant: the most any input with |δu| ≤ 1 can move
     the output by time t (the input u(τ) = sgn g(t − τ) attains it)."""
     from scipy.linalg import expm
-    A, B = np.asarray(plant.A, float), np.asarray(plant.B, float)
-    c = np.asarray(plant.C, float)[plant.controlled]
-    d = abs(float(np.asarray(plant.D, float)[plant.controlled, 0]))
+    A, B = plant.A, plant.B[:, :1]     # the manipulated input, the controlled output
+    c = plant.C[0]
+    d = abs(float(plant.D[0, 0]))
     t = np.linspace(0.0, T, points)
     P = expm(A * (t[1] - t[0]))
     x, g = B[:, 0].copy(), np.empty(points)
@@ -112,7 +112,7 @@ def specifications(req, G, limits: Limits | None = None, *,
     measured output (the zeros of G common to all of them); None: G's own.  An unstable
     pole is stabilized through whatever the controller measures, so the bounds that pit
     it against a zero use these; the tracked output's bandwidth is still bounded by G's.
-    ``plant``: the linear plant (lti.Plant), to bound what max_control allows.
+    ``plant``: the linear plant (design.closed_loop.plant_from_linear), to bound what max_control allows.
     ``disturbance``: (name, type) of the disturbance channel to the output that is
     verified with a step: a constant disturbance must die out too.
     ``time_unit``: the model's, for the texts (rad per unit)."""

@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from ..controller import LinearController
+from ..controller import Controller
+from ..lti import StateSpace
 from ..errors import DesignError
 from ..response import disturbance_figures, step_figures, undefined_figures
-from . import lti
+from . import closed_loop as cloop
 from .specs import Specifications
 
 
@@ -128,53 +129,54 @@ def judge(fig: dict, sp_: Specifications, *, tracking: bool, ok: bool = True,
     return not fails, fails
 
 
-def _horizon(sp_: Specifications, cl: lti.ClosedLoop | None = None) -> float:
+def _horizon(sp_: Specifications, cl: StateSpace | None = None) -> float:
     if sp_.settling_time:
         return 5.0 * sp_.settling_time
     a = cl.spectral_abscissa() if cl is not None else -1.0
     return 10.0 / max(-a, 1e-3)
 
 
-def linear_check(plant: lti.Plant, K: LinearController, sp_: Specifications,
-                 amplitude: float) -> tuple[Check, lti.ClosedLoop]:
-    cl = lti.close(plant, K)
+def linear_check(plant: StateSpace, K: Controller, sp_: Specifications,
+                 amplitude: float) -> tuple[Check, StateSpace]:
+    cl = cloop.close(plant, K)
     a = cl.spectral_abscissa()
     T = _horizon(sp_, cl)
     if a >= 0:
-        t, y, u = lti.step(cl, amplitude, T, 1001)
+        t, y, u = cloop.step(cl, amplitude, T, 1001)
         fig = undefined_figures(amplitude, sp_.band, "the closed loop is unstable",
                                 sp_.step_definition).as_dict()
         return Check("linear", amplitude, fig, False,
                      (f"the closed loop is unstable (pole at {max(cl.poles, key=abs if cl.dt else lambda p: p.real):.4g})",),
                      True, "", t, y, u), cl
-    yf, uf = cl.dc_gain()
-    t, y, u = lti.step(cl, amplitude, T, 2001)
+    yf, uf = cloop.final_values(cl)
+    t, y, u = cloop.step(cl, amplitude, T, 2001)
     fig = step_figures(t, y, u, amplitude=amplitude, band=sp_.band, final=yf * amplitude,
                        final_input=uf * amplitude, definition=sp_.step_definition,
-                       evaluate=lambda times: lti.step_at(cl, amplitude, times)).as_dict()
+                       evaluate=lambda times: cloop.step_at(cl, amplitude, times)).as_dict()
     meets, fails = judge(fig, sp_, tracking=True)
     return Check("linear", amplitude, fig, meets, fails, True, "", t, y, u), cl
 
 
-def linear_disturbance_check(cl: lti.ClosedLoop, sp_: Specifications, amplitude: float,
+def linear_disturbance_check(cl: StateSpace, sp_: Specifications, amplitude: float,
                              which: int = 0) -> Check:
     """Regulation: the linear closed loop's response to the disturbance step the
     nonlinear loop is checked on, judged the same way (recovery time, residual)."""
     T = _horizon(sp_, cl)
-    if cl.E is None:
+    if len(cl.inputs) <= 1 + which:
         raise DesignError("no disturbance channel to check",
                           hint='declare [model] disturbances, or use tracking = "step"')
     if cl.spectral_abscissa() >= 0:
         fig = {"settling_time": None, "peak": None, "residual": None, "settled": False,
                "peak_control": None}
         return Check("linear", amplitude, fig, False, ("the closed loop is unstable",))
-    yf, uf = cl.dc_gain("w", which)
+    w = cl.inputs[1 + which]
+    yf, uf = cloop.final_values(cl, w)
     for _ in range(4):   # as for the nonlinear check: extend while the tail still drifts
-        t, y, u = lti.step(cl, amplitude, T, 2001, channel="w", which=which)
+        t, y, u = cloop.step(cl, amplitude, T, 2001, w)
         f = disturbance_figures(
             t, y, u, amplitude=amplitude, band=sp_.band, final=yf * amplitude,
             final_input=uf * amplitude, definition=sp_.step_definition,
-            evaluate=lambda times: lti.step_at(cl, amplitude, times, "w", which))
+            evaluate=lambda times: cloop.step_at(cl, amplitude, times, w))
         if f.settled:
             break
         T *= 2
@@ -199,7 +201,7 @@ def _nl_figures(tr, ybar: float, ubar: float, output: str, input_: str, amplitud
 class Nonlinear:
     """Runs the nonlinear closed loop through the simulation core (or the fallback)."""
 
-    def __init__(self, op, K: LinearController, sp_: Specifications, output: str, input_: str,
+    def __init__(self, op, K: Controller, sp_: Specifications, output: str, input_: str,
                  ybar: float):
         from ..sim import simulate_closed_loop
         self.op, self.K, self.sp = op, K, sp_

@@ -15,6 +15,7 @@ Everything is NumPy/SciPy; python-control is reached only through ``to_control``
 from .arrays import read_only
 from .connect import feedback, parallel, series
 from .margins import Margins, margins
+from .response import step_at, step_response
 from .roots import cluster_roots, polynomial_roots
 from .state_space import StateSpace
 from .timebase import CONTINUOUS, TimeBase, timebase_of
@@ -22,4 +23,5 @@ from .transfer_function import BodeFactor, TransferFunction, bode_factors
 
 __all__ = ["CONTINUOUS", "BodeFactor", "Margins", "StateSpace", "TimeBase", "TransferFunction",
            "bode_factors", "cluster_roots", "feedback", "margins", "parallel",
-           "polynomial_roots", "read_only", "series", "timebase_of"]
+           "polynomial_roots", "read_only", "series", "step_at", "step_response",
+           "timebase_of"]

@@ -113,9 +113,16 @@ class StateSpace:
         return np.linalg.eigvals(self.A) if self.n else np.zeros(0, complex)
 
     def spectral_abscissa(self) -> float:
-        """The largest real part of a pole (−inf without poles)."""
+        """The slowest decay rate: the largest real part of a pole; discrete,
+        ln(max |p|)/dt, the same rate of the sampled system (negative: stable), so one
+        test serves both (−inf without poles)."""
         p = self.poles
-        return float(np.max(p.real)) if p.size else -np.inf
+        if not p.size:
+            return -np.inf
+        if self.timebase.is_discrete:
+            r = float(np.max(np.abs(p)))
+            return float(np.log(r) / self.timebase.dt) if r > 0 else -np.inf
+        return float(np.max(p.real))
 
     def dc_gain(self) -> np.ndarray:
         """The steady-state gain, p × m: D − C A⁻¹ B (D + C (I − A)⁻¹ B when discrete).

@@ -221,7 +221,8 @@ class TransferFunction:
                                 self.input, self.output, zeros=self.zeros, poles=self.poles)
 
     def __sub__(self, o) -> "TransferFunction":
-        return self + (-self._other(o))
+        o = self._other(o)
+        return o if o is NotImplemented else self + (-o)
 
     def feedback(self, h=1.0, sign: int = -1) -> "TransferFunction":
         """self / (1 − sign·self·h): the loop closed through h (negative feedback by

@@ -35,11 +35,10 @@ def _plt():
 
 
 def tf_view(num, den):
-    """A TransferFunction for a loop or a controller (zeros, poles, Bode factors), by the
-    same code as the plant's; its eigenvalues are its poles (nothing is hidden)."""
-    from ..transfer import from_coefficients
-    den = np.asarray(den, float)
-    return from_coefficients(num, den)
+    """The lti.TransferFunction of a loop or a controller (zeros, poles, Bode factors) in
+    lowest terms, as the plant's are."""
+    from ..lti import TransferFunction
+    return TransferFunction(num, den).minreal()
 
 
 def save(fig, name: str, caption: str, width: float = 0.9, own: bool = True) -> Figure:

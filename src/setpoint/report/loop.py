@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controller import LinearController
+from ..controller import Controller
 from ..errors import SolverError
 
 
@@ -36,7 +36,7 @@ class Margins:
 
 @dataclass(frozen=True)
 class Loop:
-    controller: LinearController
+    controller: Controller
     C: tuple[np.ndarray, np.ndarray]          # outer C(s) num, den
     Ci: tuple[np.ndarray, np.ndarray] | None  # inner Ci(s)
     G: tuple[np.ndarray, np.ndarray]          # plant
@@ -107,14 +107,15 @@ def _feedback(fwd, back=(np.array([1.0]), np.array([1.0]))):
     return np.trim_zeros(n / lead, "f"), np.trim_zeros(d / lead, "f")
 
 
-def close(tf, controller: LinearController) -> Loop:
+def close(tf, controller: Controller) -> Loop:
     """The loop of a unity or inner–outer controller around G = tf (num, den)."""
     G = (np.asarray(tf.num, float), np.asarray(tf.den, float))
-    C = (np.asarray(controller.num, float), np.asarray(controller.den, float))
+    C_tf, Ci_tf = controller.transfer_function, controller.inner_transfer_function
+    C = (np.asarray(C_tf.num, float), np.asarray(C_tf.den, float))
     Ci = Gi = None
     plant = G
     if controller.structure == "inner-outer":
-        Ci = (np.asarray(controller.inner_num, float), np.asarray(controller.inner_den, float))
+        Ci = (np.asarray(Ci_tf.num, float), np.asarray(Ci_tf.den, float))
         Gi = _feedback(G, Ci)
         plant = Gi
     L = _mul(C, plant)
@@ -123,7 +124,7 @@ def close(tf, controller: LinearController) -> Loop:
     return Loop(controller, C, Ci, G, Gi, L, T, margins(*L), poles)
 
 
-def closed_loop_ss(lin, controller: LinearController, output: str, input_: str):
+def closed_loop_ss(lin, controller: Controller, output: str, input_: str):
     """State space of plant + controller from r to δy (and δu), any structure."""
     A, B, C, D = (np.asarray(M, float) for M in (lin.A, lin.B, lin.C, lin.D))
     iu = list(lin.inputs).index(input_)
@@ -132,7 +133,8 @@ def closed_loop_ss(lin, controller: LinearController, output: str, input_: str):
     c = C[[iy], :]
     d = float(D[iy, iu])
     Ak, Bk, Ck, Dk = (np.asarray(M, float) for M in
-                      (controller.A, controller.B, controller.C, controller.D))
+                      (controller.system.A, controller.system.B, controller.system.C,
+                       controller.system.D))
     Bkr, Bky = Bk[:, [0]], Bk[:, [1]]
     Dkr, Dky = float(Dk[0, 0]), float(Dk[0, 1])
     if abs(1 - Dky * d) < 1e-12:

@@ -203,22 +203,23 @@ def _closed_loop(w, lin, K, iu: int, measured: list[int], reference: float, band
                  t_final: float, samples: int, disturbance: tuple[str, float] | None,
                  t_final_nonlinear: float, definition: str) -> None:
     """Controller, margins, the linear and the nonlinear closed loop: the same
-    interconnection as setpoint.design.lti.close, for any number of measured outputs."""
+    interconnection as setpoint.design.closed_loop.close, for any number of measured outputs."""
     iy = measured[0]
     im = "[" + " ".join(str(i + 1) for i in measured) + "]"
     w("")
     w("%% Controller")
-    if K.num is not None:
-        w(f"Cs = tf({_vec(K.num)}, {_vec(K.den)})")
-    if K.structure == "inner-outer" and K.inner_num is not None:
-        w(f"Ci = tf({_vec(K.inner_num)}, {_vec(K.inner_den)})")
+    Cs, Ci = K.transfer_function, K.inner_transfer_function
+    if Cs is not None:
+        w(f"Cs = tf({_vec(Cs.num)}, {_vec(Cs.den)})")
+    if K.structure == "inner-outer" and Ci is not None:
+        w(f"Ci = tf({_vec(Ci.num)}, {_vec(Ci.den)})")
         w("Gi = feedback(G, Ci);   % the inner loop")
     w(matlab_comment(f"The whole controller as one state-space system from "
                      f"[r; d{'; d'.join(K.inputs[1:])}] to d{K.outputs[0]}"))
-    w(f"Ak = {_mat(K.A)};")
-    w(f"Bk = {_mat(K.B)};")
-    w(f"Ck = {_mat(K.C)};")
-    w(f"Dk = {_mat(K.D)};")
+    w(f"Ak = {_mat(K.system.A)};")
+    w(f"Bk = {_mat(K.system.B)};")
+    w(f"Ck = {_mat(K.system.C)};")
+    w(f"Dk = {_mat(K.system.D)};")
     w(f"nk = {K.order}; n = {lin.n}; iu = {iu + 1}; im = {im}; iy = {iy + 1};")
     w("b = B(:, iu); Cm = C(im, :); dm = D(im, iu); c = C(iy, :); d = D(iy, iu);")
     w("Bkr = Bk(:, 1); Bky = Bk(:, 2:end); Dkr = Dk(:, 1); Dky = Dk(:, 2:end);")

@@ -2,7 +2,7 @@
 controller discretized by ``c2d`` with the design's method (Tustin prewarped at the
 same frequency), checked against setpoint's discrete matrices; the plant sampled by
 ``c2d(..., 'zoh')`` with the dead time in whole samples; discrete margins
-(``margin`` on L(z)), closed-loop poles and the sampled step (setpoint.design.lti
+(``margin`` on L(z)), closed-loop poles and the sampled step (setpoint.design.closed_loop
 and design.sampling compute the same in Python)."""
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ def discrete_loop(w, lin, K, hw, iu: int, measured: list[int], reference: float,
     w(f"%% Discrete controller every Ts = {_num(ts)} (x[k+1] = Ak x[k] + Bk v[k], "
       "du[k] = Ck x[k] + Dk v[k], v = [r; dy])")
     w(f"Ts = {_num(ts)};")
-    w(f"Ak = {_mat(K.A)}; Bk = {_mat(K.B)}; Ck = {_mat(K.C)}; Dk = {_mat(K.D)};")
+    k = K.system
+    w(f"Ak = {_mat(k.A)}; Bk = {_mat(k.B)}; Ck = {_mat(k.C)}; Dk = {_mat(k.D)};")
     w(f"nk = {K.order}; n = {lin.n}; iu = {iu + 1}; im = {im}; iy = {iy + 1};")
     Kc = getattr(hw, "continuous_controller", None) if hw is not None else None
     if Kc is not None:
@@ -97,7 +98,8 @@ def _c2d_check(w, Kc, hw) -> None:
     from .matlab import _mat, _num
     method = hw.method
     w(matlab_comment("the continuous controller the design discretized"))
-    w(f"Akc = {_mat(Kc.A)}; Bkc = {_mat(Kc.B)}; Ckc = {_mat(Kc.C)}; Dkc = {_mat(Kc.D)};")
+    kc = Kc.system
+    w(f"Akc = {_mat(kc.A)}; Bkc = {_mat(kc.B)}; Ckc = {_mat(kc.C)}; Dkc = {_mat(kc.D)};")
     w("if size(Akc, 1) > 0, Kcs = ss(Akc, Bkc, Ckc, Dkc); else, Kcs = ss(Dkc); end")
     if method == "tustin" and hw.prewarp:
         w(f"wp = {_num(hw.prewarp)};   % Tustin prewarped at the continuous crossover")

@@ -239,5 +239,5 @@ def c_source(system: System) -> str:
 def controller_array(controller) -> "list[float]":
     """Ak, Bk, Ck, Dk row-major, in the order c_source reads them."""
     import numpy as np
-    return np.concatenate([np.asarray(m, float).ravel() for m in
-                           (controller.A, controller.B, controller.C, controller.D)])
+    k = controller.system
+    return np.concatenate([np.asarray(m, float).ravel() for m in (k.A, k.B, k.C, k.D)])

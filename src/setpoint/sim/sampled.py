@@ -77,13 +77,13 @@ def discretize(controller, sample_time: float, method: str = "tustin", *,
 
 def controller_matrices(controller):
     """(A, B, C, D, inputs, outputs) of a controller: the one place that reads them
-    (a LinearController, or a Controller holding an lti.StateSpace as ``system``)."""
+    (a Controller, holding an lti.StateSpace as ``system``)."""
     sys_ = getattr(controller, "system", controller)
     try:
         mats = [np.atleast_2d(np.asarray(getattr(sys_, k), float)) for k in "ABCD"]
     except AttributeError:
         raise ModelError(f"a {type(controller).__name__} is no state-space controller",
-                         hint="give a LinearController or a DiscreteLaw") from None
+                         hint="give a Controller or a DiscreteLaw") from None
     inputs = tuple(getattr(controller, "inputs", None) or getattr(sys_, "inputs"))
     outputs = tuple(getattr(controller, "outputs", None) or getattr(sys_, "outputs"))
     n = mats[0].shape[0] if mats[0].size else 0
@@ -106,7 +106,7 @@ def as_law(controller, hardware: Hardware) -> DiscreteLaw:
                              f"samples every {ts:g}", symbol="sample_time",
                              hint="discretize the controller at the hardware's sample time")
         return controller
-    # a discrete controller: an lti system's dt, a LinearController's sample_time
+    # a discrete controller: an lti system's dt, a Controller's sample_time
     dt = getattr(controller, "dt", None) or getattr(controller, "sample_time", None)
     if dt:
         A, B, C, D, ins, outs = controller_matrices(controller)

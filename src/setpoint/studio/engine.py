@@ -2,7 +2,7 @@
 
 Every number the page shows comes from here, and everything here is a call of
 the library functions ``setpoint design`` itself uses: the loop is closed with
-design.lti.close (``loop`` here), the margins are design.lti.margins (the lti
+design.closed_loop.close (``loop`` here), the margins are closed_loop.margins (the lti
 package's on the loop broken at the plant input), the linear and the nonlinear
 steps are design.verify's linear_check / Nonlinear.check (the compiled
 closed-loop simulation), the largest step is verify.max_step and the saved
@@ -19,10 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import lti
-from ..controller import LinearController, inner_outer, unity
-from ..design import lti as loop, verify
+from ..controller import Controller, inner_outer, unity
+from ..design import closed_loop as loop, verify
 from ..errors import DesignError, ModelError
-from ..lti import TransferFunction as Tf
+from ..lti import TransferFunction
 
 LOCUS_SPAN = 3.0          # the root locus from 10^-3 to 10^3 times the current gain
 LOCUS_POINTS = 241
@@ -39,26 +39,25 @@ class Shaped:
     gain: float
 
     @staticmethod
-    def of(tf: Tf) -> "Shaped":
+    def of(tf: TransferFunction) -> "Shaped":
         return Shaped(tuple(tf.zeros), tuple(tf.poles), float(tf.gain))
 
     @staticmethod
     def unit() -> "Shaped":
         return Shaped((), (), 1.0)
 
-    def tf(self) -> Tf:
-        return Tf.zpk(self.zeros, self.poles, self.gain)
+    def tf(self) -> TransferFunction:
+        return TransferFunction.zpk(self.zeros, self.poles, self.gain)
 
     def scaled(self, k: float) -> "Shaped":
         return Shaped(self.zeros, self.poles, self.gain * k)
 
 
-def _series(shaped: Shaped, K0: LinearController) -> LinearController:
+def _series(shaped: Shaped, K0: Controller) -> Controller:
     """δu = C(s)·(K0(s)·[r; δy]): the edited C(s) after a fixed controller (state feedback)."""
-    u, tf = K0.outputs[0], shaped.tf()
-    first = lti.StateSpace(K0.A, K0.B, K0.C, K0.D, inputs=K0.inputs, outputs=K0.outputs)
-    s = lti.series(first, lti.TransferFunction(tf.num, tf.den, input=u, output=u).to_state_space())
-    return LinearController(s.A, s.B, s.C, s.D, K0.inputs, K0.outputs, K0.structure)
+    u = K0.outputs[0]
+    after = lti.TransferFunction(shaped.tf().num, shaped.tf().den, input=u, output=u)
+    return Controller(lti.series(K0.system, after.to_state_space()), K0.structure)
 
 
 class Loop:
@@ -113,7 +112,7 @@ class Loop:
         return Loop(model, analysis, start)
 
     # ------------------------------------------------------------ the controller
-    def controller(self, shaped: Shaped) -> LinearController:
+    def controller(self, shaped: Shaped) -> Controller:
         tf = shaped.tf()
         if self.kind == "unity":
             return unity(tf.num, tf.den, self.output, self.input)
@@ -122,7 +121,7 @@ class Loop:
             return inner_outer(tf.num, tf.den, Ci.num, Ci.den, self.output, self.input)
         return _series(shaped, self.start_design.controller)
 
-    def inner(self) -> Tf | None:
+    def inner(self) -> TransferFunction | None:
         return self.start_design.Ci if self.kind == "inner-outer" else None
 
     # ------------------------------------------------------------ linear views
@@ -158,7 +157,7 @@ class Loop:
     def _linear_check(self, K, cl, amplitude: float):
         if self.tracking:
             return verify.linear_check(self.plant, K, self.specs, amplitude)[0]
-        if cl.E is None or cl.spectral_abscissa() >= -1e-9:
+        if len(cl.inputs) <= 1 or cl.spectral_abscissa() >= -1e-9:
             return None
         return verify.linear_disturbance_check(cl, self.specs, amplitude)
 
@@ -201,7 +200,7 @@ class Loop:
         return {"re": p.real.ravel(), "im": p.imag.ravel(), "factor": np.repeat(factors, n)}
 
     # ------------------------------------------------------------ nonlinear
-    def _nonlinear(self, K: LinearController) -> verify.Nonlinear:
+    def _nonlinear(self, K: Controller) -> verify.Nonlinear:
         return verify.Nonlinear(self.analysis.op, K, self.specs, self.output, self.input,
                                 self.ybar)
 

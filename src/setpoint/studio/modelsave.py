@@ -19,7 +19,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from ..lti import TransferFunction as Tf
+from ..lti import TransferFunction
 from ..errors import ModelError
 from ..render.quote import toml_string
 
@@ -50,7 +50,7 @@ def _product(roots) -> list[str]:
     return [_factor(r) for r in roots if r.imag >= 0]
 
 
-def transfer_text(tf: Tf) -> str:
+def transfer_text(tf: TransferFunction) -> str:
     """k*(s + a)*(s^2 + b*s + c)/((s + d)*s): C(s) in the model format's syntax."""
     num = [_num(tf.gain)] + _product(tf.zeros)
     den = _product(tf.poles)
@@ -60,7 +60,7 @@ def transfer_text(tf: Tf) -> str:
     return text
 
 
-def polynomial_text(tf: Tf) -> str:
+def polynomial_text(tf: TransferFunction) -> str:
     """num/den as polynomials in s (an inner loop the studio does not edit)."""
     def poly(c):
         n = len(c) - 1
