@@ -15,7 +15,8 @@ from ..model import Model
 from . import core
 from .codegen import controller_array
 from .plan import BatchPlan, Program
-from .prepared import as_float, grid, parameter_program, prepare, value_step
+from .plan import grid
+from .prepared import as_float, parameter_program, prepare, value_step
 from .prepared import prefetch as prefetch_system
 from .system import closed_loop, open_loop
 from .trajectory import Trajectory

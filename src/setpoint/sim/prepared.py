@@ -18,7 +18,7 @@ from ..errors import CompileError, ModelError
 from ..model import Model, sym
 from . import build, core
 from .codegen import c_source
-from .plan import FUNCTIONS, Program, Step, grid  # noqa: F401 - grid's old home
+from .plan import FUNCTIONS, Program, Step
 from .system import System
 
 _prepared: dict = {}
