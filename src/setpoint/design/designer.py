@@ -525,8 +525,8 @@ def _design(analysis, *, requirements: Requirements | None = None,
     if not stable:
         explanation.append("the closed loop is not internally stable: pole(s) "
                            + ", ".join(f"{p:.4g}" for p in poles
-                                       if (abs(p) >= 1 - 1e-12 if cl.dt else p.real >= -1e-9))
-                           + (" (discrete: outside the unit circle)" if cl.dt else ""))
+                                       if (abs(p) >= 1 - 1e-12 if cl.timebase.is_discrete else p.real >= -1e-9))
+                           + (" (discrete: outside the unit circle)" if cl.timebase.is_discrete else ""))
     lin_dist = (linear_disturbance_check(cl, sp_, dist_amp) if not tracking and stable
                 and len(cl.inputs) > 1 else None)
     margins = cloop.margins(mplant, K)

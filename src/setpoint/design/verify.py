@@ -146,7 +146,7 @@ def linear_check(plant: StateSpace, K: Controller, sp_: Specifications,
         fig = undefined_figures(amplitude, sp_.band, "the closed loop is unstable",
                                 sp_.step_definition).as_dict()
         return Check("linear", amplitude, fig, False,
-                     (f"the closed loop is unstable (pole at {max(cl.poles, key=abs if cl.dt else lambda p: p.real):.4g})",),
+                     (f"the closed loop is unstable (pole at {max(cl.poles, key=abs if cl.timebase.is_discrete else lambda p: p.real):.4g})",),
                      True, "", t, y, u), cl
     yf, uf = cloop.final_values(cl)
     t, y, u = cloop.step(cl, amplitude, T, 2001)
