@@ -331,7 +331,8 @@ def test_dead_time_design_agrees_with_a_sampled_data_simulation_written_here():
     d = design(analysis_for_design(model))
     K = d.controller
     h, lag = 1e-3, 200
-    Ak, Bk, Ck, Dk, _ = cont2discrete((K.A, K.B, K.C, K.D), h, method="zoh")
+    Ks = K.system
+    Ak, Bk, Ck, Dk, _ = cont2discrete((Ks.A, Ks.B, Ks.C, Ks.D), h, method="zoh")
     tau, k = 1.0, 2.0                                   # the file's plant, y = x
     phi = float(np.exp(-h / tau))
     gam = k * (1 - phi)
