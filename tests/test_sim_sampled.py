@@ -255,10 +255,12 @@ def test_a_sweep_saturates_at_the_actuator_and_refuses_a_sampled_model(write_mod
 
 def test_the_continuous_loop_refuses_a_discrete_controller(rov):
     from dataclasses import replace
+    from setpoint.lti import TimeBase
     from setpoint.sim import simulate_closed_loop
     model, op, K, _ = rov
     law = scipy_law(K, 0.1)
-    Kd = replace(K, A=law.A, B=law.B, C=law.C, D=law.D, sample_time=0.1)
+    Kd = replace(K, system=replace(K.system, A=law.A, B=law.B, C=law.C, D=law.D,
+                                   timebase=TimeBase(0.1)))
     with pytest.raises(ModelError, match="discrete controller"):
         simulate_closed_loop(op, Kd, reference=1.0, t_final=1)
     # the sampled loop takes it as it is (no second discretization)
