@@ -394,4 +394,4 @@ def test_delivered_controller_is_the_verified_one():
     K = setpoint.controller.from_model(model, a.op.parameter_values)
     Kd = delivered_controller(a, K, model.sections.hardware)
     for m in "ABCD":
-        assert np.array_equal(getattr(Kd, m), getattr(d.controller, m))
+        assert np.array_equal(getattr(Kd.system, m), getattr(d.controller.system, m))
