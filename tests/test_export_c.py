@@ -336,7 +336,7 @@ def test_export_runs_the_discrete_controller_the_design_verifies(tmp_path):
     hw = Hardware(sampling=Sampling(0.1))
     Kd = delivered_controller(setpoint.analyze(model), ctl.from_model(model), hw)
     src = (tmp_path / SOURCE).read_text()
-    for name, M in (("SP_A", Kd.A), ("SP_C", Kd.C), ("SP_D", Kd.D)):
+    for name, M in (("SP_A", Kd.system.A), ("SP_C", Kd.system.C), ("SP_D", Kd.system.D)):
         line = next(ln for ln in src.splitlines() if f"{name}[" in ln)
         got = [float(v) for v in re.findall(r"-?\d[\d.e+-]*", line.split("=", 1)[1])]
         assert got == list(np.ravel(M))
