@@ -205,7 +205,12 @@ class Loop:
                                 self.ybar)
 
     def largest_step(self, shaped: Shaped, amplitude: float) -> dict:
-        nl = self._nonlinear(self.controller(shaped))
+        K = self.controller(shaped)
+        cl = loop.close(self.plant, K)
+        if cl.spectral_abscissa() >= 0:      # no step meets: no runs (see _not_run)
+            return {"amplitude": 0.0, "failing": amplitude, "bound": None,
+                    "reason": _not_run(cl)["skipped"], "runs": 0}
+        nl = self._nonlinear(K)
         if self.tracking:
             s = verify.max_step(nl, amplitude, self.specs.limits.max_step, self.model)
         else:
@@ -247,7 +252,8 @@ def _not_run(cl) -> dict:
     operating point has a pole with Re ≥ 0, so (Lyapunov's indirect method) the
     nonlinear loop's equilibrium is not asymptotically stable either, and its run
     would only grow until the integrator gives up (5 million steps: 10-20 s on the
-    ROV, with the page waiting).  ``setpoint design`` runs it and reports the failure."""
+    ROV, 50 s with 24 integrators in C(s), with the page waiting; the largest-step
+    search ran two).  ``setpoint design`` runs it and reports the failure."""
     p = max(np.asarray(cl.poles, complex), key=lambda z: z.real)
     return {"skipped": f"not run: the linear closed loop is unstable (pole at {p:.4g}), so "
                        "the nonlinear one is unstable at the operating point too",

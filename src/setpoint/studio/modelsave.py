@@ -178,8 +178,17 @@ def save(path: str | Path, loaded_digest: str, values: dict[str, str | None]) ->
     the file changed since it was read or the result is not a model that loads."""
     from .._files import write_atomic
     from ..modelfile import model_from_text
-    p = Path(path)
-    text = p.read_text(encoding="utf-8")
+    # the file a symlink names (the rename would replace the link and leave the file)
+    p = Path(path).resolve()
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SaveError(f"{path} cannot be read back ({type(exc).__name__}); not written",
+                        file=str(path), hint="restart the studio on the file") from None
+    # the rename would replace a read-only file (root included: no write bit at all)
+    if not p.stat().st_mode & 0o222 or not os.access(p, os.W_OK):
+        raise SaveError(f"{path} is read-only; not overwritten", file=str(path),
+                        hint=f"make it writable (chmod u+w {path}) if the studio may save it")
     if digest(text) != loaded_digest:
         raise SaveError(f"{p} changed on disk since the studio read it; not overwritten",
                         file=str(p), hint="restart the studio on the file to edit it")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import secrets
 import sys
 import threading
@@ -31,6 +32,7 @@ from . import modelsave, protocol
 from .engine import Loop
 
 TOKEN_HEADER = "X-Setpoint-Token"
+_HOST = re.compile(r"(?:\[([0-9A-Fa-f:.]+)\]|([A-Za-z0-9.-]+))(?::[0-9]{1,5})?")
 _TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
           ".css": "text/css; charset=utf-8", ".txt": "text/plain; charset=utf-8"}
 _CSP = ("default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
@@ -138,9 +140,21 @@ class Handler(BaseHTTPRequestHandler):
     server_version = "setpoint-studio"
     sys_version = ""
     studio: Studio                         # set on the subclass made by make_server
+    timeout = 120      # s: an idle or stalled connection frees its thread (keep-alive reconnects)
 
     def log_message(self, format, *args):  # the request line carries the token: never logged
         pass
+
+    def _refused(self, *, header_only: bool) -> bool:
+        """Answer 403 (and True) to a request for another host or without the token."""
+        if not self._host_allowed():
+            self._json(HTTPStatus.FORBIDDEN, {"error": "this server answers requests for "
+                                              "127.0.0.1 or localhost only"})
+            return True
+        if not self._authorized(header_only=header_only):
+            self._json(HTTPStatus.FORBIDDEN, {"error": "a valid token is required"})
+            return True
+        return False
 
     def _authorized(self, *, header_only: bool) -> bool:
         given = self.headers.get(TOKEN_HEADER)
@@ -149,12 +163,27 @@ class Handler(BaseHTTPRequestHandler):
         return given is not None and secrets.compare_digest(given.encode(),
                                                             self.studio.token.encode())
 
+    def _host_allowed(self) -> bool:
+        """DNS rebinding (a page of evil.com whose name then resolves to 127.0.0.1 is
+        of the same origin as this server): a server on a loopback address answers only
+        requests that name a loopback host, as Jupyter does.  Listening elsewhere
+        (--host) is asking to be reached by other names."""
+        bound = self.server.server_address[0]
+        if not _loopback(bound):
+            return True
+        m = _HOST.fullmatch(self.headers.get("Host") or "")
+        if m is None:                      # none, or not host[:port] (user@host, ...)
+            return False
+        name = (m.group(1) or m.group(2)).lower()
+        return name in ("localhost", bound) or _loopback(name)
+
     def _send(self, status: int, body: bytes, ctype: str, extra: dict | None = None):
         self.send_response(status)
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
         self.send_header("Cache-Control", "no-store")
         self.send_header("X-Content-Type-Options", "nosniff")
+        self.send_header("Referrer-Policy", "no-referrer")     # the page's URL holds the token
         self.send_header("Content-Security-Policy", _CSP)
         for k, v in (extra or {}).items():
             self.send_header(k, v)
@@ -166,8 +195,8 @@ class Handler(BaseHTTPRequestHandler):
         self._send(status, encode(doc), "application/json")
 
     def do_GET(self):
-        if not self._authorized(header_only=False):
-            return self._json(HTTPStatus.FORBIDDEN, {"error": "a valid token is required"})
+        if self._refused(header_only=False):
+            return
         path = urlsplit(self.path).path
         if path == "/":
             return self._send(200, self.studio.page(), _TYPES[".html"])
@@ -184,8 +213,8 @@ class Handler(BaseHTTPRequestHandler):
         body = self._body()
         if body is None:
             return
-        if not self._authorized(header_only=True):
-            return self._json(HTTPStatus.FORBIDDEN, {"error": "a valid token is required"})
+        if self._refused(header_only=True):
+            return
         path = urlsplit(self.path).path
         if path == "/api/report":
             return self._guarded(lambda: self._send(
@@ -220,6 +249,14 @@ class Handler(BaseHTTPRequestHandler):
             traceback.print_exc(file=sys.stderr)
             self._json(HTTPStatus.INTERNAL_SERVER_ERROR,
                        {"error": f"internal error ({type(exc).__name__}); see the terminal"})
+
+
+def _loopback(host: str) -> bool:
+    import ipaddress
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:                     # a name, not an address
+        return False
 
 
 def _array(obj):
