@@ -3,7 +3,7 @@
 The loop L is broken somewhere in a negative-feedback loop (the closed loop is
 1/(1 + L)).  A dense grid over the loop's pole magnitudes finds every sign change,
 each refined by bisection: the gain margin is the phase crossover (Im L = 0,
-Re L < 0, ω = 0 included) nearest |L| = 1 on a log scale, the phase margin the gain
+Re L < 0, ω = 0 included) nearest abs(L) = 1 on a log scale, the phase margin the gain
 crossover with the smallest wrapped margin, the delay margin the smallest delay that
 brings any gain crossover onto −180°.  python-control agrees to 1e-6
 (tests/test_margins.py) but costs ~4 s to import, which the CLI cannot afford.
@@ -69,7 +69,7 @@ def _refine(fun, a, b, iters=60):
 
 
 def gain_crossovers(Lat, w, L) -> tuple[list[float], list[float]]:
-    """Every |L(jω)| = 1 (refined from the grid's sign changes of log|L|), with the
+    """Every abs(L(jω)) = 1 (refined from the grid's sign changes of log abs(L)), with the
     phase margin there, 180° + ∠L wrapped into [−180°, 180°)."""
     wcs, pms = [], []
     for i in np.flatnonzero(np.diff(np.sign(np.log(np.abs(L)))) != 0):
@@ -82,7 +82,7 @@ def gain_crossovers(Lat, w, L) -> tuple[list[float], list[float]]:
 
 def phase_crossovers(Lat, w, L, dc_finite: bool = True) -> tuple[list[float], list[float]]:
     """Every crossing of the negative real axis, Im L = 0 with Re L < 0, with the gain
-    margin 1/|L| there; ω = 0 included when L(0) is finite, real and negative (a loop
+    margin 1/abs(L) there; ω = 0 included when L(0) is finite, real and negative (a loop
     with a negative DC gain starts on the axis: the grid's sign changes miss it)."""
     wps, gms = [], []
     L0 = Lat(0.0) if dc_finite else complex("nan")

@@ -114,7 +114,7 @@ class StateSpace:
 
     def spectral_abscissa(self) -> float:
         """The slowest decay rate: the largest real part of a pole; discrete,
-        ln(max |p|)/dt, the same rate of the sampled system (negative: stable), so one
+        ln(max abs(p))/dt, the same rate of the sampled system (negative: stable), so one
         test serves both (−inf without poles)."""
         p = self.poles
         if not p.size:
