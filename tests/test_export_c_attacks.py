@@ -1,0 +1,64 @@
+"""`setpoint export MODEL --c DIR` against a hostile model file: its free text (name,
+description, units, time unit, the file's own name) adds no C token to either file,
+by the C tokenizer of tests/test_quoting.py (trigraphs, line splices, comments)."""
+
+from setpoint.export import HEADER, SOURCE
+from setpoint.modelfile import MAX_TEXT
+
+from .conftest import run_cli
+from .test_quoting import HOSTILE, c_tokens, loadable, toml_str
+
+PLANT = """name = NAME
+description = DESCRIPTION
+time_unit = TIME_UNIT
+[parameters]
+k = 2
+[units]
+x = UNIT
+u = UNIT
+[model]
+inputs = ["u"]
+equations = ["x' = -k*x + u"]
+outputs = ["y = x"]
+[operating_point]
+fixed = { x = 1 }
+solve = ["u"]
+[controller]
+transfer_function = "3*(1 + 1/(0.5*s))"
+sample_time = 0.05
+[actuator.u]
+min = -10
+max = 10
+"""
+
+
+def exported(tmp_path, text: str, stem: str) -> dict[str, list[str]]:
+    one = loadable(text)
+    prose = "".join(ch if ch.isprintable() or ch == "\n" else " " for ch in text)
+    model = tmp_path / f"{stem}.toml"
+    model.write_text(PLANT.replace("NAME", toml_str(one[:MAX_TEXT["name"]]))
+                     .replace("DESCRIPTION", toml_str(prose[:MAX_TEXT["description"]]))
+                     .replace("TIME_UNIT", toml_str(one[:MAX_TEXT["time_unit"]]))
+                     .replace("UNIT", toml_str(one[:MAX_TEXT["unit"]])))
+    out = tmp_path / f"out-{stem[:2]}"
+    r = run_cli("export", model, "--c", out, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return {name: c_tokens((out / name).read_text()) for name in (HEADER, SOURCE)}
+
+
+# a comment closer, a backslash-newline splice, the trigraph ??/, CR LF and //, each
+# where the loader lets it through (one-line texts: spaces for the line breaks)
+ATTACK = " ".join(HOSTILE[1:4]) + " " + HOSTILE[0]
+
+
+def test_hostile_model_text_adds_no_c_token_to_the_exported_controller(tmp_path):
+    benign = exported(tmp_path, "plant", "b-plant")
+    assert "setpoint_step" in benign[SOURCE] and "SETPOINT_SAMPLE_TIME" in benign[HEADER]
+    # the file's own name carries what the loader refuses inside it
+    stem = "h-" + "*\\\n int z; ??= %".replace("/", "|") + HOSTILE[0][:30].replace("/", "|")
+    assert exported(tmp_path, ATTACK, stem) == benign
+
+
+def test_the_tokenizer_sees_the_attack_when_it_is_not_quoted():
+    # the test above can fail: the same text in a comment written without c_comment
+    assert c_tokens(f"/* controller for {ATTACK} */\nint x;") != ["int", "x", ";"]
