@@ -124,3 +124,45 @@ def test_free_evolution_equals_expm(blocks):
     # modes carry t^j for Jordan chains
     max_k = max(k for _, k in blocks)
     assert max(m.power for m in a.free.modes) == max_k - 1
+
+
+def _near_cancellation(p: float, q: float, z: float) -> str:
+    """G(s) = (s − z)/((s − p)(s − q)) realized as x'' = −a0 x − a1 x' + u, y = x' − z x."""
+    return (f'name = "near cancellation"\n[parameters]\na1 = {-(p + q)!r}\na0 = {p * q!r}\n'
+            f'b0 = {-z!r}\n[model]\ninputs = ["u"]\nequations = ["x\'\' = -a0*x - a1*x\' + u"]\n'
+            'outputs = ["y = x\' + b0*x"]\n[operating_point]\nfixed = { u = 0 }\nsolve = ["x"]\n')
+
+
+@settings(max_examples=40, deadline=None)
+@given(p=st.floats(0.05, 50).flatmap(lambda m: st.sampled_from([-m, m])),
+       ratio=st.floats(1.5, 20).flatmap(lambda k: st.sampled_from([k, -k, 1 / k])),
+       r=st.one_of(st.floats(-0.5, 0.5), st.floats(2, 100), st.floats(-100, -2)))
+def test_a_zero_cancels_a_pole_exactly_within_cancel_tol(p, ratio, r):
+    """A zero r·CANCEL_TOL·max(1, |p|) from the pole p (src/setpoint/transfer.py): within
+    the tolerance (|r| ≤ 0.5) the pair is cancelled — p leaves the poles for the hidden
+    modes, z leaves the zeros, the closed form is dropped —; outside it (|r| ≥ 2) both
+    stay.  Either way G(jω) is the state space's C(jωI − A)⁻¹B + D: to rounding when
+    nothing is cancelled, to the relative distance of the pair (≤ CANCEL_TOL) when it is."""
+    from setpoint.equilibrium import find_operating_point
+    from setpoint.linearize import linearize
+    from setpoint.transfer import CANCEL_TOL, transfer_functions
+
+    q = p * ratio
+    z = p + r * CANCEL_TOL * max(1.0, abs(p))
+    lin = linearize(find_operating_point(model_from_text(_near_cancellation(p, q, z))))
+    (g,) = transfer_functions(lin)
+    near = lambda a, b: abs(a - b) <= 1e-9 * max(1.0, abs(b))
+    if abs(r) <= 0.5:
+        assert len(g.poles) == 1 and near(g.poles[0], q), g.poles
+        assert g.zeros == () and g.num_sym is None and "cancellation" in g.symbolic_note
+        assert len(g.cancelled) == 1 and abs(g.cancelled[0] - p) <= 1e-7 * max(1.0, abs(p))
+        err = 2 * CANCEL_TOL
+    else:
+        assert sorted(g.poles, key=lambda v: v.real) == pytest.approx(sorted([p, q]), rel=1e-9)
+        assert len(g.zeros) == 1 and near(g.zeros[0], z) and g.cancelled == ()
+        assert g.num_sym is not None
+        err = 1e-9
+    A, B, C, D = (np.asarray(getattr(lin, k), float) for k in "ABCD")
+    for w in np.abs(p) * np.array([0.01, 0.3, 1.0, 3.0, 100.0]):
+        ss = complex((C @ np.linalg.solve(1j * w * np.eye(2) - A, B) + D)[0, 0])
+        assert abs(g(1j * w) - ss) <= err * abs(ss), (w, g(1j * w), ss)
