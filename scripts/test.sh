@@ -7,7 +7,9 @@
 #      (GNU Octave + control package, pdflatex, Chromium, poppler; Debian packages,
 #      installed only when missing and only when we can: root or sudo),
 #   3. pytest in that environment on up to 4 cores (-n auto; extra arguments are
-#      passed on, so -n 0 runs it in one process).
+#      passed on, so -n 0 runs it in one process), everything but the tests marked
+#      long; --dist loadgroup keeps the tests of one design plant (xdist_group) on one
+#      worker, which designs it once.  The fast loop is python -m pytest -n 2 -m "not slow".
 set -eu
 cd "$(dirname "$0")/.."
 sh scripts/setup.sh test
@@ -19,4 +21,4 @@ if [ "$(id -u)" = 0 ] || command -v sudo >/dev/null 2>&1; then
 else
   echo "test.sh: not root: Octave/TeX/Chromium tests skip unless those tools are installed"
 fi
-exec "$venv/bin/python" -m pytest -n auto --maxprocesses 4 "$@"
+exec "$venv/bin/python" -m pytest -n auto --maxprocesses 4 --dist loadgroup "$@"

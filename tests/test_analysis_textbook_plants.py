@@ -28,6 +28,8 @@ from setpoint.modelfile import load_model
 
 from .conftest import run_cli
 
+pytestmark = pytest.mark.slow      # every plant is analysed symbolically and through the CLI
+
 PLANTS = Path(__file__).resolve().parent / "plants"
 RTOL = 1e-6
 
@@ -74,13 +76,14 @@ def _msd():
 
 
 def _dc_motor():
-    J, b, Kt, Ke, R, L = 0.01, 0.1, 0.05, 0.05, 1.0, 0.5
-    f = _second_order({"theta": lambda v: (Kt * v["i"] - b * v["theta'"] - v["T_L"]) / J},
-                      {"i": lambda v: (v["V"] - R * v["i"] - Ke * v["theta'"]) / L})
-    return Plant(["theta", "i", "theta'"], ["V"], ["y", "w"], f,
-                 lambda v: {"y": v["theta"], "w": v["theta'"]},
-                 {"theta": 0.5}, ["V", "i"], {"V": 1.0, "i": 1.0}, {"T_L": 0.02},
-                 stability="marginally stable")
+    # dc_motor_speed.toml (also a design plant): J w' = Kt i − b w − d w² − T_L,
+    # L i' = V − R i − Kt w; at w = 100: i = (b w + d w²)/Kt = 2, V = R i + Kt w = 12
+    J, b, d, Kt, R, L = 0.01, 0.001, 1e-5, 0.1, 1.0, 0.005
+    f = lambda v: {"w": (Kt * v["i"] - b * v["w"] - d * v["w"] ** 2 - v["T_L"]) / J,
+                   "i": (v["V"] - R * v["i"] - Kt * v["w"]) / L}
+    return Plant(["w", "i"], ["V"], ["y"], f, lambda v: {"y": v["w"]},
+                 {"w": 100.0}, ["V", "i"], {"V": 10.0, "i": 1.0}, {"T_L": 0.0},
+                 stability="asymptotically stable")
 
 
 def _double_integrator():
@@ -253,19 +256,19 @@ def _pure_gain():
 # --- plants a user might bring (second batch) ---------------------------------------
 
 def _ball_beam():
-    m, R, J, g, c, r0 = 0.11, 0.015, 0.02, 9.81, 0.01, 0.25
-    Jb = 2 / 5 * m * R ** 2
-    # Euler–Lagrange on paper, T = (m + Jb/R²) r'²/2 + (J + m r²) θ'²/2, V = m g r sin θ:
-    # (m + Jb/R²) r'' = m r θ'² − m g sin θ
-    # (J + m r²) θ''  = τ − c θ' − 2 m r r' θ' − m g r cos θ
+    # ball_beam.toml (also a design plant): a ball (point mass) on a beam tilted by a
+    # under a torque tau.  Euler–Lagrange on paper, T = m (r'² + r² a'²)/2 + J a'²/2,
+    # V = m g r sin a, R = c a'²/2, Q_a = tau:
+    # r'' = r a'² − g sin a
+    # (J + m r²) a'' = tau − c a' − 2 m r r' a' − m g r cos a
+    m, g, J, c, r0 = 0.1, 9.81, 0.02, 0.05, 0.2
     f = _second_order({
-        "r": lambda v: (m * v["r"] * v["theta'"] ** 2 - m * g * math.sin(v["theta"])) / (m + Jb / R ** 2),
-        "theta": lambda v: (v["tau"] - c * v["theta'"] - 2 * m * v["r"] * v["r'"] * v["theta'"]
-                            - m * g * v["r"] * math.cos(v["theta"])) / (J + m * v["r"] ** 2)})
-    # sin θ = 0 at rest: θ = 0 and θ = π are both equilibria, the guess picks 0
-    return Plant(["r", "theta", "r'", "theta'"], ["tau"], ["y", "h"], f,
-                 lambda v: {"y": v["r"], "h": v["r"] * math.sin(v["theta"])},
-                 {"r": r0}, ["theta", "tau"], {"theta": 0.0, "tau": 0.3},
+        "r": lambda v: v["r"] * v["a'"] ** 2 - g * math.sin(v["a"]),
+        "a": lambda v: (v["tau"] - c * v["a'"] - 2 * m * v["r"] * v["r'"] * v["a'"]
+                        - m * g * v["r"] * math.cos(v["a"])) / (J + m * v["r"] ** 2)})
+    # sin a = 0 at rest: a = 0 and a = π are both equilibria; setpoint reports a = 0 first
+    return Plant(["r", "a", "r'", "a'"], ["tau"], ["y"], f, lambda v: {"y": v["r"]},
+                 {"r": r0}, ["a", "tau"], {"a": 0.0, "tau": 0.3},
                  stability="unstable", equilibria=2)
 
 
@@ -404,7 +407,7 @@ def _maglev():
 
 CASES = {
     "msd": _msd,
-    "dc_motor_position": _dc_motor,
+    "dc_motor_speed": _dc_motor,
     "double_integrator": _double_integrator,
     "oscillator": _oscillator,
     "pendulum_hanging": _pendulum_hanging,

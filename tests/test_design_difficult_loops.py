@@ -11,54 +11,29 @@ their own equilibrium and Jacobians, derived on paper), the linear loop is close
 with python-control, the nonlinear one is integrated with scipy's solve_ivp in
 deviation variables (u = ū + δu, δy = y − ȳ), and the step figures follow the
 definitions of docs/reference/json-output.md ("Step-response figures"),
-coded again here.
+coded again: the harness is tests/reference_loop.py, the plants are here.
 """
 
 import json
 import math
-import os
 import re
-import subprocess
-import sys
-from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Callable
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 control = pytest.importorskip("control")
-from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.signal import ss2tf  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-PLANTS = ROOT / "tests" / "plants"
+from .conftest import run_cli  # noqa: E402
+from .reference_loop import (  # noqa: E402
+    PLANTS, Plant, claim, closed_loop, controller, figures, linear_step, loop_gain, meets,
+    nonlinear_step, recovery)
+
+pytestmark = pytest.mark.slow      # a design per plant (10-30 s each)
 
 
 # ----------------------------------------------------------------- the plants, by hand
-@dataclass(frozen=True)
-class Plant:
-    states: tuple          # names, in the order of f's components
-    f: Callable            # ẋ = f(x, u, w)
-    outputs: dict          # measured output name -> h(x)
-    controlled: str        # [requirements] output
-    A: np.ndarray          # Jacobians at the equilibrium, derived by hand (see each plant)
-    B: np.ndarray
-    C: dict                # output name -> row of C
-    xbar: np.ndarray
-    ubar: float
-    input: str
-    wbar: float = 0.0
-    E: np.ndarray | None = None   # ∂f/∂w
-    ts: float = 0.0        # [requirements], repeated here (the claim is not the source)
-    band: float = 0.02
-    overshoot: float = 0.0
-    reference: float = 0.0
-    max_control: float | None = None
-    bound: float = 0.0     # max_step
-    extra: dict = field(default_factory=dict)   # other equilibrium values (unknowns, w)
-
-
 def reactor():
     # V c' = F (cin - c) - k V c^2, tau_a cm' = c - cm.  At c = 1: F = k V c^2/(cin - c)
     # = 0.05*10/2 = 0.25; ∂ċ/∂c = -(F/V + 2 k c) = -0.125, ∂ċ/∂F = (cin - c)/V = 0.2.
@@ -158,99 +133,12 @@ PLANT_FUNCS = {"reactor_minutes": reactor, "galvo_flexure": galvo, "exothermic_c
 CASES = [("reactor_minutes", ()), ("reactor_minutes", ("--design",)), ("galvo_flexure", ()),
          ("exothermic_cstr", ()), ("hydro_turbine", ()), ("quad_altitude", ()),
          ("antenna_azimuth", ())]
-IDS = [n + "".join(f) for n, f in CASES]
 
 
-# the step figures and the verdict, re-coded from the spec's text (shared with batch 3)
-from .test_design_strongly_nonlinear_plants import figures, meets  # noqa: E402
-
-
-# ---------------------------------------------------------------- the claim
-_CACHE = {}
-
-
-def run(*args):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    return subprocess.run([sys.executable, "-m", "setpoint", *args], capture_output=True,
-                          text=True, env=env, timeout=300)
-
-
-def claim(name, flags=()):
-    key = (name, tuple(flags))
-    if key not in _CACHE:
-        r = run("design", str(PLANTS / f"{name}.toml"), "--json", *flags)
-        assert r.returncode in (0, 1) and r.stdout.strip(), r.stderr[-3000:]
-        doc = json.loads(r.stdout)      # stdout is one JSON document, nothing else
-        # the exit status follows the verdict
-        assert r.returncode == (0 if doc["meets"] else 1), (r.returncode, doc["verdict"])
-        _CACHE[key] = doc
-    return _CACHE[key]
-
-
-def controller(doc):
-    K = doc["controller"]
-    ny = len(K["inputs"]) - 1
-    n = len(K["A"])
-    A, B, C, D = (np.asarray(K[k], float).reshape(s) for k, s in
-                  zip("ABCD", [(n, n), (n, 1 + ny), (1, n), (1, 1 + ny)]))
-    return A, B, C, D, list(K["inputs"][1:])
-
-
-def closed_loop(p, doc):
-    """[r; w] → [δy_controlled; δu] with δu = Cc xc + Dc [r; δy_meas] around the hand
-    linearization (the plant has no feedthrough: y depends on the states only)."""
-    Ac, Bc, Cc, Dc, meas = controller(doc)
-    Cm = np.array([p.C[m] for m in meas])
-    cy = np.array([p.C[p.controlled]])
-    n, nc = p.A.shape[0], Ac.shape[0]
-    dky = Dc[:, 1:]
-    E = p.E if p.E is not None else np.zeros((n, 1))
-    Acl = np.block([[p.A + p.B @ dky @ Cm, p.B @ Cc], [Bc[:, 1:] @ Cm, Ac]])
-    Bcl = np.block([[p.B @ Dc[:, 0:1], E], [Bc[:, 0:1], np.zeros((nc, 1))]])
-    Ccl = np.vstack([np.hstack([cy, np.zeros((1, nc))]), np.hstack([dky @ Cm, Cc])])
-    Dcl = np.array([[0.0, 0.0], [Dc[0, 0], 0.0]])
-    return control.ss(Acl, Bcl, Ccl, Dcl)
-
-
-def linear_step(p, doc):
-    cl = closed_loop(p, doc)
-    a = p.reference
-    T = 10 * p.ts
-    t = np.linspace(0, T, 40001)
-    r = control.forced_response(cl[:, 0], t, a * np.ones_like(t))
-    yf = float(np.asarray(control.dcgain(cl))[0, 0]) * a
-    fig = figures(t, r.outputs[0], a, p.band, yf)
-    return fig, float(np.max(np.abs(r.outputs[1]))), cl
-
-
-def nonlinear_step(p, doc, a, T=None, disturbance=0.0):
-    """The nonlinear loop, reference step a (or disturbance step, reference 0)."""
-    Ac, Bc, Cc, Dc, meas = controller(doc)
-    n, nc = p.xbar.size, Ac.shape[0]
-    hs = [p.outputs[m] for m in meas]
-    ybar_m = np.array([h(p.xbar) for h in hs])
-    hc = p.outputs[p.controlled]
-    ybar = hc(p.xbar)
-    ref = 0.0 if disturbance else a
-    w = p.wbar + disturbance
-
-    def v(z):
-        return np.concatenate([[ref], np.array([h(z[:n]) for h in hs]) - ybar_m])
-
-    def du(z):
-        return float((Cc @ z[n:] + Dc @ v(z))[0])
-
-    def rhs(t, z):
-        return np.concatenate([p.f(z[:n], p.ubar + du(z), w), Ac @ z[n:] + Bc @ v(z)])
-
-    T = T or 10 * p.ts
-    t = np.linspace(0, T, 20001)
-    sol = solve_ivp(rhs, (0, T), np.concatenate([p.xbar, np.zeros(nc)]), method="LSODA",
-                    t_eval=t, rtol=1e-9, atol=1e-11)
-    assert sol.success, sol.message
-    dy = np.array([hc(z) for z in sol.y[:n].T]) - ybar
-    peak_u = max(abs(du(z)) for z in sol.y.T)
-    return sol.t, dy, peak_u
+def _grouped(cases):
+    """The xdist group keeps a plant's tests on one worker (scripts/test.sh: --dist
+    loadgroup), where reference_loop.designed() has its design already."""
+    return [pytest.param(n, f, marks=pytest.mark.xdist_group(n), id=n + "".join(f)) for n, f in cases]
 
 
 # ------------------------------------------------------------------- the checks
@@ -258,7 +146,7 @@ def _num(x):
     return isinstance(x, float) or (isinstance(x, int) and not isinstance(x, bool))
 
 
-@pytest.mark.parametrize("name,flags", CASES, ids=IDS)
+@pytest.mark.parametrize("name,flags", _grouped(CASES))
 def test_json_conforms_to_the_spec(name, flags):
     p, doc = PLANT_FUNCS[name](), claim(name, flags)
     assert doc["schema"] == "setpoint.design/1"
@@ -292,13 +180,13 @@ _ANALYSIS = {}
 
 def analysis(name):
     if name not in _ANALYSIS:
-        r = run("analyze", str(PLANTS / f"{name}.toml"), "--json")
+        r = run_cli("analyze", PLANTS / f"{name}.toml", "--json")
         assert r.returncode == 0, r.stderr
         _ANALYSIS[name] = json.loads(r.stdout)
     return _ANALYSIS[name]
 
 
-@pytest.mark.parametrize("name", list(PLANT_FUNCS))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xdist_group(n)) for n in PLANT_FUNCS])
 def test_equilibrium_and_linearization(name):
     p, doc = PLANT_FUNCS[name](), analysis(name)
     assert sorted(doc["states"]) == sorted(p.states)
@@ -347,7 +235,7 @@ def test_the_reactor_controller_is_the_hand_pi():
         assert complex(Kr(1j * w)) == pytest.approx(complex(C(1j * w)), rel=1e-9)
 
 
-@pytest.mark.parametrize("name,flags", CASES, ids=IDS)
+@pytest.mark.parametrize("name,flags", _grouped(CASES))
 def test_the_controller_is_what_the_json_says(name, flags):
     p, doc = PLANT_FUNCS[name](), claim(name, flags)
     Ac, Bc, Cc, Dc, meas = controller(doc)
@@ -370,7 +258,7 @@ def test_the_controller_is_what_the_json_says(name, flags):
                            rtol=1e-6, atol=1e-9)
 
 
-@pytest.mark.parametrize("name,flags", CASES, ids=IDS)
+@pytest.mark.parametrize("name,flags", _grouped(CASES))
 def test_linear_figures_and_margins(name, flags):
     p, doc = PLANT_FUNCS[name](), claim(name, flags)
     fig, peak_u, cl = linear_step(p, doc)
@@ -383,10 +271,7 @@ def test_linear_figures_and_margins(name, flags):
     assert lin["peak_control"] == pytest.approx(peak_u, rel=0.01)
     assert lin["meets"] == meets(fig, p, peak_u)
     # margins on the loop broken at the plant input, L = −K_y G (G to every measured output)
-    Ac, Bc, Cc, Dc, meas = controller(doc)
-    G = control.ss(p.A, p.B, np.array([p.C[m] for m in meas]), np.zeros((len(meas), 1)))
-    L = -control.ss(Ac, Bc[:, 1:], Cc, Dc[:, 1:]) * G
-    gm, pm, wcg, wcp = control.margin(L)
+    gm, pm, wcg, wcp = control.margin(loop_gain(p, doc))
     m = doc["margins"]
     assert m["phase_margin_deg"] == pytest.approx(pm, abs=0.5), (m, pm)
     assert m["crossover_rad_s"] == pytest.approx(wcp, rel=0.01), (m, wcp)
@@ -409,7 +294,7 @@ def _nonlinear_figures(p, doc):
     return _NL[key]
 
 
-@pytest.mark.parametrize("name,flags", CASES, ids=IDS)
+@pytest.mark.parametrize("name,flags", _grouped(CASES))
 def test_nonlinear_figures(name, flags):
     p, doc = PLANT_FUNCS[name](), claim(name, flags)
     nl = doc["nonlinear"]
@@ -428,7 +313,7 @@ def test_nonlinear_figures(name, flags):
 DESIGNED = [c for c in CASES if c != ("reactor_minutes", ())]
 
 
-@pytest.mark.parametrize("name,flags", DESIGNED, ids=[n + "".join(f) for n, f in DESIGNED])
+@pytest.mark.parametrize("name,flags", _grouped(DESIGNED))
 def test_the_design_meets_the_feasible_requirements(name, flags):
     p, doc = PLANT_FUNCS[name](), claim(name, flags)
     assert doc["designed"] is True and doc["specifications"]["feasible"] is True
@@ -438,7 +323,7 @@ def test_the_design_meets_the_feasible_requirements(name, flags):
     assert meets(lfig, p, lpu), lfig
 
 
-@pytest.mark.parametrize("name,flags", DESIGNED, ids=[n + "".join(f) for n, f in DESIGNED])
+@pytest.mark.parametrize("name,flags", _grouped(DESIGNED))
 def test_largest_step(name, flags):
     p, doc = PLANT_FUNCS[name](), claim(name, flags)
     nl = doc["nonlinear"]
@@ -478,9 +363,7 @@ def test_antenna_wind_gust_recovery():
     d = doc["disturbance"]
     assert d["amplitude"] == pytest.approx(0.1 * p.wbar)
     t, dy, _ = nonlinear_step(p, doc, 0.0, disturbance=d["amplitude"])
-    peak = float(np.max(np.abs(dy)))
-    out = np.flatnonzero(np.abs(dy - dy[-1]) > p.band * peak)
-    rec = float(t[out[-1] + 1])
+    rec, peak = recovery(t, dy, p.band)
     assert d["peak"] == pytest.approx(peak, rel=0.01)
     assert d["settling_time"] == pytest.approx(rec, rel=0.02, abs=p.ts / 500), (d, rec)
     assert abs(dy[-1]) <= 1e-3 * peak                       # the torque's effect dies out
@@ -499,7 +382,7 @@ def test_an_infeasible_settling_time_is_explained(tmp_path):
     assert "settling_time = 20\n" in src
     f = tmp_path / "hydro_fast.toml"
     f.write_text(src.replace("settling_time = 20\n", "settling_time = 3\n"))
-    r = run("design", str(f), "--json")
+    r = run_cli("design", f, "--json")
     assert r.returncode == 1, r.stderr
     doc = json.loads(r.stdout)
     assert doc["meets"] is False and doc["specifications"]["feasible"] is False

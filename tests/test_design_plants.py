@@ -15,7 +15,9 @@ from setpoint.errors import DesignError
 from setpoint.specs import Requirements
 from setpoint.response import step_figures
 
-from .step_referee import agrees
+from .reference_loop import simulated_step_meets, step_info_agrees
+
+pytestmark = pytest.mark.slow      # a design per test
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANTS = ROOT / "tests" / "plants"
@@ -23,20 +25,6 @@ PLANTS = ROOT / "tests" / "plants"
 
 def _prep(path):
     return analysis_for_design(setpoint.load_model(path))
-
-
-def _check_step(a, d, amplitude):
-    req = a.model.sections.requirements
-    out = req.output or a.model.output_names[0]
-    ybar = float(a.linear.y_bar[list(a.linear.outputs).index(out)])
-    tr = simulate_closed_loop(a.op, d.controller, reference=amplitude,
-                         t_final=10 * req.settling_time, points=4001)
-    assert tr.ok, tr.message
-    f = step_figures(tr.t, tr.outputs[out] - ybar, amplitude=amplitude, band=req.settling_band)
-    assert f.settling_time <= req.settling_time, f
-    assert f.overshoot <= req.overshoot + 1e-9, f
-    assert f.steady_state_error <= 0.01, f
-    return f
 
 
 @pytest.mark.parametrize("name, what", [
@@ -55,13 +43,13 @@ def test_design_meets_requirements_on_the_nonlinear_plant(name, what):
     if g.type == 0:
         # integral action where the plant has none
         assert any(abs(p) < 1e-9 for p in np.linalg.eigvals(d.controller.system.A)), what
-    _check_step(a, d, a.model.sections.requirements.reference)
+    simulated_step_meets(a, d)
     # the linear and the nonlinear column come from one function, which python-control's
     # step_info referees on the same samples
     band = a.model.sections.requirements.settling_band
-    agrees(d.linear, band)
+    step_info_agrees(d.linear, band)
     if d.nonlinear is not None and d.nonlinear.t is not None:
-        agrees(d.nonlinear, band)
+        step_info_agrees(d.nonlinear, band)
     if name == "flexible":
         # lightly damped roots (ζ < 0.3) are never cancelled by the controller
         lightly = [p for p in g.poles if p.real < 0 and -p.real / abs(p) < 0.3]

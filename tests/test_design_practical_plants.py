@@ -5,11 +5,16 @@ designer's own verdict is not trusted."""
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import setpoint
 from setpoint.design.designer import analysis_for_design, design
 from setpoint.sim import simulate_closed_loop
 from setpoint.response import step_figures
+
+from .reference_loop import simulated_step_meets
+
+pytestmark = pytest.mark.slow      # a design per test (20-180 s each)
 
 PLANTS = Path(__file__).resolve().parent / "plants"
 
@@ -22,24 +27,6 @@ def _ybar(a, out):
     return float(a.linear.y_bar[list(a.linear.outputs).index(out)])
 
 
-def _step(a, d, amplitude=None):
-    """The reference step on the nonlinear plant: figures checked against [requirements]."""
-    req = a.model.sections.requirements
-    out = req.output or a.model.output_names[0]
-    amplitude = req.reference if amplitude is None else amplitude
-    tr = simulate_closed_loop(a.op, d.controller, reference=amplitude,
-                         t_final=10 * req.settling_time, points=4001)
-    assert tr.ok, tr.message
-    f = step_figures(tr.t, tr.outputs[out] - _ybar(a, out), amplitude=amplitude, band=req.settling_band)
-    assert f.settling_time <= req.settling_time, f
-    assert f.overshoot <= req.overshoot + 1e-9, f
-    assert f.steady_state_error <= 0.01, f
-    if req.max_control is not None:
-        u = req.input or a.model.input_names[0]
-        assert np.max(np.abs(tr.inputs[u] - a.op.values[u])) <= req.max_control
-    return f
-
-
 def test_cart_position_is_controlled_with_the_angle_measured_too():
     # cartpole_position.toml: from F to the cart position a pole at +6.74 and a
     # zero at +5.72; a loop on p alone cannot stabilize robustly, but the angle (also
@@ -49,7 +36,7 @@ def test_cart_position_is_controlled_with_the_angle_measured_too():
     assert d.specs.feasible, d.specs.conflicts
     assert d.controller.inputs == ("r", "p", "th")
     assert all(p.real < 0 for p in d.poles)
-    _step(a, d)
+    simulated_step_meets(a, d)
 
 
 def _recovery(a, d, name, amount):
@@ -73,7 +60,7 @@ def test_dc_motor_rejects_a_load_torque_within_the_settling_time():
     # where 0.3 s is required.  The design has to weigh the declared disturbance.
     a = _prep("dc_motor_speed")
     d = design(a, verify_nonlinear=False)
-    _step(a, d)
+    simulated_step_meets(a, d)
     assert _recovery(a, d, "T_L", 0.02) <= 0.3       # 10 % of the running torque 0.2 N m
 
 
@@ -81,7 +68,7 @@ def test_tanks_reject_the_leak_within_the_settling_time():
     # examples/tanks.toml: settling ≤ 300 s (5 %); the leak step used to take 417 s.
     a = analysis_for_design(setpoint.load_model(PLANTS.parents[1] / "examples" / "tanks.toml"))
     d = design(a, verify_nonlinear=False)
-    _step(a, d)
+    simulated_step_meets(a, d)
     assert _recovery(a, d, "q_leak", 3e-6) <= 300
 
 
@@ -169,7 +156,7 @@ def test_max_bandwidth_holds_on_the_loop_itself():
     top = w[np.flatnonzero(np.abs(L) >= 1)[-1]]
     assert top <= 24.0 or not d.meets, top
     if d.meets:
-        _step(a, d)
+        simulated_step_meets(a, d)
 
 
 def test_a_disturbance_that_misses_the_output_does_not_blind_the_search():
@@ -185,7 +172,7 @@ def test_a_disturbance_that_misses_the_output_does_not_blind_the_search():
     d = design(a, verify_nonlinear=False)
     assert any(ok for _, _, ok in d.candidates), d.candidates
     assert min(score for _, score, _ in d.candidates) < 2
-    _step(a, d)
+    simulated_step_meets(a, d)
 
 
 def test_a_resonance_near_the_crossover_gets_a_notch():
@@ -206,7 +193,7 @@ def test_a_resonance_near_the_crossover_gets_a_notch():
     assert len(notch_poles) == 2
     assert all(abs(abs(p) - abs(res[1])) < 1e-6 * abs(res[1]) for p in notch_poles)
     assert all(abs(-p.real / abs(p) - 0.7) < 1e-9 for p in notch_poles)
-    _step(a, d)                                  # the nonlinear plant, simulated here
+    simulated_step_meets(a, d)                                  # the nonlinear plant, simulated here
     assert any("notch" in s.text for s in d.steps)
 
 
@@ -219,21 +206,21 @@ def test_a_notch_that_fails_on_the_nonlinear_plant_falls_back_to_state_feedback(
     assert d.meets and d.structure == "state-feedback", d.verdict
     choice = next(s.text for s in d.steps if s.title == "Choice")
     assert "notch" in choice and "nonlinear fails" in choice
-    _step(a, d)
+    simulated_step_meets(a, d)
 
 
 def test_when_every_candidate_fails_on_the_nonlinear_plant_the_weights_are_retuned_on_it():
-    # ball_beam_point_mass.toml: every candidate of the linear objective met on the
+    # ball_beam.toml: every candidate of the linear objective met on the
     # linear model and failed on the nonlinear one (the best throws the ball off the
     # beam: a blow-up); the coarse scan of state-feedback weights, checked on the
     # nonlinear model in the objective's order, finds one that meets on both
-    a = _prep("ball_beam_point_mass")
+    a = _prep("ball_beam")
     d = design(a)
     assert d.meets and d.structure == "state-feedback", d.verdict
     choice = next(s.text for s in d.steps if s.title == "Choice")
     assert "observer-based state feedback: " in choice and "nonlinear fails" in choice
     assert "Chosen: observer-based state feedback, retuned on the nonlinear model" in choice
-    _step(a, d)                                  # the nonlinear plant, simulated here
+    simulated_step_meets(a, d)                                  # the nonlinear plant, simulated here
     # it meets, with little to spare: the explanation says so (no other plant here has it)
     assert d.margins.sensitivity_peak > 2 and any(e.startswith("thin margins (sensitivity peak")
                                                   for e in d.explanation)

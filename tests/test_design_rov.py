@@ -15,7 +15,9 @@ from setpoint.design.designer import analysis_for_design, design
 from setpoint.sim import simulate_closed_loop
 from setpoint.response import step_figures
 
-from .step_referee import agrees
+from .reference_loop import step_info_agrees
+
+pytestmark = pytest.mark.slow      # the ROV's design
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,8 +43,8 @@ def test_exam_controller_reproduces_seed_reference(rov):
     assert f["settling_time"] == pytest.approx(3.83, abs=0.02)
     assert f["overshoot"] == pytest.approx(0.0019, abs=0.0002)
     assert f["undershoot"] == pytest.approx(0.255, abs=0.002)
-    agrees(d.linear, 0.05)          # python-control's step_info on the same samples
-    agrees(d.nonlinear, 0.05)
+    step_info_agrees(d.linear, 0.05)          # python-control's step_info on the same samples
+    step_info_agrees(d.nonlinear, 0.05)
     # tests/seed-reference.md, ROV: nonlinear meets R1 up to about 2 m, fails by 5 m
     assert d.nonlinear.meets
     assert 1.9 <= d.max_step.amplitude < 5.0

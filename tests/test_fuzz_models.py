@@ -34,7 +34,7 @@ CORPUS = sorted(EXAMPLES.glob("*.toml")) + sorted((ROOT / "tests" / "plants").rg
 QUICK = [p for p in CORPUS if p.stem in {
     "cartpole", "maglev", "rov", "cancel", "critical", "duffing", "msd", "oscillator",
     "pendulum_hanging", "van_der_pol", "rov_like", "sqrt_negative", "step_inputs",
-    "blowup", "dc_motor_speed", "two_mass", "ball_beam_point_mass", "feedthrough",
+    "blowup", "dc_motor_speed", "two_mass", "ball_beam", "feedthrough",
     "hidden_mode", "pendulum_motor", "disturbed", "antenna_azimuth"}]
 
 NUMBERS = ["0", "-0", "0.0", "-1", "1e308", "-1e308", "1.8e308", "1e-320", "-1e-320",
@@ -220,6 +220,7 @@ def _python_core(monkeypatch):
     monkeypatch.setenv("SETPOINT_SIM_BACKEND", "scipy")
 
 
+@pytest.mark.slow
 def test_mutated_model_files_give_a_result_or_a_setpoint_error():
     check(QUICK, range(int(os.environ.get("SETPOINT_FUZZ_CASES", 300))), bound=20.0)
 

@@ -69,7 +69,7 @@ def collect(stream, collector: Collector,
 
 def tail(stream, collector: Collector, requested: int, t_start: float, t_ready: float,
          closed_loop: bool, reference: float | None) -> dict:
-    """The sweep document's keys known once every run is in (json-output.md)."""
+    """The sweep document's keys known once every run is in (docs/reference/json-output.md)."""
     stats = stream.stats
     # interrupted: Ctrl-C cut runs short (one that came while the last chunk was taken
     # in left nothing out)

@@ -200,7 +200,7 @@ class ChunkResult:
 
 def _entry(c, i: int, parameters: dict, message: str) -> dict:
     """Run i's entry of the sweep's "runs" list from the columns of ``c`` (a
-    ChunkResult or the Columns of a whole study: the same keys, json-output.md)."""
+    ChunkResult or the Columns of a whole study: the same keys, docs/reference/json-output.md)."""
     d = {"parameters": parameters, "ok": bool(c.ok[i])}
     if not c.ok[i]:
         d["message"] = message
