@@ -101,7 +101,14 @@ def pytest_collection_modifyitems(config, items):
 
 def pytest_itemcollected(item):
     """The ``cli``, ``octave``, ``latex`` and ``browser`` marks, read from the test's code
-    by the rule of tests/marks.py (tested in tests/test_marks.py)."""
-    from .marks import marks_of_item
-    for name in sorted(marks_of_item(item) - {m.name for m in item.iter_markers()}):
+    by the rule of tests/marks.py (tested in tests/test_marks.py).  A test that starts
+    another program (the CLI in a subprocess, Octave, pdflatex, Chromium) is ``slow``
+    too: each start costs a second or more, and the fast loop, -m "not slow", stays
+    in-process."""
+    from .marks import PROGRAM_MARKS, marks_of_item
+    have = {m.name for m in item.iter_markers()}
+    found = marks_of_item(item) | (have & PROGRAM_MARKS)
+    if found & PROGRAM_MARKS:
+        found.add("slow")
+    for name in sorted(found - have):
         item.add_marker(name)

@@ -13,6 +13,9 @@ uses and every module-level function of the test package either of them calls
   ``"octave"``, ``"pdflatex"`` or ``"chromium"`` (``need("octave")``,
   ``shutil.which("pdflatex")``).
 
+conftest.py marks every test with one of these marks ``slow`` as well: starting a
+program costs a second or more, and the fast loop (-m "not slow") stays in-process.
+
 The rule errs on the side of marking: a test that merely holds the string "octave"
 is marked octave too (it is then selected by -m octave, which costs nothing).  A test
 may carry any of these marks by hand; the hook only adds.
@@ -30,6 +33,8 @@ from typing import Callable, Iterator
 CLI_HELPERS = frozenset({"run_cli", "on_terminal"})
 CLI_FIXTURE = "cli"
 PROGRAMS = {"octave": "octave", "pdflatex": "latex", "chromium": "browser"}
+# the marks of a test that starts another program (conftest.py makes those slow too)
+PROGRAM_MARKS = frozenset({"cli", *PROGRAMS.values()})
 
 
 def _codes(code: types.CodeType) -> Iterator[types.CodeType]:

@@ -29,6 +29,8 @@ from .test_analysis_textbook_plants import (
     PLANTS, RTOL, Plant, check_document, _allclose, _fixed_but_free, _second_order, close_roots, close_sets,
     expected_stability, jacobians, origin_count, reference_equilibrium, reference_tf)
 
+pytestmark = pytest.mark.slow      # every plant is analysed symbolically and through the CLI
+
 
 # --- the plants, from the physics (by hand) -----------------------------------------
 

@@ -47,6 +47,8 @@ import scipy.linalg
 import scipy.optimize
 import sympy as sp
 
+pytestmark = pytest.mark.slow      # every plant is analysed and simulated through the CLI
+
 ROOT = Path(__file__).resolve().parents[1]
 PLANTS = ROOT / "tests" / "plants"
 TOL = ["--rtol", "1e-10", "--atol", "1e-12"]

@@ -108,6 +108,7 @@ def test_algebraic_relation_among_the_equations_points_to_definitions():
     assert "did you mean" not in msg
 
 
+@pytest.mark.slow
 def test_abs_derivative_reads_as_twice_the_absolute_value():
     """d(n|n|)/dn = |n| + n·sign(n) = 2|n| for real n: the symbolic A says 2|n̄|."""
     import sympy as sp
@@ -155,6 +156,7 @@ def test_terminal_g_of_s_clears_a_common_monomial_denominator():
     assert pp.ratio_symbolic(sp.Integer(1), s**2 + k, s) == "1 / (s² + k)"
 
 
+@pytest.mark.slow
 def test_quadratic_eigenvalues_past_the_simplifier_budget_keep_a_closed_form(monkeypatch):
     """SymPy's roots_quadratic simplifies the discriminant, which ran 4 s on a servo
     with tanh friction and then gave no closed form at all; past 1 s of CPU the plain

@@ -109,6 +109,7 @@ def test_python_control_is_an_extra_not_a_dependency():
     assert any(d.startswith("control") for d in meta["optional-dependencies"]["test"])
 
 
+@pytest.mark.slow
 def test_nothing_in_src_imports_python_control_at_module_level():
     import ast
     for path in (ROOT / "src" / "setpoint").rglob("*.py"):
@@ -199,6 +200,7 @@ def test_reprs_are_one_short_line(spring, analysis, checked):
     assert ("DOES NOT MEET" in repr(checked)) == (not checked.meets)
 
 
+@pytest.mark.slow
 def test_design_html_shows_the_reports_design_sections(checked):
     html = checked._repr_html_()
     assert "<!DOCTYPE" not in html and "<style>" not in html      # a fragment for a page
@@ -211,12 +213,14 @@ def test_design_html_shows_the_reports_design_sections(checked):
     assert checked._document is checked._document                 # built once per result
 
 
+@pytest.mark.slow
 def test_analysis_presents_its_derivation_and_its_json(analysis):
     assert "Transfer function, poles, zeros and Bode form" in analysis._repr_html_()
     doc = analysis.to_json()
     assert doc["schema"] == "setpoint.analysis/1" and doc["model"] == "spring"
 
 
+@pytest.mark.slow
 def test_simulation_arrays_and_dataframe(checked):
     sim = setpoint.simulate(checked)
     names, data = sim.to_numpy()

@@ -119,6 +119,7 @@ def _check(python: str, g, what: str) -> None:
         assert _evaluate(python, s) == pytest.approx(exact, rel=2e-5), (what, w, python)
 
 
+@pytest.mark.slow
 def test_every_rendering_of_the_bode_form_reads_back_as_g(rov):
     _, g = rov
     e = bode_expression(g)
@@ -133,6 +134,7 @@ def test_every_rendering_of_the_bode_form_reads_back_as_g(rov):
     assert "4.85492" not in tex and "5.42115" not in tex
 
 
+@pytest.mark.slow
 def test_the_report_prints_that_form(rov, tmp_path):
     _, g = rov
     from .conftest import run_cli
@@ -196,6 +198,7 @@ def test_the_terminal_bode_form_is_the_readable_one_line(rov):
                                    "tests/plants/flexible_shaft.toml", "tests/plants/rhp_zero.toml",
                                    "tests/plants/galvo_flexure.toml",
                                    "tests/plants/pendulum_upright.toml"])
+@pytest.mark.slow
 def test_every_transfer_function_s_terminal_bode_line_reads_back_as_g(plant):
     from setpoint.commands.analyze import text_report
     a = setpoint.analyze(setpoint.load_model(plant))
@@ -289,6 +292,7 @@ def _factors_in_order(text: str, what: str) -> None:
 
 
 @pytest.mark.parametrize("plant", FORM_PLANTS, ids=lambda p: p.rsplit("/", 1)[-1][:-5])
+@pytest.mark.slow
 def test_every_printer_s_bode_form_reads_back_as_g_and_in_the_engineer_s_order(plant):
     from setpoint import pretty as pp
     a = setpoint.analyze(setpoint.load_model(plant))
@@ -313,6 +317,7 @@ def test_every_printer_s_bode_form_reads_back_as_g_and_in_the_engineer_s_order(p
     assert checked
 
 
+@pytest.mark.slow
 def test_the_rov_s_bode_form_is_the_hand_in_s():
     """issue 11's wording, in each printer: (1 + 0.662358 s)(1 − 0.728166 s) over
     s (1 + 8.01611 s)(1 + 2·0.558316 s/0.205977 + s²/0.205977²)."""

@@ -83,6 +83,7 @@ def _outcome(budget: Budget) -> str:
         return f"EquilibriumError: {exc.message}"
 
 
+@pytest.mark.slow
 def test_the_equilibrium_does_not_depend_on_how_fast_the_machine_is():
     # -(x + u + k + 1)^64 = 0 expands to 47,905 terms: SymPy finishing within its time
     # budget or not decided the outcome (2 runs in 6 succeeded).  With the budget
@@ -111,6 +112,7 @@ def _load_seconds(n: int) -> float:
     return best
 
 
+@pytest.mark.slow
 def test_loading_is_linear_in_the_number_of_parameters():
     # substituting every earlier parameter into each was quadratic: 1,000 took 9 s,
     # 5,000 over 120 s.  Ten times the parameters must cost far less than 100 times.

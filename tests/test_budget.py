@@ -22,6 +22,7 @@ from chain import chain_model  # noqa: E402
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "examples").glob("*.toml")))
+@pytest.mark.slow
 def test_the_examples_get_the_calibrated_limits(path):
     # the limits were measured on these models: sizing must leave them as they were
     model = load_model(path)
@@ -30,6 +31,7 @@ def test_the_examples_get_the_calibrated_limits(path):
     assert Budget().for_model(model).seconds("equilibrium") == Budget().equilibrium
 
 
+@pytest.mark.slow
 def test_a_larger_model_gets_longer_limits_up_to_the_cap():
     ten = model_from_text(chain_model(5))           # 10 states
     budget = Budget().for_model(ten)
@@ -41,6 +43,7 @@ def test_a_larger_model_gets_longer_limits_up_to_the_cap():
     assert Budget(scale=0.5).for_size(huge.size).seconds("transfer") == 3.0 * MAX_GROWTH
 
 
+@pytest.mark.slow
 def test_the_stages_use_the_budget_they_are_given():
     # structure limits of 0 operations: no closed form is attempted, and the notes say
     # which limit stopped it (the ROV's closed forms are found with the default)
@@ -51,6 +54,7 @@ def test_the_stages_use_the_budget_they_are_given():
     assert all(g.num_sym is not None for g in analyze(model).transfer)
 
 
+@pytest.mark.slow
 def test_a_budget_limit_stops_a_spinning_attempt_in_its_scaled_time():
     budget = Budget(eigenvalues=0.2, scale=0.5)
     start = time.process_time()

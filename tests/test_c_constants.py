@@ -137,6 +137,7 @@ def _compare(text: str, monkeypatch) -> None:
 @example(text="2.2250738585072014e-308")            # the smallest normal double
 @example(text="-1.7976931348623157e+308")
 @given(text=constants)
+@pytest.mark.slow
 def test_the_c_core_agrees_with_the_scipy_core_on_any_constant(text, monkeypatch):
     _compare(text, monkeypatch)
 

@@ -412,6 +412,7 @@ def test_a_damaged_library_is_rebuilt_by_simulate(reference, cartpole_library, t
 
 
 @pytest.mark.parametrize("how", DAMAGES)
+@pytest.mark.slow
 def test_a_damaged_library_is_rebuilt_never_loaded(fresh, how):
     # the same in this process (no SIGBUS, no abort, no OSError): hand-written models,
     # the other one with other sizes

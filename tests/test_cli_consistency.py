@@ -45,6 +45,7 @@ def _figures(monkeypatch, tmp_path):
     return d, dict(zip((p.stem for p in files), kept))
 
 
+@pytest.mark.slow
 def test_design_figures_mark_poles_with_x_zeros_with_o_and_draw_the_band(monkeypatch, tmp_path):
     d, figs = _figures(monkeypatch, tmp_path)
     assert sorted(figs) == ["rov-bode_closed_loop", "rov-bode_loop", "rov-control_effort",
@@ -80,6 +81,7 @@ def _trajectory(t, y, ok):
                       message="ok" if ok else "diverged", failed_at=None if ok else t[-1])
 
 
+@pytest.mark.slow
 def test_monte_carlo_figure_draws_failing_runs_in_red_with_legend_and_count():
     from setpoint import load_model
     from setpoint.plots.timeseries import FAILED_COLOUR, plot_overlay

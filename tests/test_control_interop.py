@@ -72,6 +72,7 @@ def test_controller_keeps_its_signal_names_and_dynamics(checked):
     assert response(sys_[0, 1], W) == pytest.approx(-C, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_rov_margins_through_python_control_equal_setpoints(rov):
     a, d = rov
     gm, pm, wgc = loop_margins(d, a.tf("F", "y").to_control())

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -46,6 +48,7 @@ def test_json_document_checks_the_exam_controller(tmp_path):
     assert "Verdict: MEETS" in r2.stdout
 
 
+@pytest.mark.slow
 def test_the_stages_show_on_one_line_then_clear(tmp_path, monkeypatch, capsys):
     """On a terminal, the running stage shows on one line (after the first second), and
     the line is blanked before the result is printed.  In-process, with the delay at 0

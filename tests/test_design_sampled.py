@@ -116,6 +116,7 @@ def test_zoh_plant_is_python_controls_sample_system_times_z_to_the_minus_m():
     assert got == pytest.approx(ref(np.exp(1j * w * 0.1)), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_margins_with_the_exact_delay_agree_with_python_control():
     """Exact e^{−jωT} against python-control's margin on a Padé of order 12
     (converged: the orders 10 and 12 agree to 1e-9 here)."""
@@ -181,6 +182,7 @@ def rov_sampled():
     return design(analysis_for_design(model))
 
 
+@pytest.mark.slow
 def test_rov_sampled_with_a_limited_thrust_designs_and_verifies(rov_sampled):
     d = rov_sampled
     assert d.meets, d.verdict
@@ -206,6 +208,7 @@ def test_rov_discrete_matrices_are_the_discretized_controller(rov_sampled):
     assert response(K, w) == pytest.approx(ref(np.exp(1j * w * 0.1)), rel=1e-8)
 
 
+@pytest.mark.slow
 def test_dead_time_design_agrees_with_python_control():
     """The 0.2 s input delay: the design's margins (exact delay) and its linear step
     figures (Padé of the stated order) against python-control."""
@@ -260,6 +263,7 @@ def test_a_saturating_integrator_gets_anti_windup_and_the_step_without_it():
 
 
 # ------------------------------------------------------------------ the CLI and analysis
+@pytest.mark.slow
 def test_analysis_shows_the_dead_time_and_its_json_the_seconds():
     from tests.conftest import run_cli
     r = run_cli("analyze", HW / "dead_time.toml")
@@ -271,6 +275,7 @@ def test_analysis_shows_the_dead_time_and_its_json_the_seconds():
     assert g.delay == 0.2 and g(1j) == pytest.approx(2 / (1 + 1j) * np.exp(-0.2j))
 
 
+@pytest.mark.slow
 def test_design_sample_time_auto_proposes_ts_and_says_why(tmp_path):
     import json
     from tests.conftest import run_cli

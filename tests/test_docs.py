@@ -13,6 +13,7 @@ pytest.importorskip("sphinx", reason="the docs extra (pip install -e '.[docs]')"
 pytest.importorskip("myst_parser", reason="the docs extra (pip install -e '.[docs]')")
 
 
+@pytest.mark.slow
 def test_docs_build_with_warnings_as_errors(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
                         "-d", str(tmp_path / "doctrees"), str(dx.DOCS), str(tmp_path / "html")],
@@ -52,5 +53,6 @@ def _page_params():
 
 
 @pytest.mark.parametrize("page", _page_params())
+@pytest.mark.slow
 def test_docs_page_examples_run_as_shown(page, tmp_path):
     dx.run_page(page, tmp_path)

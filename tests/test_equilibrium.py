@@ -46,6 +46,7 @@ def test_closed_form_beyond_polynomials():
     assert abs(-x - math.exp(x) / 10 + 1) < 1e-10
 
 
+@pytest.mark.slow
 def test_numeric_search_when_no_closed_form():
     # cos x = x (the Dottie number) has none: Newton from the guess
     m = model_from_text('name = "t"\n[model]\ninputs = ["u"]\n'

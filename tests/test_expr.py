@@ -131,6 +131,7 @@ expressions = st.recursive(atoms, _combine, max_leaves=12)
 @settings(max_examples=600, deadline=None)
 @given(expressions)
 @example("max(x, sqrt(cos(2)))")  # found by hypothesis: SymPy's Max refuses non-real numbers
+@pytest.mark.slow
 def test_print_parse_round_trip(text):
     """Printing then parsing gives the same object.  SymPy's automatic evaluation is
     path dependent (abs(max(x, 2)/x) is kept as abs(1/x)*max(2, x), which re-parses

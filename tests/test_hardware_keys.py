@@ -70,6 +70,7 @@ def test_continuous_controller_with_sample_time_stays_in_s():
     assert m.sections.hardware.sampling.sample_time == 0.1
 
 
+@pytest.mark.slow
 def test_controller_in_z_with_its_sample_time():
     m = load('[controller]\nsample_time = 0.1\ntransfer_function = "(0.5*z - 0.4)/(z - 1)"\n')
     spec = m.sections.controller

@@ -125,6 +125,7 @@ def test_a_dask_sweep_without_workers_ends_after_the_timeout(tmp_path,
     assert doc["finished"] == 0 and doc["interrupted"] and "no Dask worker" in doc["stopped"]
 
 
+@pytest.mark.slow
 def test_a_dask_stream_keeps_the_chunks_finished_before_the_workers_left():
     distributed = pytest.importorskip("distributed")
     import setpoint

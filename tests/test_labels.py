@@ -7,6 +7,8 @@ gain margin below 1 (an unstable plant held by the loop) says it is a gain reduc
 
 import dataclasses
 
+import pytest
+
 import setpoint
 from setpoint.controller import from_model
 from setpoint.design.designer import analysis_for_design, design
@@ -87,6 +89,7 @@ def test_infinite_gain_margin_reads_as_infinity(cli, write_model):
     assert r"Gain margin $\infty$" in tex and "inf dB" not in tex
 
 
+@pytest.mark.slow
 def test_gain_margin_below_one_is_called_a_gain_reduction():
     d = _checked_tank()
     m = dataclasses.replace(d.margins, gain_margin=0.5, gain_margin_db=-6.0206,

@@ -72,6 +72,7 @@ def test_large_model_prints_a_summary_per_section(tmp_path, cli):
     assert len(full.splitlines()) > 3 * len(res.stdout.splitlines()) and "m28(t)" in full
 
 
+@pytest.mark.slow
 def test_large_transfer_function_against_python_control(tmp_path):
     """10 masses (20 states): poles, zeros and gains from the state space (the roots
     of a degree-20 polynomial's coefficients drift), against python-control's

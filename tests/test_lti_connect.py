@@ -31,6 +31,7 @@ def close(a, b):
 
 @settings(max_examples=40, deadline=None)
 @given(tfs(), tfs(), tfs(), st.floats(0.05, 30))
+@pytest.mark.slow
 def test_series_is_associative_and_agrees_with_the_product(g, h, k, w):
     G, H, K = (t.to_state_space() for t in (g, h, k))
     left = lti.series(lti.series(G, H), K)
@@ -41,6 +42,7 @@ def test_series_is_associative_and_agrees_with_the_product(g, h, k, w):
 
 @settings(max_examples=40, deadline=None)
 @given(tfs(), tfs(), st.floats(0.05, 30))
+@pytest.mark.slow
 def test_parallel_and_feedback_agree_with_the_transfer_function_operators(g, h, w):
     G, H = g.to_state_space(), h.to_state_space()
     assert close(at(lti.parallel(G, H), w), (g + h)(1j * w))

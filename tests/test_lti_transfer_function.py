@@ -78,6 +78,7 @@ polys = st.lists(coefficient, min_size=1, max_size=3)
 
 @settings(max_examples=40, deadline=None)
 @given(polys, polys, polys, polys, st.floats(0.05, 20))
+@pytest.mark.slow
 def test_operators_agree_with_python_control(n1, d1, n2, d2, w):
     G, H = _tf(n1, d1), _tf(n2, d2)
     Gc, Hc = G.to_control(), H.to_control()
@@ -92,6 +93,7 @@ def test_operators_agree_with_python_control(n1, d1, n2, d2, w):
 @settings(max_examples=40, deadline=None)
 @given(st.lists(coefficient, min_size=1, max_size=4), st.lists(coefficient, min_size=1, max_size=4),
        st.floats(0.05, 20))
+@pytest.mark.slow
 def test_state_space_realization_has_the_same_response(n, d, w):
     G = lti.TransferFunction(tuple(n[:len(d) + 1]), (1.0,) + tuple(d))
     ss = G.to_state_space()

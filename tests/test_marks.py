@@ -71,3 +71,18 @@ def test_the_hook_leaves_a_library_test_unmarked(request):
     # (the mark names come from PROGRAMS: a literal program name here would earn its mark)
     node = request.node
     assert [m for m in ("cli", *PROGRAMS.values()) if node.get_closest_marker(m)] == []
+
+
+def test_a_test_starting_a_program_is_slow_too(request):
+    assert callable(run_cli)
+    node = request.node
+    assert node.get_closest_marker("cli") is not None and node.get_closest_marker("slow") is not None
+
+
+@pytest.mark.browser
+def test_a_hand_written_program_mark_makes_the_test_slow(request):
+    assert request.node.get_closest_marker("slow") is not None
+
+
+def test_a_library_test_is_not_slow_by_the_hook(request):
+    assert request.node.get_closest_marker("slow") is None

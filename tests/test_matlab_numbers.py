@@ -55,6 +55,7 @@ def _octave(script: str, cwd) -> str:
 @example(x=1.7976931348623157e308)
 @example(x=2.0**53 + 2)
 @given(x=st.floats(allow_nan=False, allow_infinity=False, allow_subnormal=True))
+@pytest.mark.slow
 def test_matlab_double_reads_back_as_the_same_double_over_the_whole_range(x):
     text = matlab_double(x)
     assert LITERAL.fullmatch(text), text
@@ -70,6 +71,7 @@ fractions = st.builds(Fraction, st.integers(-10**400, 10**400), st.integers(1, 1
 @example(q=Fraction(2**53 + 1))
 @example(q=Fraction(1, 2 * 10**19))
 @given(q=st.one_of(fractions, st.integers(-10**400, 10**400).map(Fraction)))
+@pytest.mark.slow
 def test_matlab_double_of_an_exact_value_is_its_correctly_rounded_double_or_refused(q):
     want = _rounded(q)
     if math.isinf(want):
@@ -84,6 +86,7 @@ def test_matlab_double_of_an_exact_value_is_its_correctly_rounded_double_or_refu
 @example(q=Fraction(-(BIG + 1), 7 * BIG))
 @example(q=Fraction(12345678901234567891, 9007199254740993))
 @given(q=fractions.filter(lambda q: abs(q) not in (0, 1) and math.isfinite(_rounded(q))))
+@pytest.mark.slow
 def test_a_rational_coefficient_is_printed_as_one_rounded_number(q):
     x, y = sp.symbols("x y")
     for e in (sp.Rational(q.numerator, q.denominator) * x,
@@ -168,6 +171,7 @@ def test_the_script_computes_setpoints_numbers_for_constants_past_the_double_ran
     assert matlab.parse_results(out)["jacobian_error"][0][0] < 1e-6
 
 
+@pytest.mark.slow
 def test_a_constant_no_double_holds_stops_the_script_with_a_model_error():
     model = model_from_text(BIG_MODEL.replace("n*z^3/2e16", "n*z^3*1e300*1e300"))
     # the analysis may stop first (A = oo at the operating point); either way a typed

@@ -55,6 +55,7 @@ def test_toml_floats_out_of_range_are_refused_with_their_line():
     assert (info.value.file, info.value.line) == ("p.toml", 4)
 
 
+@pytest.mark.slow
 def test_a_flat_sum_is_one_level_deep():
     # 58 terms were refused as "nested deeper than 60 levels"; 900 terms of a flat
     # difference are no recursion either

@@ -26,6 +26,7 @@ def _roundtrip(plan: BatchPlan) -> BatchPlan:
     return BatchPlan.from_json(json.loads(json.dumps(plan.to_json())))
 
 
+@pytest.mark.slow
 def test_closed_loop_plan_roundtrip_runs_bitwise_equal():
     model = setpoint.load_model(EXAMPLES / "rov.toml")
     op = find_operating_point(model)
@@ -47,6 +48,7 @@ def test_closed_loop_plan_roundtrip_runs_bitwise_equal():
     assert not np.allclose(a[0].outputs["y"], a[1].outputs["y"] / 2)
 
 
+@pytest.mark.slow
 def test_open_loop_plan_recomputes_derived_parameters(write_model):
     # J is derived from m and l; overriding m must change J in the run, as in the
     # fresh path (a stored plan keeps the derivation, not the nominal number).
@@ -96,6 +98,7 @@ def test_program_trees_are_checked():
             Program((("a", 1.0, None, ()), ("b", None, bad, ("a",))))
 
 
+@pytest.mark.slow
 def test_plan_rejects_unknown_names():
     model = setpoint.load_model(EXAMPLES / "rov.toml")
     op = find_operating_point(model)
@@ -126,6 +129,7 @@ MC = ("--closed-loop", "--samples", "40", "--perturb", "M=0.2", "--perturb", "D=
       "--points", "301")
 
 
+@pytest.mark.slow
 def test_second_sweep_runs_from_the_stored_plan_without_sympy(tmp_path):
     cache = tmp_path / "cache"
     first, sympy1 = _sweep(cache, EXAMPLES / "rov.toml", *MC)
@@ -137,6 +141,7 @@ def test_second_sweep_runs_from_the_stored_plan_without_sympy(tmp_path):
     assert 0 < second["meets"] <= 40
 
 
+@pytest.mark.slow
 def test_an_edited_model_is_a_cache_miss(tmp_path):
     cache = tmp_path / "cache"
     model = tmp_path / "rov.toml"
@@ -152,6 +157,7 @@ def test_an_edited_model_is_a_cache_miss(tmp_path):
     assert first["runs"][0]["settling_time"] != second["runs"][0]["settling_time"]
 
 
+@pytest.mark.slow
 def test_a_damaged_entry_is_rebuilt_and_no_cache_is_honoured(tmp_path):
     cache = tmp_path / "cache"
     first, _ = _sweep(cache, EXAMPLES / "rov.toml", *MC)
@@ -168,6 +174,7 @@ def test_a_damaged_entry_is_rebuilt_and_no_cache_is_honoured(tmp_path):
     assert sympy4 and not (other / "plans").exists()
 
 
+@pytest.mark.slow
 def test_a_library_of_another_model_is_refused():
     rov = setpoint.load_model(EXAMPLES / "rov.toml")
     plan = api.closed_loop_plan(find_operating_point(rov), ctl.from_model(rov))

@@ -56,6 +56,7 @@ def _numeric_f(model, point):
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(nonlinear_systems())
+@pytest.mark.slow
 def test_linearization_matches_finite_differences(system):
     text, point = system
     model = model_from_text(text)
@@ -99,6 +100,7 @@ def _linear_model(A: np.ndarray) -> str:
     [(-0.5 + 1j, 2)],                              # repeated complex pair
     [(-2.0, 3)],                                   # triple
 ])
+@pytest.mark.slow
 def test_free_evolution_equals_expm(blocks):
     rng = np.random.default_rng(7)
     # real Jordan form

@@ -37,6 +37,8 @@ import pytest
 
 from .test_report_outputs import need   # skip locally, fail in CI without the tool
 
+pytestmark = pytest.mark.slow      # five reports, each run in Octave
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 PLANTS = ROOT / "tests" / "plants"

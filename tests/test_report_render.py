@@ -3,6 +3,7 @@
 from xml.dom.minidom import parseString
 
 import sympy as sp
+import pytest
 
 from setpoint.model import sym
 from setpoint.render import latex as rl
@@ -106,6 +107,7 @@ def test_markdown_uses_dollar_math():
     assert "$$\n\\begin{aligned}\n\\bar{F} &= 2" in md
 
 
+@pytest.mark.slow
 def test_a_transfer_function_that_is_zero_gets_a_sentence_not_a_bode_diagram():
     """u2 never reaches y: G(s) = 0 has no Bode form (log 0) and no zeros to draw."""
     from setpoint.analysis import analyze

@@ -2,11 +2,14 @@
 
 import re
 
+import pytest
+
 from .conftest import ROOT
 
 FORBIDDEN = re.compile(r"\b(sympify|parse_expr|eval|exec)\s*\(")
 
 
+@pytest.mark.slow
 def test_no_code_executing_calls_in_sources():
     offenders = []
     for path in sorted((ROOT / "src" / "setpoint").rglob("*.py")):

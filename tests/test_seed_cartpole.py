@@ -16,6 +16,7 @@ def model():
     return load_model(EXAMPLES / "cartpole.toml")
 
 
+@pytest.mark.slow
 def test_equations_of_motion_from_lagrangian(model):
     # tests/seed-reference.md, cart–pole: ẍ and θ̈ solved from Euler–Lagrange
     F, m, M, l, g = (sym(n) for n in ("F", "m", "M", "l", "g"))
@@ -34,6 +35,7 @@ def test_equations_of_motion_from_lagrangian(model):
     assert "Lagrangian" in titles and "Euler–Lagrange equation for theta" in titles
 
 
+@pytest.mark.slow
 def test_upright_point(model):
     # tests/seed-reference.md: upright θ = 0 unstable, eigenvalues ±√(g(M+m)/(lM)) and a double 0
     a = analyze(model)
@@ -56,6 +58,7 @@ def test_upright_point(model):
     assert g_th.cancelled == (0j, 0j)
 
 
+@pytest.mark.slow
 def test_hanging_point_has_cart_drift(model):
     # θ = π: the pendulum oscillates (±jω) but the free cart drifts like t: the double
     # eigenvalue 0 has a Jordan block, so the full state is not marginally stable.

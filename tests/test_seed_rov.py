@@ -18,6 +18,7 @@ def rov():
     return analyze(load_model(EXAMPLES / "rov.toml"))
 
 
+@pytest.mark.slow
 def test_equilibrium_closed_form(rov):
     # tests/seed-reference.md, ROV: F̄ = −50√3 − 15√2/2, F̄_L = −3115 − 50√6, z̄ arbitrary
     params = rov.model.parameter_values

@@ -26,6 +26,7 @@ def figures(tr, amplitude, band=0.05):
     return step_figures(tr.t, dy, amplitude=amplitude, band=band)
 
 
+@pytest.mark.slow
 def test_linear_closed_loop_step(rov):
     # tests/seed-reference.md, ROV: settles (5 %) in 3.83 s, 0.19 % overshoot, 25.5 % undershoot
     model, op, K = rov

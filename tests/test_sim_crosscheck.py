@@ -24,6 +24,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+pytestmark = pytest.mark.slow      # compiled simulations and sweeps through the CLI
+
 ROOT = Path(__file__).resolve().parents[1]
 PLANTS = ROOT / "tests" / "plants" / "sim"
 TOL = ["--rtol", "1e-10", "--atol", "1e-12"]

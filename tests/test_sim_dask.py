@@ -32,6 +32,7 @@ def _cluster():
                                     dashboard_address=None, processes=True)
 
 
+@pytest.mark.slow
 def test_dask_sweep_equals_local(rov):
     plan, report, runs, t = rov
     local = _docs(LocalStream(plan, runs, {}, t, Options(), report, threads=2))

@@ -55,6 +55,7 @@ def test_a_failed_command_leaves_the_integrator_compiled_and_no_temporary_files(
     assert not [p.name for p in cache.iterdir() if p.name.startswith(".")]
 
 
+@pytest.mark.slow
 def test_an_integrator_of_another_layout_is_refused(monkeypatch):
     build.runtime()                         # the real one loads and passes the check
     monkeypatch.setattr(build, "_runtime", [])
@@ -121,6 +122,7 @@ def test_a_hand_written_model_library_runs_on_the_integrator(tmp_path, monkeypat
     assert np.allclose(raw.Y[1, :, 0], np.exp(-2 * t), rtol=1e-8)
 
 
+@pytest.mark.slow
 def test_the_cache_keeps_the_most_recently_used_model_libraries(tmp_path, monkeypatch):
     monkeypatch.setenv("SETPOINT_CACHE", str(tmp_path))
     monkeypatch.setattr(build, "CACHE_ENTRIES", 2)

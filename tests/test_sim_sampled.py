@@ -59,6 +59,7 @@ def compare(model, op, K, plant, hw, *, t_final, reference, law=None, aw=None, *
     return run, cmds, raws
 
 
+@pytest.mark.slow
 def test_rov_sampled_equals_scipy_loop(rov):
     model, op, K, plant = rov
     hw = Hardware(sampling=Sampling(0.1))
@@ -69,6 +70,7 @@ def test_rov_sampled_equals_scipy_loop(rov):
     assert run.trajectory.inputs["F"] == pytest.approx(run.commands[:, 0], rel=0, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_rov_with_delays_quantization_and_rate_equals_scipy_loop(rov):
     model, op, K, plant = rov
     hw = Hardware(actuators=(Actuator("F", rate=20000.0, resolution=0.5),),
@@ -83,6 +85,7 @@ def test_rov_with_delays_quantization_and_rate_equals_scipy_loop(rov):
 
 
 @pytest.mark.parametrize("aw", [None, "back-calculation", "conditional"])
+@pytest.mark.slow
 def test_saturating_pi_tank_equals_scipy_loop(tank, aw):
     model, op, K, plant = tank
     hw = Hardware(actuators=(Actuator("q", min=0.0, max=0.6),), sampling=Sampling(0.05))
@@ -114,6 +117,7 @@ def test_anti_windup_shortens_the_saturated_step(tank):
     assert overshoot(AntiWindup("back-calculation", np.full((law.order, 1), 1.0))) < 0.5 * plain
 
 
+@pytest.mark.slow
 def test_maglev_sampled_equals_scipy_loop():
     model, op, K, plant = setup(ROOT / "tests" / "plants" / "hardware" / "maglev_lead.toml",
                                 maglev_plant)
@@ -172,6 +176,7 @@ def test_the_evaluator_reads_the_same_run_between_points(rov):
     assert du == pytest.approx(run.trajectory.inputs["F"][1:51] - op.values["F"], abs=1e-9)
 
 
+@pytest.mark.slow
 def test_continuous_loop_saturates_inside_the_rhs_like_scipy(tank):
     # a continuous PI on the tank, the pump within [0, 0.6]: setpoint's compiled closed
     # loop against solve_ivp of the plant and the controller's states, u clipped

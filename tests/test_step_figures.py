@@ -114,6 +114,7 @@ def same(a, b) -> bool:
 
 @settings(max_examples=300, deadline=None)
 @given(batches(), requirements)
+@pytest.mark.slow
 def test_batch_equals_scalar_row_by_row(case, req):
     t, DY, DU, amplitude, band, final, definition = case
     with np.errstate(all="ignore"):

@@ -149,6 +149,7 @@ def _base(studio):
     return studio.url.split("/?token=")[0]
 
 
+@pytest.mark.slow
 def test_the_studio_listens_on_127_0_0_1_with_a_long_random_token(studio):
     assert studio.server.server_address[0] == "127.0.0.1"
     assert len(studio.studio.token) >= 40
@@ -229,6 +230,7 @@ def test_the_largest_step_is_the_one_setpoint_design_finds(studio, cli):
     assert got["reason"] == doc["beyond"]
 
 
+@pytest.mark.slow
 def test_the_design_document_is_that_of_setpoint_design_controller(studio):
     status, state = _request(_base(studio) + "/api/state",
                              headers={"X-Setpoint-Token": studio.studio.token})

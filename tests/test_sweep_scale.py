@@ -45,6 +45,7 @@ def test_monte_carlo_samples_do_not_depend_on_the_block_size(distribution, monke
     assert mc[49].label == "sample 50" and mc[3].parameters == expected[3]
 
 
+@pytest.mark.slow
 def test_chunked_summaries_equal_the_run_by_run_figures(rov):
     """200 ROV closed-loop samples in chunks of 23 on 2 threads: every figure is
     exactly setpoint.response.step_figures of that run's trajectory from BatchPlan.run (the
@@ -149,6 +150,7 @@ def _peak_kb(model: Path, samples: int, tmp_path: Path) -> int:
 
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads Linux's VmHWM")
+@pytest.mark.slow
 def test_sweep_memory_does_not_grow_with_the_number_of_samples(tmp_path):
     """Peak resident memory above a 10-sample sweep's, for 4000 and 40000 samples of a
     one-state model (201 points: 5 kB of trajectory a run) on one thread.  Holding

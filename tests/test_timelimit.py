@@ -14,6 +14,7 @@ def _spin(seconds):
         pass
 
 
+@pytest.mark.slow
 def test_cpu_bound_work_is_cut():
     with pytest.raises(SymbolicTimeout, match="spinning took longer than 0.2 s"):
         with time_limit(0.2, "spinning"):
@@ -27,6 +28,7 @@ def test_waiting_is_not_counted():
         time.sleep(0.4)
 
 
+@pytest.mark.slow
 def test_nested_limits_keep_the_outer_budget():
     with pytest.raises(SymbolicTimeout, match="outer"):
         with time_limit(0.5, "outer"):
