@@ -40,5 +40,5 @@ def test_specs_are_cited_by_paths_inside_the_repository():
     bad = re.compile(r"\.\./shared|(?<![/\w-])(model-format|json-output|seed-reference)\.md")
     found = [f"{f}:{n}" for f in files if f.endswith(".py")
              for n, line in enumerate((ROOT / f).read_text(encoding="utf-8").splitlines(), 1)
-             if bad.search(line) and "bad = re.compile" not in line]
+             if bad.search(line) and f != "tests/test_catalogue.py"]
     assert found == []

@@ -27,7 +27,7 @@ def test_json_document_checks_the_exam_controller(tmp_path):
     for key in ("structure", "controller", "transfer_function", "margins", "linear", "nonlinear"):
         assert key in doc
     assert doc["controller"]["inputs"] == ["r", "y"] and doc["controller"]["outputs"] == ["F"]
-    # json-output.md (issue 12): a continuous controller has sample_time null, and a model
+    # docs/reference/json-output.md (issue 12): a continuous controller has sample_time null, and a model
     # without hardware keys gets no sampling, actuator or delay block
     assert doc["controller"]["sample_time"] is None
     assert not {"sampling", "actuator", "delay", "discrete_transfer_function"} & set(doc)

@@ -48,6 +48,7 @@ def test_what_is_no_pid_is_not_called_one(num, den):
     assert pid_form(num, den) is None
 
 
+@pytest.mark.slow
 def test_structure_pid_designs_a_pid_and_prints_both_forms():
     from tests.conftest import run_cli
     r = run_cli("design", ROOT / "tests" / "plants" / "hardware" / "dead_time.toml",

@@ -199,6 +199,7 @@ def test_rov_sampled_with_a_limited_thrust_designs_and_verifies(rov_sampled):
     assert doc["internally_stable"] is True
 
 
+@pytest.mark.slow
 def test_rov_discrete_matrices_are_the_discretized_controller(rov_sampled):
     d = rov_sampled
     K = d.controller
@@ -248,6 +249,7 @@ t_final = 60
 """
 
 
+@pytest.mark.slow
 def test_a_saturating_integrator_gets_anti_windup_and_the_step_without_it():
     model = setpoint.model_from_text(tank_text(0.5, 0.1, "[actuator.q]\nmin = 0\nmax = 0.6"),
                                      "tank.toml")
@@ -305,6 +307,7 @@ def _rov_text(lo: float, hi: float) -> str:
                    "[simulation]\nt_final = 30\n")
 
 
+@pytest.mark.slow
 def test_a_loop_that_fails_saturated_says_what_range_would_meet():
     model = setpoint.model_from_text(_rov_text(-140, -60), "rov-tight.toml")
     d = design(analysis_for_design(model))
@@ -316,6 +319,7 @@ def test_a_loop_that_fails_saturated_says_what_range_would_meet():
     assert d.to_json()["sampling"]["notes"] == list(d.hardware.notes)
 
 
+@pytest.mark.slow
 def test_a_loop_that_fails_sampled_says_so():
     model = setpoint.model_from_text(tank_text(2.5, 0.3), "t.toml")
     d = setpoint.design_controller(analysis_for_design(model))
@@ -325,6 +329,7 @@ def test_a_loop_that_fails_sampled_says_so():
     assert "outside the unit circle" in notes
 
 
+@pytest.mark.slow
 def test_dead_time_design_agrees_with_a_sampled_data_simulation_written_here():
     """The delayed loop simulated here, independently: every h = 1 ms the controller
     (SciPy's ZOH equivalent at h) reads y, its command is held and reaches the plant
@@ -358,6 +363,7 @@ def test_dead_time_design_agrees_with_a_sampled_data_simulation_written_here():
     assert nl["peak_control"] == pytest.approx(f["peak_control"], rel=0.02)
 
 
+@pytest.mark.slow
 def test_design_cli_writes_figures_and_latex_for_a_sampled_loop(tmp_path):
     from tests.conftest import run_cli
     path = tmp_path / "rov-sampled.toml"

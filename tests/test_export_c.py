@@ -243,6 +243,7 @@ def test_export_designs_a_discrete_controller_with_the_actuator_built_in(tmp_pat
     assert "#define SETPOINT_SAMPLE_TIME 0.1" in (tmp_path / "k" / HEADER).read_text()
 
 
+@pytest.mark.slow
 def test_a_discrete_design_gives_its_c_files_with_its_anti_windup(write_model):
     # the PI tank designed at Ts = 0.1 with a pump that saturates in the verification:
     # the design's anti-windup is in the C code it hands a report

@@ -44,6 +44,7 @@ def _same_but_finite(a, b) -> bool:
 
 
 @given(_VALUES)
+@pytest.mark.slow
 def test_every_value_is_written_as_strict_json_with_non_finite_numbers_null(value):
     back = _strict(dumps(value))
     assert _same_but_finite(value, back)
@@ -68,6 +69,7 @@ def test_a_streamed_sweep_document_writes_nan_and_inf_as_null():
         "elapsed_s": None}
 
 
+@pytest.mark.slow
 def test_the_analysis_document_writes_a_non_finite_number_as_null():
     import setpoint
     from setpoint.jsonout import analysis_document

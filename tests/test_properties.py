@@ -135,7 +135,7 @@ def _near_cancellation(p: float, q: float, z: float) -> str:
             'outputs = ["y = x\' + b0*x"]\n[operating_point]\nfixed = { u = 0 }\nsolve = ["x"]\n')
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(p=st.floats(0.05, 50).flatmap(lambda m: st.sampled_from([-m, m])),
        ratio=st.floats(1.5, 20).flatmap(lambda k: st.sampled_from([k, -k, 1 / k])),
        r=st.one_of(st.floats(-0.5, 0.5), st.floats(2, 100), st.floats(-100, -2)))

@@ -36,13 +36,14 @@ def _labels(roots_p, roots_z):
 
 
 @pytest.mark.parametrize("poles, zeros", [
-    # the ROV's G(s) (seed-reference.md)
+    # the ROV's G(s) (tests/seed-reference.md)
     ([0j, -0.124749 + 0j, -0.115 - 0.170884j, -0.115 + 0.170884j], [-1.50976 + 0j, 1.37331 + 0j]),
     # a double pole, a zero at the origin and a pole just beside it
     ([-1 + 0j, -1 + 0j, -0.02 + 0j], [0j]),
     # three lightly damped pairs and zeros between them
     ([-0.19 + 6.41j, -0.19 - 6.41j, -0.25 + 4.09j, -0.25 - 4.09j, -0.12 + 1.36j,
       -0.12 - 1.36j], [-0.23 + 3.95j, -0.23 - 3.95j, 0j, -0.31 + 0j])])
+@pytest.mark.slow
 def test_root_labels_overlap_no_label_and_no_marker(poles, zeros):
     got = _labels(poles, zeros)
     texts = [t for t, _ in got["boxes"]]

@@ -10,6 +10,8 @@ import setpoint
 from setpoint import reportinputs
 from setpoint.report import build
 
+pytestmark = pytest.mark.slow      # a design and a report in every test (10-35 s)
+
 
 def _forbid(monkeypatch):
     """Any design or simulation from now on fails the test."""

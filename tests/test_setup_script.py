@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from tests.conftest import ROOT
 
 
@@ -36,6 +38,7 @@ def _fake_python(tmp_path: Path, shadow: str) -> str:
     return str(wrapper)
 
 
+@pytest.mark.slow
 def test_setup_without_ensurepip_and_not_root_prints_the_apt_line(tmp_path):
     r = _run_setup(tmp_path, _fake_python(tmp_path, "ensurepip"))
     assert r.returncode == 1

@@ -282,6 +282,7 @@ def test_an_unstable_loop_gets_its_linear_check_and_no_nonlinear_run(studio):
     assert not steps["nonlinear"]["meets"] and "unstable" in steps["nonlinear"]["skipped"]
 
 
+@pytest.mark.slow
 def test_a_model_with_hardware_keys_is_refused_with_a_hint(tmp_path):
     """setpoint design verifies such a loop sampled or limited; the studio's numbers
     would not be its numbers."""
@@ -294,6 +295,7 @@ def test_a_model_with_hardware_keys_is_refused_with_a_hint(tmp_path):
     assert e.value.hint
 
 
+@pytest.mark.slow
 def test_an_inner_loop_is_kept_and_the_outer_c_is_shaped_and_saved(tmp_path):
     from setpoint.studio.server import Studio
     p = tmp_path / "rov.toml"
