@@ -128,6 +128,7 @@ def test_analyze_names_the_misspelt_fixed_value_and_the_right_one(spring):
     assert "did you mean 'x'" in info.value.hint
 
 
+@pytest.mark.slow
 def test_the_rov_fixed_value_thetaa_is_refused_naming_theta():
     model = setpoint.load_model(ROOT / "examples" / "rov.toml")
     with pytest.raises(setpoint.ModelError) as info:
@@ -242,6 +243,7 @@ def test_to_pandas_without_pandas_says_what_to_install(checked, monkeypatch):
     assert isinstance(info.value, ImportError) and "pip install" in info.value.hint
 
 
+@pytest.mark.slow
 def test_sweep_of_the_models_study_as_arrays_and_document(checked):
     sw = setpoint.sweep(checked)
     assert [r.parameters for r in sw.runs] == [{"k": 1.0}, {"k": 2.0}, {"k": 3.0}]

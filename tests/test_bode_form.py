@@ -235,6 +235,7 @@ def test_design_s_controller_bode_text_and_latex_read_back_as_c(name):
     assert not re.search(r"\(\([^()]*\)\)", pp.bode(e)), pp.bode(e)
 
 
+@pytest.mark.slow
 def test_the_design_report_prints_c_in_that_form():
     from setpoint.design import render
     from setpoint.design.designer import analysis_for_design, design

@@ -396,6 +396,7 @@ def test_report_shows_the_step_with_and_without_anti_windup(tmp_path):
         in script
 
 
+@pytest.mark.slow
 def test_delivered_controller_is_the_verified_one():
     """What an export should run for a file's continuous C(s): the design's own c2d."""
     from setpoint.design.hardware_loop import delivered_controller

@@ -36,6 +36,7 @@ def test_guess_picks_among_solutions():
     assert op2.values["i"] == pytest.approx(-op.values["i"])
 
 
+@pytest.mark.slow
 def test_closed_form_beyond_polynomials():
     # x + e^x/10 = 1 has a closed form through Lambert's W
     m = model_from_text('name = "t"\n[model]\ninputs = ["u"]\n'

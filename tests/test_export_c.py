@@ -119,12 +119,14 @@ def check_equal(tmp_path, path, hw, *, reference, t_final, anti_windup=None, con
 
 
 @needs_cc
+@pytest.mark.slow
 def test_rov_c_controller_equals_the_sampled_simulation(tmp_path):
     hw = Hardware(sampling=Sampling(0.05))
     check_equal(tmp_path, ROOT / "examples" / "rov.toml", hw, reference=1.0, t_final=30)
 
 
 @needs_cc
+@pytest.mark.slow
 def test_maglev_c_controller_equals_the_sampled_simulation(tmp_path):
     hw = Hardware(actuators=(Actuator("V", min=0.0, max=40.0),), sensors=(Sensor("y", 1e-6),),
                   sampling=Sampling(0.001))
@@ -133,6 +135,7 @@ def test_maglev_c_controller_equals_the_sampled_simulation(tmp_path):
 
 @needs_cc
 @pytest.mark.parametrize("aw", [None, "conditional", "back-calculation"])
+@pytest.mark.slow
 def test_saturating_pi_c_controller_equals_the_sampled_simulation(tmp_path, aw):
     hw = Hardware(actuators=(Actuator("q", min=0.0, max=0.6, rate=0.5, resolution=0.001),),
                   sampling=Sampling(0.05, computation_delay=1))
@@ -216,6 +219,7 @@ def test_export_without_a_sample_time_asks_for_one(tmp_path):
         export_c(model, tmp_path / "k")
 
 
+@pytest.mark.slow
 def test_export_library_refuses_existing_files(tmp_path):
     model = setpoint.load_model(ROOT / "examples" / "rov.toml")
     export_c(model, tmp_path, sample_time=0.1)
@@ -327,6 +331,7 @@ def test_matched_export_maps_the_controllers_poles(tmp_path):
     assert z == pytest.approx(want, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_export_runs_the_discrete_controller_the_design_verifies(tmp_path):
     # the model's continuous C(s) at Ts = 0.1: the exported matrices are those of
     # design.hardware_loop.delivered_controller (Tustin prewarped at the crossover)

@@ -213,6 +213,7 @@ def test_continuous_loop_refuses_what_only_a_sampled_loop_runs(tank):
             simulate_closed_loop(op, K, reference=0.5, t_final=1, hardware=hw)
 
 
+@pytest.mark.slow
 def test_simulate_runs_a_sampled_model_in_the_sampled_loop(write_model):
     # the model file's [controller] sample_time and [actuator.q]: `simulate` runs the
     # sampled-data loop with them (a held, saturated command), not the ideal one

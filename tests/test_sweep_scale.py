@@ -241,6 +241,7 @@ def _library_peak(model, samples: int) -> tuple[int, "setpoint.results.Sweep"]:
         tracemalloc.stop()
 
 
+@pytest.mark.slow
 def test_the_library_sweep_keeps_a_few_numbers_a_run_not_its_trajectory():
     """setpoint.sweep runs in chunks as the command does: between 4,000 and 16,000
     samples of a one-state model (201 points: ~5 kB of trajectory a run) the peak of

@@ -22,7 +22,8 @@ S = sp.Symbol("s")
 
 @pytest.mark.parametrize("plant", ["examples/rov.toml", "tests/plants/critical.toml",
                                    "tests/plants/pure_gain.toml", "tests/plants/oscillator.toml",
-                                   "tests/plants/lagrange3.toml"])
+                                   # 25 s: lagrange3's symbolic G(s)
+                                   pytest.param("tests/plants/lagrange3.toml", marks=pytest.mark.slow)])
 def test_the_zpk_form_is_g_and_reads_as_written(plant):
     a = setpoint.analyze(setpoint.load_model(plant))
     for g in a.transfer:
