@@ -3,6 +3,8 @@ delay, [actuator.NAME], [sensor.NAME]): each is refused with the file, the key a
 fix, never a hang, a raw allocation error or a run that reports "ok" for a loop it
 never ran."""
 
+import json
+
 import pytest
 
 from setpoint.errors import ModelError
@@ -37,14 +39,15 @@ def tank(tmp_path, sample_time: str):
     return p
 
 
-def test_a_sample_time_past_the_run_is_refused_not_an_ok_run_that_never_moved(tmp_path):
+def test_a_sample_time_past_the_run_is_not_an_ok_run_that_never_moved(tmp_path):
     # Ts = 1e16 made the C loop's time tolerance (64 eps * Ts = 142 s) cover the whole
-    # 30 s run: it reported "ok" with h = 1 throughout under a command of 3.2e15.
+    # 30 s run: it reported "ok" with h = 1 throughout under a command of 3.2e15.  The
+    # one sample's command drives h past any bound at once, as open loop does.
     p = tank(tmp_path, "1e16")
-    r = run_cli("simulate", p, "--closed-loop", "--reference", "1.2", timeout=120)
-    assert r.returncode == 2, r.stdout + r.stderr
-    assert "sample time 1e+16 is longer than the run" in r.stderr
-    assert str(p) in r.stderr and "hint:" in r.stderr and "Traceback" not in r.stderr
+    r = run_cli("simulate", p, "--closed-loop", "--reference", "1.2", "--json", timeout=120)
+    doc = json.loads(r.stdout)
+    assert r.returncode == 1 and doc["ok"] is False, r.stderr
+    assert doc["inputs"]["q"][0] > 1e15 and doc["failed_at"] is not None
 
 
 def test_a_sample_time_far_below_the_run_is_refused_before_it_allocates(tmp_path):
@@ -58,13 +61,13 @@ def test_a_sample_time_far_below_the_run_is_refused_before_it_allocates(tmp_path
 
 
 @pytest.mark.parametrize("dt, span, samples", [(0.1, 30.0, 301), (30.0, 30.0, 2),
-                                               (1e-3, 1.0, 1001)])
+                                               (1e-3, 1.0, 1001), (1e300, 30.0, 1)])
 def test_sample_count_counts_the_first_and_the_last_sample(dt, span, samples):
     assert sample_count(dt, span) == samples
 
 
-@pytest.mark.parametrize("dt", [5e-324, 1e-300, 30 / MAX_SAMPLES / 2, 30.000001, 1e300])
-def test_sample_count_refuses_a_sample_time_outside_the_run(dt):
+@pytest.mark.parametrize("dt", [5e-324, 1e-300, 30 / MAX_SAMPLES / 2])
+def test_sample_count_refuses_a_sample_time_far_below_the_run(dt):
     with pytest.raises(ModelError) as e:
         sample_count(dt, 30.0, "tank.toml")
     assert e.value.file == "tank.toml" and e.value.symbol == "sample_time" and e.value.hint
@@ -75,3 +78,13 @@ def test_the_smallest_sample_time_the_hint_gives_is_accepted():
         sample_count(1e-7, 30.0)
     hinted = float(e.value.hint.split("at least ")[1].split(",")[0])
     assert sample_count(hinted, 30.0) <= MAX_SAMPLES
+
+
+def test_a_rate_limit_too_small_to_move_holds_the_command_through_the_run(tmp_path):
+    # the step figures' evaluator runs pieces shorter than Ts: they are runs too
+    p = tmp_path / "tank.toml"
+    p.write_text(TANK.replace("SAMPLE_TIME", "0.1") + "[actuator.q]\nrate = 1e-300\n")
+    r = run_cli("simulate", p, "--closed-loop", "--reference", "1.2", "--json", timeout=120)
+    assert r.returncode == 0, r.stderr
+    q = json.loads(r.stdout)["inputs"]["q"]
+    assert max(q) - min(q) < 1e-12

@@ -98,7 +98,10 @@ int sp_sampled(const sp_model *m, const double *pin, const sp_loop *L, const dou
                double *tfail, volatile int *stop) {
     const int n = m->n, ny = m->ny, nk = L->nk, ne = L->ne, nc = L->nc, ns = L->nsamp;
     const double t0 = tg[0], tf = tg[npts - 1], Ts = L->Ts;
-    const double tol = 64 * 2.220446049250313e-16 * fmax(fmax(fabs(t0), fabs(tf)), Ts);
+    /* the times compared lie in [t0, tf]: a Ts far past the run must not widen the
+     * tolerance (Ts = 1e16 made it 142 s and ended a 30 s run at its start, "ok") */
+    const double tol = 64 * 2.220446049250313e-16
+                     * fmax(fmax(fabs(t0), fabs(tf)), fmin(Ts, tf - t0));
     const size_t size = sizeof(double) * (size_t)n;
     double p[m->np + m->nq + 1], x[n], rec[ny > 0 ? ny : 1], xk[nk > 0 ? nk : 1];
     double uprev[nc > 0 ? nc : 1], v[ne > 0 ? ne : 1], h = 0.0;

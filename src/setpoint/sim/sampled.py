@@ -293,17 +293,12 @@ def loop_arrays(law: DiscreteLaw, hardware: Hardware, model, slots: tuple[str, .
 
 def sample_count(dt: float, t_span: float, source: str | None = None) -> int:
     """The controller's samples in a run of ``t_span`` (the first at its start), at
-    least 2 and at most ranges.MAX_SAMPLES: a sample time past the run would act once
-    (and the C loop's time tolerance, which grows with Ts, would end the run at its
-    start), one far below it would allocate and step without bound."""
+    most ranges.MAX_SAMPLES: a sample time far below the run would allocate and step
+    without bound.  (One past the run is a run with one sample: the step figures'
+    evaluator runs such short pieces.)"""
     from ..ranges import MAX_SAMPLES
     ratio = t_span / dt * (1 + 1e-12) + 1e-9        # inf for a subnormal dt
     count = math.floor(ratio) + 1 if ratio <= MAX_SAMPLES else math.inf
-    if count < 2:
-        raise ModelError(f"the controller's sample time {dt:g} is longer than the run "
-                         f"({t_span:g}): the controller would act only once", file=source,
-                         symbol="sample_time", hint="give a sample_time shorter than the "
-                         "run (e.g. a tenth of the settling time), or a longer t_final")
     if count > MAX_SAMPLES:
         raise ModelError(f"the controller's sample time {dt:g} makes {ratio + 1:.3g} samples "
                          f"in the run of {t_span:g}; at most {MAX_SAMPLES:,}", file=source,
