@@ -88,3 +88,28 @@ def test_a_rate_limit_too_small_to_move_holds_the_command_through_the_run(tmp_pa
     assert r.returncode == 0, r.stderr
     q = json.loads(r.stdout)["inputs"]["q"]
     assert max(q) - min(q) < 1e-12
+
+
+def test_an_absurd_dead_time_is_an_error_not_an_overflow_traceback(tmp_path):
+    # delay = { y = 1e308 }: the Padé approximant's T**k was Python's OverflowError
+    p = tmp_path / "tank.toml"
+    p.write_text(TANK.replace("SAMPLE_TIME", "0.1")
+                 .replace('outputs = ["y = h"]\n', 'outputs = ["y = h"]\ndelay = { y = 1e308 }\n'))
+    r = run_cli("simulate", p, "--closed-loop", "--reference", "1.2", timeout=120)
+    assert r.returncode != 0 and "Traceback" not in r.stderr and "OverflowError" not in r.stderr
+    assert "dead time of 1e+308 is too long" in r.stderr and "hint:" in r.stderr
+
+
+@pytest.mark.parametrize("T", [1e80, 1e100, 1e308])
+def test_pade_refuses_a_delay_whose_coefficients_leave_the_doubles(T):
+    from setpoint.errors import LinearSystemError
+    from setpoint.lti.discrete import pade
+    with pytest.raises(LinearSystemError):
+        pade(T, 4)
+
+
+@pytest.mark.parametrize("T", [0.2, 1e9, 1e60])
+def test_pade_of_a_long_but_representable_delay_has_every_coefficient(T):
+    from setpoint.lti.discrete import pade
+    num, den = pade(T, 4)
+    assert len(den) == 5 and all(den) and num[-1] / den[-1] == 1.0     # e^0 = 1

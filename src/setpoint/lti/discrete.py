@@ -104,7 +104,17 @@ def pade(T: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     c = [math.factorial(2 * n - k) * math.factorial(n)
          / (math.factorial(2 * n) * math.factorial(k) * math.factorial(n - k))
          for k in range(n + 1)]
-    num = np.array([c[k] * (-T) ** k for k in range(n + 1)])[::-1]
-    den = np.array([c[k] * T ** k for k in range(n + 1)])[::-1]
+    try:
+        num = np.array([c[k] * (-T) ** k for k in range(n + 1)])[::-1]
+        den = np.array([c[k] * T ** k for k in range(n + 1)])[::-1]
+    except OverflowError:
+        num = den = None
+    if T > 0 and (den is None or not np.all(den / den[0])):
+        # T^n past a double, or 1/T^n below one: the monic coefficients would be inf or 0
+        raise LinearSystemError(f"a dead time of {T:g} is too long for a Padé approximant "
+                                f"of order {n} (its poles would be near {1 / T:.3g})",
+                                hint="check the delay's value and unit (the model's time "
+                                     "unit): a dead time past the loop's every time scale "
+                                     "leaves nothing to control")
     lead = den[np.flatnonzero(den)[0]]
     return np.trim_zeros(num, "f") / lead, np.trim_zeros(den, "f") / lead
