@@ -113,3 +113,16 @@ def test_pade_of_a_long_but_representable_delay_has_every_coefficient(T):
     from setpoint.lti.discrete import pade
     num, den = pade(T, 4)
     assert len(den) == 5 and all(den) and num[-1] / den[-1] == 1.0     # e^0 = 1
+
+
+def test_a_continuous_loop_that_fails_only_saturated_says_so(tmp_path):
+    # [actuator.q] min = 0.44, max = 0.45 around q̄ = 0.443: the report's "fails once
+    # sampled every {Ts}" was formatted for a continuous loop (Ts None): a TypeError
+    # as "the design failed ... please report this"
+    p = tmp_path / "tank.toml"
+    p.write_text(TANK.replace("sample_time = SAMPLE_TIME\n", "")
+                 + "[actuator.q]\nmin = 0.44\nmax = 0.45\n"
+                 + "[requirements]\nsettling_time = 20\novershoot = 0.2\n")
+    r = run_cli("design", p, timeout=180)
+    assert r.returncode == 1 and "TypeError" not in r.stderr, r.stderr
+    assert "meets in continuous time" in r.stdout and "fails once saturated" in r.stdout

@@ -670,7 +670,8 @@ def _hardware_report(hw, nl, K, cont_margins, nl_check, lin_check, retry, unit: 
         c = continuous_meets()
         if c is not None and c.meets:
             how = " and ".join(w for w, on in (
-                (f"sampled every {hw.sample_time:g} {unit}", hw.discrete),
+                (f"sampled every {hw.sample_time:g} {unit}" if hw.discrete else "",
+                 hw.discrete),                   # a continuous loop has no sample time
                 ("delayed", hw.delay > 0), ("saturated", hw.saturates)) if on)
             notes.append(f"the controller meets in continuous time (linear loop: settling "
                          f"{c.figures.get('settling_time', float('nan')):.4g} {unit}) but "
