@@ -136,3 +136,12 @@ def test_saving_a_model_file_deleted_meanwhile_is_a_save_error(tmp_path):
     with pytest.raises(modelsave.SaveError) as e:
         modelsave.save(p, modelsave.digest(ROV), {"transfer_function": NEW_TF})
     assert "cannot be read back" in str(e.value) and not p.exists()
+
+
+@pytest.mark.parametrize("key", ["'transfer_function'", '"transfer\\u005ffunction"'])
+def test_saving_over_a_key_spelled_another_way_is_a_save_error_not_a_crash(key):
+    # the line scan did not see the key, added a second one: tomllib's TOMLDecodeError
+    # reached the server as a 500
+    text = ROV.replace("transfer_function =", f"{key} =", 1)
+    with pytest.raises(modelsave.SaveError):
+        modelsave.with_controller(text, {"transfer_function": NEW_TF})

@@ -151,7 +151,13 @@ def with_controller(text: str, values: dict[str, str | None]) -> str:
     for first, last, repl in sorted(edits, key=lambda e: e[0], reverse=True):
         lines[first:last + 1] = repl
     out = "".join(lines)
-    _check_same_but(before, tomllib.loads(out), values)
+    try:
+        after = tomllib.loads(out)
+    except tomllib.TOMLDecodeError:      # a key this line scan missed ('transfer_function')
+        raise SaveError("the edit of [controller] would not be valid TOML",
+                        hint="write the key as transfer_function = \"...\" (bare, on its "
+                             "own line), or copy the transfer function by hand") from None
+    _check_same_but(before, after, values)
     return out
 
 
