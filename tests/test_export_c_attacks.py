@@ -2,6 +2,8 @@
 description, units, time unit, the file's own name) adds no C token to either file,
 by the C tokenizer of tests/test_quoting.py (trigraphs, line splices, comments)."""
 
+import pytest
+
 from setpoint.export import HEADER, SOURCE
 from setpoint.modelfile import MAX_TEXT
 
@@ -62,3 +64,14 @@ def test_hostile_model_text_adds_no_c_token_to_the_exported_controller(tmp_path)
 def test_the_tokenizer_sees_the_attack_when_it_is_not_quoted():
     # the test above can fail: the same text in a comment written without c_comment
     assert c_tokens(f"/* controller for {ATTACK} */\nint x;") != ["int", "x", ";"]
+
+
+def test_export_leaves_a_dangling_symlink_in_dir_alone_without_force(tmp_path):
+    from setpoint.errors import OutputExistsError
+    from setpoint.export import write_c
+    out = tmp_path / "ctl"
+    out.mkdir()
+    (out / HEADER).symlink_to(tmp_path / "elsewhere.h")        # points at nothing
+    with pytest.raises(OutputExistsError):
+        write_c(None, out)                                      # refused before any work
+    assert (out / HEADER).is_symlink() and not (out / SOURCE).exists()

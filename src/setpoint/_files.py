@@ -16,7 +16,7 @@ from .errors import OutputExistsError, OutputPathError
 
 def check_writable(path: str | Path, force: bool) -> Path:
     p = Path(path)
-    if p.exists() and not force:
+    if os.path.lexists(p) and not force:       # a dangling symlink is the user's too
         raise OutputExistsError("already exists", file=str(p),
                                 hint="pass --force to overwrite it, or choose another name")
     return p
