@@ -14,18 +14,10 @@ from tests.conftest import EXAMPLES
 
 from setpoint.studio import modelsave
 
+from .test_studio import studio  # noqa: F401  (the fixture: a studio on a copy of the ROV)
+
 ROV = (EXAMPLES / "rov.toml").read_text()
 NEW_TF = "2*(s + 1)/(s + 3)"
-
-
-@pytest.fixture(scope="module")
-def studio(tmp_path_factory):
-    from setpoint.studio import start
-    p = tmp_path_factory.mktemp("studio") / "rov.toml"
-    p.write_text(ROV)
-    running = start(str(p))
-    yield running
-    running.stop()
 
 
 def _ask(studio, method, path, *, host=None, body=None, token=True):
