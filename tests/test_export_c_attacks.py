@@ -2,6 +2,8 @@
 description, units, time unit, the file's own name) adds no C token to either file,
 by the C tokenizer of tests/test_quoting.py (trigraphs, line splices, comments)."""
 
+from pathlib import Path
+
 import pytest
 
 from setpoint.export import HEADER, SOURCE
@@ -75,3 +77,14 @@ def test_export_leaves_a_dangling_symlink_in_dir_alone_without_force(tmp_path):
     with pytest.raises(OutputExistsError):
         write_c(None, out)                                      # refused before any work
     assert (out / HEADER).is_symlink() and not (out / SOURCE).exists()
+
+
+def test_a_deeply_nested_controller_file_is_a_model_error_not_a_traceback(tmp_path):
+    deep = tmp_path / "K.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    plant = Path(__file__).parent / "plants" / "hardware" / "pi_tank.toml"
+    r = run_cli("export", plant, "--c", tmp_path / "out", "--sample-time", "0.1",
+                "--controller", deep, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "nested too deeply" in r.stderr and str(deep) in r.stderr
+    assert not (tmp_path / "out").exists()

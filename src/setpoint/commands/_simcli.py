@@ -330,6 +330,9 @@ def read_controller(path: str):
                          hint=_CONTROLLER_HINT) from None
     try:
         doc = json.loads(text)
+    except RecursionError:
+        raise ModelError("the controller file is not a controller document: its JSON is "
+                         "nested too deeply", file=path, hint=_CONTROLLER_HINT) from None
     except ValueError as exc:
         raise ModelError(f"the controller file is not JSON: {getattr(exc, 'msg', exc)}",
                          file=path, line=getattr(exc, "lineno", None),
