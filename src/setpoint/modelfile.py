@@ -158,6 +158,10 @@ def model_from_text(text: str, path: str = "<model>", *,
     except ExpressionError as exc:        # from _toml_float: a number out of range
         line, col = source.locate(exc.symbol)
         raise exc.located(file=path, line=line, column=col) from None
+    except RecursionError:                # tomllib recurses once per [ or { level
+        raise ModelError("bad TOML: arrays or inline tables nested too deeply", file=path,
+                         hint="a model file nests a few levels at most; is this the right "
+                              "file?") from None
     except ValueError as exc:
         if not isinstance(exc, tomllib.TOMLDecodeError):
             # Python refuses to read integers of more than 4300 digits (CVE-2020-10735)
