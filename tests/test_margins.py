@@ -63,3 +63,22 @@ def test_delay_margin_over_every_crossover_against_pade():
     candidates = [g for g in np.atleast_1d(gm) if np.isfinite(g) and g > 0] + [-1 / L0]
     assert m.gain_margin == pytest.approx(min(candidates, key=lambda g: abs(math.log(g))),
                                           rel=1e-6)
+
+
+
+# L(s) of tests/plants/antenna_azimuth.toml's designed loop (state feedback with an
+# integrator, broken at the plant input), as setpoint built it on 2026-12-18.
+ANTENNA_LOOP = {"A": [[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, -100.0, -25.0, 0.0, 0.0, 0.0, 0.0], [0.0, 10.0, -0.19999999999999998, 0.0, 0.0, 0.0, 0.0], [150.1261766071804, 0.0, 0.0, -150.1261766071804, 0.0, 1.0, 0.0], [24374.60285398573, 0.0, 0.0, -24787.177466740184, -106.76699108049124, -94.95951796908535, 639.8080006160714], [11268.93445134017, 0.0, 0.0, -11268.93445134017, 10.0, -0.19999999999999998, 0.0], [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]], "B": [[0.0], [50.0], [0.0], [0.0], [0.0], [0.0], [0.0]], "C": [[0.0, 0.0, 0.0, 8.251492255089095, 0.13533982160982475, 1.399190359381707, -12.796160012321428]], "D": [[0.0]]}
+
+
+def test_a_double_integrator_inside_a_loop_is_an_origin_pole():
+    """eigvals of that A return its two exact zeros as ±1.5e-7j, which passed for a
+    finite L(0); evaluating L(0) then raised "Singular matrix" and the antenna's design
+    failed.  L(0) is infinite: no phase crossover at ω = 0, margins as python-control's."""
+    from setpoint.lti import margins
+    L = StateSpace(*(np.array(ANTENNA_LOOP[k]) for k in "ABCD"), ("u",), ("u",),
+                   tuple(f"x{i}" for i in range(7)))
+    m = margins(L)
+    gm, pm, wg, wp = control.margin(control.ss(*(np.array(ANTENNA_LOOP[k]) for k in "ABCD")))
+    assert math.isclose(m.phase_margin, pm, rel_tol=1e-4)
+    assert math.isclose(m.crossover, wp, rel_tol=1e-4)

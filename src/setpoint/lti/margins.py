@@ -129,6 +129,20 @@ def _no_pole_at_origin(poles, discrete: bool) -> bool:
     return not np.any(np.abs(poles) < 1e-9 * scale)
 
 
+def _dc_finite(loop, poles, discrete: bool) -> bool:
+    """Whether L(0) (L(z = 1)) can be evaluated.  The eigenvalues of a loop built by
+    ``series`` come from one block-triangular matrix, where an integrator's exact zero
+    may come back as ~1e-7 (antenna_azimuth: L(0) then raised "Singular matrix"); the
+    smallest singular value of A (I − A) sees the exact zero column."""
+    if not _no_pole_at_origin(poles, discrete):
+        return False
+    if isinstance(loop, StateSpace) and loop.n:
+        M = np.eye(loop.n) - loop.A if discrete else loop.A
+        sv = np.linalg.svd(M, compute_uv=False)
+        return bool(sv[-1] > 1e-12 * max(float(sv[0]), 1.0))
+    return True
+
+
 def margins(loop: StateSpace | TransferFunction) -> Margins:
     """Gain, phase and delay margins and the sensitivity peak of the loop L (the
     closed loop is 1/(1 + L)), over every crossover."""
@@ -152,7 +166,7 @@ def margins(loop: StateSpace | TransferFunction) -> Margins:
         dm = delay_margin(wcs, pms)
     else:
         pm, wc, dm = np.inf, np.nan, np.inf
-    wps, gms = phase_crossovers(Lat, w, L, _no_pole_at_origin(poles, tb.is_discrete))
+    wps, gms = phase_crossovers(Lat, w, L, _dc_finite(loop, poles, tb.is_discrete))
     if gms:
         k = int(np.argmin(np.abs(np.log(gms))))
         gm, wp = gms[k], wps[k]
