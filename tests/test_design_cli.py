@@ -110,3 +110,13 @@ def test_disturbance_column_names_its_figures_and_its_step():
     assert rows["overshoot"].rstrip().endswith("—")          # no overshoot for a disturbance
     assert rows["peak |δy|"].rstrip()[-1].isdigit()
     assert "(disturbance step " in r.stdout and "q_leak is 0 at the operating point" in r.stdout
+
+
+def test_a_figure_of_rounding_noise_prints_as_zero_percent():
+    """antenna_azimuth's overshoot is 4.5e-13 of the final value (the exact linear
+    step's rounding): the table says 0 %, not 4.51e-11 %; a real 0.1 % stays."""
+    from setpoint.design.render import _fmt
+    assert _fmt(4.51e-13, pct=True) == "0 %"
+    assert _fmt(-3e-12, pct=True) == "0 %"
+    assert _fmt(0.001, pct=True) == "0.1 %"
+    assert _fmt(4.51e-13) == "4.51e-13"

@@ -138,11 +138,19 @@ def to_json(d: Design) -> dict:
     return finite(doc)     # an undefined figure, an infinite gain margin: null
 
 
+# A fraction (overshoot, undershoot, steady-state error) under 1e-9 is rounding noise of
+# the step's samples (the exact linear step gives ~1e-13, the integrator's rtol is 1e-6):
+# "4.51e-11 %" would read as a result.  The JSON keeps the number as computed.
+NOISE_FRACTION = 1e-9
+
+
 def _fmt(v, pct=False):
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "—"
     if isinstance(v, bool):
         return "yes" if v else "no"
+    if pct and abs(v) < NOISE_FRACTION:
+        return "0 %"
     return f"{100 * v:.3g} %" if pct else f"{v:.4g}"
 
 
