@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import LinearSystemError, SolverError
+from .roots import cleaned_roots
 from .state_space import StateSpace
 from .transfer_function import TransferFunction
 
@@ -85,7 +86,10 @@ def phase_crossovers(Lat, w, L, dc_finite: bool = True) -> tuple[list[float], li
     margin 1/abs(L) there; ω = 0 included when L(0) is finite, real and negative (a loop
     with a negative DC gain starts on the axis: the grid's sign changes miss it)."""
     wps, gms = [], []
-    L0 = Lat(0.0) if dc_finite else complex("nan")
+    try:
+        L0 = Lat(0.0) if dc_finite else complex("nan")
+    except np.linalg.LinAlgError:       # a pole at the origin after all: L(0) is infinite
+        L0 = complex("nan")
     if np.isfinite(L0) and L0.real < 0 and abs(L0.imag) <= 1e-9 * abs(L0):
         wps.append(0.0)
         gms.append(float(1.0 / abs(L0)))
@@ -148,7 +152,9 @@ def margins(loop: StateSpace | TransferFunction) -> Margins:
     closed loop is 1/(1 + L)), over every crossover."""
     response = _loop_response(loop)
     tb = loop.timebase
-    poles = np.asarray(loop.poles, complex)
+    # cleaned as every result reports them: a double integrator (a type-1 plant under a
+    # PI) comes back from eigvals as ±1e-8, which is neither a pole at 0 nor a pole
+    poles = np.asarray(cleaned_roots(loop.poles), complex)
     grid_poles = np.log(poles[poles != 0]) / tb.dt if tb.is_discrete else poles
     w = frequency_grid(grid_poles, nyquist=np.pi / tb.dt if tb.is_discrete else None)
     L = response(w)
