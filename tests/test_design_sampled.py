@@ -394,6 +394,12 @@ def test_report_shows_the_step_with_and_without_anti_windup(tmp_path):
     script = next((tmp_path / "out").glob("*.m")).read_text()
     assert "c2d(Kcs, Ts, 'prewarp', wp)" in script and "Gd = c2d(ss(A, b, Cm, dm), Ts, 'zoh')" \
         in script
+    # the controller for the target beside the report: what `setpoint export --c` writes
+    assert "setpoint export --c" in md
+    e = run_cli("export", path, "--c", tmp_path / "c")
+    assert e.returncode == 0, e.stderr[-2000:]
+    for name in ("setpoint_controller.h", "setpoint_controller.c"):
+        assert (tmp_path / "out" / "c" / name).read_text() == (tmp_path / "c" / name).read_text()
 
 
 @pytest.mark.slow

@@ -22,6 +22,7 @@ class Built:
     script: str
     timings: dict[str, float] = field(default_factory=dict)
     numbers: dict = field(default_factory=dict)     # what the script must reproduce
+    c_files: dict[str, str] = field(default_factory=dict)   # a discrete design's C controller
 
 
 def _quiet(stage: str) -> None:
@@ -111,17 +112,33 @@ def build(inputs, stage=_quiet) -> Built:
                              else "setpoint",
                              hardware=d.hardware if d is not None else None)
     name = matlab.script_name(model)
-    sections.append(Section("Reproducing the numbers", (
-        Para(f"The script {name}.m (beside this report) rebuilds A, B, C, D and G(s), the "
-             "controller, the margins, the linear step response and the nonlinear closed loop "
-             "with ode45 in MATLAB or GNU Octave, and prints the key numbers."),)))
+    blocks = [Para(f"The script {name}.m (beside this report) rebuilds A, B, C, D and G(s), the "
+                   "controller, the margins, the linear step response and the nonlinear closed "
+                   "loop with ode45 in MATLAB or GNU Octave, and prints the key numbers.")]
+    c_files = _c_files(d)
+    if c_files:
+        blocks.append(Para(
+            "The controller as it runs on the target is in c/setpoint_controller.h and "
+            "c/setpoint_controller.c (beside this report): the discrete controller verified "
+            "above, with the operating-point offsets, the actuator limits and the anti-windup "
+            "built in, as `setpoint export --c` writes it (docs/howto/c-controller.md)."))
+    sections.append(Section("Reproducing the numbers", tuple(blocks)))
     timings["script"] = time.perf_counter() - t0
     doc = Document(
         title=f"{model.name}: analysis and control",
         subtitle=(f"Written by setpoint from {Path(model.source).name} on "
                   f"{datetime.date.today().isoformat()}"),
         sections=tuple(sections))
-    return Built(doc, name, script, timings, numbers)
+    return Built(doc, name, script, timings, numbers, c_files)
+
+
+def _c_files(design) -> dict[str, str]:
+    """A discrete design's C controller, rendered as the export command renders it
+    (nothing computed: the design's own discrete matrices and anti-windup)."""
+    if design is None or not getattr(design.controller, "sample_time", None):
+        return {}
+    from ..export import design_files
+    return {f"c/{name}": text for name, text in design_files(design).items()}
 
 
 def outputs(built: Built) -> dict[str, str | bytes]:
@@ -131,6 +148,7 @@ def outputs(built: Built) -> dict[str, str | bytes]:
     files["report.tex"] = writers.to_latex(built.document)
     files["report.md"] = writers.to_markdown(built.document)
     files[built.script_name + ".m"] = built.script
+    files.update(built.c_files)
     for fig in built.document.figures():
         files[f"figures/{fig.name}.svg"] = fig.svg
         files[f"figures/{fig.name}.pdf"] = fig.pdf
