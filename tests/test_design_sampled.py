@@ -413,3 +413,31 @@ def test_delivered_controller_is_the_verified_one():
     Kd = delivered_controller(a, K, model.sections.hardware)
     for m in "ABCD":
         assert np.array_equal(getattr(Kd.system, m), getattr(d.controller.system, m))
+
+
+def test_the_pade_block_is_scaled_to_its_delay():
+    """design.sampling.with_pade for τ = 1 ms: entries at most 1680/τ (the companion form
+    of the Padé for τ held 2.7e16), the same transfer function."""
+    from setpoint.design.sampling import with_pade
+    from setpoint.lti import StateSpace
+    from setpoint.lti.discrete import pade
+    plant = StateSpace(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]),
+                       np.array([[0.0]]), ("u",), ("y",), ("x",))
+    tau = 1e-3
+    P = with_pade(plant, tau)
+    assert np.max(np.abs(P.A)) < 1e4 / tau        # 1680/τ; it was 2.7e16
+    num, den = pade(tau, 4)
+    w = np.array([1.0, 200.0, 1e3, 1e4])
+    want = np.polyval(num, 1j * w) / np.polyval(den, 1j * w) / (1j * w + 1)
+    got = P.frequency_response(w)[:, 0, 0]
+    assert np.allclose(got, want, rtol=1e-9, atol=0)
+
+
+@pytest.mark.slow
+def test_the_maglev_designs_sampled_at_one_millisecond():
+    """examples/maglev.toml with --sample-time 0.001 stopped at "the mode at 44.29 is
+    not controllable" (the badly scaled Padé block of the hold's lag)."""
+    a = analysis_for_design(setpoint.load_model(ROOT / "examples" / "maglev.toml"))
+    d = setpoint.design_controller(a, design=True, sample_time=0.001)
+    assert d.controller.sample_time == 0.001
+    assert d.meets, d.verdict

@@ -63,8 +63,12 @@ def with_pade(plant: StateSpace, delay: float, order: int = PADE_ORDER) -> State
     if delay <= 0:
         return plant
     from scipy.signal import tf2ss
-    num, den = discrete.pade(delay, order)
+    # Realized for a delay of 1 and time-scaled (H(sτ): A/τ, B/τ): the companion form of
+    # the Padé for τ itself holds τ^-k up to 2.7e16 (τ = 1 ms, order 4), and the state
+    # feedback's controllability test then found the maglev's unstable mode uncontrollable.
+    num, den = discrete.pade(1.0, order)
     Ap, Bp, Cp, Dp = (np.atleast_2d(m) for m in tf2ss(num, den))
+    Ap, Bp = Ap / delay, Bp / delay
     n, q = plant.n, Ap.shape[0]
     Bu, E, Du, F = plant.B[:, :1], plant.B[:, 1:], plant.D[:, :1], plant.D[:, 1:]
     A = np.block([[Ap, np.zeros((q, n))], [Bu @ Cp, plant.A]])
