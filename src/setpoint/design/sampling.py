@@ -66,6 +66,7 @@ def with_pade(plant: StateSpace, delay: float, order: int = PADE_ORDER) -> State
     # Realized for a delay of 1 and time-scaled (H(sτ): A/τ, B/τ): the companion form of
     # the Padé for τ itself holds τ^-k up to 2.7e16 (τ = 1 ms, order 4), and the state
     # feedback's controllability test then found the maglev's unstable mode uncontrollable.
+    discrete.pade(delay, order)      # its checks: a dead time past the doubles is refused
     num, den = discrete.pade(1.0, order)
     Ap, Bp, Cp, Dp = (np.atleast_2d(m) for m in tf2ss(num, den))
     Ap, Bp = Ap / delay, Bp / delay
